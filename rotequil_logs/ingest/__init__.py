@@ -1,0 +1,119 @@
+"""Ingest: any supported log in, canonical streams out.
+
+``open_log(path)`` sniffs the format (magic bytes first, then the suffix),
+hands the file to that format's adapter and returns a
+:class:`~rotequil_logs.streams.FlightLog`. Adapters are listed in
+:data:`READERS`, imported only when used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Collection
+from os import PathLike
+from pathlib import Path
+
+from ..errors import InputFileError, UnknownFormatError
+from ..streams import FlightLog
+from .base import HEAD_BYTES, Reader, file_sha256
+
+__all__ = ["READERS", "Reader", "file_sha256", "get_reader", "guess_format", "open_log"]
+
+#: Format name -> "module:Class" of its adapter, in sniffing order.
+READERS: dict[str, str] = {
+    "ulog": "rotequil_logs.ingest.ulog:ULogReader",
+}
+
+
+def get_reader(name: str) -> Reader:
+    """Return an instance of the adapter for format ``name``."""
+    try:
+        target = READERS[name]
+    except KeyError:
+        raise UnknownFormatError(
+            f"unknown format {name!r}; supported formats: {', '.join(READERS)}."
+        ) from None
+    module, _, cls = target.partition(":")
+    reader: Reader = getattr(importlib.import_module(module), cls)()
+    return reader
+
+
+def _check_path(path: Path) -> None:
+    if not path.exists():
+        raise InputFileError(f"{path}: no such file or directory; check the path.")
+    if path.is_file():
+        try:
+            size = path.stat().st_size
+            with path.open("rb"):
+                pass
+        except OSError as err:
+            raise InputFileError(f"{path}: cannot be opened ({err.strerror}); check its permissions.") from err
+        if size == 0:
+            raise InputFileError(f"{path}: the file is empty (0 bytes); it is not a log, re-copy it from the vehicle.")
+
+
+def guess_format(path: str | PathLike[str]) -> str:
+    """Name of the format of ``path``: by magic bytes first, then by suffix.
+
+    Raises
+    ------
+    InputFileError
+        The path does not exist, is empty or unreadable.
+    UnknownFormatError
+        No adapter recognises it.
+    """
+    p = Path(path)
+    _check_path(p)
+    head = b""
+    if p.is_file():
+        with p.open("rb") as fh:
+            head = fh.read(HEAD_BYTES)
+    readers = {name: get_reader(name) for name in READERS}
+    for name, reader in readers.items():
+        if reader.sniff(p, head):
+            return name
+    suffix = p.suffix.lower()
+    for name, reader in readers.items():
+        if suffix and suffix in reader.suffixes:
+            return name
+    known = ", ".join(f"{r.description} ({'/'.join(r.suffixes)})" for r in readers.values())
+    raise UnknownFormatError(
+        f"{p}: not a log format rotequil-logs reads (its first bytes match none and the suffix "
+        f"{suffix or '(none)'!r} is unknown); supported: {known}."
+    )
+
+
+def open_log(
+    path: str | PathLike[str],
+    *,
+    format: str | None = None,
+    streams: Collection[str] | None = None,
+    vehicle: str | None = None,
+) -> FlightLog:
+    """Read any supported log into canonical streams.
+
+    Parameters
+    ----------
+    path : path-like
+        The log (a ROS 2 bag may be a directory). Never modified.
+    format : str, optional
+        Force a format instead of sniffing it.
+    streams : collection of str, optional
+        Stream kinds to read (``{"battery"}``); all when None.
+    vehicle : str, optional
+        Which vehicle or body, for logs that hold several.
+
+    Returns
+    -------
+    FlightLog
+
+    Raises
+    ------
+    InputFileError
+        Missing, empty, unreadable or corrupt file (``CorruptLogError``), or
+        unknown format (``UnknownFormatError``).
+    """
+    p = Path(path)
+    _check_path(p)
+    name = format or guess_format(p)
+    return get_reader(name).read(p, streams=streams, vehicle=vehicle)

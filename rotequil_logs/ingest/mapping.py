@@ -1,0 +1,338 @@
+"""Topic/field -> canonical stream mappings, kept as data (TOML) and applied by one engine.
+
+An adapter turns its format into :class:`TopicTable` objects (a dict of numpy
+arrays per topic instance, the way pyulog returns data) and calls
+:func:`apply_mapping`; the mapping file decides which topic becomes which
+canonical stream, with which unit scale, sign and sentinel values. Frame
+changes that are a swap or a sign (NED -> ENU positions) are written in the
+mapping itself; quaternion frame changes name a conversion.
+
+Mapping file layout (``mappings/<format>.toml``)::
+
+    [[stream]]
+    kind = "battery"              # canonical stream kind (streams.CANONICAL_COLUMNS)
+    topic = "battery_status"      # or topic_pattern = "regex" (group 'instance' names the stream)
+    instances = "each"            # one stream per topic instance (default for battery, esc)
+    [stream.columns]
+    voltage_v = "voltage_v"       # "field", "-field", or a table:
+    current_a = { field = "current_a", missing = [-1.0], scale = 1.0 }
+    # keys: field, scale, offset, missing (values meaning "not measured"),
+    #       valid_min / valid_max (outside -> missing), equals (-> 1.0 / 0.0)
+    [stream.quaternion]           # optional: qw, qx, qy, qz from four fields
+    fields = ["q[0]", "q[1]", "q[2]", "q[3]"]
+    convert = "ned_frd_to_enu_flu"   # or "none"
+    [stream.each_index]           # optional: one stream per array element (ESCs)
+    prefix = "esc[{i}]."
+    count_field = "esc_count"
+    max = 8
+
+Several ``[[stream]]`` entries of one kind are alternatives in order of
+preference (new PX4 topic first, older one after): the first whose topic is
+in the log wins.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..frames import ned_frd_to_enu_flu
+from ..streams import FloatArray, Provenance, Stream
+
+__all__ = ["TopicTable", "apply_mapping", "load_mapping"]
+
+#: Kinds with one stream per source instance unless the mapping says otherwise.
+MULTI_INSTANCE_KINDS = frozenset({"battery", "esc", "pose"})
+
+_QUAT_CONVERSIONS = {
+    "ned_frd_to_enu_flu": ned_frd_to_enu_flu,
+    "none": lambda q: np.asarray(q, dtype=np.float64),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class TopicTable:
+    """One source topic instance as columns of numbers.
+
+    Attributes
+    ----------
+    name : str
+        Topic (or message type) name without instance.
+    instance : int
+        Instance number (PX4 multi_id, battery id...).
+    t_s : numpy.ndarray
+        Sample times, s since the log start.
+    fields : Mapping[str, numpy.ndarray]
+        Flattened field name -> values (``q[0]``, ``esc[1].esc_current``).
+    type : str
+        Message type, where the format has one.
+    """
+
+    name: str
+    instance: int
+    t_s: FloatArray
+    fields: Mapping[str, np.ndarray]
+    type: str = ""
+
+    @property
+    def key(self) -> str:
+        """``name[instance]``."""
+        return f"{self.name}[{self.instance}]"
+
+
+@dataclass(frozen=True, slots=True)
+class _Column:
+    name: str
+    field: str
+    scale: float = 1.0
+    offset: float = 0.0
+    missing: tuple[float, ...] = ()
+    valid_min: float | None = None
+    valid_max: float | None = None
+    equals: float | None = None
+
+    def expr(self) -> str:
+        s = self.field
+        if self.equals is not None:
+            return f"{s} == {self.equals:g}"
+        if self.scale != 1.0:
+            s = f"-{s}" if self.scale == -1.0 else f"{s} * {self.scale:g}"
+        if self.offset:
+            s += f" + {self.offset:g}"
+        return s
+
+    def compute(self, raw: np.ndarray) -> FloatArray:
+        v = np.asarray(raw, dtype=np.float64)
+        bad = np.zeros(v.shape, dtype=bool)
+        for m in self.missing:
+            bad |= v == m
+        if self.valid_min is not None:
+            bad |= v < self.valid_min
+        if self.valid_max is not None:
+            bad |= v > self.valid_max
+        out = (v == self.equals).astype(np.float64) if self.equals is not None else v * self.scale + self.offset
+        out[bad] = np.nan
+        return out
+
+
+@dataclass(frozen=True, slots=True)
+class _Rule:
+    kind: str
+    topic: str | None
+    topic_pattern: re.Pattern[str] | None
+    msg_type: str | None
+    each_instance: bool
+    columns: tuple[_Column, ...]
+    quaternion: tuple[tuple[str, ...], str] | None
+    each_index: tuple[str, str | None, int] | None
+    labels: Mapping[str, Mapping[int, str]] = field(default_factory=dict)
+
+    def matches(self, table: TopicTable) -> bool:
+        if self.topic is not None and table.name != self.topic:
+            return False
+        if self.topic_pattern is not None and not self.topic_pattern.fullmatch(table.name):
+            return False
+        return not (self.msg_type is not None and table.type != self.msg_type)
+
+
+def _column(name: str, spec: Any, where: str) -> _Column:
+    if isinstance(spec, str):
+        neg = spec.startswith("-")
+        return _Column(name=name, field=spec.lstrip("-"), scale=-1.0 if neg else 1.0)
+    if isinstance(spec, dict) and isinstance(spec.get("field"), str):
+        unknown = set(spec) - {"field", "scale", "offset", "missing", "valid_min", "valid_max", "equals"}
+        if unknown:
+            raise ConfigError(f"{where}: column {name}: unknown keys {sorted(unknown)}.")
+        f = spec["field"]
+        scale = float(spec.get("scale", 1.0))
+        if f.startswith("-"):
+            f, scale = f[1:], -scale
+        return _Column(
+            name=name,
+            field=f,
+            scale=scale,
+            offset=float(spec.get("offset", 0.0)),
+            missing=tuple(float(m) for m in spec.get("missing", ())),
+            valid_min=None if spec.get("valid_min") is None else float(spec["valid_min"]),
+            valid_max=None if spec.get("valid_max") is None else float(spec["valid_max"]),
+            equals=None if spec.get("equals") is None else float(spec["equals"]),
+        )
+    raise ConfigError(f"{where}: column {name} must be a field name or a table with 'field'.")
+
+
+def _rules(doc: Mapping[str, Any], where: str) -> list[_Rule]:
+    out = []
+    for i, entry in enumerate(doc.get("stream", [])):
+        w = f"{where} [[stream]] #{i + 1}"
+        kind = entry.get("kind")
+        if not isinstance(kind, str):
+            raise ConfigError(f"{w}: 'kind' is required.")
+        pat = entry.get("topic_pattern")
+        quat = entry.get("quaternion")
+        if quat is not None:
+            conv = quat.get("convert", "none")
+            if conv not in _QUAT_CONVERSIONS or len(quat.get("fields", ())) != 4:
+                raise ConfigError(f"{w}: quaternion needs four fields and convert in {sorted(_QUAT_CONVERSIONS)}.")
+            quat = (tuple(quat["fields"]), conv)
+        idx = entry.get("each_index")
+        if idx is not None:
+            idx = (str(idx["prefix"]), idx.get("count_field"), int(idx.get("max", 8)))
+        labels = {
+            col: {int(k): str(v) for k, v in table.items()} for col, table in entry.get("labels", {}).items()
+        }
+        out.append(
+            _Rule(
+                kind=kind,
+                topic=entry.get("topic"),
+                topic_pattern=re.compile(pat) if pat else None,
+                msg_type=entry.get("type"),
+                each_instance=entry.get("instances", "each" if kind in MULTI_INSTANCE_KINDS else "first")
+                == "each",
+                columns=tuple(_column(n, s, w) for n, s in entry.get("columns", {}).items()),
+                quaternion=quat,
+                each_index=idx,
+                labels=labels,
+            )
+        )
+    return out
+
+
+def load_mapping(name_or_path: str | Path) -> dict[str, Any]:
+    """Load a mapping: a packaged one by format name (``"ulog"``) or a TOML file path.
+
+    Raises
+    ------
+    ConfigError
+        The file is missing or not valid TOML.
+    """
+    try:
+        if isinstance(name_or_path, Path) or str(name_or_path).endswith(".toml"):
+            text = Path(name_or_path).read_text(encoding="utf-8")
+        else:
+            text = resources.files("rotequil_logs.ingest").joinpath(f"mappings/{name_or_path}.toml").read_text(
+                encoding="utf-8"
+            )
+        doc = tomllib.loads(text)
+    except (OSError, tomllib.TOMLDecodeError) as err:
+        raise ConfigError(f"mapping {name_or_path}: cannot be loaded ({err}).") from err
+    _rules(doc, str(name_or_path))  # validate early
+    return doc
+
+
+def _stream_from(
+    rule: _Rule,
+    table: TopicTable,
+    name: str,
+    prefix: str,
+    keep: np.ndarray | None,
+    source: str,
+    sha256: str,
+) -> Stream | None:
+    cols: dict[str, FloatArray] = {}
+    fields: dict[str, str] = {}
+    t = table.t_s if keep is None else table.t_s[keep]
+    for c in rule.columns:
+        raw = table.fields.get(prefix + c.field)
+        if raw is None:
+            continue
+        values = c.compute(raw if keep is None else raw[keep])
+        cols[c.name] = values
+        fields[c.name] = prefix + c.expr()
+    if rule.quaternion is not None:
+        qf, conv = rule.quaternion
+        if all(prefix + f in table.fields for f in qf):
+            q = np.stack([np.asarray(table.fields[prefix + f], dtype=np.float64) for f in qf], axis=-1)
+            if keep is not None:
+                q = q[keep]
+            norm = np.linalg.norm(q, axis=-1, keepdims=True)
+            bad = ~np.isfinite(norm[:, 0]) | (norm[:, 0] < 1e-6)
+            q = q / np.where(bad[:, None], 1.0, norm)
+            q = _QUAT_CONVERSIONS[conv](q)
+            q[bad] = np.nan
+            for i, c in enumerate(("qw", "qx", "qy", "qz")):
+                cols[c] = np.ascontiguousarray(q[:, i])
+            fields["q"] = f"{conv}({', '.join(prefix + f for f in qf)})"
+    if not cols:
+        return None
+    return Stream(
+        name=name,
+        t_s=np.ascontiguousarray(t, dtype=np.float64),
+        columns=cols,
+        provenance=Provenance(source=source, sha256=sha256, topic=table.key, fields=fields),
+        labels=rule.labels,
+    )
+
+
+def apply_mapping(
+    mapping: Mapping[str, Any],
+    tables: Sequence[TopicTable],
+    *,
+    source: str,
+    sha256: str,
+    kinds: set[str] | frozenset[str] | None = None,
+) -> dict[str, Stream]:
+    """Build canonical streams from source tables with a mapping.
+
+    Parameters
+    ----------
+    mapping : Mapping
+        A loaded mapping (:func:`load_mapping`).
+    tables : sequence of TopicTable
+        The log's topics.
+    source, sha256 : str
+        Provenance of the file.
+    kinds : set of str, optional
+        Only build these stream kinds.
+
+    Returns
+    -------
+    dict of str to Stream
+        Streams by canonical name (``battery[0]``, ``attitude``...).
+    """
+    rules = _rules(mapping, "mapping")
+    done_kinds: set[str] = set()
+    out: dict[str, Stream] = {}
+    for rule in rules:
+        if rule.kind in done_kinds or (kinds is not None and rule.kind not in kinds):
+            continue
+        matched = sorted((t for t in tables if rule.matches(t) and len(t.t_s)), key=lambda t: (t.name, t.instance))
+        if not matched:
+            continue
+        if not rule.each_instance:
+            matched = matched[:1]
+        built: dict[str, Stream] = {}
+        for table in matched:
+            label: str | int = table.instance
+            if rule.topic_pattern is not None:
+                m = rule.topic_pattern.fullmatch(table.name)
+                if m is not None and "instance" in m.groupdict():
+                    label = m.group("instance")
+            if rule.each_index is not None:
+                prefix_t, count_field, max_n = rule.each_index
+                count = max_n
+                if count_field and count_field in table.fields and len(table.fields[count_field]):
+                    count = min(max_n, int(np.nanmax(np.asarray(table.fields[count_field], dtype=np.float64))))
+                base = len(built)
+                for i in range(count):
+                    s = _stream_from(
+                        rule, table, f"{rule.kind}[{base + i}]", prefix_t.format(i=i), None, source, sha256
+                    )
+                    if s is not None:
+                        built[s.name] = s
+                continue
+            name = f"{rule.kind}[{label}]" if (rule.each_instance or rule.kind in MULTI_INSTANCE_KINDS) else rule.kind
+            s = _stream_from(rule, table, name, "", None, source, sha256)
+            if s is not None:
+                built[name] = s
+        if built:
+            out.update(built)
+            done_kinds.add(rule.kind)
+    return out

@@ -1,0 +1,1 @@
+"""Simulator of the paper's system and writers for every supported format."""
