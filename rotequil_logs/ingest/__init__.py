@@ -47,9 +47,13 @@ def _check_path(path: Path) -> None:
             with path.open("rb"):
                 pass
         except OSError as err:
-            raise InputFileError(f"{path}: cannot be opened ({err.strerror}); check its permissions.") from err
+            raise InputFileError(
+                f"{path}: cannot be opened ({err.strerror}); check its permissions."
+            ) from err
         if size == 0:
-            raise InputFileError(f"{path}: the file is empty (0 bytes); it is not a log, re-copy it from the vehicle.")
+            raise InputFileError(
+                f"{path}: the file is empty (0 bytes); it is not a log, re-copy it from the vehicle."
+            )
 
 
 def guess_format(path: str | PathLike[str]) -> str:

@@ -35,13 +35,14 @@ from __future__ import annotations
 
 import re
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import ConfigError
 from ..frames import ned_frd_to_enu_flu
@@ -52,9 +53,14 @@ __all__ = ["TopicTable", "apply_mapping", "load_mapping"]
 #: Kinds with one stream per source instance unless the mapping says otherwise.
 MULTI_INSTANCE_KINDS = frozenset({"battery", "esc", "pose"})
 
-_QUAT_CONVERSIONS = {
+
+def _as_is(q: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    return np.asarray(q, dtype=np.float64)
+
+
+_QUAT_CONVERSIONS: dict[str, Callable[[npt.ArrayLike], npt.NDArray[np.float64]]] = {
     "ned_frd_to_enu_flu": ned_frd_to_enu_flu,
-    "none": lambda q: np.asarray(q, dtype=np.float64),
+    "none": _as_is,
 }
 
 
@@ -118,7 +124,9 @@ class _Column:
             bad |= v < self.valid_min
         if self.valid_max is not None:
             bad |= v > self.valid_max
-        out = (v == self.equals).astype(np.float64) if self.equals is not None else v * self.scale + self.offset
+        out = (
+            (v == self.equals).astype(np.float64) if self.equals is not None else v * self.scale + self.offset
+        )
         out[bad] = np.nan
         return out
 
@@ -180,7 +188,9 @@ def _rules(doc: Mapping[str, Any], where: str) -> list[_Rule]:
         if quat is not None:
             conv = quat.get("convert", "none")
             if conv not in _QUAT_CONVERSIONS or len(quat.get("fields", ())) != 4:
-                raise ConfigError(f"{w}: quaternion needs four fields and convert in {sorted(_QUAT_CONVERSIONS)}.")
+                raise ConfigError(
+                    f"{w}: quaternion needs four fields and convert in {sorted(_QUAT_CONVERSIONS)}."
+                )
             quat = (tuple(quat["fields"]), conv)
         idx = entry.get("each_index")
         if idx is not None:
@@ -217,8 +227,10 @@ def load_mapping(name_or_path: str | Path) -> dict[str, Any]:
         if isinstance(name_or_path, Path) or str(name_or_path).endswith(".toml"):
             text = Path(name_or_path).read_text(encoding="utf-8")
         else:
-            text = resources.files("rotequil_logs.ingest").joinpath(f"mappings/{name_or_path}.toml").read_text(
-                encoding="utf-8"
+            text = (
+                resources.files("rotequil_logs.ingest")
+                .joinpath(f"mappings/{name_or_path}.toml")
+                .read_text(encoding="utf-8")
             )
         doc = tomllib.loads(text)
     except (OSError, tomllib.TOMLDecodeError) as err:
@@ -232,33 +244,30 @@ def _stream_from(
     table: TopicTable,
     name: str,
     prefix: str,
-    keep: np.ndarray | None,
     source: str,
     sha256: str,
 ) -> Stream | None:
     cols: dict[str, FloatArray] = {}
     fields: dict[str, str] = {}
-    t = table.t_s if keep is None else table.t_s[keep]
+    t = table.t_s
     for c in rule.columns:
         raw = table.fields.get(prefix + c.field)
         if raw is None:
             continue
-        values = c.compute(raw if keep is None else raw[keep])
+        values = c.compute(raw)
         cols[c.name] = values
         fields[c.name] = prefix + c.expr()
     if rule.quaternion is not None:
         qf, conv = rule.quaternion
         if all(prefix + f in table.fields for f in qf):
             q = np.stack([np.asarray(table.fields[prefix + f], dtype=np.float64) for f in qf], axis=-1)
-            if keep is not None:
-                q = q[keep]
             norm = np.linalg.norm(q, axis=-1, keepdims=True)
             bad = ~np.isfinite(norm[:, 0]) | (norm[:, 0] < 1e-6)
             q = q / np.where(bad[:, None], 1.0, norm)
             q = _QUAT_CONVERSIONS[conv](q)
             q[bad] = np.nan
-            for i, c in enumerate(("qw", "qx", "qy", "qz")):
-                cols[c] = np.ascontiguousarray(q[:, i])
+            for i, qname in enumerate(("qw", "qx", "qy", "qz")):
+                cols[qname] = np.ascontiguousarray(q[:, i])
             fields["q"] = f"{conv}({', '.join(prefix + f for f in qf)})"
     if not cols:
         return None
@@ -303,7 +312,9 @@ def apply_mapping(
     for rule in rules:
         if rule.kind in done_kinds or (kinds is not None and rule.kind not in kinds):
             continue
-        matched = sorted((t for t in tables if rule.matches(t) and len(t.t_s)), key=lambda t: (t.name, t.instance))
+        matched = sorted(
+            (t for t in tables if rule.matches(t) and len(t.t_s)), key=lambda t: (t.name, t.instance)
+        )
         if not matched:
             continue
         if not rule.each_instance:
@@ -319,17 +330,23 @@ def apply_mapping(
                 prefix_t, count_field, max_n = rule.each_index
                 count = max_n
                 if count_field and count_field in table.fields and len(table.fields[count_field]):
-                    count = min(max_n, int(np.nanmax(np.asarray(table.fields[count_field], dtype=np.float64))))
+                    count = min(
+                        max_n, int(np.nanmax(np.asarray(table.fields[count_field], dtype=np.float64)))
+                    )
                 base = len(built)
                 for i in range(count):
                     s = _stream_from(
-                        rule, table, f"{rule.kind}[{base + i}]", prefix_t.format(i=i), None, source, sha256
+                        rule, table, f"{rule.kind}[{base + i}]", prefix_t.format(i=i), source, sha256
                     )
                     if s is not None:
                         built[s.name] = s
                 continue
-            name = f"{rule.kind}[{label}]" if (rule.each_instance or rule.kind in MULTI_INSTANCE_KINDS) else rule.kind
-            s = _stream_from(rule, table, name, "", None, source, sha256)
+            name = (
+                f"{rule.kind}[{label}]"
+                if (rule.each_instance or rule.kind in MULTI_INSTANCE_KINDS)
+                else rule.kind
+            )
+            s = _stream_from(rule, table, name, "", source, sha256)
             if s is not None:
                 built[name] = s
         if built:

@@ -118,11 +118,18 @@ class ULogReader:
         parsed, size, bad = scan_framing(path)
         if bad is not None and not ulog.has_data_appended:
             lost = size - parsed
-            warnings.append(
-                f"{path.name}: the log is damaged or cut at byte {bad:,} of {size:,}; "
-                f"{lost:,} bytes ({100.0 * lost / size:.1f} %) after it could not be framed"
-                + (", pyulog resynchronised and read what it could." if ulog.file_corruption else " and were skipped.")
-            )
+            if ulog.file_corruption:
+                warnings.append(
+                    f"{path.name}: the log is corrupt from byte {bad:,} of {size:,}; pyulog resynchronised "
+                    f"and read what it could, but up to {lost:,} bytes ({100.0 * lost / size:.1f} %) after it "
+                    "may be lost."
+                )
+            else:
+                warnings.append(
+                    f"{path.name}: the log is cut: it ends inside a message at byte {bad:,}, so the last "
+                    f"{lost:,} bytes of {size:,} were not read; data stops at "
+                    f"{(int(ulog.last_timestamp) - int(ulog.start_timestamp)) / 1e6:.3f} s."
+                )
         elif ulog.file_corruption:
             warnings.append(
                 f"{path.name}: pyulog detected corruption inside the data and skipped the damaged messages."
@@ -151,7 +158,9 @@ class ULogReader:
             n = int(ts.size)
             span = (float(ts.max()) - float(ts.min())) / 1e6 if n > 1 else 0.0
             topics.append(
-                TopicInfo(name=f"{d.name}[{d.multi_id}]", count=n, rate_hz=(n - 1) / span if span > 0 else 0.0)
+                TopicInfo(
+                    name=f"{d.name}[{d.multi_id}]", count=n, rate_hz=(n - 1) / span if span > 0 else 0.0
+                )
             )
             keep = ts != _UNSET_TIMESTAMP
             n_unset += int((~keep).sum())

@@ -10,7 +10,7 @@ Examples
 >>> import numpy as np, tempfile, os
 >>> t = np.arange(0, 1_000_000, 100_000, dtype=np.uint64)
 >>> path = os.path.join(tempfile.mkdtemp(), "x.ulg")
->>> write_ulog(path, {"battery_status": {"timestamp": t, "voltage_v": np.full(10, 12.0),
+>>> _ = write_ulog(path, {"battery_status": {"timestamp": t, "voltage_v": np.full(10, 12.0),
 ...                                      "current_a": np.full(10, 3.0)}})
 >>> from pyulog import ULog
 >>> float(ULog(path).get_dataset("battery_status").data["current_a"][0])
@@ -26,6 +26,7 @@ import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -52,7 +53,16 @@ _NUMPY_TO_ULOG = {
 _FIELD_RE = re.compile(r"^(?P<name>[A-Za-z_][A-Za-z0-9_]*)(?:\[(?P<idx>\d+)\])?(?:\.(?P<rest>.+))?$")
 
 # PX4 log levels (ASCII digits as in the ULog spec)
-_LEVELS = {"emerg": 48, "alert": 49, "crit": 50, "error": 51, "warning": 52, "notice": 53, "info": 54, "debug": 55}
+_LEVELS = {
+    "emerg": 48,
+    "alert": 49,
+    "crit": 50,
+    "error": 51,
+    "warning": 52,
+    "notice": 53,
+    "info": 54,
+    "debug": 55,
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,15 +99,21 @@ def _param_bytes(name: str, value: float | int) -> bytes:
     return _key_value("float", name, struct.pack("<f", float(value)))
 
 
+@dataclass(slots=True)
+class _Field:
+    ulog_type: str  # scalar type name, or "" for a nested struct
+    nested: _Struct | None
+    length: int  # array length, 0 for a scalar
+
+
 class _Struct:
     """A message format built from flat pyulog-style field names."""
 
     def __init__(self, type_name: str) -> None:
         self.type_name = type_name
-        # field name -> (kind, ulog type or nested _Struct, array length or 0)
-        self.fields: dict[str, list[object]] = {}
+        self.fields: dict[str, _Field] = {}
 
-    def add(self, flat: str, dtype: np.dtype[np.generic], parent: str) -> None:
+    def add(self, flat: str, dtype: np.dtype[Any], parent: str) -> None:
         m = _FIELD_RE.match(flat)
         if not m:
             raise ValueError(f"field name {flat!r} is not a ULog field name")
@@ -108,55 +124,48 @@ class _Struct:
             if dtype not in _NUMPY_TO_ULOG:
                 raise ValueError(f"field {flat!r}: dtype {dtype} has no ULog type")
             if entry is None:
-                self.fields[name] = ["scalar", _NUMPY_TO_ULOG[dtype], length]
+                self.fields[name] = _Field(_NUMPY_TO_ULOG[dtype], None, length)
             else:
-                entry[2] = max(int(entry[2]), length)  # type: ignore[call-overload]
+                entry.length = max(entry.length, length)
             return
         if entry is None:
-            entry = ["struct", _Struct(f"{parent}_{name}"), length]
+            entry = _Field("", _Struct(f"{parent}_{name}"), length)
             self.fields[name] = entry
         else:
-            entry[2] = max(int(entry[2]), length)  # type: ignore[call-overload]
-        nested = entry[1]
-        assert isinstance(nested, _Struct)
-        nested.add(rest, dtype, f"{parent}_{name}")
+            entry.length = max(entry.length, length)
+        assert entry.nested is not None
+        entry.nested.add(rest, dtype, f"{parent}_{name}")
 
     def nested_structs(self) -> list[_Struct]:
         out: list[_Struct] = []
-        for kind, sub, _ in self.fields.values():
-            if kind == "struct":
-                assert isinstance(sub, _Struct)
-                out.extend(sub.nested_structs())
-                out.append(sub)
+        for f in self.fields.values():
+            if f.nested is not None:
+                out.extend(f.nested.nested_structs())
+                out.append(f.nested)
         return out
 
     def format_string(self) -> str:
         parts = []
-        for name, (kind, sub, length) in self.fields.items():
-            tname = sub.type_name if kind == "struct" else sub  # type: ignore[union-attr]
-            arr = f"[{length}]" if length else ""
+        for name, f in self.fields.items():
+            tname = f.nested.type_name if f.nested is not None else f.ulog_type
+            arr = f"[{f.length}]" if f.length else ""
             parts.append(f"{tname}{arr} {name};")
         return f"{self.type_name}:" + "".join(parts)
 
     def struct_code(self) -> str:
         code = ""
-        for kind, sub, length in self.fields.values():
-            n = max(int(length), 1)  # type: ignore[call-overload]
-            if kind == "struct":
-                assert isinstance(sub, _Struct)
-                code += sub.struct_code() * n
-            else:
-                code += _CODES[str(sub)] * n
+        for f in self.fields.values():
+            n = max(f.length, 1)
+            code += (f.nested.struct_code() if f.nested is not None else _CODES[f.ulog_type]) * n
         return code
 
     def flat_order(self, prefix: str = "") -> list[str]:
         out: list[str] = []
-        for name, (kind, sub, length) in self.fields.items():
-            idxs = [f"[{i}]" for i in range(int(length))] if length else [""]  # type: ignore[call-overload]
+        for name, f in self.fields.items():
+            idxs = [f"[{i}]" for i in range(f.length)] if f.length else [""]
             for ix in idxs:
-                if kind == "struct":
-                    assert isinstance(sub, _Struct)
-                    out.extend(sub.flat_order(f"{prefix}{name}{ix}."))
+                if f.nested is not None:
+                    out.extend(f.nested.flat_order(f"{prefix}{name}{ix}."))
                 else:
                     out.append(f"{prefix}{name}{ix}")
         return out
@@ -270,9 +279,7 @@ def write_ulog(
     seq = 0
     for msg_id, (packer, order, cols) in packers.items():
         n = len(cols["timestamp"])
-        filled = {
-            f: cols[f].tolist() if f in cols else [0] * n for f in order
-        }
+        filled = {f: cols[f].tolist() if f in cols else [0] * n for f in order}
         for i in range(n):
             vals = [filled[f][i] for f in order]
             payload = packer.pack(msg_id, *vals)
@@ -298,6 +305,7 @@ def write_ulog(
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(out)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

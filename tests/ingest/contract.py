@@ -123,7 +123,7 @@ class ReaderContract:
         try:
             log = open_log(cut)
         except InputFileError as err:
-            assert str(cut) in str(err)
+            assert str(cut) in str(err)  # noqa: PT017
             return
         assert log.warnings, "a cut file must say so"
         assert any("byte" in w for w in log.warnings)

@@ -32,8 +32,12 @@ def write_known_ulog(path: Path) -> Path:
         },
         "vehicle_local_position": {
             "timestamp": us,
-            "x": ned[:, 0].astype(f32), "y": ned[:, 1].astype(f32), "z": ned[:, 2].astype(f32),
-            "vx": vned[:, 0].astype(f32), "vy": vned[:, 1].astype(f32), "vz": vned[:, 2].astype(f32),
+            "x": ned[:, 0].astype(f32),
+            "y": ned[:, 1].astype(f32),
+            "z": ned[:, 2].astype(f32),
+            "vx": vned[:, 0].astype(f32),
+            "vy": vned[:, 1].astype(f32),
+            "vz": vned[:, 2].astype(f32),
         },
         "vehicle_attitude": {"timestamp": us, **{f"q[{i}]": q[:, i].astype(f32) for i in range(4)}},
         "vehicle_status": {

@@ -1,0 +1,53 @@
+"""``rotequil-logs info LOG``: what a log holds and which canonical signals were found."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ._common import emit_json, err_console, user_errors, warn
+
+
+@user_errors
+def info(
+    log: Annotated[Path, typer.Argument(help="A log file (or ROS 2 bag directory).", show_default=False)],
+    json_out: Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")] = False,
+    vehicle: Annotated[
+        str | None, typer.Option("--vehicle", help="For logs holding several vehicles or bodies: which one.")
+    ] = None,
+) -> None:
+    """Show a log's format, duration, start time, topics (counts, rates) and canonical signals."""
+    from rich.table import Table
+
+    from ..ingest import open_log
+
+    flight = open_log(log, vehicle=vehicle)
+    doc = flight.summary()
+    for w in flight.warnings:
+        warn(w)
+
+    err_console.print(
+        f"[bold]{flight.source}[/bold]  {flight.format}  {flight.duration_s:.3f} s"
+        + (f"  start {flight.start_utc.isoformat()}" if flight.start_utc else "  start time unknown"),
+        markup=True,
+    )
+    topics = Table(
+        "topic", "type", "count", "rate Hz", title=f"{len(flight.topics)} topics", title_justify="left"
+    )
+    for t in flight.topics:
+        topics.add_row(t.name, t.type, str(t.count), f"{t.rate_hz:.2f}")
+    err_console.print(topics)
+    streams = Table(
+        "stream", "from", "samples", "rate Hz", "signals", title="canonical streams", title_justify="left"
+    )
+    for s in flight.streams.values():
+        streams.add_row(
+            s.name, s.provenance.topic, str(len(s)), f"{s.rate_hz:.2f}", ", ".join(s.valid_columns())
+        )
+    err_console.print(streams)
+    if not flight.has_signal("battery", "voltage_v") and not flight.has_signal("battery", "current_a"):
+        err_console.print("no battery data in this log (it can still serve as a pose/attitude source).")
+    if json_out:
+        emit_json(doc)

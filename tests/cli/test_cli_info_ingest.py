@@ -1,0 +1,155 @@
+"""The info and ingest commands: JSON contract, stores, bad input (exit 2, no traceback)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from rotequil_logs.cli import app
+from rotequil_logs.store import Store
+
+from ..ingest.test_ulog_contract import write_known_ulog
+
+runner = CliRunner()
+
+
+@pytest.fixture
+def known(tmp_path: Path) -> Path:
+    return write_known_ulog(tmp_path / "known.ulg")
+
+
+def test_info_json_contract(known: Path) -> None:
+    res = runner.invoke(app, ["info", str(known), "--json"])
+    assert res.exit_code == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["format"] == "ulog"
+    assert doc["duration_s"] == pytest.approx(20.0)
+    names = {t["name"]: t for t in doc["topics"]}
+    assert names["battery_status[0]"]["count"] == 101
+    assert names["battery_status[0]"]["rate_hz"] == pytest.approx(5.0)
+    assert "battery[0].current_a" in doc["signals"]
+    assert "attitude.qw" in doc["signals"]
+    assert "topic" in res.stderr  # the human table goes to stderr
+
+
+def test_ingest_json_contract_and_store(known: Path, tmp_path: Path) -> None:
+    store = tmp_path / "store"
+    res = runner.invoke(
+        app,
+        ["ingest", str(known), "--vehicle", "quad1", "--store", str(store), "--json", "--tag", "pilot=anna"],
+    )
+    assert res.exit_code == 0, res.stderr
+    doc = json.loads(res.stdout)
+    (f,) = doc["flights"]
+    assert f["source"] == str(known)
+    assert f["format"] == "ulog"
+    assert f["vehicle"] == "quad1"
+    assert f["duration_s"] == pytest.approx(20.0)
+    # time-weighted: 0.5 A for 10 s, 12 A for 10 s (samples at 5 Hz, linear between them)
+    assert f["battery"]["current_mean_a"] == pytest.approx((0.5 * 10 + 12 * 10) / 20, abs=0.6)
+    assert f["battery"]["voltage_mean_v"] == pytest.approx(16.4 - 0.02 * 10, abs=1e-4)
+    rows = Store(store).flights()
+    assert len(rows) == 1
+    assert rows[0]["vehicle"] == "quad1" and json.loads(rows[0]["tags"]) == {"pilot": "anna"}
+    stored = Store(store).load_stream(rows[0]["flight_id"], "battery[0]")
+    assert len(stored) == 101 and stored.provenance.topic == "battery_status[0]"
+
+
+def test_reingest_replaces_entry(known: Path, tmp_path: Path) -> None:
+    store = tmp_path / "store"
+    for _ in range(2):
+        res = runner.invoke(app, ["ingest", str(known), "--vehicle", "quad1", "--store", str(store)])
+        assert res.exit_code == 0, res.stderr
+    assert len(Store(store).flights()) == 1
+    assert not [p for p in (store / "flights").iterdir() if p.name.startswith(".")]  # no temp dirs left
+
+
+def test_default_store_is_dot_rotequil(known: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    res = runner.invoke(app, ["ingest", str(known), "--vehicle", "q"])
+    assert res.exit_code == 0, res.stderr
+    assert (tmp_path / ".rotequil" / "catalog.duckdb").exists()
+
+
+def _bad_inputs(tmp_path: Path, known: Path) -> dict[str, Path]:
+    empty = tmp_path / "empty.ulg"
+    empty.write_bytes(b"")
+    rand = tmp_path / "random.ulg"
+    rand.write_bytes(os.urandom(4096))
+    unknown = tmp_path / "notes.xyz"
+    unknown.write_bytes(b"hello, not a log at all\n" * 20)
+    header_cut = tmp_path / "header_cut.ulg"
+    header_cut.write_bytes(known.read_bytes()[:200])
+    return {
+        "empty": empty,
+        "random": rand,
+        "unknown": unknown,
+        "header_cut": header_cut,
+        "missing": tmp_path / "nope.ulg",
+    }
+
+
+@pytest.mark.parametrize("case", ["empty", "random", "unknown", "header_cut", "missing"])
+@pytest.mark.parametrize("command", ["info", "ingest"])
+def test_bad_input_exits_2_with_one_sentence(case: str, command: str, known: Path, tmp_path: Path) -> None:
+    path = _bad_inputs(tmp_path, known)[case]
+    before = hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
+    args = [command, str(path), "--json"] + (["--store", str(tmp_path / "s")] if command == "ingest" else [])
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2
+    assert res.stdout == ""
+    assert "Traceback" not in res.stderr
+    assert str(path) in res.stderr
+    assert len(res.stderr.strip().splitlines()) <= 3
+    if before is not None:
+        assert hashlib.sha256(path.read_bytes()).hexdigest() == before
+
+
+def test_cut_ulog_reads_with_warning(known: Path, tmp_path: Path) -> None:
+    cut = tmp_path / "cut.ulg"
+    data = known.read_bytes()
+    cut.write_bytes(data[: len(data) // 2 + 7])
+    res = runner.invoke(app, ["info", str(cut), "--json"])
+    assert res.exit_code == 0
+    doc = json.loads(res.stdout)
+    assert doc["duration_s"] < 20.0
+    (w,) = [w for w in doc["warnings"] if "cut" in w]
+    assert "bytes" in w and "cut" in res.stderr
+
+
+def test_bad_tag_is_a_user_error(known: Path, tmp_path: Path) -> None:
+    res = runner.invoke(app, ["ingest", str(known), "--tag", "novalue", "--store", str(tmp_path / "s")])
+    assert res.exit_code == 2 and "key=value" in res.stderr
+
+
+def test_console_script_subprocess(known: Path, tmp_path: Path) -> None:
+    exe = Path(sys.executable).with_name("rotequil-logs")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "rotequil_logs"]
+    out = subprocess.run([*cmd, "info", str(known), "--json"], capture_output=True, text=True, check=False)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["format"] == "ulog"
+    bad = subprocess.run(
+        [*cmd, "info", str(tmp_path / "missing.ulg")], capture_output=True, text=True, check=False
+    )
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr and "no such file" in bad.stderr
+
+
+def test_help_does_not_import_heavy_modules() -> None:
+    code = (
+        "import sys\n"
+        "from rotequil_logs.cli import app\n"
+        "from typer.testing import CliRunner\n"
+        "r = CliRunner().invoke(app, ['--help'])\n"
+        "assert r.exit_code == 0, r.output\n"
+        "heavy = [m for m in ('plotly', 'pyulog', 'pymavlink', 'duckdb', 'pandas', 'scipy') if m in sys.modules]\n"
+        "print(','.join(heavy))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""

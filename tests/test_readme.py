@@ -1,0 +1,73 @@
+"""Every command in the README runs: the two set-up lines first, then the tour, in a scratch directory."""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+README = (REPO / "README.md").read_text(encoding="utf-8")
+BLOCKS = re.findall(r"```(bash|python)\n(.*?)```", README, flags=re.S)
+
+
+def _cli() -> list[str]:
+    exe = Path(sys.executable).with_name("rotequil-logs")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "rotequil_logs"]
+
+
+def test_readme_starts_with_the_two_setup_commands() -> None:
+    first, second = BLOCKS[0], BLOCKS[1]
+    for kind, body in (first, second):
+        assert kind == "bash"
+        assert len(body.strip().splitlines()) == 1, "each set-up command is one line"
+    assert "pip install ." in first[1] and "rotequil-logs " in first[1]
+    assert "pip install '.[test]'" in second[1] and "pytest" in second[1]
+    # CI runs exactly the README's test command
+    assert second[1].strip() in (REPO / ".ci" / "run").read_text(encoding="utf-8")
+
+
+def test_every_readme_command_runs(tmp_path: Path) -> None:
+    shutil.copytree(REPO / "sample_data", tmp_path / "sample_data")
+    env = {**os.environ, "COLUMNS": "120"}
+    ran = 0
+    for kind, body in BLOCKS:
+        if kind == "python":
+            code = body
+            out = subprocess.run(
+                [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, env=env
+            )
+            assert out.returncode == 0, f"README python block failed:\n{code}\n{out.stderr}"
+            ran += 1
+            continue
+        for line in body.strip().splitlines():
+            for part in (p.strip() for p in line.split("&&")):
+                argv = shlex.split(part)
+                if not argv or (argv[0] in {"python3", ".", "pip"} and "rotequil_logs" not in part):
+                    continue  # environment set-up: exercised by .ci/run itself
+                if argv[:3] == ["python", "-m", "pytest"]:
+                    continue  # that is this test suite
+                if argv[0] == "rotequil-logs":
+                    argv = _cli() + argv[1:]
+                elif argv[0] == "python":
+                    argv = [sys.executable, *argv[1:]]
+                else:
+                    pytest.fail(f"README command not covered by this test: {part}")
+                out = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, env=env)
+                assert out.returncode == 0, f"{part}\n{out.stderr}"
+                ran += 1
+    assert ran >= 4
+
+
+def test_sample_data_is_what_the_generator_writes(tmp_path: Path) -> None:
+    from rotequil_logs.sim.sample import write_sample_data
+
+    for path in write_sample_data(tmp_path):
+        committed = REPO / "sample_data" / path.name
+        assert committed.read_bytes() == path.read_bytes(), f"{committed} is stale: regenerate it"
