@@ -14,7 +14,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 README = (REPO / "README.md").read_text(encoding="utf-8")
-BLOCKS = re.findall(r"```(bash|python)\n(.*?)```", README, flags=re.S)
+BLOCKS = re.findall(r"```(bash|python|console)\n(.*?)```", README, flags=re.S)
 
 
 def _cli() -> list[str]:
@@ -46,7 +46,10 @@ def test_every_readme_command_runs(tmp_path: Path) -> None:
             assert out.returncode == 0, f"README python block failed:\n{code}\n{out.stderr}"
             ran += 1
             continue
-        for line in body.strip().splitlines():
+        lines = body.strip().splitlines()
+        if kind == "console":  # a shown session: run the "$ " lines
+            lines = [ln[2:] for ln in lines if ln.startswith("$ ")]
+        for line in lines:
             for part in (p.strip() for p in line.split("&&")):
                 argv = shlex.split(part)
                 if not argv or (argv[0] in {"python3", ".", "pip"} and "rotequil_logs" not in part):

@@ -37,27 +37,13 @@ def _root(
 
 
 def _register() -> None:
-    from . import info as info_cmd
-    from . import ingest as ingest_cmd
+    # one module per command; each imports its heavy dependencies inside the command
+    from . import info, ingest, model
 
-    app.command("info")(info_cmd.info)
-    app.command("ingest")(ingest_cmd.ingest)
-    # Commands added by later stages register here, one module each.
-    for modname, cmdname, funcname in _OPTIONAL_COMMANDS:
-        try:
-            mod = __import__(f"{__name__}.{modname}", fromlist=[funcname])
-        except ModuleNotFoundError as err:  # pragma: no cover - only while a stage is absent
-            if err.name != f"{__name__}.{modname}":
-                raise
-            continue
-        app.command(cmdname)(getattr(mod, funcname))
+    app.command("info")(info.info)
+    app.command("ingest")(ingest.ingest)
+    app.command("model")(model.model)
 
-
-# (module, command name, function) for the stage commands
-_OPTIONAL_COMMANDS: tuple[tuple[str, str, str], ...] = (
-    ("calibrate", "calibrate", "calibrate"),
-    ("model", "model", "model"),
-)
 
 _register()
 

@@ -1,0 +1,273 @@
+"""The two figures of the paper's power analysis, as plotly figures and one self-contained HTML page.
+
+plotly is imported inside the functions so importing this module (and ``rotequil-logs --help``)
+stays light. The page embeds plotly.js (no CDN): it opens offline.
+"""
+
+from __future__ import annotations
+
+import html
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import StoreError
+from ._domain import check_beta_deg
+from .equilibrium import equilibrium, omega_star_rad_s
+from .params import SystemParams
+from .power import InducedModel, power_analysis, vehicle_power_w
+
+__all__ = [
+    "power_analysis_html",
+    "power_vs_beta_figure",
+    "power_vs_omega_figure",
+    "write_html_atomic",
+    "write_power_analysis_html",
+]
+
+#: At most this many curves in the power-vs-ω_C figure (evenly picked from the tether angles given).
+MAX_OMEGA_CURVES = 8
+
+
+def _model_label(induced: InducedModel, drag_coeff_kg_m: float) -> str:
+    if induced == "actuator_disk" and drag_coeff_kg_m == 0.0:
+        return "actuator-disk model (the paper's)"
+    parts = [
+        "Glauert forward-flight induced power" if induced == "glauert" else "actuator-disk induced power"
+    ]
+    if drag_coeff_kg_m > 0.0:
+        parts.append(f"drag k = {drag_coeff_kg_m:g} kg/m")
+    return "beyond the paper: " + ", ".join(parts)
+
+
+def power_vs_beta_figure(
+    *,
+    params: SystemParams | None = None,
+    induced: InducedModel = "actuator_disk",
+    drag_coeff_kg_m: float = 0.0,
+    highlight_beta_deg: Sequence[float] = (),
+    beta_max_deg: float = 80.0,
+) -> Any:
+    """Power of one vehicle versus tether angle, static and rotating at ω* (the paper's Fig. power-beta).
+
+    Parameters
+    ----------
+    params : SystemParams, optional
+        The system; default the paper's vehicle.
+    induced : {"actuator_disk", "glauert"}, optional
+        Induced-power model; default the paper's.
+    drag_coeff_kg_m : float, optional
+        Parasitic-drag coefficient (kg/m); default 0.
+    highlight_beta_deg : sequence of float, optional
+        Tether angles to mark on both curves.
+    beta_max_deg : float, optional
+        Right end of the β axis (deg), < 90 (static power diverges at 90).
+
+    Returns
+    -------
+    plotly.graph_objects.Figure
+    """
+    import plotly.graph_objects as go
+
+    p = SystemParams() if params is None else params
+    beta = np.linspace(0.0, float(check_beta_deg(beta_max_deg)), 161)
+    pa = power_analysis(beta, params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m)
+    fig = go.Figure()
+    fig.add_trace(go.Scatter(x=beta, y=pa.power_static_w, mode="lines", name="static (ω_C = 0)"))
+    fig.add_trace(go.Scatter(x=beta, y=pa.power_rotating_w, mode="lines", name="rotating (ω_C = ω*)"))
+    if len(highlight_beta_deg):
+        marks = power_analysis(
+            list(highlight_beta_deg), params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=marks.beta_deg,
+                y=marks.power_static_w,
+                mode="markers",
+                name="static, requested β",
+                customdata=marks.saving_pct,
+                hovertemplate="β %{x:.1f}°: %{y:.1f} W (saving %{customdata:.1f} %)<extra></extra>",
+            )
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=marks.beta_deg, y=marks.power_rotating_w, mode="markers", name="rotating, requested β"
+            )
+        )
+    fig.update_layout(
+        title=f"Power per vehicle vs tether angle — {_model_label(pa.induced, pa.drag_coeff_kg_m)}",
+        xaxis_title="tether angle β (deg)",
+        yaxis_title="power per vehicle (W)",
+        template="plotly_white",
+    )
+    return fig
+
+
+def power_vs_omega_figure(
+    beta_deg: Sequence[float],
+    *,
+    params: SystemParams | None = None,
+    induced: InducedModel = "actuator_disk",
+    drag_coeff_kg_m: float = 0.0,
+    omega_max_factor: float = 1.75,
+) -> Any:
+    """Power of one vehicle versus formation rate ω_C for several β, minimum at ω* marked (Fig. power-omega).
+
+    Parameters
+    ----------
+    beta_deg : sequence of float
+        Tether angles (deg); at most :data:`MAX_OMEGA_CURVES` evenly picked curves are drawn.
+    params : SystemParams, optional
+        The system; default the paper's vehicle.
+    induced : {"actuator_disk", "glauert"}, optional
+        Induced-power model; default the paper's.
+    drag_coeff_kg_m : float, optional
+        Parasitic-drag coefficient (kg/m); default 0.
+    omega_max_factor : float, optional
+        The ω_C axis runs to this multiple of the largest ω*.
+
+    Returns
+    -------
+    plotly.graph_objects.Figure
+    """
+    import plotly.graph_objects as go
+
+    p = SystemParams() if params is None else params
+    betas = sorted(set(np.ravel(check_beta_deg(list(beta_deg))).tolist()))
+    if len(betas) > MAX_OMEGA_CURVES:
+        picks = np.linspace(0, len(betas) - 1, MAX_OMEGA_CURVES).round().astype(int)
+        betas = [betas[i] for i in picks]
+    kw = {
+        "quad_mass_kg": p.quad_mass_kg,
+        "payload_mass_kg": p.payload_mass_kg,
+        "tether_length_m": p.tether_length_m,
+        "g_m_s2": p.g_m_s2,
+    }
+    w_star = omega_star_rad_s(np.array(betas, dtype=np.float64), **kw)
+    omega = np.linspace(0.0, omega_max_factor * float(np.max(w_star)) if betas else 1.0, 401)
+    fig = go.Figure()
+    for beta in betas:
+        eq = equilibrium(beta, omega, params=p)
+        power = vehicle_power_w(
+            eq.thrust_n, eq.tangential_speed_m_s, params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m
+        )
+        fig.add_trace(go.Scatter(x=omega, y=power, mode="lines", name=f"β = {beta:g}°"))
+    if betas:
+        eq_star = equilibrium(np.array(betas), w_star, params=p)
+        p_star = vehicle_power_w(
+            eq_star.thrust_n,
+            eq_star.tangential_speed_m_s,
+            params=p,
+            induced=induced,
+            drag_coeff_kg_m=drag_coeff_kg_m,
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=w_star,
+                y=p_star,
+                mode="markers",
+                marker={"symbol": "x", "size": 10, "color": "black"},
+                name="ω* (thrust vertical)",
+                hovertemplate="ω* %{x:.3f} rad/s: %{y:.1f} W<extra></extra>",
+            )
+        )
+    fig.update_layout(
+        title=f"Power per vehicle vs formation rate — {_model_label(induced, drag_coeff_kg_m)}",
+        xaxis_title="formation rate ω_C (rad/s)",
+        yaxis_title="power per vehicle (W)",
+        template="plotly_white",
+    )
+    return fig
+
+
+def power_analysis_html(
+    beta_deg: Sequence[float],
+    *,
+    params: SystemParams | None = None,
+    induced: InducedModel = "actuator_disk",
+    drag_coeff_kg_m: float = 0.0,
+) -> str:
+    """One self-contained HTML page (plotly.js embedded) with both power-analysis figures.
+
+    Parameters
+    ----------
+    beta_deg : sequence of float
+        Tether angles to mark in the first figure and draw in the second.
+    params, induced, drag_coeff_kg_m
+        As in :func:`power_vs_beta_figure`.
+
+    Returns
+    -------
+    str
+        The HTML document.
+    """
+    p = SystemParams() if params is None else params
+    fig_beta = power_vs_beta_figure(
+        params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m, highlight_beta_deg=beta_deg
+    )
+    fig_omega = power_vs_omega_figure(beta_deg, params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m)
+    div_beta = fig_beta.to_html(full_html=False, include_plotlyjs=True)
+    div_omega = fig_omega.to_html(full_html=False, include_plotlyjs=False)
+    system = ", ".join(f"{k} = {v:g}" for k, v in p.to_dict().items())
+    return (
+        "<!DOCTYPE html>\n<html lang='en'>\n<head>\n<meta charset='utf-8'>\n"
+        "<title>rotequil-logs model: power analysis</title>\n</head>\n<body>\n"
+        "<h1>Power analysis: static vs rotating equilibrium</h1>\n"
+        f"<p>System: {html.escape(system)}.</p>\n"
+        f"<p>Model: {html.escape(_model_label(induced, drag_coeff_kg_m))}.</p>\n"
+        f"{div_beta}\n{div_omega}\n</body>\n</html>\n"
+    )
+
+
+def write_html_atomic(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` to ``path`` atomically: a temporary file in the same directory, then ``os.replace``.
+
+    Raises
+    ------
+    StoreError
+        If the directory does not exist or the file cannot be written.
+    """
+    target = Path(path)
+    directory = target.parent if str(target.parent) else Path(".")
+    if not directory.is_dir():
+        raise StoreError(
+            f"cannot write {target}: directory {directory} does not exist; create it or choose another path"
+        )
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600; a report is meant to be shared
+        os.replace(tmp, target)
+    except OSError as err:
+        Path(tmp).unlink(missing_ok=True)
+        raise StoreError(f"cannot write {target}: {err.strerror or err}") from err
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return target
+
+
+def write_power_analysis_html(
+    path: str | os.PathLike[str],
+    beta_deg: Sequence[float],
+    *,
+    params: SystemParams | None = None,
+    induced: InducedModel = "actuator_disk",
+    drag_coeff_kg_m: float = 0.0,
+) -> Path:
+    """Write :func:`power_analysis_html` to ``path`` atomically; return the path.
+
+    Raises
+    ------
+    StoreError
+        If the file cannot be written.
+    """
+    page = power_analysis_html(beta_deg, params=params, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m)
+    return write_html_atomic(path, page)
