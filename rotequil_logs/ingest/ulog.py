@@ -14,6 +14,7 @@ import contextlib
 import io
 import struct
 from collections.abc import Collection
+from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any, ClassVar
@@ -25,7 +26,7 @@ from ..streams import FlightLog, LogMessage, TopicInfo
 from .base import file_sha256
 from .mapping import TopicTable, apply_mapping, load_mapping
 
-__all__ = ["ULogReader", "scan_framing"]
+__all__ = ["Framing", "ULogReader", "scan_framing"]
 
 MAGIC = b"ULog\x01\x12\x35"
 _HEADER_LEN = 16
@@ -45,29 +46,47 @@ _LEVELS = {
 _UNSET_TIMESTAMP = 0
 
 
-def scan_framing(path: Path) -> tuple[int, int, int | None]:
-    """Walk the ULog message framing (sizes and types only).
+@dataclass(frozen=True, slots=True)
+class Framing:
+    """What a walk over the ULog message framing found.
 
-    Returns
-    -------
-    (parsed_bytes, file_bytes, bad_offset)
-        Bytes covered by complete, well-formed messages from the start;
-        the file size; the offset where the framing broke (an unknown message
-        type or a message running past the end), or None if it never did.
+    Attributes
+    ----------
+    parsed_bytes : int
+        Bytes covered by complete, well-formed messages from the start.
+    file_bytes : int
+        File size.
+    bad_offset : int or None
+        Where the framing broke, or None if the whole file frames cleanly.
+    cut : bool
+        True when the break is a message running past the end of the file
+        (the log was cut), False when it is damage inside the file.
     """
+
+    parsed_bytes: int
+    file_bytes: int
+    bad_offset: int | None
+    cut: bool
+
+
+def scan_framing(path: Path) -> Framing:
+    """Walk the ULog message framing (sizes and types only), without decoding messages."""
     data = path.read_bytes()
     n = len(data)
     pos = _HEADER_LEN
+    largest = 0
     unpack = struct.Struct("<HB").unpack_from
     while pos + 3 <= n:
         size, mtype = unpack(data, pos)
-        if mtype not in _KNOWN_TYPES:
-            return pos, n, pos
         end = pos + 3 + size
+        if mtype not in _KNOWN_TYPES:
+            return Framing(pos, n, pos, cut=False)
         if end > n:
-            return pos, n, pos
+            # a cut leaves less than one message; garbage claims a size bigger than any seen
+            return Framing(pos, n, pos, cut=size <= max(largest, 512))
+        largest = max(largest, size)
         pos = end
-    return pos, n, (pos if pos != n else None)
+    return Framing(pos, n, None if pos == n else pos, cut=pos != n)
 
 
 class ULogReader:
@@ -115,20 +134,26 @@ class ULogReader:
                 f"{path}: pyulog cannot parse this ULog ({err}); the file is damaged before its data section."
             ) from err
 
-        parsed, size, bad = scan_framing(path)
+        framing = scan_framing(path)
+        size, bad = framing.file_bytes, framing.bad_offset
         if bad is not None and not ulog.has_data_appended:
-            lost = size - parsed
-            if ulog.file_corruption:
-                warnings.append(
-                    f"{path.name}: the log is corrupt from byte {bad:,} of {size:,}; pyulog resynchronised "
-                    f"and read what it could, but up to {lost:,} bytes ({100.0 * lost / size:.1f} %) after it "
-                    "may be lost."
-                )
-            else:
+            lost = size - framing.parsed_bytes
+            if framing.cut:
+                last_us = max((int(d.data["timestamp"].max()) for d in ulog.data_list), default=0)
                 warnings.append(
                     f"{path.name}: the log is cut: it ends inside a message at byte {bad:,}, so the last "
                     f"{lost:,} bytes of {size:,} were not read; data stops at "
-                    f"{(int(ulog.last_timestamp) - int(ulog.start_timestamp)) / 1e6:.3f} s."
+                    f"{max(0, last_us - int(ulog.start_timestamp)) / 1e6:.3f} s."
+                )
+            else:
+                warnings.append(
+                    f"{path.name}: the log is damaged at byte {bad:,} of {size:,}: "
+                    + (
+                        "pyulog resynchronised and read on, "
+                        if ulog.file_corruption
+                        else "data after it could not be read, "
+                    )
+                    + f"up to {lost:,} bytes ({100.0 * lost / size:.1f} %) are lost."
                 )
         elif ulog.file_corruption:
             warnings.append(
@@ -152,7 +177,8 @@ class ULogReader:
         t0 = int(ulog.start_timestamp)
         tables: list[TopicTable] = []
         topics: list[TopicInfo] = []
-        n_unset = 0
+        n_dropped = 0
+        last_us = t0
         for d in ulog.data_list:
             ts = np.asarray(d.data["timestamp"], dtype=np.int64)
             n = int(ts.size)
@@ -162,13 +188,23 @@ class ULogReader:
                     name=f"{d.name}[{d.multi_id}]", count=n, rate_hz=(n - 1) / span if span > 0 else 0.0
                 )
             )
-            keep = ts != _UNSET_TIMESTAMP
-            n_unset += int((~keep).sum())
+            unset = ts == _UNSET_TIMESTAMP  # published before the clock ran: not a time, left out
+            ordered = _monotonic(ts[~unset])
+            keep = ~unset
+            keep[np.flatnonzero(~unset)[~ordered]] = False
+            n_dropped += int((~ordered).sum())
             fields: dict[str, Any] = {k: v[keep] for k, v in d.data.items() if k != "timestamp"}
+            if keep.any():
+                last_us = max(last_us, int(ts[keep].max()))
             tables.append(
                 TopicTable(name=d.name, instance=int(d.multi_id), t_s=(ts[keep] - t0) / 1e6, fields=fields)
             )
         topics.sort(key=lambda t: t.name)
+        if n_dropped:
+            warnings.append(
+                f"{path.name}: {n_dropped} samples with out-of-order timestamps (damaged messages) were "
+                "left out of the canonical streams."
+            )
 
         sha = file_sha256(path)
         canon = apply_mapping(
@@ -221,7 +257,7 @@ class ULogReader:
             source=path,
             format=self.name,
             sha256=sha,
-            duration_s=(int(ulog.last_timestamp) - t0) / 1e6,
+            duration_s=(last_us - t0) / 1e6,
             start_utc=_start_utc(tables),
             topics=tuple(topics),
             streams=canon,
@@ -231,6 +267,24 @@ class ULogReader:
             warnings=tuple(warnings),
             metadata=metadata,
         )
+
+
+def _monotonic(ts: np.ndarray) -> np.ndarray:
+    """Samples that keep a topic's timestamps non-decreasing (drops spikes from corrupt messages).
+
+    A sample is kept when it is not later than every sample after it; the last
+    sample is kept unless it jumps past its predecessor by more than a minute.
+    """
+    n = ts.size
+    if n < 2:
+        return np.ones(n, dtype=bool)
+    suffix_min = np.minimum.accumulate(ts[::-1])[::-1]
+    keep = np.ones(n, dtype=bool)
+    keep[:-1] = ts[:-1] <= suffix_min[1:]
+    prev = ts[:-1][keep[:-1]]
+    if prev.size and ts[-1] - prev.max() > 60_000_000:
+        keep[-1] = False
+    return keep
 
 
 def _start_utc(tables: list[TopicTable]) -> datetime | None:

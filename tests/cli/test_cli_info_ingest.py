@@ -153,3 +153,18 @@ def test_help_does_not_import_heavy_modules() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_damaged_ulog_reads_up_to_the_damage_with_warning(known: Path, tmp_path: Path) -> None:
+    data = bytearray(known.read_bytes())
+    mid = len(data) // 2
+    data[mid : mid + 300] = bytes((i * 37 + 11) % 256 for i in range(300))
+    bad = tmp_path / "damaged.ulg"
+    bad.write_bytes(bytes(data))
+    res = runner.invoke(app, ["info", str(bad), "--json"])
+    assert res.exit_code == 0, res.stderr
+    doc = json.loads(res.stdout)
+    (w,) = [w for w in doc["warnings"] if "damaged at byte" in w]
+    assert "lost" in w
+    assert 0 < doc["duration_s"] < 20.0
+    assert doc["streams"]["battery[0]"]["samples"] < 101
