@@ -22,6 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "euler_zyx_to_quat",
     "ned_frd_to_enu_flu",
     "ned_to_enu",
     "quat_multiply",
@@ -106,3 +107,44 @@ def yaw_deg(q: npt.ArrayLike) -> npt.NDArray[np.float64]:
     q = np.asarray(q, dtype=np.float64)
     w, x, y, z = np.moveaxis(q, -1, 0)
     return np.asarray(np.degrees(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))), dtype=np.float64)
+
+
+def euler_zyx_to_quat(
+    roll: npt.ArrayLike, pitch: npt.ArrayLike, yaw: npt.ArrayLike
+) -> npt.NDArray[np.float64]:
+    """Quaternions from aerospace Euler angles (yaw about z, then pitch about y, then roll about x).
+
+    The angles are the ones MAVLink ``ATTITUDE`` and ArduPilot ``ATT`` log:
+    body FRD relative to world NED, so the result rotates FRD body vectors into
+    NED (feed it to :func:`ned_frd_to_enu_flu` for the canonical frame).
+
+    Parameters
+    ----------
+    roll, pitch, yaw : array_like
+        Angles in radians, broadcast against each other.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Scalar-first unit quaternions ``q = q_z(yaw) ⊗ q_y(pitch) ⊗ q_x(roll)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> q = euler_zyx_to_quat(0.0, 0.0, np.pi / 2)  # facing east in NED
+    >>> np.round(rotate(q, np.array([1.0, 0.0, 0.0])), 12) + 0.0
+    array([0., 1., 0.])
+    """
+    r = np.asarray(roll, dtype=np.float64) / 2
+    p = np.asarray(pitch, dtype=np.float64) / 2
+    y = np.asarray(yaw, dtype=np.float64) / 2
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.stack(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ],
+        axis=-1,
+    )

@@ -89,6 +89,23 @@ CANONICAL_COLUMNS: Mapping[str, Mapping[str, str]] = {
     "armed": {"armed": "1 while armed, 0 otherwise"},
     "landed": {"landed": "1 while the autopilot says landed, 0 otherwise"},
     "flight_mode": {"mode_id": "autopilot flight-mode number (names in Stream.labels)"},
+    "pose": {
+        "x_m": "east, m (world ENU; one stream per tracked body, pose[<body>])",
+        "y_m": "north, m",
+        "z_m": "up, m",
+        "qw": "quaternion scalar part (FLU body to ENU world)",
+        "qx": "quaternion x",
+        "qy": "quaternion y",
+        "qz": "quaternion z",
+    },
+    "imu": {
+        "gyro_x_rad_s": "angular velocity about body x (FLU), rad/s",
+        "gyro_y_rad_s": "angular velocity about body y (FLU), rad/s",
+        "gyro_z_rad_s": "angular velocity about body z (FLU), rad/s",
+        "accel_x_m_s2": "specific force along body x (FLU), m/s^2",
+        "accel_y_m_s2": "specific force along body y (FLU), m/s^2",
+        "accel_z_m_s2": "specific force along body z (FLU, +9.81 when level and still), m/s^2",
+    },
     "thrust_setpoint": {
         "thrust_x_norm": "commanded thrust along body x (FLU), fraction of maximum",
         "thrust_y_norm": "commanded thrust along body y (FLU), fraction of maximum",

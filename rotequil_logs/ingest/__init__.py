@@ -22,6 +22,11 @@ __all__ = ["READERS", "Reader", "file_sha256", "get_reader", "guess_format", "op
 #: Format name -> "module:Class" of its adapter, in sniffing order.
 READERS: dict[str, str] = {
     "ulog": "rotequil_logs.ingest.ulog:ULogReader",
+    "dataflash": "rotequil_logs.ingest.dataflash:DataFlashReader",
+    "tlog": "rotequil_logs.ingest.tlog:TlogReader",
+    "mcap": "rotequil_logs.ingest.mcap:McapReader",
+    "ros1": "rotequil_logs.ingest.rosbag:Ros1BagReader",
+    "ros2": "rotequil_logs.ingest.rosbag:Ros2BagReader",
 }
 
 

@@ -48,7 +48,7 @@ from ..errors import ConfigError
 from ..frames import ned_frd_to_enu_flu
 from ..streams import FloatArray, Provenance, Stream
 
-__all__ = ["TopicTable", "apply_mapping", "load_mapping"]
+__all__ = ["TopicTable", "apply_mapping", "load_mapping", "matching_kinds"]
 
 #: Kinds with one stream per source instance unless the mapping says otherwise.
 MULTI_INSTANCE_KINDS = frozenset({"battery", "esc", "pose"})
@@ -237,6 +237,30 @@ def load_mapping(name_or_path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"mapping {name_or_path}: cannot be loaded ({err}).") from err
     _rules(doc, str(name_or_path))  # validate early
     return doc
+
+
+def matching_kinds(mapping: Mapping[str, Any], name: str, type: str = "") -> set[str]:
+    """Stream kinds whose rules match a topic of this name and message type.
+
+    Lets an adapter decide which topics to decode before reading their data
+    (a rule matches on ``topic``, ``topic_pattern`` and ``type``, never on fields).
+
+    Parameters
+    ----------
+    mapping : Mapping
+        A loaded mapping (:func:`load_mapping`).
+    name : str
+        Topic name without instance.
+    type : str
+        Message type as the adapter writes it into :attr:`TopicTable.type`.
+
+    Returns
+    -------
+    set of str
+        Canonical kinds some rule would build from such a topic (empty if none).
+    """
+    probe = TopicTable(name=name, instance=0, t_s=np.empty(0), fields={}, type=type)
+    return {r.kind for r in _rules(mapping, "mapping") if r.matches(probe)}
 
 
 def _stream_from(

@@ -1,0 +1,605 @@
+"""ArduPilot DataFlash ``.bin`` adapter (reference reader: pymavlink ``DFReader``).
+
+pymavlink parses the records; this module reads the whole file once, keeps
+each message type's raw field values, turns them into one
+:class:`~rotequil_logs.ingest.mapping.TopicTable` per type and instance
+(``BAT`` ``Inst``, ``ESC`` ``Instance``, or the legacy numbered names
+``BAT2``/``ESC3``) and lets ``mappings/dataflash.toml`` say which become
+canonical streams.
+
+What the adapter decides, and where it says so:
+
+* **Time** is boot time: ``TimeUS``, or ``TimeMS`` × 1000 in legacy logs,
+  except legacy ``GPS*`` records whose ``TimeMS`` is GPS time of week (their
+  ``T`` field is boot time). Records without a time field (``PARM``, legacy
+  ``EV``) take the time of the record before them. ``t_s`` counts from the
+  earliest boot time; ``duration_s`` is latest − earliest, over the records
+  that carry a time of their own. GPS week time never enters ``t_s``; it only
+  gives :attr:`FlightLog.start_utc` (GPS − UTC leap seconds from a table).
+* **Legacy centi-units**: integer-coded ``CURR.Volt``/``CURR.Curr``
+  (ArduCopter 3.3) are divided by 100; the stream's provenance says so.
+* **Damage**: pymavlink stops silently at a record cut by the end of the
+  file and skips garbage between records; both are measured here (bytes
+  consumed by records vs. file size) and reported as warnings.
+* pymavlink prints to stdout/stderr; that output is captured so stdout stays
+  clean for ``--json``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import math
+import re
+from collections.abc import Collection, Iterable, Mapping, Sequence
+from datetime import UTC, datetime, timedelta
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..errors import ConfigError, CorruptLogError
+from ..frames import euler_zyx_to_quat
+from ..streams import FlightLog, LogMessage, Stream, TopicInfo
+from .base import file_sha256
+from .mapping import TopicTable, apply_mapping, load_mapping
+
+__all__ = ["DataFlashReader", "derive_tables", "empty_battery_warnings", "gps_to_utc"]
+
+MAGIC = b"\xa3\x95\x80"  # record header + type 128 (FMT): every DataFlash log starts with FMT
+_STRING_CHARS = frozenset("nNZ")
+_INTEGER_CHARS = frozenset("bBhHiIqQM")
+_GPS_EPOCH = datetime(1980, 1, 6, tzinfo=UTC)
+#: (first UTC day it applies, GPS - UTC in seconds), IERS Bulletin C; newest last.
+_LEAP_SECONDS = (
+    (datetime(1999, 1, 1, tzinfo=UTC), 13),
+    (datetime(2006, 1, 1, tzinfo=UTC), 14),
+    (datetime(2009, 1, 1, tzinfo=UTC), 15),
+    (datetime(2012, 7, 1, tzinfo=UTC), 16),
+    (datetime(2015, 7, 1, tzinfo=UTC), 17),
+    (datetime(2017, 1, 1, tzinfo=UTC), 18),
+)
+# MAV_TYPE numbers for pymavlink's mode tables, by the firmware name a log's MSG records carry
+_VEHICLE_TYPES = (
+    ("copter", ("ArduCopter", "APM:Copter", "Copter"), 2),
+    ("helicopter", ("Heli",), 4),
+    ("plane", ("ArduPlane", "APM:Plane", "Plane"), 1),
+    ("rover", ("ArduRover", "APM:Rover", "Rover"), 10),
+    ("sub", ("ArduSub",), 12),
+    ("blimp", ("Blimp",), 7),
+)
+# pymavlink's own reports of records it could not decode (framing damage is measured separately)
+_PYMAVLINK_ERROR = re.compile(r"Failed to parse|bad msg|Unsupported format|Failed to transform")
+_FIRMWARE_RE = re.compile(r"^(APM:\w+|Ardu\w+|Blimp)\s+V\d")
+
+
+def gps_to_utc(week: float, ms_of_week: float) -> datetime:
+    """UTC time of a GPS week number and milliseconds of week, with the leap seconds of that date.
+
+    Examples
+    --------
+    >>> gps_to_utc(2000, 0.0).isoformat()
+    '2018-05-05T23:59:42+00:00'
+    """
+    gps = _GPS_EPOCH + timedelta(weeks=float(week), milliseconds=float(ms_of_week))
+    leap = 0
+    for start, offset in _LEAP_SECONDS:
+        if gps - timedelta(seconds=offset) >= start:
+            leap = offset
+    return gps - timedelta(seconds=leap)
+
+
+@dataclasses.dataclass
+class _TypeData:
+    """Raw records of one message type while the file is read."""
+
+    name: str
+    fmt: Any  # pymavlink DFFormat
+    time_col: int | None  # column holding this type's boot time
+    time_scale: int  # to microseconds
+    rows: list[list[Any]] = dataclasses.field(default_factory=list)
+    t_us: list[float] = dataclasses.field(default_factory=list)  # own or inherited, NaN before any
+    own_time: list[bool] = dataclasses.field(default_factory=list)
+
+
+def _time_rule(name: str, columns: Sequence[str]) -> tuple[int | None, int]:
+    if "TimeUS" in columns:
+        return columns.index("TimeUS"), 1
+    if name.startswith("GPS") and "TimeMS" in columns:
+        # legacy GPS: TimeMS is GPS milliseconds of week; T is boot milliseconds
+        return (columns.index("T"), 1000) if "T" in columns else (None, 1)
+    if "TimeMS" in columns:
+        return columns.index("TimeMS"), 1000
+    return None, 1
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, bytes):
+        value = value.split(b"\0", 1)[0].decode("utf-8", errors="replace")
+    return str(value).split("\0", 1)[0].strip()
+
+
+class DataFlashReader:
+    """ArduPilot DataFlash (``.bin``) logs, read with pymavlink's DFReader."""
+
+    name: ClassVar[str] = "dataflash"
+    suffixes: ClassVar[tuple[str, ...]] = (".bin",)
+    description: ClassVar[str] = "ArduPilot DataFlash log"
+
+    def sniff(self, path: Path, head: bytes) -> bool:
+        """True when the file starts with a DataFlash FMT record (``A3 95 80``)."""
+        return head.startswith(MAGIC)
+
+    def read(
+        self,
+        path: Path,
+        *,
+        streams: Collection[str] | None = None,
+        vehicle: str | None = None,
+    ) -> FlightLog:
+        """Read a DataFlash log into canonical streams (see :class:`~rotequil_logs.ingest.base.Reader`).
+
+        ``vehicle`` is ignored: a DataFlash log is one vehicle's onboard log.
+
+        Raises
+        ------
+        CorruptLogError
+            The file is not a DataFlash log, or holds no records pymavlink can parse.
+        """
+        from pymavlink import DFReader
+
+        size = path.stat().st_size
+        with path.open("rb") as fh:
+            head = fh.read(len(MAGIC))
+        if head != MAGIC:
+            raise CorruptLogError(
+                f"{path}: not an ArduPilot DataFlash log (it starts with {head.hex(' ')}, a DataFlash .bin "
+                f"starts with an FMT record, a3 95 80); check that this is the .bin from the flight "
+                "controller's SD card (a .tlog is a telemetry log, a .log a text log)."
+            )
+
+        captured = io.StringIO()
+        try:
+            with contextlib.redirect_stdout(captured), contextlib.redirect_stderr(captured):
+                reader = DFReader.DFReader_binary(str(path), zero_time_base=True)
+                try:
+                    types, consumed, skipped, n_records = _read_all(reader)
+                finally:
+                    reader.close()
+        except Exception as err:  # pymavlink raises bare Exception for bad FMT records
+            raise CorruptLogError(
+                f"{path}: pymavlink cannot parse this DataFlash log ({type(err).__name__}: {err}); "
+                "the file is damaged in its format (FMT) records."
+            ) from err
+        if n_records == 0 or not any(t.name != "FMT" for t in types.values()):
+            raise CorruptLogError(
+                f"{path}: the DataFlash log holds no data records ({n_records} FMT records only); "
+                "the logger stopped before it wrote anything, or the file is cut in its header."
+            )
+
+        warnings: list[str] = []
+        lost = size - consumed
+        if lost > 0:
+            warnings.append(
+                f"{path.name}: the log ends inside a record: the last {lost:,} bytes (after byte "
+                f"{consumed:,} of {size:,}) could not be read; the file was cut while being written or "
+                "copied, and everything before the cut is used."
+            )
+        if skipped > 0:
+            warnings.append(
+                f"{path.name}: {skipped:,} bytes between records were not valid DataFlash records "
+                "and were skipped (corruption inside the file)."
+            )
+        noted = sorted({ln.strip() for ln in captured.getvalue().splitlines() if _PYMAVLINK_ERROR.search(ln)})
+        warnings.extend(f"{path.name}: pymavlink: {ln}" for ln in noted[:5])
+        if len(noted) > 5:
+            warnings.append(
+                f"{path.name}: pymavlink reported {len(noted) - 5} more parse problems like these."
+            )
+
+        mapping = load_mapping(self.name)
+        cfg: Mapping[str, Any] = mapping.get("dataflash", {})
+        own = [
+            np.asarray(t.t_us, dtype=np.float64)[np.asarray(t.own_time, dtype=bool)] for t in types.values()
+        ]
+        timed = [a for a in own if a.size]
+        if not timed:
+            raise CorruptLogError(
+                f"{path}: no DataFlash record carries a boot time (TimeUS or TimeMS); "
+                "this log cannot be put on a timeline."
+            )
+        t0_us = min(float(a.min()) for a in timed)
+        t1_us = max(float(a.max()) for a in timed)
+
+        topics: list[TopicInfo] = []
+        for td, ts in zip(types.values(), own, strict=True):
+            span = (float(ts.max()) - float(ts.min())) / 1e6 if ts.size > 1 else 0.0
+            rate = (ts.size - 1) / span if span > 0 else 0.0
+            topics.append(TopicInfo(name=td.name, count=len(td.rows), rate_hz=rate, type=td.name))
+        topics.sort(key=lambda t: t.name)
+
+        tables, scaled = _tables(types.values(), t0_us, cfg)
+        tables = derive_tables(tables, mapping.get("derive", []))
+        sha = file_sha256(path)
+        canon = apply_mapping(
+            mapping, tables, source=str(path), sha256=sha, kinds=None if streams is None else set(streams)
+        )
+        canon = _annotate_scaling(canon, scaled)
+
+        texts = _messages(types, t0_us)
+        vehicle_type, mav_type = _vehicle_type([m.text for m in texts])
+        if "flight_mode" in canon:
+            canon["flight_mode"] = dataclasses.replace(
+                canon["flight_mode"], labels={"mode_id": _mode_names(mav_type)}
+            )
+        warnings.extend(empty_battery_warnings(path, canon))
+
+        params, changes = _parameters(types, t0_us)
+        metadata: dict[str, str] = {"autopilot": "ArduPilot", "vehicle_type": vehicle_type}
+        firmware = next((m.text for m in texts if _FIRMWARE_RE.match(m.text)), None)
+        if firmware:
+            metadata["software"] = firmware
+        metadata["time_base"] = (
+            "TimeUS (microseconds since boot)"
+            if any(td.fmt.columns and "TimeUS" in td.fmt.columns for td in types.values())
+            else "TimeMS (legacy, milliseconds since boot)"
+        )
+        if scaled:
+            metadata["battery_scaling"] = "; ".join(
+                f"{k}: raw integer x {v:g} (legacy centi-units)" for k, v in sorted(scaled.items())
+            )
+
+        return FlightLog(
+            source=path,
+            format=self.name,
+            sha256=sha,
+            duration_s=(t1_us - t0_us) / 1e6,
+            start_utc=_start_utc(tables),
+            topics=tuple(topics),
+            streams=canon,
+            parameters=params,
+            parameter_changes=changes,
+            messages=tuple(texts),
+            warnings=tuple(warnings),
+            metadata=metadata,
+        )
+
+
+def _read_all(reader: Any) -> tuple[dict[str, _TypeData], int, int, int]:
+    """Every record of the file, in file order, grouped by message type.
+
+    Returns
+    -------
+    (types, consumed, skipped, n_records)
+        Per-type raw rows; the offset just after the last complete record;
+        bytes skipped between records; number of records.
+    """
+    types: dict[str, _TypeData] = {}
+    by_fmt: dict[int, _TypeData] = {}
+    last_t = math.nan
+    consumed = 0
+    skipped = 0
+    n = 0
+    recv = reader.recv_msg
+    while True:
+        m = recv()
+        if m is None:
+            break
+        fmt = m.fmt
+        end = int(reader.offset)
+        start = end - int(fmt.len)
+        if start > consumed:
+            skipped += start - consumed
+        consumed = end
+        n += 1
+        td = by_fmt.get(id(fmt))
+        if td is None:
+            td = types.get(fmt.name)
+            if td is None:
+                col, scale = _time_rule(fmt.name, list(fmt.columns))
+                td = _TypeData(name=fmt.name, fmt=fmt, time_col=col, time_scale=scale)
+                types[fmt.name] = td
+            by_fmt[id(fmt)] = td
+        elements = m._elements
+        if td.time_col is not None and len(elements) == len(td.fmt.columns):
+            last_t = float(elements[td.time_col]) * td.time_scale
+            td.own_time.append(True)
+        else:
+            td.own_time.append(False)
+        td.rows.append(elements)
+        td.t_us.append(last_t)
+    return types, consumed, skipped, n
+
+
+def _instance_column(td: _TypeData, cfg: Mapping[str, Any]) -> int | None:
+    cols = list(td.fmt.columns)
+    if td.fmt.instance_field is not None and td.fmt.instance_field in cols:
+        return cols.index(td.fmt.instance_field)
+    for c in cfg.get("instance_fields", {}).get(td.name, ()):
+        if c in cols:
+            return cols.index(c)
+    return None
+
+
+def _tables(
+    types: Iterable[_TypeData], t0_us: float, cfg: Mapping[str, Any]
+) -> tuple[list[TopicTable], dict[str, float]]:
+    """Numeric columns of every type, one table per instance; and the legacy scalings applied."""
+    legacy: Mapping[str, float] = cfg.get("legacy_integer_scale", {})
+    numbered = tuple(cfg.get("numbered_instances", ()))
+    scaled: dict[str, float] = {}
+    tables: list[TopicTable] = []
+    for td in types:
+        ncols = len(td.fmt.columns)
+        rows = [r for r in td.rows if len(r) == ncols]
+        if not rows or td.name == "FMT":
+            continue
+        t_us = np.asarray([t for r, t in zip(td.rows, td.t_us, strict=True) if len(r) == ncols])
+        keep = np.isfinite(t_us)
+        fields: dict[str, np.ndarray] = {}
+        columns = list(zip(*rows, strict=True))
+        for i, (col, ch) in enumerate(zip(td.fmt.columns, td.fmt.format, strict=False)):
+            if ch in _STRING_CHARS or ch == "a":
+                continue
+            values = np.asarray(columns[i], dtype=np.float64)
+            mult = td.fmt.msg_mults[i]
+            if mult is not None:
+                # as pymavlink does: divide by 1/mult for accuracy (0.01 -> / 100)
+                values = values / (1.0 / mult) if 0.0 < mult < 1.0 else values * mult
+            key = f"{td.name}.{col}"
+            if key in legacy and ch in _INTEGER_CHARS:
+                values = values * float(legacy[key])
+                scaled[key] = float(legacy[key])
+            fields[col] = values[keep]
+        t_s = (t_us[keep] - t0_us) / 1e6
+        inst_col = _instance_column(td, cfg)
+        name = td.name
+        if inst_col is not None:
+            inst_values = fields[td.fmt.columns[inst_col]]
+            for inst in np.unique(inst_values[np.isfinite(inst_values)]):
+                sel = inst_values == inst
+                tables.append(
+                    TopicTable(
+                        name=name,
+                        instance=int(inst),
+                        t_s=t_s[sel],
+                        fields={k: v[sel] for k, v in fields.items()},
+                        type=td.name,
+                    )
+                )
+            continue
+        instance = 0
+        m = re.fullmatch(r"([A-Z]+)(\d)", name)
+        if m and m.group(1) in numbered:
+            instance = int(m.group(2)) - 1
+        tables.append(TopicTable(name=name, instance=instance, t_s=t_s, fields=fields, type=td.name))
+    return tables, scaled
+
+
+def derive_tables(tables: Sequence[TopicTable], specs: Sequence[Mapping[str, Any]]) -> list[TopicTable]:
+    """Apply a mapping file's ``[[derive]]`` entries: computed fields and row selections.
+
+    Operations (``op``):
+
+    ``quaternion_from_euler``
+        ``fields = [roll, pitch, yaw]`` (``unit`` ``deg`` or ``rad``) ->
+        ``into[0..3]``, the FRD->NED quaternion (:func:`~rotequil_logs.frames.euler_zyx_to_quat`).
+    ``select_rows``
+        A new table ``into`` with the rows whose ``field`` is in ``in``.
+    ``bitmask``
+        ``into`` = 1 where ``int(field) & mask`` is non-zero, else 0.
+    ``sum_valid``
+        ``into`` = sum over ``terms`` (each ``{pattern, invalid}``: the fields
+        whose names match ``pattern``, skipping the ``invalid`` values); NaN
+        where no term is valid.
+    ``local_from_geodetic``
+        ``fields = [lat, lon]`` in degrees -> ``into = [east, north]`` in
+        metres from the first finite sample (equirectangular, WGS-84 radius).
+
+    Parameters
+    ----------
+    tables : sequence of TopicTable
+        The log's tables.
+    specs : sequence of Mapping
+        The ``derive`` array of a loaded mapping.
+
+    Returns
+    -------
+    list of TopicTable
+        The tables with derived fields added, plus any selected-row tables.
+
+    Raises
+    ------
+    ConfigError
+        An entry names an unknown ``op``.
+    """
+    out = list(tables)
+    for spec in specs:
+        op = spec.get("op")
+        topic = spec.get("topic")
+        for idx, tb in enumerate(list(out)):
+            if tb.name != topic:
+                continue
+            f = dict(tb.fields)
+            if op == "quaternion_from_euler":
+                names = list(spec["fields"])
+                if not all(n in f for n in names):
+                    continue
+                k = math.pi / 180.0 if spec.get("unit", "rad") == "deg" else 1.0
+                q = euler_zyx_to_quat(*(np.asarray(f[n], dtype=np.float64) * k for n in names))
+                for i in range(4):
+                    f[f"{spec['into']}[{i}]"] = np.ascontiguousarray(q[..., i])
+            elif op == "bitmask":
+                if spec["field"] not in f:
+                    continue
+                v = np.asarray(f[spec["field"]], dtype=np.float64)
+                bits = np.where(np.isfinite(v), v, 0).astype(np.int64)
+                res = ((bits & int(spec["mask"])) != 0).astype(np.float64)
+                res[~np.isfinite(v)] = np.nan
+                f[str(spec["into"])] = res
+            elif op == "sum_valid":
+                total = np.zeros(len(tb.t_s))
+                any_valid = np.zeros(len(tb.t_s), dtype=bool)
+                for term in spec["terms"]:
+                    pat = re.compile(term["pattern"])
+                    invalid = np.asarray(term.get("invalid", []), dtype=np.float64)
+                    for name, v in tb.fields.items():
+                        if not pat.fullmatch(name):
+                            continue
+                        vals = np.asarray(v, dtype=np.float64)
+                        ok = np.isfinite(vals) & ~np.isin(vals, invalid)
+                        total += np.where(ok, vals, 0.0)
+                        any_valid |= ok
+                f[str(spec["into"])] = np.where(any_valid, total, np.nan)
+            elif op == "local_from_geodetic":
+                lat_n, lon_n = spec["fields"]
+                if lat_n not in f or lon_n not in f:
+                    continue
+                lat = np.asarray(f[lat_n], dtype=np.float64)
+                lon = np.asarray(f[lon_n], dtype=np.float64)
+                ok = np.isfinite(lat) & np.isfinite(lon) & ((lat != 0) | (lon != 0))
+                east = np.full(lat.shape, np.nan)
+                north = np.full(lat.shape, np.nan)
+                if ok.any():
+                    i0 = int(np.argmax(ok))
+                    r_earth = 6_378_137.0
+                    north[ok] = np.radians(lat[ok] - lat[i0]) * r_earth
+                    east[ok] = np.radians(lon[ok] - lon[i0]) * r_earth * math.cos(math.radians(lat[i0]))
+                e_name, n_name = spec["into"]
+                f[e_name] = east
+                f[n_name] = north
+            elif op == "select_rows":
+                if spec["field"] not in f:
+                    continue
+                sel = np.isin(
+                    np.asarray(f[spec["field"]], dtype=np.float64), np.asarray(spec["in"], dtype=float)
+                )
+                if sel.any():
+                    out.append(
+                        TopicTable(
+                            name=str(spec["into"]),
+                            instance=tb.instance,
+                            t_s=tb.t_s[sel],
+                            fields={k: np.asarray(v)[sel] for k, v in tb.fields.items()},
+                            type=tb.type,
+                        )
+                    )
+                continue
+            else:
+                raise ConfigError(
+                    f"mapping [[derive]] op {op!r} is unknown; use one of quaternion_from_euler, "
+                    "select_rows, bitmask, sum_valid, local_from_geodetic."
+                )
+            out[idx] = dataclasses.replace(tb, fields=f)
+    return out
+
+
+def _source_field(expr: str) -> str:
+    """The source field an engine expression starts with (``-PD`` -> ``PD``, ``Volt * 0.01`` -> ``Volt``)."""
+    return re.split(r"[ *+=&]", expr.lstrip("-"), maxsplit=1)[0]
+
+
+def _annotate_scaling(canon: dict[str, Stream], scaled: Mapping[str, float]) -> dict[str, Stream]:
+    """Say in the provenance of streams built from legacy-scaled fields which scaling was used."""
+    if not scaled:
+        return canon
+    out = dict(canon)
+    for name, s in canon.items():
+        topic = s.provenance.topic.split("[", 1)[0]
+        fields = dict(s.provenance.fields)
+        changed = False
+        for col, expr in fields.items():
+            factor = scaled.get(f"{topic}.{_source_field(expr)}")
+            if factor is not None:
+                fields[col] = f"{expr} (raw integer x {factor:g}: legacy centi-units, no FMTU in the log)"
+                changed = True
+        if changed:
+            out[name] = dataclasses.replace(s, provenance=dataclasses.replace(s.provenance, fields=fields))
+    return out
+
+
+def _messages(types: Mapping[str, _TypeData], t0_us: float) -> list[LogMessage]:
+    td = types.get("MSG")
+    if td is None or "Message" not in td.fmt.columns:
+        return []
+    i = list(td.fmt.columns).index("Message")
+    out = []
+    for row, t in zip(td.rows, td.t_us, strict=True):
+        if len(row) > i:
+            t_s = (t - t0_us) / 1e6 if math.isfinite(t) else 0.0
+            out.append(LogMessage(t_s=max(t_s, 0.0), level="info", text=_text(row[i])))
+    return out
+
+
+def _parameters(
+    types: Mapping[str, _TypeData], t0_us: float
+) -> tuple[dict[str, float | int | str], tuple[tuple[float, str, float | int | str], ...]]:
+    td = types.get("PARM")
+    params: dict[str, float | int | str] = {}
+    current: dict[str, float] = {}
+    changes: list[tuple[float, str, float | int | str]] = []
+    if td is None or "Name" not in td.fmt.columns or "Value" not in td.fmt.columns:
+        return params, ()
+    i_name = list(td.fmt.columns).index("Name")
+    i_value = list(td.fmt.columns).index("Value")
+    for row, t in zip(td.rows, td.t_us, strict=True):
+        if len(row) <= max(i_name, i_value):
+            continue
+        name = _text(row[i_name])
+        value = float(row[i_value])
+        if name not in params:
+            params[name] = value
+        elif current[name] != value:
+            t_s = (t - t0_us) / 1e6 if math.isfinite(t) else 0.0
+            changes.append((max(t_s, 0.0), name, value))
+        current[name] = value
+    return params, tuple(changes)
+
+
+def _vehicle_type(texts: Sequence[str]) -> tuple[str, int]:
+    for text in texts:
+        for label, keys, mav_type in _VEHICLE_TYPES:
+            if any(text.startswith(k) or f" {k} " in f" {text} " for k in keys) and _FIRMWARE_RE.match(text):
+                return label, mav_type
+    return "unknown (ArduCopter mode names assumed)", 2
+
+
+def _mode_names(mav_type: int) -> dict[int, str]:
+    from pymavlink import mavutil
+
+    table = mavutil.mode_mapping_bynumber(mav_type) or {}
+    return {int(k): str(v) for k, v in table.items()}
+
+
+def empty_battery_warnings(path: Path, canon: Mapping[str, Stream]) -> list[str]:
+    """One warning per battery stream whose voltage and current are all 'unavailable' markers."""
+    out = []
+    for s in canon.values():
+        if s.kind != "battery" or not len(s):
+            continue
+        cols = [c for c in ("voltage_v", "current_a") if c in s.columns]
+        if cols and not any(np.isfinite(s.columns[c]).any() for c in cols):
+            fields = [_source_field(s.provenance.fields.get(c, c)) for c in cols]
+            out.append(
+                f"{path.name}: {s.name} ({s.provenance.topic}) has {len(s)} samples but every "
+                f"{' and '.join(fields)} value is an 'unavailable' marker (not measured): "
+                "the log holds no battery measurements."
+            )
+    return out
+
+
+def _start_utc(tables: Sequence[TopicTable]) -> datetime | None:
+    """Absolute time of t_s = 0 from the first GPS record with a 3D fix and a week number."""
+    for tb in sorted((t for t in tables if t.name == "GPS"), key=lambda t: t.instance):
+        f = tb.fields
+        week, ms = ("GWk", "GMS") if "GWk" in f else ("Week", "TimeMS")
+        if week not in f or ms not in f or not len(tb.t_s):
+            continue
+        status = np.asarray(f.get("Status", np.full(len(tb.t_s), 3.0)), dtype=np.float64)
+        ok = (np.asarray(f[week]) > 0) & (status >= 3)
+        if ok.any():
+            i = int(np.argmax(ok))
+            utc = gps_to_utc(float(f[week][i]), float(f[ms][i]))
+            return utc - timedelta(seconds=float(tb.t_s[i]))
+    return None

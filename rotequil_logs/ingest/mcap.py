@@ -1,0 +1,261 @@
+"""MCAP adapter (reference reader: the ``mcap`` library with the ROS 2, ROS 1 and JSON decoders).
+
+The file is read sequentially with :class:`mcap.stream_reader.StreamReader`,
+so a recording that was cut (no summary, a chunk running past the end) is
+read up to the last complete record, with a warning saying how many bytes
+were lost; a seeking reader would refuse it. Messages of the topics the ROS
+mapping needs are decoded (``cdr`` + ``ros2msg``, ``ros1`` + ``ros1msg``,
+``json``); every message is counted. Canonical streams come from
+:class:`~.ros_common.RosCollector` and ``mappings/ros.toml``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Collection, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+from ..errors import CorruptLogError
+from ..streams import FlightLog
+from .base import file_sha256
+from .ros_common import RosCollector, load_ros_mapping
+
+__all__ = ["MAGIC", "McapReader", "McapScan", "scan_mcap"]
+
+#: The 8 bytes every MCAP file starts (and ends) with.
+MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass(slots=True)
+class McapScan:
+    """What a sequential walk of an MCAP file found besides its messages.
+
+    Attributes
+    ----------
+    profile : str
+        Header profile (``ros2``, ``ros1``, ``""``).
+    library : str
+        Header library (the writer).
+    file_bytes : int
+        Size of the file.
+    good_bytes : int
+        Bytes covered by complete records from the start.
+    complete : bool
+        True when the footer and closing magic were read.
+    error : str
+        Why the walk stopped early ("" when complete).
+    undecodable : dict of str to str
+        Topic -> why its messages could not be decoded (no decoder for its encoding).
+    """
+
+    profile: str = ""
+    library: str = ""
+    file_bytes: int = 0
+    good_bytes: int = 0
+    complete: bool = False
+    error: str = ""
+    undecodable: dict[str, str] = field(default_factory=dict)
+
+
+def _json_decoder_factory() -> Any:
+    from mcap.decoder import DecoderFactory
+
+    class JsonDecoderFactory(DecoderFactory):
+        """Decode ``json``-encoded messages into dicts."""
+
+        def decoder_for(self, message_encoding: str, schema: Any) -> Callable[[bytes], Any] | None:
+            if message_encoding != "json":
+                return None
+            return lambda data: json.loads(data)
+
+    return JsonDecoderFactory()
+
+
+def scan_mcap(path: Path, collector: RosCollector) -> McapScan:
+    """Walk an MCAP file record by record, feeding every message to ``collector``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The ``.mcap`` file (opened read-only).
+    collector : RosCollector
+        Receives (topic, schema name, log time, decoded message or None).
+
+    Returns
+    -------
+    McapScan
+        Header facts and how far the walk got.
+
+    Raises
+    ------
+    CorruptLogError
+        The file does not start with the MCAP magic.
+    """
+    from mcap.records import Channel, Footer, Header, Message, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap_ros1.decoder import DecoderFactory as Ros1DecoderFactory
+    from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
+
+    scan = McapScan(file_bytes=path.stat().st_size)
+    factories = [Ros2DecoderFactory(), Ros1DecoderFactory(), _json_decoder_factory()]
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Any] = {}
+    decoders: dict[int, Callable[[bytes], Any] | None] = {}
+    with path.open("rb") as fh:
+        head = fh.read(len(MAGIC))
+        if head != MAGIC:
+            raise CorruptLogError(
+                f"{path}: not an MCAP file (its first bytes are {head!r}, an MCAP file starts with "
+                f"{MAGIC!r}); check that this is the recording and not an index or a renamed file."
+            )
+        fh.seek(0)
+        scan.good_bytes = len(MAGIC)
+        reader = StreamReader(fh, record_size_limit=scan.file_bytes + 1)
+        try:
+            for record in reader.records:
+                if isinstance(record, Message):
+                    ch = channels.get(record.channel_id)
+                    if ch is None:
+                        continue
+                    _add(collector, scan, ch, schemas.get(ch.schema_id), record, factories, decoders)
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Header):
+                    scan.profile, scan.library = record.profile, record.library
+                elif isinstance(record, Footer):
+                    scan.complete = True
+                scan.good_bytes = fh.tell()
+        except Exception as err:  # the mcap library raises many types on damaged data
+            scan.error = str(err) or type(err).__name__
+        if scan.complete:
+            scan.good_bytes = scan.file_bytes
+    return scan
+
+
+def _add(
+    collector: RosCollector,
+    scan: McapScan,
+    channel: Any,
+    schema: Any,
+    message: Any,
+    factories: list[Any],
+    decoders: dict[int, Callable[[bytes], Any] | None],
+) -> None:
+    msgtype = schema.name if schema is not None and schema.name else channel.message_encoding
+    topic = channel.topic
+    if not collector.wants(topic, msgtype):
+        collector.add(topic, msgtype, message.log_time)
+        return
+    if channel.id not in decoders:
+        decoder = None
+        try:
+            for f in factories:
+                decoder = f.decoder_for(channel.message_encoding, schema)
+                if decoder is not None:
+                    break
+        except Exception as err:  # a schema the decoder cannot parse
+            scan.undecodable[topic] = f"its schema cannot be parsed: {err}"
+            decoder = None
+        if decoder is None and topic not in scan.undecodable:
+            scan.undecodable[topic] = f"no decoder for message encoding {channel.message_encoding!r}"
+        decoders[channel.id] = decoder
+    decode = decoders[channel.id]
+    if decode is None:
+        collector.add(topic, msgtype, message.log_time)
+        return
+    try:
+        msg = decode(message.data)
+    except Exception as err:  # a damaged message
+        collector.failed(topic, msgtype, message.log_time, err)
+        return
+    collector.add(topic, msgtype, message.log_time, msg)
+
+
+def mcap_warnings(path: Path, scan: McapScan, n_messages: int) -> list[str]:
+    """Warnings for an MCAP walk that stopped early or could not decode a mapped topic."""
+    out = []
+    if not scan.complete:
+        lost = scan.file_bytes - scan.good_bytes
+        out.append(
+            f"{path.name}: the MCAP file is cut or was not closed ({scan.error or 'no footer'}): "
+            f"{n_messages:,} messages read up to byte {scan.good_bytes:,} of {scan.file_bytes:,}; "
+            f"{lost:,} bytes ({100.0 * lost / max(scan.file_bytes, 1):.1f} %) after it could not be read."
+        )
+    for topic, why in sorted(scan.undecodable.items()):
+        out.append(f"{path.name}: {topic} is not decoded: {why}; its messages are only counted.")
+    return out
+
+
+class McapReader:
+    """MCAP files (``.mcap``) holding ROS 2, ROS 1 or JSON messages.
+
+    Parameters
+    ----------
+    mapping : str, path or mapping, optional
+        A user mapping TOML whose ``[[stream]]`` entries are tried before
+        the packaged ``ros.toml`` (:func:`~.ros_common.load_ros_mapping`).
+    """
+
+    name: ClassVar[str] = "mcap"
+    suffixes: ClassVar[tuple[str, ...]] = (".mcap",)
+    description: ClassVar[str] = "MCAP"
+
+    def __init__(self, *, mapping: str | Path | Mapping[str, Any] | None = None) -> None:
+        self._mapping_override = mapping
+
+    def sniff(self, path: Path, head: bytes) -> bool:
+        """True when the file starts with the MCAP magic bytes."""
+        return head.startswith(MAGIC)
+
+    def read(
+        self,
+        path: Path,
+        *,
+        streams: Collection[str] | None = None,
+        vehicle: str | None = None,
+    ) -> FlightLog:
+        """Read an MCAP file into canonical streams (see :class:`~rotequil_logs.ingest.base.Reader`).
+
+        Raises
+        ------
+        CorruptLogError
+            Not an MCAP file, or no complete message in it.
+        MissingSignalError
+            ``vehicle`` is named by no topic while the topics name several bodies.
+        """
+        _check_file(path)
+        collector = RosCollector(load_ros_mapping(self._mapping_override), kinds=streams)
+        scan = scan_mcap(path, collector)
+        if collector.n_messages == 0 and not scan.complete:
+            raise CorruptLogError(
+                f"{path}: the MCAP file is damaged or cut before its first complete message "
+                f"(stopped at byte {scan.good_bytes:,} of {scan.file_bytes:,}: {scan.error or 'no footer'}); "
+                "re-copy it from the recorder, or recover it with `mcap recover`."
+            )
+        meta = {k: v for k, v in (("profile", scan.profile), ("library", scan.library)) if v}
+        return collector.build(
+            path=path,
+            fmt=self.name,
+            sha256=file_sha256(path),
+            what="MCAP file",
+            vehicle=vehicle,
+            warnings=mcap_warnings(path, scan, collector.n_messages),
+            metadata=meta,
+        )
+
+
+def _check_file(path: Path) -> None:
+    try:
+        size = path.stat().st_size
+        with path.open("rb"):
+            pass
+    except OSError as err:
+        raise CorruptLogError(
+            f"{path}: cannot be opened ({err.strerror}); check the path and permissions."
+        ) from err
+    if size == 0:
+        raise CorruptLogError(f"{path}: the file is empty (0 bytes); it is not a recording, re-copy it.")
