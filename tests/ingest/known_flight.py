@@ -72,7 +72,7 @@ class KnownFlight:
         return quat_multiply(qz, qx)
 
     def tilt_deg(self, t: np.ndarray) -> np.ndarray:
-        return np.abs(self.roll_deg(t))
+        return np.asarray(np.abs(self.roll_deg(t)))
 
     # helpers for writers ---------------------------------------------
     def position_ned_m(self, t: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ def write_known_ulog(path: Path) -> Path:
     vned = KNOWN.velocity_ned_m_s(t)
     q = KNOWN.q_ned_frd(t)
     f32 = np.float32
-    topics = {
+    topics: dict[str, dict[str, np.ndarray]] = {
         "battery_status": {
             "timestamp": us_b,
             "voltage_v": KNOWN.voltage_v(tb).astype(f32),
