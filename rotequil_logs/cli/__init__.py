@@ -38,10 +38,11 @@ def _root(
 
 def _register() -> None:
     # one module per command; each imports its heavy dependencies inside the command
-    from . import info, ingest, model
+    from . import calibrate, info, ingest, model
 
     app.command("info")(info.info)
     app.command("ingest")(ingest.ingest)
+    app.command("calibrate")(calibrate.calibrate)
     app.command("model")(model.model)
 
 
