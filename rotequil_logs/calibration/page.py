@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from .record import atomic_write_text
+from ..atomic import write_text_atomic
 
 if TYPE_CHECKING:  # pragma: no cover
     from .fit import BenchCalibration
@@ -226,4 +226,4 @@ and the supply. Written {html.escape(cal.created_utc)} by rotequil-logs {html.es
 </body>
 </html>
 """
-    return atomic_write_text(path, doc)
+    return write_text_atomic(path, doc)

@@ -22,17 +22,16 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from os import PathLike
 from pathlib import Path
 from typing import Any
 
+from ..atomic import write_text_atomic
 from ..errors import CalibrationError, InputFileError
 
-__all__ = ["SCHEMA_VERSION", "Calibration", "PlateauRecord", "SourceFile", "atomic_write_text"]
+__all__ = ["SCHEMA_VERSION", "Calibration", "PlateauRecord", "SourceFile"]
 
 #: Version of the JSON layout written by :meth:`Calibration.to_dict`.
 SCHEMA_VERSION = 1
@@ -352,7 +351,7 @@ class Calibration:
             The written file.
         """
         text = json.dumps(self.to_dict(), indent=2, allow_nan=False, ensure_ascii=False) + "\n"
-        return atomic_write_text(path, text)
+        return write_text_atomic(path, text)
 
     @classmethod
     def load(cls, path: str | PathLike[str]) -> Calibration:
@@ -382,30 +381,6 @@ class Calibration:
                 "re-run rotequil-logs calibrate."
             ) from err
         return cls.from_dict(data, source=str(p))
-
-
-def atomic_write_text(path: str | PathLike[str], text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically: a temporary file in the same folder, then rename.
-
-    Parent directories are created; the file gets the usual permissions
-    (0666 minus the umask), not the temporary file's 0600.
-    """
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
 
 
 def _clean(value: Any) -> Any:

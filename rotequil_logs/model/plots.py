@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import html
 import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import StoreError
+from ..atomic import write_text_atomic
 from ._domain import check_beta_deg
 from .equilibrium import equilibrium, omega_star_rad_s
 from .params import SystemParams
@@ -25,7 +24,6 @@ __all__ = [
     "power_analysis_html",
     "power_vs_beta_figure",
     "power_vs_omega_figure",
-    "write_html_atomic",
     "write_power_analysis_html",
 ]
 
@@ -223,37 +221,6 @@ def power_analysis_html(
     )
 
 
-def write_html_atomic(path: str | os.PathLike[str], text: str) -> Path:
-    """Write ``text`` to ``path`` atomically: a temporary file in the same directory, then ``os.replace``.
-
-    Raises
-    ------
-    StoreError
-        If the directory does not exist or the file cannot be written.
-    """
-    target = Path(path)
-    directory = target.parent if str(target.parent) else Path(".")
-    if not directory.is_dir():
-        raise StoreError(
-            f"cannot write {target}: directory {directory} does not exist; create it or choose another path"
-        )
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600; a report is meant to be shared
-        os.replace(tmp, target)
-    except OSError as err:
-        Path(tmp).unlink(missing_ok=True)
-        raise StoreError(f"cannot write {target}: {err.strerror or err}") from err
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
-
-
 def write_power_analysis_html(
     path: str | os.PathLike[str],
     beta_deg: Sequence[float],
@@ -270,4 +237,4 @@ def write_power_analysis_html(
         If the file cannot be written.
     """
     page = power_analysis_html(beta_deg, params=params, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m)
-    return write_html_atomic(path, page)
+    return write_text_atomic(path, page, make_parents=False)

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import os
 import struct
-import tempfile
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +41,8 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from ..atomic import write_bytes_atomic
 
 __all__ = ["DataFlashFormat", "DataFlashWriter", "interleave", "write_dataflash"]
 
@@ -353,18 +354,4 @@ def write_dataflash(
     writer = DataFlashWriter(formats, time_us=min(times) if times else 0)
     for name, values in recs:
         writer.record(name, values)
-    return _atomic_write(Path(path), writer.to_bytes())
-
-
-def _atomic_write(path: Path, data: bytes) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_bytes_atomic(path, writer.to_bytes())

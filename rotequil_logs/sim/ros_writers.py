@@ -44,6 +44,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from ..atomic import atomic_file
 from ..frames import rotate
 from ..ingest.ros_common import EXTRA_MSG_DEFINITIONS
 
@@ -420,23 +421,17 @@ def write_mcap_ros2(
     path = Path(path)
     store = _typestore(2, definitions)
     schemas: dict[str, Any] = {}
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            writer: Any = Writer(fh, chunk_size=chunk_size)
-            for m in _sorted(messages):
-                schema = schemas.get(m.msgtype)
-                if schema is None:
-                    text, _ = store.generate_msgdef(m.msgtype, ros_version=2)
-                    schema = schemas[m.msgtype] = writer.register_msgdef(m.msgtype, text)
-                writer.write_message(
-                    m.topic, schema, _plain(m.data), log_time=m.log_time_ns, publish_time=m.log_time_ns
-                )
-            writer.finish()
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_file(path) as fh:
+        writer: Any = Writer(fh, chunk_size=chunk_size)
+        for m in _sorted(messages):
+            schema = schemas.get(m.msgtype)
+            if schema is None:
+                text, _ = store.generate_msgdef(m.msgtype, ros_version=2)
+                schema = schemas[m.msgtype] = writer.register_msgdef(m.msgtype, text)
+            writer.write_message(
+                m.topic, schema, _plain(m.data), log_time=m.log_time_ns, publish_time=m.log_time_ns
+            )
+        writer.finish()
     return path
 
 

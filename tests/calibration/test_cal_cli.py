@@ -20,7 +20,7 @@ from rotequil_logs.cli import app
 from .synth import BenchTruth, make_bench, write_bench_ulog, write_psu_csv
 
 REPO = Path(__file__).resolve().parents[2]
-README_PART = REPO / "changelog.d" / "calibration-readme.md"
+README_PART = Path(__file__).resolve().parents[2] / "README.md"
 CONTRACT = {"vehicle", "slope", "offset_a", "slope_ci95", "offset_ci95_a", "r2", "idle_power_w", "clock_offset_s",
             "n_plateaus"}  # fmt: skip
 
@@ -183,7 +183,9 @@ def test_subprocess_bad_csv_has_no_traceback(bench: tuple[Path, Path, BenchTruth
 
 def test_readme_section_commands_run(tmp_path: Path) -> None:
     """Every command in the README's Calibrate section runs (python blocks, then bash lines)."""
-    text = README_PART.read_text(encoding="utf-8")
+    readme = README_PART.read_text(encoding="utf-8")
+    start = readme.index("### Calibrate the current sensor")
+    text = readme[start : readme.index("\n### ", start + 1)]
     blocks = re.findall(r"```(bash|python|console)\n(.*?)```", text, flags=re.S)
     ran = 0
     for kind, body in blocks:
