@@ -38,12 +38,14 @@ def _root(
 
 def _register() -> None:
     # one module per command; each imports its heavy dependencies inside the command
-    from . import calibrate, info, ingest, model
+    from . import calibrate, info, ingest, model, simulate
 
     app.command("info")(info.info)
     app.command("ingest")(ingest.ingest)
     app.command("calibrate")(calibrate.calibrate)
     app.command("model")(model.model)
+    app.command("simulate")(simulate.simulate)
+    app.command("simulate-campaign")(simulate.simulate_campaign)
 
 
 _register()
