@@ -128,7 +128,9 @@ def test_plot_writes_two_embedded_plotly_figures(tmp_path: Path) -> None:
     assert page.count("Plotly.newPlot(") >= 2
     assert re.search(r"<script[^>]*\bsrc=", page) is None  # plotly.js embedded, not a CDN: works offline
     assert len(page) > 1_000_000
-    assert "β = 60°" in page and "ω*" in page
+    # plotly writes its figure JSON with orjson (UTF-8) where installed, else json (\u escapes)
+    unescaped = page.replace("\\u03b2", "β").replace("\\u00b0", "°").replace("\\u03c9", "ω")
+    assert "β = 60°" in unescaped and "ω*" in unescaped
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.html"]  # no temp file left behind
 
 
