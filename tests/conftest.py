@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,3 +41,53 @@ def facts(real_logs: Path) -> dict[str, Any]:
 def bench_csv_dir() -> Path:
     """Real bench-supply CSV layouts (../shared/bench_csv)."""
     return _require_shared(SHARED / "bench_csv")
+
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+@dataclass
+class OpenedPage:
+    """A page opened in headless Chromium, with what its console said."""
+
+    page: Any
+    errors: list[str]
+
+
+@pytest.fixture
+def open_in_chromium() -> Iterator[Callable[[Path], OpenedPage]]:
+    """Open local HTML files in Debian's headless Chromium (playwright); collects console errors.
+
+    Skips where Chromium or playwright is missing, except under ``CI=true``,
+    where that is a failure (``.ci/run`` installs both).
+    """
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        if os.environ.get("CI") == "true":
+            pytest.fail("playwright is missing: .ci/run must install the test extra.")
+        pytest.skip("playwright not installed")
+    if not CHROMIUM.exists():
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{CHROMIUM} is missing: .ci/run must install Debian's chromium.")
+        pytest.skip(f"{CHROMIUM} not installed (apt-get install chromium)")
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+
+        def opener(path: Path) -> OpenedPage:
+            page = browser.new_page()
+            errors: list[str] = []
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(path.resolve().as_uri())
+            return OpenedPage(page, errors)
+
+        yield opener
+        browser.close()

@@ -9,6 +9,7 @@ import re
 import shlex
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -17,6 +18,7 @@ from typer.testing import CliRunner
 from rotequil_logs.calibration import Calibration
 from rotequil_logs.cli import app
 
+from ..conftest import OpenedPage
 from .synth import BenchTruth, make_bench, write_bench_ulog, write_psu_csv
 
 REPO = Path(__file__).resolve().parents[2]
@@ -214,10 +216,9 @@ def test_readme_section_commands_run(tmp_path: Path) -> None:
 
 
 @pytest.mark.browser
-def test_page_renders_in_chromium(bench: tuple[Path, Path, BenchTruth], tmp_path: Path) -> None:
-    playwright = pytest.importorskip("playwright.sync_api")
-    if not Path("/usr/bin/chromium").exists():
-        pytest.skip("no /usr/bin/chromium")
+def test_page_renders_in_chromium(
+    bench: tuple[Path, Path, BenchTruth], tmp_path: Path, open_in_chromium: Callable[[Path], OpenedPage]
+) -> None:
     log, csv, _ = bench
     page_path = tmp_path / "page.html"
     res = runner.invoke(
@@ -235,15 +236,8 @@ def test_page_renders_in_chromium(bench: tuple[Path, Path, BenchTruth], tmp_path
         ],
     )
     assert res.exit_code == 0, res.stderr
-    errors: list[str] = []
-    with playwright.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=["--no-sandbox"])
-        page = browser.new_page()
-        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        page.goto(page_path.as_uri())
-        page.wait_for_selector("#calibration-figure .main-svg", timeout=15_000)
-        n_traces = page.evaluate("document.getElementById('calibration-figure').data.length")
-        browser.close()
-    assert errors == []
+    opened = open_in_chromium(page_path)
+    opened.page.wait_for_selector("#calibration-figure .main-svg", timeout=15_000)
+    n_traces = opened.page.evaluate("document.getElementById('calibration-figure').data.length")
+    assert opened.errors == []
     assert n_traces >= 5  # two currents, plateau means, fit line, band, residuals

@@ -7,6 +7,7 @@ import re
 import shlex
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,8 @@ from typer.testing import CliRunner
 
 from rotequil_logs.cli import app
 from rotequil_logs.model import OMEGA_ROW_KEYS, ROW_KEYS, SystemParams, power_analysis
+
+from ..conftest import OpenedPage
 
 #: The example in the README's "Model" section (changelog.d/model-readme.md); this test runs it.
 README_EXAMPLE = "rotequil-logs model --beta 30 --beta 45 --beta 60 --json"
@@ -237,3 +240,20 @@ def test_real_subprocess_json_and_help_stays_light() -> None:
     )
     assert "--beta-range" in proc.stdout
     assert "HEAVY []" in proc.stdout, proc.stdout[-500:]
+
+
+@pytest.mark.browser
+def test_plot_page_renders_both_figures_in_chromium(
+    tmp_path: Path, open_in_chromium: Callable[[Path], OpenedPage]
+) -> None:
+    out = tmp_path / "power.html"
+    result = invoke("--beta-range", "30:60:15", "--plot", str(out))
+    assert result.exit_code == 0, result.stderr
+    opened = open_in_chromium(out)
+    opened.page.wait_for_selector(".plotly-graph-div .main-svg", timeout=15_000)
+    figures = opened.page.evaluate(
+        "Array.from(document.querySelectorAll('.plotly-graph-div')).map(d => (d.data || []).length)"
+    )
+    assert len(figures) == 2
+    assert all(n >= 2 for n in figures)  # static and rotating; one curve per beta
+    assert opened.errors == []
