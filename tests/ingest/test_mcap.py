@@ -92,8 +92,9 @@ class CachedKnown(ReaderContract):
     """Write KNOWN once per class and give each test its own copy (writing is the slow part)."""
 
     @pytest.fixture(scope="class")
-    def known_master(self, tmp_path_factory: pytest.TempPathFactory) -> Path:
-        return self.write_known(tmp_path_factory.mktemp(self.format_name))
+    @classmethod
+    def known_master(cls, tmp_path_factory: pytest.TempPathFactory) -> Path:
+        return cls().write_known(tmp_path_factory.mktemp(cls.format_name))
 
     @pytest.fixture
     def known_path(self, known_master: Path, tmp_path: Path) -> Path:
