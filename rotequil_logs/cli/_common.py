@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import os
 import sys
 from collections.abc import Callable
 from typing import Any, ParamSpec, TypeVar
@@ -18,7 +19,13 @@ P = ParamSpec("P")
 R = TypeVar("R")
 
 #: Human output, progress and warnings: always stderr, so stdout stays machine-readable.
-err_console = Console(stderr=True, highlight=False, soft_wrap=True)
+err_console = Console(
+    stderr=True,
+    highlight=False,
+    soft_wrap=True,
+    # rich assumes 80 columns when stderr is not a terminal (CI logs, pipes): tables need more
+    width=None if sys.stderr.isatty() or os.environ.get("COLUMNS") else 120,
+)
 
 EXIT_USER_ERROR = 2
 

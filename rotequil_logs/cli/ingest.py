@@ -92,7 +92,15 @@ def ingest(
         flights.append(entry)
 
     table = Table(
-        "source", "format", "vehicle", "duration s", "V mean", "A mean", title=f"stored in {store}/"
+        "source",
+        "format",
+        "vehicle",
+        "duration s",
+        "V mean",
+        "A mean",
+        "W mean",
+        "Wh",
+        title=f"stored in {store}/",
     )
     for f in flights:
         b = f["battery"]
