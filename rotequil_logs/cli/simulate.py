@@ -6,7 +6,6 @@ that ``rotequil-logs --help`` stays light.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -76,23 +75,6 @@ def _files(result: ExportResult) -> list[dict[str, Any]]:
         {"path": str(lg.path), "kind": lg.kind, "vehicle": lg.vehicle, "format": lg.format}
         for lg in result.logs
     ]
-
-
-def _windows(sim: FlightSim, vehicles: Sequence[str], last_s: float) -> dict[str, dict[str, float]]:
-    out = {}
-    for name in vehicles:
-        w = sim.window(name, last_s=last_s)
-        out[name] = {
-            "propulsion_power_w": w.propulsion_power_w,
-            "electrical_power_w": w.electrical_power_w,
-            "idle_power_w": w.idle_power_w,
-            "model_power_w": w.model_power_w,
-            "tilt_deg": w.tilt_deg,
-            "tension_n": w.tension_n,
-            "beta_deg": w.beta_deg,
-            "omega_rad_s": w.omega_rad_s,
-        }
-    return out
 
 
 def _print_flight(sim: FlightSim, result: ExportResult, vehicles: Sequence[str], last_s: float) -> None:
@@ -188,6 +170,7 @@ def simulate(
     ] = False,
 ) -> None:
     """Simulate one flight of the two-quadrotor tethered-payload system and write its logs plus truth.json."""
+    from ..sim.campaign import WINDOW_LAST_S, hover_windows
     from ..sim.export import check_mocap, export_flight, get_exporter
     from ..sim.flight import simulate_flight
     from ..sim.powertrain import MotionCapture
@@ -210,7 +193,7 @@ def simulate(
         names = list(_VEHICLES[:vehicles])
         with _writing(out):
             result = export_flight(sim, out, format=format, vehicles=names, mocap=mocap, mocap_required=mocap)
-    last_s = 20.0
+    last_s = WINDOW_LAST_S
     _print_flight(sim, result, names, last_s)
     if json_out:
         emit_json(
@@ -224,88 +207,11 @@ def simulate(
                 "seed": seed,
                 "files": _files(result),
                 "truth": str(result.truth_path),
-                "windows": _windows(sim, names, last_s),
+                "windows": hover_windows(sim, names, last_s),
                 "skipped": list(result.skipped),
                 "cpu_s": sim.cpu_s,
             }
         )
-
-
-def _toml(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int | float):
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value)  # a valid TOML basic string for these contents
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    raise TypeError(f"no TOML for {value!r}")  # pragma: no cover
-
-
-def pipeline_toml(
-    *,
-    name: str,
-    system: dict[str, Any],
-    vehicles: Sequence[tuple[str, str]],
-    flights: Sequence[dict[str, Any]],
-    last_s: float,
-    report: str,
-    comments: Sequence[str] = (),
-) -> str:
-    """A pipeline TOML in DESIGN.md's layout.
-
-    Parameters
-    ----------
-    name : str
-        Campaign name.
-    system : dict
-        The ``[system]`` table.
-    vehicles : sequence of (name, calibration path)
-        One ``[[vehicles]]`` entry each.
-    flights : sequence of dict
-        ``name``, ``mode``, ``beta_deg`` and ``logs`` (``{quad1: [...], quad2: [...], shared: [...]}``).
-    last_s : float
-        The averaging window at the end of hover (s).
-    report : str
-        ``[report] out``.
-    comments : sequence of str
-        Lines written as ``#`` comments at the top.
-
-    Examples
-    --------
-    >>> import tomllib
-    >>> text = pipeline_toml(name="c", system={"quad_mass_kg": 0.7}, vehicles=[("quad1", "q1.json")],
-    ...                      flights=[{"name": "static_b30", "mode": "static", "beta_deg": 30.0,
-    ...                                "logs": {"quad1": ["a.ulg"]}}], last_s=20, report="r.html")
-    >>> tomllib.loads(text)["flights"][0]["logs"]["quad1"]
-    ['a.ulg']
-    """
-    lines = [f"# {c}" for c in comments]
-    lines += ["[campaign]", f"name = {_toml(name)}", "", "[system]"]
-    lines += [f"{k} = {_toml(v)}" for k, v in system.items()]
-    for vname, calib in vehicles:
-        lines += ["", "[[vehicles]]", f"name = {_toml(vname)}", f"calibration = {_toml(calib)}"]
-    for f in flights:
-        lines += [
-            "",
-            "[[flights]]",
-            f"name = {_toml(f['name'])}",
-            f"mode = {_toml(f['mode'])}",
-            f"beta_deg = {_toml(float(f['beta_deg']))}",
-            "[flights.logs]",
-        ]
-        lines += [f"{k} = {_toml(list(v))}" for k, v in f["logs"].items()]
-    lines += [
-        "",
-        "[window]",
-        'phase = "hover"',
-        f"last_s = {_toml(last_s)}",
-        "",
-        "[report]",
-        f"out = {_toml(report)}",
-    ]
-    return "\n".join(lines) + "\n"
 
 
 @user_errors
@@ -333,6 +239,10 @@ def simulate_campaign(
             help="Record motion capture of every flight (skipped with a note without a writer).",
         ),
     ] = True,
+    mocap_rate_hz: Annotated[
+        float,
+        typer.Option("--mocap-rate", metavar="HZ", help="Motion-capture rate (Hz).", min=1.0, max=1000.0),
+    ] = 100.0,
     seed: Annotated[int, typer.Option("--seed", metavar="N", help="Noise seed of the campaign.")] = 1,
     json_out: Annotated[
         bool,
@@ -340,27 +250,11 @@ def simulate_campaign(
     ] = False,
 ) -> None:
     """Simulate a paper-style campaign: static and ω* flights at each β, bench calibration data, a pipeline TOML."""
-    from datetime import timedelta
-
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from ..sim.bench import simulate_bench, write_bench
-    from ..sim.export import export_flight, get_exporter, write_json_atomic
-    from ..sim.flight import DEFAULT_START_UTC, TRUTH_SCHEMA, default_flight_name, simulate_flight
-    from ..sim.powertrain import MotionCapture, default_vehicles
+    from ..sim.campaign import write_campaign
 
-    angles = list(dict.fromkeys(parse_betas(betas)))
-    get_exporter(format).check()  # fail before simulating
-    hardware = default_vehicles()
-    root = out
-    with _writing(out):
-        root.mkdir(parents=True, exist_ok=True)
-    last_s = 20.0
-    flights_doc: list[dict[str, Any]] = []
-    bench_doc: list[dict[str, Any]] = []
-    toml_flights: list[dict[str, Any]] = []
-    skipped: list[dict[str, str]] = []
-    plan = [(mode, beta) for beta in angles for mode in ("static", "rotating")]
+    angles = parse_betas(betas)
     with (
         _writing(out),
         Progress(
@@ -372,105 +266,32 @@ def simulate_campaign(
             transient=True,
         ) as progress,
     ):
-        task = progress.add_task("bench", total=len(plan) + len(hardware))
-        for k, hw in enumerate(hardware):
-            progress.update(task, description=f"bench {hw.name}")
-            bench = simulate_bench(
-                hw, seed=seed * 100 + k, start_utc=DEFAULT_START_UTC - timedelta(hours=2, minutes=-10 * k)
-            )
-            written = write_bench(bench, root / "calibration" / "bench" / hw.name)
-            bench_doc.append(
-                {
-                    "vehicle": hw.name,
-                    "log": written.log_path.relative_to(root).as_posix(),
-                    "psu_csv": written.csv_path.relative_to(root).as_posix(),
-                    "truth": written.truth_path.relative_to(root).as_posix(),
-                    "calibration": (root / "calibration" / f"{hw.name}.json").relative_to(root).as_posix(),
-                    "slope": hw.current_sensor.slope,
-                    "offset_a": hw.current_sensor.offset_a,
-                    "idle_power_w": hw.powertrain.idle_power_w,
-                    "clock_offset_s": bench.clock_offset_s,
-                }
-            )
-            progress.advance(task)
-        for j, (mode, beta) in enumerate(plan):
-            fname = default_flight_name("rotating" if mode == "rotating" else "static", beta)
-            progress.update(task, description=f"flight {fname}")
-            sim = simulate_flight(
-                mode,
-                beta,
-                hover_s=duration_hover,
-                seed=seed * 1000 + j,
-                vehicles=hardware,
-                mocap=MotionCapture() if mocap else None,
-                start_utc=DEFAULT_START_UTC + timedelta(minutes=10 * j),
-            )
-            fdir = root / "logs" / fname
-            result = export_flight(sim, fdir, format=format, mocap=mocap, last_s=last_s)
-            skipped += [{"flight": fname, **s} for s in result.skipped]
-            by_kind: dict[str, list[str]] = {}
-            for lg in result.logs:
-                key = lg.vehicle if lg.kind == "vehicle" and lg.vehicle else "shared"
-                by_kind.setdefault(key, []).append(Path("..", lg.path.relative_to(root)).as_posix())
-            toml_flights.append({"name": fname, "mode": mode, "beta_deg": beta, "logs": by_kind})
-            flights_doc.append(
-                {
-                    "name": fname,
-                    "mode": mode,
-                    "beta_deg": beta,
-                    "omega_rad_s": sim.omega_rad_s,
-                    "dir": fdir.relative_to(root).as_posix(),
-                    "truth": result.truth_path.relative_to(root).as_posix(),
-                    "files": [lg.path.relative_to(root).as_posix() for lg in result.logs],
-                    "windows": _windows(sim, sim.vehicle_names, last_s),
-                }
-            )
-            progress.advance(task)
+        task = progress.add_task("campaign", total=None)
 
-    pipeline = root / "pipelines" / "campaign.toml"
-    text = pipeline_toml(
-        name=f"simulated campaign, beta {angles[0]:g} to {angles[-1]:g} deg (seed {seed})",
-        system=simulate_system_dict(),
-        vehicles=[(hw.name, f"../calibration/{hw.name}.json") for hw in hardware],
-        flights=toml_flights,
-        last_s=min(last_s, duration_hover),
-        report="../reports/campaign.html",
-        comments=[
-            "Written by rotequil-logs simulate-campaign; paths are relative to this file.",
-            "Calibrate each vehicle first (from the campaign directory):",
-            *[
-                f"  rotequil-logs calibrate {b['log']} {b['psu_csv']} --vehicle {b['vehicle']} --out {b['calibration']}"
-                for b in bench_doc
-            ],
-            "Truth: ../truth.json (index) and truth.json beside each flight's logs.",
-        ],
-    )
-    with _writing(out):
-        pipeline.parent.mkdir(parents=True, exist_ok=True)
-        _write_text_atomic(pipeline, text)
-    index = {
-        "schema": TRUTH_SCHEMA.replace("sim-truth", "sim-campaign"),
-        "seed": seed,
-        "format": format,
-        "betas_deg": angles,
-        "duration_hover_s": duration_hover,
-        "pipeline": pipeline.relative_to(root).as_posix(),
-        "flights": flights_doc,
-        "bench": bench_doc,
-        "skipped": skipped,
-    }
-    with _writing(out):
-        write_json_atomic(root / "truth.json", index)
+        def step(description: str, done: int, total: int) -> None:
+            progress.update(task, description=description, completed=done, total=total)
 
+        index = write_campaign(
+            out,
+            angles,
+            format=format,
+            duration_hover_s=duration_hover,
+            mocap=mocap,
+            mocap_rate_hz=mocap_rate_hz,
+            seed=seed,
+            on_step=step,
+        )
+    pipeline = out / index["pipeline"]
     err_console.print(
-        f"wrote {len(flights_doc)} flights ({len(angles)} tether angles × static, rotating), "
-        f"{len(bench_doc)} bench tests and {pipeline} into {root}",
+        f"wrote {len(index['flights'])} flights ({len(index['betas_deg'])} tether angles × static, rotating), "
+        f"{len(index['bench'])} bench tests and {pipeline} into {out}",
         markup=False,
     )
+    skipped = index["skipped"]
     for s in skipped[:1]:
         err_console.print(f"skipped {s['what']} ({len(skipped)} times): {s['reason']}", markup=False)
     if json_out:
-        emit_json({"out": str(root), **index, "pipeline": str(pipeline)})
+        emit_json({"out": str(out), **index, "pipeline": str(pipeline)})
 
 
 @contextmanager
@@ -485,25 +306,3 @@ def _writing(out: Path) -> Iterator[None]:
         raise OutputWriteError(
             f"cannot write {where}: {err.strerror or err}; choose another --out directory"
         ) from err
-
-
-def simulate_system_dict() -> dict[str, Any]:
-    """The ``[system]`` table of the simulated vehicles (the paper's)."""
-    from ..model.params import SystemParams
-
-    return dict(SystemParams().to_dict())
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    import os
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
