@@ -636,15 +636,18 @@ def calibrate_bench(
     floor = float(np.median(sem[np.isfinite(sem)])) if np.isfinite(sem).any() else None
     fit = fit_linear(xs, ys, noise_floor_a=floor)
 
-    # idle: disarmed plateaus where the log says so, else the lowest level
+    # idle: the lowest current level (motors stopped). "Disarmed" alone is not enough: a PX4 motor
+    # test spins the motors while disarmed, so the arming state only narrows the lowest level down.
     spans = [(r["start_s"], r["end_s"]) for r in rows]
-    idle = [any(_overlap(s, d) >= 0.8 * (s[1] - s[0]) for d in reported.disarmed) for s in spans]
-    idle_source = "disarmed (the log's arming state)"
-    if not any(idle):
-        lowest = float(ys.min())
-        tol = max(0.05, 0.1 * abs(lowest))
-        idle = [bool(y <= lowest + tol) for y in ys]
-        idle_source = "lowest plateau level (motors assumed stopped)"
+    lowest = float(ys.min())
+    tol = max(0.05, 0.1 * abs(lowest))
+    lowest_level = [bool(y <= lowest + tol) for y in ys]
+    disarmed = [any(_overlap(s, d) >= 0.8 * (s[1] - s[0]) for d in reported.disarmed) for s in spans]
+    both = [a and b for a, b in zip(lowest_level, disarmed, strict=True)]
+    if any(both) and not all(disarmed):
+        idle, idle_source = both, "lowest plateau level while disarmed (the log's arming state)"
+    else:
+        idle, idle_source = lowest_level, "lowest plateau level (motors stopped)"
     sel = np.zeros(t_psu.size, dtype=bool)
     for (lo, hi), is_idle in zip(spans, idle, strict=True):
         if is_idle:

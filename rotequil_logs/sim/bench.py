@@ -89,7 +89,7 @@ class BenchTest:
         The supply's current rating (A): levels that would exceed it are refused.
     """
 
-    levels_frac: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 0.95)
+    levels_frac: tuple[float, ...] = (0.2, 0.45, 0.7, 0.95, 1.2)  # up to above a static hover at 60 deg
     plateau_s: float = 8.0
     idle_s: float = 5.0
     lead_idle_s: float = 6.0
@@ -102,7 +102,7 @@ class BenchTest:
     psu_rate_hz: float = 2.0
     psu_current_noise_a: float = 0.002
     psu_voltage_noise_v: float = 0.003
-    psu_current_limit_a: float = 5.1
+    psu_current_limit_a: float = 10.2  # a 30 V / 10 A supply (Korad KA3010P, same logger)
 
     @property
     def duration_s(self) -> float:
@@ -384,7 +384,7 @@ class BenchResult:
 def _psu_csv_text(bench: BenchSim) -> str:
     epoch0 = bench.start_utc.timestamp() + bench.clock_offset_s + bench.psu_clock_error_s
     lines = [
-        "# Device: KORADKA3005PV2.0",
+        "# Device: KORADKA3010PV2.0",
         "# Vmax: 16.00",
         f"# Imax: {bench.test.psu_current_limit_a:.3f}",
         "# Timestamp[s] Voltage[V] Current[A]",

@@ -11,16 +11,19 @@ registry, format name → :class:`Exporter`; :func:`export_flight` writes the lo
 Formats
 -------
 ``ulog``
-    PX4 ULog (``.ulg``), written with :mod:`rotequil_logs.sim.ulog_writer`: fully implemented.
+    PX4 ULog (``.ulg``), written with :mod:`rotequil_logs.sim.ulog_writer`.
 ``bin``, ``tlog``, ``mcap``, ``bag``, ``ros2``
-    ArduPilot DataFlash, MAVLink telemetry log, MCAP (ROS 2), ROS 1 bag and ROS 2 bag: the
-    exporter imports its writer module lazily and raises :class:`WriterUnavailableError`
-    ("format X writer not available yet") until the conversion for that format is wired in.
+    ArduPilot DataFlash, MAVLink telemetry log, MCAP (ROS 2), ROS 1 bag and ROS 2 bag
+    (sqlite3 storage; :func:`ros2_exporter` for mcap storage): the conversions live in
+    :mod:`rotequil_logs.sim.export_formats` (which says what each file holds), imported when
+    first used; a format whose writer module or library is missing raises
+    :class:`WriterUnavailableError` from its ``check``.
 Motion capture
     Written by the ROS formats as ``geometry_msgs/PoseStamped`` on
     ``/vrpn_client_node/<body>/pose`` (the VRPN client's layout), with
-    :mod:`rotequil_logs.sim.ros_writers`; formats without a mocap recording use the ROS 1
-    bag (:data:`MOCAP_FALLBACK`).
+    :mod:`rotequil_logs.sim.ros_writers`, as a recording of its own (the mocap computer's,
+    on its own clock); formats without a mocap recording use the ROS 1 bag
+    (:data:`MOCAP_FALLBACK`).
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import Any, NoReturn
+from typing import Any, Literal, get_args
 
 import numpy as np
 import numpy.typing as npt
@@ -57,9 +60,12 @@ __all__ = [
     "enu_to_ned",
     "export_flight",
     "get_exporter",
+    "ros2_exporter",
     "write_json_atomic",
 ]
 
+#: Storage plugins of a ROS 2 bag.
+Ros2Storage = Literal["sqlite3", "mcap"]
 #: Format whose mocap writer is used when the chosen format has none.
 MOCAP_FALLBACK = "bag"
 #: Mocap topic of one body (ROS), the VRPN client's layout.
@@ -360,29 +366,33 @@ def _require(module: str, fmt: str) -> ModuleType:
         ) from None
 
 
-def _not_wired(fmt: str, module: str) -> NoReturn:
-    raise WriterUnavailableError(
-        f"format {fmt} writer not available yet: {module} is installed but the simulator's "
-        f"exporter for {fmt} is not wired to it; write --format ulog instead"
-    )
-
-
-def _unwired(fmt: str, module: str) -> tuple[Callable[[], None], VehicleWriter]:
-    """``check`` and ``write_logs`` for a format whose conversion is still to be written.
-
-    The lead fills in the conversion (FlightSim → the writer's records) here; until then both
-    raise :class:`WriterUnavailableError`.
-    """
+def _needs(fmt: str, module: str, packages: Sequence[str]) -> Callable[[], None]:
+    """``check`` of a format: its writer module and the third-party packages the writer uses."""
 
     def check() -> None:
         _require(module, fmt)
-        _not_wired(fmt, module)
+        for pkg in packages:
+            if importlib.util.find_spec(pkg) is None:
+                raise WriterUnavailableError(
+                    f"format {fmt} writer not available: it needs the Python package {pkg}, which is not "
+                    f"installed; install it (pip install {pkg.replace('_', '-')}) or write --format ulog instead"
+                )
+
+    return check
+
+
+def _lazy(function: str, **options: Any) -> VehicleWriter:
+    """A :data:`VehicleWriter` calling ``export_formats.<function>`` (imported when first used)."""
 
     def write(flight: FlightSim, out_dir: Path, stem: str, vehicles: Sequence[str]) -> list[WrittenLog]:
-        check()
-        return []  # pragma: no cover - check() raises
+        from . import export_formats
 
-    return check, write
+        result: list[WrittenLog] = getattr(export_formats, function)(
+            flight, out_dir, stem, vehicles, **options
+        )
+        return result
+
+    return write
 
 
 _ROS = "rotequil_logs.sim.ros_writers"
@@ -426,12 +436,12 @@ def _write_mcap(ros: ModuleType, path: Path, msgs: list[Any]) -> Path:
     return result
 
 
-def _write_ros2(ros: ModuleType, path: Path, msgs: list[Any]) -> Path:
+def _write_ros2(ros: ModuleType, path: Path, msgs: list[Any], *, storage: Ros2Storage = "sqlite3") -> Path:
     if path.exists():
         import shutil
 
         shutil.rmtree(path)
-    result: Path = ros.write_ros2_bag(path, msgs)
+    result: Path = ros.write_ros2_bag(path, msgs, storage=storage)
     return result
 
 
@@ -439,30 +449,78 @@ def _ok() -> None:
     return None
 
 
+def ros2_exporter(storage: Ros2Storage = "sqlite3") -> Exporter:
+    """The ``ros2`` exporter with a storage plugin: ``sqlite3`` (the registry's) or ``mcap``.
+
+    Parameters
+    ----------
+    storage : {"sqlite3", "mcap"}, optional
+        Storage of the bag directories (vehicle logs and mocap): ``metadata.yaml`` plus a
+        ``.db3`` or an ``.mcap`` file.
+
+    Returns
+    -------
+    Exporter
+
+    Raises
+    ------
+    UnknownOutputFormatError
+        For another storage name.
+    """
+    if storage not in get_args(Ros2Storage):
+        raise UnknownOutputFormatError(
+            f"unknown ROS 2 bag storage {storage!r}; choose one of {', '.join(get_args(Ros2Storage))}"
+        )
+
+    def write_mocap(ros: ModuleType, path: Path, msgs: list[Any]) -> Path:
+        return _write_ros2(ros, path, msgs, storage=storage)
+
+    return Exporter(
+        "ros2",
+        f"ROS 2 bag ({storage})",
+        "",
+        _lazy("write_ros2_logs", storage=storage),
+        _mocap_writer("ros2", "", write_mocap),
+        _needs("ros2", _ROS, ("rosbags",)),
+    )
+
+
 def _build_registry() -> dict[str, Exporter]:
-    bin_check, bin_write = _unwired("bin", "rotequil_logs.sim.dataflash_writer")
-    tlog_check, tlog_write = _unwired("tlog", "rotequil_logs.sim.tlog_writer")
-    mcap_check, mcap_write = _unwired("mcap", _ROS)
-    bag_check, bag_write = _unwired("bag", _ROS)
-    ros2_check, ros2_write = _unwired("ros2", _ROS)
     return {
         "ulog": Exporter("ulog", "PX4 ULog", ".ulg", _write_ulog_logs, None, _ok),
-        "bin": Exporter("bin", "ArduPilot DataFlash", ".bin", bin_write, None, bin_check),
-        "tlog": Exporter("tlog", "MAVLink telemetry log", ".tlog", tlog_write, None, tlog_check),
+        "bin": Exporter(
+            "bin",
+            "ArduPilot DataFlash",
+            ".bin",
+            _lazy("write_dataflash_logs"),
+            None,
+            _needs("bin", "rotequil_logs.sim.dataflash_writer", ()),
+        ),
+        "tlog": Exporter(
+            "tlog",
+            "MAVLink telemetry log",
+            ".tlog",
+            _lazy("write_tlog_logs"),
+            None,
+            _needs("tlog", "rotequil_logs.sim.tlog_writer", ("pymavlink",)),
+        ),
         "mcap": Exporter(
             "mcap",
             "MCAP (ROS 2)",
             ".mcap",
-            mcap_write,
+            _lazy("write_mcap_logs"),
             _mocap_writer("mcap", ".mcap", _write_mcap),
-            mcap_check,
+            _needs("mcap", _ROS, ("mcap_ros2", "rosbags")),
         ),
         "bag": Exporter(
-            "bag", "ROS 1 bag", ".bag", bag_write, _mocap_writer("bag", ".bag", _write_bag), bag_check
+            "bag",
+            "ROS 1 bag",
+            ".bag",
+            _lazy("write_bag_logs"),
+            _mocap_writer("bag", ".bag", _write_bag),
+            _needs("bag", _ROS, ("rosbags",)),
         ),
-        "ros2": Exporter(
-            "ros2", "ROS 2 bag (sqlite3)", "", ros2_write, _mocap_writer("ros2", "", _write_ros2), ros2_check
-        ),
+        "ros2": ros2_exporter("sqlite3"),
     }
 
 
@@ -512,6 +570,7 @@ def export_flight(
     mocap: bool = False,
     mocap_required: bool = False,
     last_s: float = 20.0,
+    ros2_storage: Ros2Storage = "sqlite3",
 ) -> ExportResult:
     """Write one flight's logs and its ``truth.json`` into ``out_dir``.
 
@@ -534,6 +593,8 @@ def export_flight(
         With ``mocap``: raise when it cannot be written instead of skipping it with a note.
     last_s : float, optional
         Length of the truth's averaging window at the end of hover (s).
+    ros2_storage : {"sqlite3", "mcap"}, optional
+        Storage plugin of ROS 2 bags (``format="ros2"``; ignored otherwise).
 
     Returns
     -------
@@ -548,6 +609,8 @@ def export_flight(
     """
     out = Path(out_dir)
     ex = get_exporter(format)
+    if format == "ros2" and ros2_storage != "sqlite3":
+        ex = ros2_exporter(ros2_storage)
     ex.check()
     names = list(flight.vehicle_names if vehicles is None else vehicles)
     for name in names:
@@ -557,7 +620,7 @@ def export_flight(
     logs = list(ex.write_logs(flight, out, base, names))
     skipped: list[dict[str, str]] = []
     if mocap:
-        mex = mocap_exporter(format)
+        mex = ex if ex.write_mocap is not None else mocap_exporter(format)
         try:
             if flight.mocap is None:
                 raise WriterUnavailableError("the flight was simulated without motion capture")

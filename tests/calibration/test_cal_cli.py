@@ -74,7 +74,7 @@ def test_end_to_end_ulog(
     cal = Calibration.load(tmp_path / "calibration" / "quad1.json")
     assert cal.slope == doc["slope"] and cal.idle_power_w == doc["idle_power_w"]
     assert cal.reported_signal == "battery[0].current_a"
-    assert cal.idle_source.startswith("disarmed")
+    assert "while disarmed" in cal.idle_source
     hashes = {s.role: s.sha256 for s in cal.sources}
     assert hashes == {
         "bench_log": hashlib.sha256(log.read_bytes()).hexdigest(),

@@ -240,7 +240,18 @@ def test_disarmed_periods_choose_idle() -> None:
     cal = run(data, disarmed=((-np.inf, truth.edges_s[0] + 0.5),))
     idle = [p for p in cal.plateaus if p.idle]
     assert len(idle) == 1 and idle[0].end_s <= truth.edges_s[0] + 0.01
-    assert cal.idle_source.startswith("disarmed")
+    assert "while disarmed" in cal.idle_source
+    assert cal.idle_power_w == pytest.approx(truth.idle_power_w, rel=0.015)
+
+
+def test_motor_test_disarmed_throughout_takes_idle_from_the_lowest_level() -> None:
+    # PX4 motor tests run disarmed: every plateau is "disarmed", only the lowest level is motors-stopped
+    truth = BenchTruth(seed=18)
+    data = make_bench(truth)
+    cal = run(data, disarmed=((-np.inf, np.inf),))
+    idle = [p for p in cal.plateaus if p.idle]
+    assert 0 < len(idle) < len(cal.plateaus)
+    assert cal.idle_source == "lowest plateau level (motors stopped)"
     assert cal.idle_power_w == pytest.approx(truth.idle_power_w, rel=0.015)
 
 

@@ -17,9 +17,9 @@ from rotequil_logs.sim.powertrain import default_vehicles
 def _read_korad(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     lines = path.read_text(encoding="ascii").splitlines()
     assert lines[:4] == [
-        "# Device: KORADKA3005PV2.0",
+        "# Device: KORADKA3010PV2.0",
         "# Vmax: 16.00",
-        "# Imax: 5.100",
+        "# Imax: 10.200",
         "# Timestamp[s] Voltage[V] Current[A]",
     ]
     rows = np.array([[float(x) for x in ln.split()] for ln in lines[4:]])
@@ -55,7 +55,7 @@ def test_csv_has_plateaus_idle_and_the_stated_clock_offset(bench: tuple[BenchSim
         got = _plateau_mean(on_log_clock, curr, p["steady_start_s"], p["end_s"])
         assert got == pytest.approx(p["true_current_a"], abs=0.005)
     levels = [p["true_current_a"] for p in truth["plateaus"]]
-    assert levels == sorted(levels) and levels[-1] < 5.1  # within the supply's rating
+    assert levels == sorted(levels) and levels[-1] < BenchTest().psu_current_limit_a  # within the rating
     idle_current = truth["idle_power_w"] / 16.0
     for span in truth["idle_periods"][1:-1]:
         got = _plateau_mean(on_log_clock, curr, span["start_s"] + 2.0, span["end_s"] - 0.2)
@@ -99,8 +99,8 @@ def test_log_reports_the_current_through_the_sensor_line(bench: tuple[BenchSim, 
 def test_offset_can_be_fixed_and_limits_are_checked() -> None:
     hw = default_vehicles()[0]
     assert simulate_bench(hw, clock_offset_s=-4.5).clock_offset_s == -4.5
-    with pytest.raises(ModelDomainError, match=r"above the supply's 5\.1 A rating"):
-        simulate_bench(hw, test=BenchTest(levels_frac=(0.5, 1.6)))
+    with pytest.raises(ModelDomainError, match=r"above the supply's 10\.2 A rating"):
+        simulate_bench(hw, test=BenchTest(levels_frac=(0.5, 2.6)))
 
 
 def test_calibration_package_aligns_the_pair(bench: tuple[BenchSim, BenchResult]) -> None:

@@ -1,4 +1,4 @@
-"""``simulate`` and ``simulate-campaign`` through a local typer app (the lead registers them in the CLI)."""
+"""``simulate`` and ``simulate-campaign`` through the ``rotequil-logs`` app."""
 
 from __future__ import annotations
 
@@ -11,17 +11,15 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-import typer
 from typer.testing import CliRunner
 
-from rotequil_logs.cli.simulate import parse_betas, simulate, simulate_campaign
+from rotequil_logs.cli import app
+from rotequil_logs.cli.simulate import FORMATS, parse_betas
 from rotequil_logs.errors import ModelDomainError
+from rotequil_logs.ingest import open_log
 
 REPO = Path(__file__).resolve().parents[2]
 
-app = typer.Typer()
-app.command("simulate")(simulate)
-app.command("simulate-campaign")(simulate_campaign)
 runner = CliRunner()
 
 
@@ -90,7 +88,7 @@ def test_simulate_one_vehicle_rotating_with_omega(tmp_path: Path) -> None:
     [
         (["--mode", "static", "--beta", "80"], r"tether angles in \[5, 75\] deg"),
         (["--mode", "static", "--beta", "45", "--omega", "2"], "--omega is for a rotating flight"),
-        (["--mode", "static", "--beta", "45", "--format", "bin"], "format bin writer not available yet"),
+        (["--mode", "static", "--beta", "45", "--format", "csv"], "Invalid value for '--format'"),
         (["--mode", "static", "--beta", "45", "--duration-hover", "0.5"], "hover duration must be >= 1 s"),
     ],
 )
@@ -115,6 +113,44 @@ def test_unwritable_out_is_a_user_error(tmp_path: Path, command: str) -> None:
     assert result.exit_code == 2
     assert "cannot write" in result.stderr and "choose another --out directory" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+#: What ``simulate --format X --mocap`` writes besides truth.json: vehicle log suffix, mocap file.
+WRITTEN = {
+    "ulog": (".ulg", "static_b30_mocap.bag"),
+    "bin": (".bin", "static_b30_mocap.bag"),
+    "tlog": (".tlog", "static_b30_mocap.bag"),
+    "mcap": (".mcap", "static_b30_mocap.mcap"),
+    "bag": (".bag", "static_b30_mocap.bag"),
+    "ros2": ("", "static_b30_mocap"),
+}
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_simulate_writes_each_format(tmp_path: Path, fmt: str) -> None:
+    out = tmp_path / fmt
+    result = run(
+        "simulate", "--mode", "static", "--beta", "30", "--duration-hover", "1", "--format", fmt, "--mocap",
+        "--seed", "2", "--out", str(out), "--json",
+    )  # fmt: skip
+    assert result.exit_code == 0, result.stderr
+    doc = json.loads(result.stdout)
+    suffix, mocap = WRITTEN[fmt]
+    vehicle_logs = [f"static_b30_quad1{suffix}", f"static_b30_quad2{suffix}"]
+    assert sorted(p.name for p in out.iterdir()) == sorted([*vehicle_logs, mocap, "truth.json"])
+    assert [(Path(f["path"]).name, f["kind"], f["format"]) for f in doc["files"]] == [
+        (vehicle_logs[0], "vehicle", fmt),
+        (vehicle_logs[1], "vehicle", fmt),
+        (mocap, "mocap", fmt if fmt in {"mcap", "bag", "ros2"} else "bag"),
+    ]
+    if fmt == "ros2":  # bag directories: metadata.yaml and the sqlite3 storage
+        for name in (*vehicle_logs, mocap):
+            assert sorted(p.name for p in (out / name).iterdir()) == ["metadata.yaml", f"{name}.db3"]
+    truth = json.loads((out / "truth.json").read_text())
+    assert truth["vehicles"]["quad1"]["format"] == fmt and truth["mocap"]["log"] == mocap
+    log = open_log(out / vehicle_logs[1])
+    assert log.duration_s == pytest.approx(truth["vehicles"]["quad2"]["log_duration_s"], abs=1e-5)
+    assert log.stream("battery[0]")["current_a"].mean() > 0
 
 
 def test_parse_betas() -> None:

@@ -1,13 +1,20 @@
-"""simulate → ULog → open_log: the canonical streams give back what the simulator's truth says."""
+"""simulate → ULog → open_log: the canonical streams give back what the simulator's truth says.
+
+And, for every format: a campaign's bench data → ``rotequil-logs calibrate`` → ``rotequil-logs
+ingest --calibration`` gives the simulator's calibration and hover power.
+"""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
+from rotequil_logs.cli import app
 from rotequil_logs.frames import tilt_deg, yaw_deg
 from rotequil_logs.ingest import open_log
 from rotequil_logs.sim.export import ExportResult
@@ -141,3 +148,139 @@ def test_mocap_recording_with_its_clock(rotating_flight: FlightSim, rotating_exp
     assert log.start_utc is not None
     claimed = log.start_utc.timestamp() - rotating_flight.start_utc.timestamp()
     assert claimed == pytest.approx(m["log_start_sim_s"] + m["clock_error_s"], abs=1e-5)
+
+
+# ----------------------------------------------------------------------------- every format, calibrated
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def campaign_calibrations(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Path, dict[str, Any]]]:
+    """A small campaign's bench data, each vehicle calibrated with ``rotequil-logs calibrate``."""
+    out = tmp_path_factory.mktemp("campaign")
+    result = runner.invoke(
+        app,
+        ["simulate-campaign", "--betas", "45", "--duration-hover", "3", "--no-mocap", "--format", "bin",
+         "--out", str(out), "--json"],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.stderr
+    index = json.loads(result.stdout)
+    for f in index["flights"]:  # the campaign's flights are in the format asked for
+        assert sorted(Path(p).suffix for p in f["files"]) == [".bin", ".bin"]
+    records = {}
+    for bench in index["bench"]:
+        vehicle = bench["vehicle"]
+        record = out / bench["calibration"]
+        res = runner.invoke(
+            app,
+            ["calibrate", str(out / bench["log"]), str(out / bench["psu_csv"]), "--vehicle", vehicle,
+             "--out", str(record), "--json"],
+        )  # fmt: skip
+        assert res.exit_code == 0, res.stderr
+        doc = json.loads(res.stdout)
+        doc["truth"] = json.loads((out / bench["truth"]).read_text())
+        records[vehicle] = (record, doc)
+    return records
+
+
+def test_calibrate_recovers_the_bench_calibration(
+    campaign_calibrations: dict[str, tuple[Path, dict[str, Any]]],
+) -> None:
+    """Slope within 0.01 and offset within 0.03 A of the simulator's current sensor (95 % CIs are ~±0.006, ±0.013 A)."""
+    assert sorted(campaign_calibrations) == ["quad1", "quad2"]
+    for _record, doc in campaign_calibrations.values():
+        truth = doc["truth"]["calibration"]
+        assert doc["slope"] == pytest.approx(truth["slope"], abs=0.01)
+        assert doc["offset_a"] == pytest.approx(truth["offset_a"], abs=0.03)
+        lo, hi = doc["slope_ci95"]
+        assert lo - 0.005 <= truth["slope"] <= hi + 0.005
+        assert doc["clock_offset_s"] == pytest.approx(doc["truth"]["clock_offset_s"], abs=0.25)
+
+
+def test_calibrate_recovers_the_idle_power(
+    campaign_calibrations: dict[str, tuple[Path, dict[str, Any]]],
+) -> None:
+    """Idle power within 3 % (the supply's 1 mA / 10 mV resolution over ~30 s of motors stopped)."""
+    for _record, doc in campaign_calibrations.values():
+        assert doc["idle_power_w"] == pytest.approx(doc["truth"]["idle_power_w"], rel=0.03)
+
+
+E2E_FORMATS = ("ulog", "bin", "tlog", "mcap", "bag", "ros2")
+
+
+HoverPower = list[tuple[Any, dict[str, Any]]]
+
+
+class CalibratedHovers:
+    """Per format (once): ``ingest --calibration`` of each vehicle's log, battery_energy over the truth's window."""
+
+    def __init__(
+        self, flight: FlightSim, records: dict[str, tuple[Path, dict[str, Any]]], root: Path
+    ) -> None:
+        self.flight, self.records, self.root, self._done = flight, records, root, dict[str, HoverPower]()
+
+    def __call__(self, fmt: str) -> HoverPower:
+        if fmt in self._done:
+            return self._done[fmt]
+        from rotequil_logs.calibration import battery_energy
+        from rotequil_logs.sim.export import export_flight
+        from rotequil_logs.store import Store
+
+        export = export_flight(self.flight, self.root / fmt, format=fmt)
+        truth = json.loads(export.truth_path.read_text())
+        store = self.root / f"{fmt}_store"
+        out = []
+        for lg in export.logs:
+            assert lg.vehicle is not None
+            record, _doc = self.records[lg.vehicle]
+            res = runner.invoke(
+                app,
+                ["ingest", str(lg.path), "--vehicle", lg.vehicle, "--calibration", str(record), "--store",
+                 str(store), "--json"],
+            )  # fmt: skip
+            assert res.exit_code == 0, res.stderr
+            flight = json.loads(res.stdout)["flights"][0]
+            assert flight["format"] == open_log(lg.path).format
+            stream = Store(store).load_stream(flight["flight_id"], flight["battery"]["stream"])
+            w = truth["vehicles"][lg.vehicle]["window"]
+            out.append((battery_energy(stream, w["start_s"], w["end_s"]), w))
+        assert len(out) == 2
+        self._done[fmt] = out
+        return out
+
+
+@pytest.fixture(scope="module")
+def calibrated_hovers(
+    rotating_flight: FlightSim,
+    campaign_calibrations: dict[str, tuple[Path, dict[str, Any]]],
+    tmp_path_factory: pytest.TempPathFactory,
+) -> CalibratedHovers:
+    return CalibratedHovers(rotating_flight, campaign_calibrations, tmp_path_factory.mktemp("hover"))
+
+
+@pytest.mark.parametrize("fmt", E2E_FORMATS)
+def test_calibrated_hover_electrical_power_in_every_format(
+    fmt: str, calibrated_hovers: CalibratedHovers
+) -> None:
+    """Calibrated V·I in the hover window within 1.5 % of the true battery power.
+
+    The budget: the fitted slope's 95 % CI (±0.6 %) and offset (±0.013 A ≈ 0.2 W), the battery
+    sampled at 10 Hz against the truth's 50 Hz mean of a gust-driven power (~0.3 %), sensor noise
+    (0.05 A, 10 mV: ~0.1 %). Voltage sag is in both: the log's voltage is measured under load.
+    """
+    for energy, w in calibrated_hovers(fmt):
+        assert energy.power_mean_w == pytest.approx(w["electrical_power_w"], rel=0.015)
+        assert energy.current_mean_a == pytest.approx(w["current_mean_a"], rel=0.015)
+
+
+@pytest.mark.parametrize("fmt", E2E_FORMATS)
+def test_calibrated_hover_propulsion_power_in_every_format(
+    fmt: str, calibrated_hovers: CalibratedHovers
+) -> None:
+    """battery_energy(...).power_prop_mean_w within 2 % of the truth's propulsion power.
+
+    The electrical budget above (1.5 % of ~79 W) plus the idle power's error (3 % of ~6 W), over
+    a propulsion power of ~73 W.
+    """
+    for energy, w in calibrated_hovers(fmt):
+        assert energy.power_prop_mean_w == pytest.approx(w["propulsion_power_w"], rel=0.02)

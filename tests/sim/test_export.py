@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rotequil_logs.errors import RotequilError
 from rotequil_logs.frames import ned_frd_to_enu_flu
 from rotequil_logs.sim.export import (
     EXPORTERS,
@@ -40,15 +39,6 @@ def test_registry_names_every_cli_format() -> None:
     assert get_exporter("ulog").suffix == ".ulg"
     with pytest.raises(UnknownOutputFormatError, match="unknown output format 'csv'; choose one of ulog"):
         get_exporter("csv")
-
-
-@pytest.mark.parametrize("fmt", ["bin", "tlog", "mcap", "bag", "ros2"])
-def test_unwired_formats_say_so(fmt: str, tmp_path: Path) -> None:
-    sim = simulate_flight("static", 45.0, hover_s=1.0, seed=1)
-    with pytest.raises(WriterUnavailableError, match=f"format {fmt} writer not available yet") as err:
-        export_flight(sim, tmp_path, format=fmt)
-    assert isinstance(err.value, RotequilError)
-    assert not list(tmp_path.iterdir())  # nothing written before the check
 
 
 def test_missing_writer_module_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
