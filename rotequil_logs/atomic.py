@@ -16,7 +16,12 @@ from typing import IO
 
 from .errors import StoreError
 
-__all__ = ["atomic_file", "write_bytes_atomic", "write_text_atomic"]
+__all__ = ["atomic_file", "default_file_mode", "write_bytes_atomic", "write_text_atomic"]
+
+
+def default_file_mode() -> int:
+    """Permission bits a new file gets here (0666 minus the umask)."""
+    return _umask_mode()
 
 
 def _umask_mode() -> int:

@@ -123,7 +123,8 @@ def ingest(
     else:
         err_console.print(
             f"means are time-weighted; calibration {calibration} applied: current_true = "
-            f"{record.slope:.5f} × current + {record.offset_a:.4f} A, idle power {record.idle_power_w:.3f} W."
+            f"{record.slope:.5f} × current {'-' if record.offset_a < 0 else '+'} {abs(record.offset_a):.4f} A, "
+            f"idle power {record.idle_power_w:.3f} W."
         )
     if json_out:
         emit_json({"store": str(store), "flights": flights})

@@ -8,7 +8,7 @@
     motor test and supply CSV of each vehicle, a pipeline TOML and ``truth.json``
     files (see :mod:`rotequil_logs.sim.campaign`).
 ``formats/<format>/``
-    One short rotating flight of quad1 at β = 45° in every other format the
+    One short static flight of quad1 at β = 45° in every other format the
     ingesters read (DataFlash, tlog, MCAP, ROS 1 bag, ROS 2 bag), each with its
     ``truth.json``.
 
@@ -55,9 +55,9 @@ def write_sample_data(out_dir: str | Path) -> list[Path]:
         mocap_rate_hz=10.0,
         seed=_SEED,
     )
-    sim = simulate_flight("rotating", 45.0, hover_s=6.0, seed=_SEED, vehicles=default_vehicles(), mocap=None)
+    sim = simulate_flight("static", 45.0, hover_s=5.0, seed=_SEED, vehicles=default_vehicles(), mocap=None)
     for fmt in OTHER_FORMATS:
-        export_flight(sim, out / "formats" / fmt, format=fmt, vehicles=["quad1"], mocap=False, last_s=6.0)
+        export_flight(sim, out / "formats" / fmt, format=fmt, vehicles=["quad1"], mocap=False, last_s=5.0)
     return sorted(p for p in out.rglob("*") if p.is_file())
 
 

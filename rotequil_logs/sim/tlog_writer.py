@@ -31,6 +31,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
+from ..atomic import default_file_mode
+
 __all__ = ["TlogWriter"]
 
 #: Zero defaults so a test can give only the fields it cares about.
@@ -165,6 +167,7 @@ class TlogWriter:
         if self._fh is not None:
             self._fh.close()
             self._fh = None
+            os.chmod(self._tmp, default_file_mode())  # mkstemp creates 0600
             os.replace(self._tmp, self.path)
         return self.path
 
