@@ -17,13 +17,19 @@ def info(
     vehicle: Annotated[
         str | None, typer.Option("--vehicle", help="For logs holding several vehicles or bodies: which one.")
     ] = None,
+    mapping: Annotated[
+        Path | None,
+        typer.Option(
+            "--mapping", help="A mapping TOML tried before the packaged one (ROS/MCAP topic patterns)."
+        ),
+    ] = None,
 ) -> None:
     """Show a log's format, duration, start time, topics (counts, rates) and canonical signals."""
     from rich.table import Table
 
     from ..ingest import open_log
 
-    flight = open_log(log, vehicle=vehicle)
+    flight = open_log(log, vehicle=vehicle, mapping=mapping)
     doc = flight.summary()
     for w in flight.warnings:
         warn(w)

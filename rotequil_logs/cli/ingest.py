@@ -39,6 +39,12 @@ def ingest(
         bool,
         typer.Option("--force-calibration", help="Apply a calibration record made for another vehicle."),
     ] = False,
+    mapping: Annotated[
+        Path | None,
+        typer.Option(
+            "--mapping", help="A mapping TOML tried before the packaged one (ROS/MCAP topic patterns)."
+        ),
+    ] = None,
     tag: Annotated[
         list[str], typer.Option("--tag", help="Attach key=value to the flights (repeatable).")
     ] = [],  # noqa: B006
@@ -67,7 +73,7 @@ def ingest(
     target = Store(store)
     flights: list[dict[str, Any]] = []
     for path in logs:
-        log = open_log(path, vehicle=vehicle)
+        log = open_log(path, vehicle=vehicle, mapping=mapping)
         name = (
             vehicle
             or (record.vehicle if record is not None else None)

@@ -9,11 +9,12 @@ hands the file to that format's adapter and returns a
 from __future__ import annotations
 
 import importlib
+import inspect
 from collections.abc import Collection
 from os import PathLike
 from pathlib import Path
 
-from ..errors import InputFileError, UnknownFormatError
+from ..errors import ConfigError, InputFileError, UnknownFormatError
 from ..streams import FlightLog
 from .base import HEAD_BYTES, Reader, file_sha256
 
@@ -30,8 +31,24 @@ READERS: dict[str, str] = {
 }
 
 
-def get_reader(name: str) -> Reader:
-    """Return an instance of the adapter for format ``name``."""
+def get_reader(name: str, *, mapping: str | PathLike[str] | None = None) -> Reader:
+    """Return an instance of the adapter for format ``name``.
+
+    Parameters
+    ----------
+    name : str
+        Format name (a key of :data:`READERS`).
+    mapping : path-like, optional
+        A user mapping TOML whose ``[[stream]]`` entries are tried before the
+        packaged ones (topic patterns, body names...).
+
+    Raises
+    ------
+    UnknownFormatError
+        No such format.
+    ConfigError
+        The format's adapter takes no mapping override.
+    """
     try:
         target = READERS[name]
     except KeyError:
@@ -39,7 +56,16 @@ def get_reader(name: str) -> Reader:
             f"unknown format {name!r}; supported formats: {', '.join(READERS)}."
         ) from None
     module, _, cls = target.partition(":")
-    reader: Reader = getattr(importlib.import_module(module), cls)()
+    factory = getattr(importlib.import_module(module), cls)
+    if mapping is None:
+        reader: Reader = factory()
+        return reader
+    if "mapping" not in inspect.signature(factory).parameters:
+        raise ConfigError(
+            f"{mapping}: the {name} reader takes no mapping override yet (ROS and MCAP readers do); "
+            f"edit rotequil_logs/ingest/mappings/{name}.toml instead."
+        )
+    reader = factory(mapping=Path(mapping))
     return reader
 
 
@@ -98,6 +124,7 @@ def open_log(
     format: str | None = None,
     streams: Collection[str] | None = None,
     vehicle: str | None = None,
+    mapping: str | PathLike[str] | None = None,
 ) -> FlightLog:
     """Read any supported log into canonical streams.
 
@@ -111,6 +138,8 @@ def open_log(
         Stream kinds to read (``{"battery"}``); all when None.
     vehicle : str, optional
         Which vehicle or body, for logs that hold several.
+    mapping : path-like, optional
+        A user mapping TOML tried before the packaged one (see :func:`get_reader`).
 
     Returns
     -------
@@ -125,4 +154,4 @@ def open_log(
     p = Path(path)
     _check_path(p)
     name = format or guess_format(p)
-    return get_reader(name).read(p, streams=streams, vehicle=vehicle)
+    return get_reader(name, mapping=mapping).read(p, streams=streams, vehicle=vehicle)
