@@ -114,12 +114,28 @@ class ReaderContract:
         open_log(known_path)
         assert _digest(known_path) == before
 
-    def test_cut_file_reads_with_warning_or_fails_clearly(self, known_path: Path, tmp_path: Path) -> None:
+    @staticmethod
+    def _damaged_copy(known_path: Path, tmp_path: Path, name: str, keep: float) -> tuple[Path, Path]:
+        """A copy of the log whose (largest) file keeps only the leading fraction ``keep`` of its bytes.
+
+        Returns the copy to open and the file that was damaged (itself, for a one-file log).
+        """
         if known_path.is_dir():
-            pytest.skip("directory formats are cut per file in their own tests")
-        cut = tmp_path / f"cut{known_path.suffix}"
-        data = known_path.read_bytes()
-        cut.write_bytes(data[: int(len(data) * 0.6) + 3])
+            copy = tmp_path / name
+            shutil.copytree(known_path, copy)
+            target = max(
+                (p for p in copy.rglob("*") if p.is_file() and p.suffix != ".yaml"),
+                key=lambda p: p.stat().st_size,
+            )
+        else:
+            copy = target = tmp_path / f"{name}{known_path.suffix}"
+            shutil.copyfile(known_path, copy)
+        data = target.read_bytes()
+        target.write_bytes(data[: int(len(data) * keep) + (3 if keep else 0)])
+        return copy, target
+
+    def test_cut_file_reads_with_warning_or_fails_clearly(self, known_path: Path, tmp_path: Path) -> None:
+        cut, _ = self._damaged_copy(known_path, tmp_path, "cut", 0.6)
         try:
             log = open_log(cut)
         except InputFileError as err:
@@ -130,17 +146,16 @@ class ReaderContract:
         assert log.duration_s < KNOWN.duration_s
 
     def test_empty_file_is_a_clear_error(self, known_path: Path, tmp_path: Path) -> None:
-        if known_path.is_dir():
-            pytest.skip("directory format")
-        empty = tmp_path / f"empty{known_path.suffix}"
-        empty.write_bytes(b"")
-        with pytest.raises(InputFileError, match="empty"):
+        empty, target = self._damaged_copy(known_path, tmp_path, "empty", 0.0)
+        with pytest.raises(InputFileError, match="empty") as err:
             open_log(empty)
+        assert str(target) in str(err.value)
 
     def test_copy_has_same_sha(self, known_path: Path, tmp_path: Path, known_log: FlightLog) -> None:
-        if known_path.is_dir():
-            return
         other = tmp_path / "copy" / known_path.name
         other.parent.mkdir()
-        shutil.copy(known_path, other)
+        if known_path.is_dir():
+            shutil.copytree(known_path, other)
+        else:
+            shutil.copy(known_path, other)
         assert open_log(other).sha256 == known_log.sha256
