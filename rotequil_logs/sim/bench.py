@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from pathlib import Path
@@ -43,6 +42,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import __version__
+from ..atomic import write_bytes_atomic
 from ..errors import ModelDomainError
 from ..model.params import SystemParams
 from .flight import DEFAULT_START_UTC, time_weighted_mean
@@ -478,15 +478,7 @@ def write_bench(bench: BenchSim, out_dir: str | os.PathLike[str], *, stem: str |
         messages=messages,
     )
     csv_path = out / f"{base}_psu.csv"
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{csv_path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="ascii", newline="\n") as fh:
-            fh.write(_psu_csv_text(bench))
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, csv_path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_bytes_atomic(csv_path, _psu_csv_text(bench).encode("ascii"))
     truth = bench.truth_dict(log=log_path.name, psu_csv=csv_path.name)
     truth_path = write_json_atomic(out / "truth.json", truth)
     return BenchResult(log_path, csv_path, truth_path)

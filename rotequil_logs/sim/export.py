@@ -32,7 +32,6 @@ import importlib
 import importlib.util
 import json
 import os
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +41,7 @@ from typing import Any, Literal, get_args
 import numpy as np
 import numpy.typing as npt
 
+from ..atomic import write_text_atomic
 from ..errors import RotequilError
 from ..frames import Q_FLU_TO_FRD, Q_NED_TO_ENU, quat_multiply, yaw_deg
 from .flight import FlightSim, VehicleTrack, WrittenLog
@@ -171,18 +171,7 @@ def enu_flu_to_ned_frd(q_enu_flu: npt.ArrayLike) -> FloatArray:
 
 def write_json_atomic(path: Path, document: Any) -> Path:
     """Write ``document`` as indented JSON to ``path`` through a temporary file and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(document, indent=2, allow_nan=False) + "\n"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_text_atomic(path, json.dumps(document, indent=2, allow_nan=False) + "\n")
 
 
 def _log_slice(v: VehicleTrack) -> slice:
