@@ -68,3 +68,57 @@ def user_errors(func: Callable[P, R]) -> Callable[P, R]:
             raise typer.Exit(130) from None
 
     return wrapper
+
+
+def parse_angle_range(
+    text: str, *, option: str, example: str, max_angles: int, allow_single: bool = False
+) -> list[float]:
+    """Parse ``START:STOP:STEP`` (deg) into angles from START up to STOP, STOP included when a step lands on it.
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+    option : str
+        The option's name, for messages (``--beta-range``).
+    example : str
+        An example value, for messages.
+    max_angles : int
+        Most angles allowed.
+    allow_single : bool
+        Also accept one number (one angle).
+
+    Raises
+    ------
+    ModelDomainError
+        For text that is not START:STOP:STEP with a positive STEP and STOP >= START, or too many angles.
+
+    Examples
+    --------
+    >>> parse_angle_range("30:60:7", option="--beta-range", example="30:60:5", max_angles=100)
+    [30.0, 37.0, 44.0, 51.0, 58.0]
+    """
+    from ..errors import ModelDomainError
+
+    parts = text.split(":")
+    try:
+        if allow_single and len(parts) == 1:
+            return [float(parts[0])]
+        if len(parts) != 3:
+            raise ValueError(text)
+        start, stop, step = (float(p) for p in parts)
+    except ValueError:
+        single = " or one angle" if allow_single else ""
+        raise ModelDomainError(
+            f"{option} must be START:STOP:STEP in degrees (e.g. {example}){single}; got {text!r}"
+        ) from None
+    if not all(math.isfinite(x) for x in (start, stop, step)) or step <= 0.0:
+        raise ModelDomainError(f"{option} STEP must be a positive number of degrees; got {text!r}")
+    if stop < start:
+        raise ModelDomainError(f"{option} STOP must not be below START; got {text!r}")
+    count = math.floor((stop - start) / step + 1e-9)
+    if count + 1 > max_angles:
+        raise ModelDomainError(
+            f"{option} {text!r} gives {count + 1} angles; use a larger STEP (at most {max_angles} angles)"
+        )
+    return [round(start + i * step, 12) for i in range(count + 1)]

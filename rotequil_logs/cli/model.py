@@ -6,14 +6,13 @@ Heavy modules (numpy-backed model, plotly) are imported inside the command so th
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from ..errors import ConfigError, InputFileError, ModelDomainError
-from ._common import emit_json, err_console, user_errors
+from ._common import emit_json, err_console, parse_angle_range, user_errors
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..model.params import SystemParams
@@ -25,34 +24,14 @@ _BEYOND = "Beyond the paper (off by default)"
 
 
 def parse_beta_range(text: str) -> list[float]:
-    """Parse ``START:STOP:STEP`` (deg) into angles from START up to STOP, STOP included when a step lands on it.
+    """Parse ``--beta-range START:STOP:STEP`` (deg); STOP included when a step lands on it.
 
     Examples
     --------
     >>> parse_beta_range("30:60:10")
     [30.0, 40.0, 50.0, 60.0]
-    >>> parse_beta_range("30:60:7")
-    [30.0, 37.0, 44.0, 51.0, 58.0]
     """
-    parts = text.split(":")
-    try:
-        if len(parts) != 3:
-            raise ValueError(text)
-        start, stop, step = (float(part) for part in parts)
-    except ValueError:
-        raise ModelDomainError(
-            f"--beta-range must be START:STOP:STEP in degrees, e.g. 30:60:5; got {text!r}"
-        ) from None
-    if not (math.isfinite(start) and math.isfinite(stop) and math.isfinite(step)) or step <= 0:
-        raise ModelDomainError(f"--beta-range STEP must be a positive number of degrees; got {text!r}")
-    if stop < start:
-        raise ModelDomainError(f"--beta-range STOP must not be below START; got {text!r}")
-    count = math.floor((stop - start) / step + 1e-9)
-    if count > 10_000:
-        raise ModelDomainError(
-            f"--beta-range {text!r} gives {count + 1} angles; use a larger STEP (at most 10001 angles)"
-        )
-    return [round(start + i * step, 12) for i in range(count + 1)]
+    return parse_angle_range(text, option="--beta-range", example="30:60:5", max_angles=10_001)
 
 
 def _load_params_file(path: Path) -> dict[str, Any]:

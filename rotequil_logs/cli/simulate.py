@@ -6,7 +6,6 @@ that ``rotequil-logs --help`` stays light.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -15,7 +14,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal, get_args
 import typer
 
 from ..errors import ModelDomainError
-from ._common import emit_json, err_console, user_errors
+from ._common import emit_json, err_console, parse_angle_range, user_errors
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..sim.export import ExportResult
@@ -33,14 +32,7 @@ _VEHICLES = ("quad1", "quad2")
 
 
 def parse_betas(text: str) -> list[float]:
-    """Parse ``START:STOP:STEP`` (deg) into angles from START up to STOP, STOP included when a step lands on it.
-
-    A single number is one angle.
-
-    Raises
-    ------
-    ModelDomainError
-        For text that is not START:STOP:STEP with a positive STEP and STOP >= START.
+    """Parse ``--betas START:STOP:STEP`` (deg, at most 50 angles) or one angle.
 
     Examples
     --------
@@ -49,25 +41,7 @@ def parse_betas(text: str) -> list[float]:
     >>> parse_betas("45")
     [45.0]
     """
-    parts = text.split(":")
-    try:
-        if len(parts) == 1:
-            return [float(parts[0])]
-        if len(parts) != 3:
-            raise ValueError(text)
-        start, stop, step = (float(p) for p in parts)
-    except ValueError:
-        raise ModelDomainError(
-            f"--betas must be START:STOP:STEP in degrees (e.g. 30:60:7.5) or one angle; got {text!r}"
-        ) from None
-    if not all(math.isfinite(x) for x in (start, stop, step)) or step <= 0.0:
-        raise ModelDomainError(f"--betas STEP must be a positive number of degrees; got {text!r}")
-    if stop < start:
-        raise ModelDomainError(f"--betas STOP must not be below START; got {text!r}")
-    count = math.floor((stop - start) / step + 1e-9)
-    if count >= 50:
-        raise ModelDomainError(f"--betas {text!r} gives {count + 1} angles; a campaign takes at most 50")
-    return [round(start + i * step, 9) for i in range(count + 1)]
+    return parse_angle_range(text, option="--betas", example="30:60:7.5", max_angles=50, allow_single=True)
 
 
 def _files(result: ExportResult) -> list[dict[str, Any]]:
@@ -297,10 +271,15 @@ def simulate_campaign(
 @contextmanager
 def _writing(out: Path) -> Iterator[None]:
     """Turn a failure to write into ``out`` into one sentence (exit code 2)."""
+    from ..errors import StoreError
     from ..sim.export import OutputWriteError
 
     try:
         yield
+    except OutputWriteError:
+        raise
+    except StoreError as err:  # from the atomic writers: already names the file and the cause
+        raise OutputWriteError(f"{str(err).rstrip('.')}; choose another --out directory") from err
     except OSError as err:
         where = err.filename or out
         raise OutputWriteError(
