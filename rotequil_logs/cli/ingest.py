@@ -7,8 +7,9 @@ from typing import Annotated, Any
 
 import typer
 
-from ..errors import InputFileError
-from ._common import emit_json, err_console, user_errors, warn
+from ..errors import InputFileError, RotequilError
+from ..pipeline import REQUIREMENTS, Requirement
+from ._common import EXIT_USER_ERROR, emit_json, err_console, user_errors, warn
 
 
 def _parse_tags(tags: list[str]) -> dict[str, str]:
@@ -19,6 +20,37 @@ def _parse_tags(tags: list[str]) -> dict[str, str]:
             raise InputFileError(f"--tag {t!r}: a tag is written key=value, e.g. --tag pilot=anna.")
         out[key.strip()] = value.strip()
     return out
+
+
+def _parse_offsets(offsets: list[str]) -> dict[str, float]:
+    out = {}
+    for o in offsets:
+        key, sep, value = o.rpartition("=")
+        try:
+            seconds = float(value)
+        except ValueError:
+            seconds = float("nan")
+        if not sep or not key or seconds != seconds:
+            raise InputFileError(
+                f"--offset {o!r}: an offset is written SOURCE=SECONDS (the file name and the seconds "
+                "added to its clock), e.g. --offset mocap.bag=-3.25."
+            )
+        out[key.strip()] = seconds
+    return out
+
+
+def _parse_require(require: list[str]) -> tuple[Requirement, ...]:
+    out: list[Requirement] = []
+    for r in require:
+        for part in r.split(","):
+            name = part.strip()
+            match = next((q for q in REQUIREMENTS if q == name), None)
+            if match is None:
+                raise InputFileError(
+                    f"--require {part!r}: expected one of {', '.join(REQUIREMENTS)} (e.g. --require power)."
+                )
+            out.append(match)
+    return tuple(out)
 
 
 @user_errors
@@ -45,56 +77,59 @@ def ingest(
             "--mapping", help="A mapping TOML tried before the packaged one (ROS/MCAP topic patterns)."
         ),
     ] = None,
+    beta: Annotated[
+        float | None,
+        typer.Option(
+            "--beta", help="Reference tether angle from vertical, deg (where the logs cannot measure it)."
+        ),
+    ] = None,
+    offset: Annotated[
+        list[str],
+        typer.Option("--offset", help="Force a source's clock offset: SOURCE=SECONDS (repeatable)."),
+    ] = [],  # noqa: B006
+    require: Annotated[
+        list[str],
+        typer.Option("--require", help="Fail unless the sources carry this signal: power, pose or attitude."),
+    ] = [],  # noqa: B006
+    flight: Annotated[
+        str | None,
+        typer.Option("--flight", help="Put all the given sources into one flight with this name."),
+    ] = None,
     tag: Annotated[
         list[str], typer.Option("--tag", help="Attach key=value to the flights (repeatable).")
     ] = [],  # noqa: B006
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")] = False,
 ) -> None:
-    """Read each log into canonical streams, summarise it and store it."""
-    import dataclasses
-
+    """Read each log into canonical streams, calibrate, summarise and store it (each flight alone)."""
     from rich.table import Table
 
-    from ..calibration import (
-        Calibration,
-        apply_to_log,
-        check_vehicle,
-        coverage_warning,
-        identity_calibration,
-    )
-    from ..flight import flight_summary, primary_battery
-    from ..ingest import open_log
+    from ..pipeline import ProcessOptions, ingest_logs, store_flight
     from ..store import Store
 
-    tags = _parse_tags(tag)
-    record = Calibration.load(calibration) if calibration is not None else None
-    if record is not None:
-        check_vehicle(record, vehicle, force=force_calibration, source=str(calibration))
+    options = ProcessOptions(
+        mapping=mapping,
+        force_calibration=force_calibration,
+        beta_ref_deg=beta,
+        name=flight,
+        offsets_s=_parse_offsets(offset),
+        require=_parse_require(require),
+        tags=_parse_tags(tag),
+    )
+    result = ingest_logs(
+        logs, vehicle=vehicle, calibration=calibration, options=options, one_flight=flight is not None
+    )
     target = Store(store)
     flights: list[dict[str, Any]] = []
-    for path in logs:
-        log = open_log(path, vehicle=vehicle, mapping=mapping)
-        name = (
-            vehicle
-            or (record.vehicle if record is not None else None)
-            or log.metadata.get("vehicle")
-            or log.metadata.get("vehicle_uuid")
-            or "unnamed"
-        )
-        cal = record if record is not None else identity_calibration(name)
-        log = apply_to_log(log, cal)
-        main = primary_battery(log)
-        if main is not None and "current_a" in main.columns:
-            covered = coverage_warning(cal, main["current_a"])
-            if covered:
-                log = dataclasses.replace(log, warnings=(*log.warnings, f"{path.name}: {covered}"))
-        for w in log.warnings:
+    errors = [e.to_dict() for e in result.errors]
+    for f in result.flights:
+        for w in f.warnings:
             warn(w)
-        entry = flight_summary(
-            log, vehicle=name, calibration=cal, record=str(calibration) if calibration else None
-        )
-        entry["flight_id"] = target.put(log, vehicle=name, summary=entry, tags=tags)
-        entry["tags"] = tags
+        entry = f.to_dict()
+        try:
+            entry["flight_id"] = store_flight(target, f)
+        except RotequilError as err:
+            errors.append({"source": entry["source"], "error": str(err)})
+            continue
         flights.append(entry)
 
     table = Table(
@@ -108,29 +143,35 @@ def ingest(
         "Wh",
         title=f"stored in {store}/",
     )
-    for f in flights:
-        b = f["battery"]
+    for entry in flights:
+        b = entry["battery"]
         table.add_row(
-            Path(f["source"]).name,
-            f["format"],
-            f["vehicle"],
-            f"{f['duration_s']:.2f}",
+            Path(entry["source"]).name,
+            entry["format"],
+            entry["vehicle"],
+            f"{entry['duration_s']:.2f}",
             "-" if b["voltage_mean_v"] is None else f"{b['voltage_mean_v']:.3f}",
             "-" if b["current_mean_a"] is None else f"{b['current_mean_a']:.3f}",
             "-" if b["power_mean_w"] is None else f"{b['power_mean_w']:.2f}",
             "-" if b["energy_wh"] is None else f"{b['energy_wh']:.4f}",
         )
-    err_console.print(table)
-    if record is None:
-        err_console.print(
-            "means are time-weighted; no calibration applied (identity map, zero idle power): "
-            "pass --calibration calibration/VEHICLE.json for true current and propulsion power."
-        )
-    else:
-        err_console.print(
-            f"means are time-weighted; calibration {calibration} applied: current_true = "
-            f"{record.slope:.5f} × current {'-' if record.offset_a < 0 else '+'} {abs(record.offset_a):.4f} A, "
-            f"idle power {record.idle_power_w:.3f} W."
-        )
+    if flights:
+        err_console.print(table)
+        cal = result.flights[0].calibration
+        if calibration is None:
+            err_console.print(
+                "means are time-weighted; no calibration applied (identity map, zero idle power): "
+                "pass --calibration calibration/VEHICLE.json for true current and propulsion power."
+            )
+        else:
+            err_console.print(
+                f"means are time-weighted; calibration {calibration} applied: current_true = "
+                f"{cal.slope:.5f} × current {'-' if cal.offset_a < 0 else '+'} {abs(cal.offset_a):.4f} A, "
+                f"idle power {cal.idle_power_w:.3f} W."
+            )
+    for e in errors:
+        err_console.print(f"error: {e['error']}", markup=False)
     if json_out:
-        emit_json({"store": str(store), "flights": flights})
+        emit_json({"store": str(store), "flights": flights, "errors": errors})
+    if errors:
+        raise typer.Exit(EXIT_USER_ERROR)

@@ -104,7 +104,13 @@ def test_bad_input_exits_2_with_one_sentence(case: str, command: str, known: Pat
     args = [command, str(path), "--json"] + (["--store", str(tmp_path / "s")] if command == "ingest" else [])
     res = runner.invoke(app, args)
     assert res.exit_code == 2
-    assert res.stdout == ""
+    if command == "info":
+        assert res.stdout == ""
+    else:  # ingest always prints its document: nothing stored, the error listed
+        doc = json.loads(res.stdout)
+        assert doc["flights"] == []
+        assert [e["source"] for e in doc["errors"]] == [str(path)]
+        assert str(path) in doc["errors"][0]["error"]
     assert "Traceback" not in res.stderr
     assert str(path) in res.stderr
     assert len(res.stderr.strip().splitlines()) <= 3

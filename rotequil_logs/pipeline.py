@@ -1,0 +1,427 @@
+"""The pipeline as library code: one flight in, one :class:`FlightResult` out.
+
+Every command is a thin layer over these functions, so a notebook, a test or a
+cluster worker gets the same result as ``rotequil-logs``::
+
+    process_flight(sources, vehicle=, calibration=, params=, options=) -> FlightResult
+        open the sources -> name the vehicle -> check and apply the calibration
+        -> align the other sources onto the vehicle log's clock -> kinematics
+        -> segment -> windows -> compare with the model -> summarise
+    ingest(paths, ...) -> IngestResult          group sources into flights, process each
+    run_campaign(config) -> CampaignResult      every flight of a pipeline TOML, then the fits
+    store_flight(store, result) -> flight id    the store is the only writer
+
+Each flight fails alone: an error in one is collected as ``{source, error}``
+and the others go on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal, get_args
+
+from .errors import MissingSignalError, RotequilError
+from .options import SegmentationOptions, WindowOptions
+from .results import Alignment, Phase, SourceInfo, Window
+from .vocab import FlightMode
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .calibration import Calibration
+    from .model.params import SystemParams
+    from .store import Store
+    from .streams import FlightLog
+
+__all__ = [
+    "REQUIREMENTS",
+    "FlightError",
+    "FlightResult",
+    "IngestResult",
+    "ProcessOptions",
+    "Requirement",
+    "classify_source",
+    "ingest_logs",
+    "process_flight",
+    "resolve_vehicle_name",
+    "store_flight",
+]
+
+#: What ``--require`` can ask of a flight's sources.
+Requirement = Literal["power", "pose", "attitude"]
+REQUIREMENTS: tuple[Requirement, ...] = get_args(Requirement)
+
+SourceLike = str | PathLike[str]
+
+
+@dataclass(frozen=True)
+class ProcessOptions:
+    """Everything about how a flight is processed besides its sources and vehicle.
+
+    Attributes
+    ----------
+    mapping : path or None
+        A user mapping TOML tried before the packaged one.
+    force_calibration : bool
+        Apply a calibration record made for another vehicle (recorded and warned).
+    beta_ref_deg : float or None
+        Reference tether angle, deg, used where the logs cannot measure β.
+    mode : {"static", "rotating"} or None
+        The flight's mode as the experimenter declared it.
+    name : str or None
+        Flight name (default: the primary source's file stem).
+    offsets_s : Mapping[str, float]
+        Forced clock offsets by source (file name, stem or path), s:
+        ``flight t_s = source t_s + offset``.
+    require : tuple of str
+        Signals the sources must provide (``power``, ``pose``, ``attitude``).
+    tags : Mapping[str, str]
+        Free ``key=value`` tags stored with the flight.
+    segmentation, window : options
+        The ``[segmentation]`` and ``[window]`` tables.
+    """
+
+    mapping: Path | None = None
+    force_calibration: bool = False
+    beta_ref_deg: float | None = None
+    mode: FlightMode | None = None
+    name: str | None = None
+    offsets_s: Mapping[str, float] = field(default_factory=dict)
+    require: tuple[Requirement, ...] = ()
+    tags: Mapping[str, str] = field(default_factory=dict)
+    segmentation: SegmentationOptions = field(default_factory=lambda: SegmentationOptions())
+    window: WindowOptions = field(default_factory=lambda: WindowOptions())
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    """One vehicle's flight, processed: what ``ingest --json`` prints and the store keeps.
+
+    Attributes
+    ----------
+    name : str
+        Flight name.
+    vehicle : str
+        Vehicle name.
+    log : FlightLog
+        The canonical log on the flight's timeline (the primary source's
+        ``t_s``), calibrated, with the other sources' streams joined.
+    sources : tuple of SourceInfo
+        Every input file with its format, SHA-256 and clock offset.
+    calibration : Calibration
+        The record applied (the identity when none was given).
+    calibration_record : str or None
+        The record's path.
+    calibration_forced : bool
+        The record was applied with ``--force-calibration`` despite a vehicle mismatch.
+    params : SystemParams
+        The system's parameters the model comparison used.
+    summary : dict
+        The flight's battery and signal summary (:func:`rotequil_logs.flight.flight_summary`).
+    alignment, phases, windows : tuples
+        Filled by the analysis stages.
+    kinematics : object or None
+        The formation kinematics (β, ω_C, tilt) where computed.
+    warnings : tuple of str
+        Every warning raised while processing.
+    """
+
+    name: str
+    vehicle: str
+    log: FlightLog
+    sources: tuple[SourceInfo, ...]
+    calibration: Calibration
+    calibration_record: str | None
+    calibration_forced: bool
+    params: SystemParams
+    summary: Mapping[str, Any]
+    mode: FlightMode | None = None
+    beta_ref_deg: float | None = None
+    tags: Mapping[str, str] = field(default_factory=dict)
+    alignment: tuple[Alignment, ...] = ()
+    phases: tuple[Phase, ...] = ()
+    windows: tuple[Window, ...] = ()
+    kinematics: Any = None
+    warnings: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``flights[]`` entry of ``ingest --json`` (DESIGN.md's contract)."""
+        doc = dict(self.summary)
+        doc.update(
+            {
+                "name": self.name,
+                "vehicle": self.vehicle,
+                "mode": self.mode,
+                "beta_ref_deg": self.beta_ref_deg,
+                "sources": [s.to_dict() for s in self.sources],
+                "alignment": [a.to_dict() for a in self.alignment],
+                "phases": [p.to_dict() for p in self.phases],
+                "windows": [w.to_dict() for w in self.windows],
+                "warnings": list(self.warnings),
+                "tags": dict(self.tags),
+            }
+        )
+        return doc
+
+
+@dataclass(frozen=True)
+class FlightError:
+    """A flight (or source) that could not be processed: ``{source, error}``."""
+
+    source: str
+    error: str
+
+    def to_dict(self) -> dict[str, str]:
+        """``{source, error}``."""
+        return {"source": self.source, "error": self.error}
+
+
+@dataclass(frozen=True)
+class IngestResult:
+    """What :func:`ingest` did: the flights processed and the errors, each flight alone."""
+
+    flights: tuple[FlightResult, ...]
+    errors: tuple[FlightError, ...]
+
+
+# ---------------------------------------------------------------------------------------------
+# stages
+
+
+def classify_source(log: FlightLog) -> Literal["vehicle", "pose"]:
+    """``"vehicle"`` for a log carrying the vehicle's own data, ``"pose"`` for pose-only sources.
+
+    A log is the vehicle's own when it has a battery, attitude, local
+    position or thrust stream; one with only ``pose[...]`` streams (motion
+    capture) is a pose source that joins the flight it overlaps.
+    """
+    own = {"battery", "attitude", "local_position", "thrust", "esc", "imu", "armed", "landed"}
+    if any(s.kind in own for s in log.streams.values()):
+        return "vehicle"
+    if any(s.kind == "pose" for s in log.streams.values()):
+        return "pose"
+    return "vehicle"
+
+
+def resolve_vehicle_name(log: FlightLog, *, requested: str | None, calibration: Calibration | None) -> str:
+    """The vehicle's name: ``--vehicle``, else the record's, else the log's own id, else ``unnamed``."""
+    return (
+        requested
+        or (calibration.vehicle if calibration is not None and not calibration.is_identity else None)
+        or log.metadata.get("vehicle")
+        or log.metadata.get("vehicle_uuid")
+        or "unnamed"
+    )
+
+
+def _check_requirements(log: FlightLog, require: Sequence[Requirement], sources: Sequence[Path]) -> None:
+    kinds = {s.kind for s in log.streams.values()}
+    have = {
+        "power": any("current_a" in s.valid_columns() for s in log.streams_of("battery"))
+        or ("thrust" in kinds),
+        "pose": bool(kinds & {"local_position", "pose"}),
+        "attitude": "attitude" in kinds,
+    }
+    missing = [r for r in require if not have[r]]
+    if missing:
+        names = ", ".join(str(p) for p in sources)
+        provides = ", ".join(sorted(log.streams)) or "no canonical streams"
+        raise MissingSignalError(
+            f"{names}: --require {' '.join(missing)} is not met: the sources carry no "
+            f"{' and no '.join(missing)} signal; they provide {provides}."
+        )
+
+
+def _offset_for(path: Path, offsets: Mapping[str, float]) -> float | None:
+    for key in (str(path), path.name, path.stem):
+        if key in offsets:
+            return float(offsets[key])
+    return None
+
+
+def process_flight(
+    sources: Sequence[SourceLike | FlightLog],
+    *,
+    vehicle: str | None = None,
+    calibration: Calibration | SourceLike | None = None,
+    params: SystemParams | None = None,
+    options: ProcessOptions | None = None,
+) -> FlightResult:
+    """Process one vehicle's flight from its sources.
+
+    Parameters
+    ----------
+    sources : sequence of path or FlightLog
+        The flight's logs; the first that carries the vehicle's own data is
+        the primary (its ``t_s`` is the flight's timeline); pose-only
+        sources (motion capture) are aligned onto it and joined.
+    vehicle : str, optional
+        Vehicle name (and which vehicle to read from multi-vehicle logs).
+    calibration : Calibration or path, optional
+        The vehicle's bench calibration record; the identity when None.
+    params : SystemParams, optional
+        The system's parameters (default: the paper's vehicle).
+    options : ProcessOptions, optional
+        Everything else.
+
+    Returns
+    -------
+    FlightResult
+
+    Raises
+    ------
+    RotequilError
+        Any user error (unreadable source, wrong calibration, unmet ``--require``...).
+    """
+    from . import flight as flight_mod
+    from .calibration import Calibration, apply_to_log, check_vehicle, coverage_warning, identity_calibration
+    from .ingest import open_log
+    from .model.params import SystemParams
+
+    opts = options or ProcessOptions()
+    system = params or SystemParams()
+    record_path: str | None = None
+    record: Calibration | None
+    if calibration is None or isinstance(calibration, Calibration):
+        record = calibration
+    else:
+        record_path = str(calibration)
+        record = Calibration.load(calibration)
+    if not sources:
+        raise RotequilError("a flight needs at least one source log.")
+
+    logs: list[FlightLog] = []
+    for src in sources:
+        if isinstance(src, str | PathLike):
+            logs.append(open_log(Path(src), vehicle=vehicle, mapping=opts.mapping))
+        else:
+            logs.append(src)
+    roles = [classify_source(log) for log in logs]
+    primary_idx = roles.index("vehicle") if "vehicle" in roles else 0
+    primary = logs[primary_idx]
+    others = [(log, role) for i, (log, role) in enumerate(zip(logs, roles, strict=True)) if i != primary_idx]
+
+    warnings: list[str] = []
+    name = resolve_vehicle_name(primary, requested=vehicle, calibration=record)
+    forced = False
+    if record is not None:
+        mismatch = vehicle is not None and not record.is_identity and record.vehicle != vehicle
+        check_vehicle(record, vehicle, force=opts.force_calibration, source=record_path or "")
+        if mismatch:
+            forced = True
+            warnings.append(
+                f"{record_path or 'calibration'}: the record is for vehicle {record.vehicle!r} but was "
+                f"applied to {vehicle!r} (--force-calibration)."
+            )
+    cal = record if record is not None else identity_calibration(name)
+
+    alignment: list[Alignment] = [Alignment(str(primary.source), 0.0, "primary", 1.0)]
+    infos: list[SourceInfo] = [
+        SourceInfo(str(primary.source), primary.format, primary.sha256, 0.0, "vehicle")
+    ]
+    for log, role in others:
+        forced_offset = _offset_for(Path(log.source), opts.offsets_s)
+        offset = 0.0 if forced_offset is None else forced_offset
+        method = "forced" if forced_offset is not None else "none"
+        alignment.append(
+            Alignment(str(log.source), offset, method, 1.0 if forced_offset is not None else 0.0)
+        )
+        infos.append(SourceInfo(str(log.source), log.format, log.sha256, offset, role))
+
+    joined = primary
+    if opts.require:
+        _check_requirements(joined, opts.require, [Path(s) for s in (i.path for i in infos)])
+
+    calibrated = apply_to_log(joined, cal)
+    main = flight_mod.primary_battery(calibrated)
+    if main is not None and "current_a" in main.columns:
+        covered = coverage_warning(cal, main["current_a"])
+        if covered:
+            warnings.append(f"{Path(primary.source).name}: {covered}")
+    if record is not None:
+        warnings.extend(f"{record_path or 'calibration'}: {w}" for w in record.warnings)
+
+    all_warnings = (*calibrated.warnings, *warnings)
+    calibrated = dataclasses.replace(calibrated, warnings=all_warnings)
+    summary = flight_mod.flight_summary(calibrated, vehicle=name, calibration=cal, record=record_path)
+    return FlightResult(
+        name=opts.name or Path(primary.source).stem,
+        vehicle=name,
+        log=calibrated,
+        sources=tuple(infos),
+        calibration=cal,
+        calibration_record=record_path,
+        calibration_forced=forced,
+        params=system,
+        summary=summary,
+        mode=opts.mode,
+        beta_ref_deg=opts.beta_ref_deg,
+        tags=dict(opts.tags),
+        alignment=tuple(alignment),
+        warnings=tuple(all_warnings),
+    )
+
+
+def store_flight(store: Store, result: FlightResult) -> str:
+    """Write one flight to the store (the only writer); returns its flight id."""
+    return store.put(result.log, vehicle=result.vehicle, summary=result.to_dict(), tags=dict(result.tags))
+
+
+def ingest_logs(
+    paths: Sequence[SourceLike],
+    *,
+    vehicle: str | None = None,
+    calibration: SourceLike | None = None,
+    params: SystemParams | None = None,
+    options: ProcessOptions | None = None,
+    one_flight: bool = False,
+) -> IngestResult:
+    """Process the logs ``ingest`` was given, each flight alone.
+
+    Each log carrying the vehicle's own data (battery, attitude, position) is
+    one flight; a pose-only source (motion capture) joins every such flight
+    (its clock is aligned onto each); with ``one_flight`` every source goes
+    into one flight (``--flight NAME``).
+
+    Parameters
+    ----------
+    paths : sequence of path
+        The logs.
+    vehicle, calibration, params, options
+        As for :func:`process_flight`.
+    one_flight : bool
+        Put every source into one flight.
+
+    Returns
+    -------
+    IngestResult
+        The flights that succeeded and ``{source, error}`` for each that did not.
+    """
+    from .ingest import open_log
+
+    opts = options or ProcessOptions()
+    opened: list[FlightLog] = []
+    errors: list[FlightError] = []
+    for p in paths:
+        try:
+            opened.append(open_log(Path(p), vehicle=vehicle, mapping=opts.mapping))
+        except RotequilError as err:
+            errors.append(FlightError(str(p), str(err)))
+    groups: list[list[FlightLog]]
+    if one_flight:
+        groups = [opened] if opened else []
+    else:
+        own = [log for log in opened if classify_source(log) == "vehicle"]
+        pose = [log for log in opened if classify_source(log) == "pose"]
+        groups = [[log, *pose] for log in own] if own else [[log] for log in pose]
+    flights: list[FlightResult] = []
+    for group in groups:
+        try:
+            flights.append(
+                process_flight(group, vehicle=vehicle, calibration=calibration, params=params, options=opts)
+            )
+        except RotequilError as err:
+            errors.append(FlightError(", ".join(str(g.source) for g in group), str(err)))
+    return IngestResult(tuple(flights), tuple(errors))

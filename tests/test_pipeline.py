@@ -1,0 +1,91 @@
+"""The library pipeline: process_flight and ingest_logs, checked against numbers computed here."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pyulog import ULog
+from typer.testing import CliRunner
+
+from rotequil_logs.calibration import Calibration
+from rotequil_logs.cli import app
+from rotequil_logs.errors import MissingSignalError
+from rotequil_logs.pipeline import ProcessOptions, classify_source, ingest_logs, process_flight
+
+REPO = Path(__file__).resolve().parents[1]
+CAMPAIGN = REPO / "sample_data" / "campaign" / "logs"
+QUAD1 = CAMPAIGN / "rot_b60" / "rot_b60_quad1.ulg"
+MOCAP = CAMPAIGN / "rot_b60" / "rot_b60_mocap.bag"
+RECORD = REPO / "calibration" / "quad1.json"
+
+runner = CliRunner()
+
+
+def _pyulog_battery(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Battery samples read with pyulog, the format's own reader (not ours)."""
+    ulog = ULog(str(path), ["battery_status"])
+    d = ulog.get_dataset("battery_status").data
+    t = (d["timestamp"].astype(np.float64) - ulog.start_timestamp) / 1e6
+    return t, d["voltage_v"].astype(np.float64), d["current_a"].astype(np.float64)
+
+
+def test_process_flight_power_equals_calibrated_vi_from_pyulog() -> None:
+    record = json.loads(RECORD.read_text())
+    result = process_flight([QUAD1], calibration=RECORD)
+    t, v, i = _pyulog_battery(QUAD1)
+    p = v * (record["slope"] * i + record["offset_a"])  # typed here, from the record's JSON
+    assert np.max(np.diff(t)) < 1.0  # no gap: a plain trapezoid is the time-weighted mean
+    expected = np.trapezoid(p, t) / (t[-1] - t[0])
+    assert result.summary["battery"]["power_mean_w"] == pytest.approx(expected, rel=1e-9)
+    assert result.vehicle == "quad1"
+    assert result.calibration_record == str(RECORD)
+    assert result.sources[0].sha256 == result.log.sha256
+    assert result.to_dict()["battery"]["power_prop_mean_w"] == pytest.approx(
+        expected - record["idle_power_w"], rel=1e-9
+    )
+
+
+def test_process_flight_accepts_a_calibration_object_and_an_opened_log() -> None:
+    from rotequil_logs.ingest import open_log
+
+    by_path = process_flight([QUAD1], calibration=RECORD)
+    by_object = process_flight([open_log(QUAD1)], calibration=Calibration.load(RECORD))
+    assert by_object.summary["battery"] == by_path.summary["battery"]
+
+
+def test_pose_only_source_joins_the_vehicle_flight() -> None:
+    result = ingest_logs([QUAD1, MOCAP], vehicle="quad1")
+    assert not result.errors
+    (flight,) = result.flights
+    assert [s.role for s in flight.sources] == ["vehicle", "pose"]
+    assert classify_source(flight.log) == "vehicle"
+
+
+def test_require_lists_what_the_sources_provide() -> None:
+    with pytest.raises(MissingSignalError, match=r"--require power .*provide.*pose\["):
+        process_flight([MOCAP], options=ProcessOptions(require=("power",)))
+
+
+def test_each_flight_fails_alone(tmp_path: Path) -> None:
+    good = REPO / "sample_data" / "formats" / "bin" / "static_b45_quad1.bin"
+    bad = tmp_path / "bad.ulg"
+    bad.write_bytes(QUAD1.read_bytes()[:200])  # a header cut short
+    res = runner.invoke(
+        app, ["ingest", str(good), str(bad), "--vehicle", "quad1", "--store", str(tmp_path / "s"), "--json"]
+    )
+    assert res.exit_code == 2
+    doc = json.loads(res.stdout)
+    assert [Path(f["source"]).name for f in doc["flights"]] == [good.name]
+    assert [Path(e["source"]).name for e in doc["errors"]] == [bad.name]
+    assert doc["flights"][0]["flight_id"]
+    assert "Traceback" not in res.stderr
+
+
+def test_bad_offset_and_require_are_one_sentence(tmp_path: Path) -> None:
+    for extra in (["--offset", "mocap.bag"], ["--require", "thrust"]):
+        res = runner.invoke(app, ["ingest", str(QUAD1), "--store", str(tmp_path / "s"), *extra])
+        assert res.exit_code == 2
+        assert res.stderr.startswith("error: ") and len(res.stderr.strip().splitlines()) == 1
