@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from rotequil_logs.stats import gap_threshold_s, mean_ci, window_stats  # noqa: E402
+from rotequil_logs.stats import gap_threshold_s, mean_ci, window_stats
 
 Arr = npt.NDArray[np.float64]
 

@@ -252,6 +252,11 @@ def _ranges(lo: IntArray, hi: IntArray) -> tuple[IntArray, IntArray]:
     return idx, owner
 
 
+def _sum_by(owner: IntArray, weights: FloatArray, n: int) -> FloatArray:
+    """Sum of ``weights`` per owner index, for owners 0..n-1."""
+    return np.asarray(np.bincount(owner, weights=weights, minlength=n), dtype=np.float64)
+
+
 def window_stats(
     t_s: npt.ArrayLike,
     y: npt.ArrayLike,
@@ -319,13 +324,13 @@ def window_stats(
     y0z = np.where(ok, y0, 0.0)
     v0 = y0z + slope * np.where(ok, c0 - t0, 0.0)
     v1 = y0z + slope * np.where(ok, c1 - t0, 0.0)
-    covered = np.bincount(owner, weights=length, minlength=n_win)
-    integral = np.bincount(owner, weights=0.5 * (v0 + v1) * length, minlength=n_win)
+    covered = _sum_by(owner, length, n_win)
+    integral = _sum_by(owner, 0.5 * (v0 + v1) * length, n_win)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = np.where(covered > 0, integral / covered, np.nan)
     m = np.where(covered > 0, mean, 0.0)[owner]
     d0, d1 = v0 - m, v1 - m
-    sq = np.bincount(owner, weights=length * (d0 * d0 + d0 * d1 + d1 * d1) / 3.0, minlength=n_win)
+    sq = _sum_by(owner, length * (d0 * d0 + d0 * d1 + d1 * d1) / 3.0, n_win)
     with np.errstate(invalid="ignore", divide="ignore"):
         std = np.where(covered > 0, np.sqrt(np.maximum(sq / covered, 0.0)), np.nan)
     # sample statistics over [a, b)
@@ -525,7 +530,7 @@ def _autocov(x: FloatArray, owner: IntArray, max_lag: int) -> FloatArray:
         padded[pos] = x
     else:
         padded = x
-    size = 1 << int(math.ceil(math.log2(max(padded.size + max_lag + 1, 2))))
+    size = 1 << math.ceil(math.log2(max(padded.size + max_lag + 1, 2)))
     f = np.fft.rfft(padded, size)
     acov = np.fft.irfft(f * np.conj(f), size)[: max_lag + 1]
     return np.asarray(acov / n, dtype=np.float64)
@@ -683,7 +688,7 @@ def _block_bootstrap(
         block = 1
         starts = np.arange(n)
     block_means = (csum[starts + block] - csum[starts]) / block
-    k = max(1, int(round(n / block)))
+    k = max(1, round(n / block))
     rng = np.random.default_rng(seed)
     picks = rng.integers(0, block_means.size, size=(n_boot, k))
     boot = block_means[picks].mean(axis=1)

@@ -33,8 +33,8 @@ def naive_window(t: Arr, y: Arr, a: float, b: float, gap: float) -> dict[str, fl
         lo, hi = max(t0, a), min(t1, b)
         if hi <= lo:
             continue
-        f = lambda x: y0 + (y1 - y0) * (x - t0) / (t1 - t0)  # noqa: E731
-        pieces.append((hi - lo, f(lo), f(hi)))
+        slope = (y1 - y0) / (t1 - t0)
+        pieces.append((hi - lo, y0 + slope * (lo - t0), y0 + slope * (hi - t0)))
     covered = sum(p[0] for p in pieces)
     integral = sum(L * (u + w) / 2 for L, u, w in pieces)
     inside = [v for tt, v in zip(t, y, strict=True) if a <= tt < b and math.isfinite(v)]
@@ -126,7 +126,10 @@ def test_window_mean_of_a_built_signal_is_within_half_a_percent() -> None:
     # 80 W with a 2 W, 0.7 Hz oscillation and a 3 W, 23 s drift, irregular 50 Hz sampling, a dropout
     rng = np.random.default_rng(7)
     t = np.cumsum(rng.uniform(0.01, 0.03, 6000))
-    truth = lambda x: 80.0 + 2.0 * np.sin(2 * np.pi * 0.7 * x) + 3.0 * np.sin(2 * np.pi * x / 23.0)  # noqa: E731
+
+    def truth(x: Arr) -> Arr:
+        return 80.0 + 2.0 * np.sin(2 * np.pi * 0.7 * x) + 3.0 * np.sin(2 * np.pi * x / 23.0)
+
     y = truth(t) + rng.normal(0.0, 0.5, t.size)
     y[(t > 50) & (t < 53)] = np.nan
     edges = np.array([[20.0, 40.0], [45.0, 65.0], [70.0, 110.0]])
@@ -179,7 +182,11 @@ def test_block_bootstrap_ci_covers_ar1_roughly() -> None:
     hits = 0
     for _ in range(trials):
         ci = mean_ci(t, ar1(rng, n, phi), 0.0, float(t[-1]), gap_s=1.0, method="block_bootstrap", n_boot=500)
-        assert ci is not None and ci.ci_method == "block_bootstrap" and ci.block_len >= max(13, math.ceil(2 * ci.tau))
+        assert (
+            ci is not None
+            and ci.ci_method == "block_bootstrap"
+            and ci.block_len >= max(13, math.ceil(2 * ci.tau))
+        )
         hits += ci.low <= 0.0 <= ci.high
     # moving-block bootstrap intervals are known to run a little short of nominal
     assert 0.82 <= hits / trials <= 0.99
