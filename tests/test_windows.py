@@ -48,9 +48,10 @@ def hover_flight(
     duration: float = 50.0,
     rate_hz: float = 50.0,
     noise_w: float = 1.5,
+    level_w: float = 80.0,
     seed: int = 0,
 ) -> tuple[FlightLog, list[Phase], Calibration, Arr, Arr, Arr]:
-    """A battery log whose propulsion power is 80 W plus a 0.5 Hz ripple plus AR(1) noise.
+    """A battery log whose propulsion power is ``level_w`` (80 W) plus a 0.5 Hz ripple plus AR(1) noise.
 
     The reported current is what a power module with slope 1.05 and offset -0.2 A would show.
     """
@@ -59,7 +60,7 @@ def hover_flight(
     volt = 15.2 - 0.01 * t  # sagging battery
     cal = Calibration(vehicle="quadT", slope=1.05, offset_a=-0.2, idle_power_w=6.0)
     noise = lfilter([1.0], [1.0, -0.95], rng.normal(0.0, noise_w * math.sqrt(1 - 0.95**2), t.size))
-    prop = 80.0 + 2.0 * np.sin(2 * np.pi * 0.5 * t) + noise
+    prop = level_w + 2.0 * np.sin(2 * np.pi * 0.5 * t) + noise
     true_current = (prop + cal.idle_power_w) / volt
     reported = (true_current - cal.offset_a) / cal.slope
     log = FlightLog(
