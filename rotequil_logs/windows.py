@@ -118,7 +118,7 @@ def _phase_window(p: Phase, options: WindowOptions, *, whole: bool) -> WindowSpa
         rule = "last"
     else:
         return WindowSpan(p.name, a, b)
-    if want > avail:
+    if want > avail + 1e-9 * max(1.0, want):  # not for a phase that is the window's length up to rounding
         note = (
             f"{where} leaves {_fmt_s(avail)} s{after_skip}, shorter than the {rule} {want:g} s window; "
             f"the window shrinks to {_fmt_s(avail)} s."
