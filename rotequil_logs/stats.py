@@ -151,6 +151,9 @@ def find_runs(t_s: npt.ArrayLike, y: npt.ArrayLike, *, gap_s: float | None = Non
     t, v = _as_pair(t_s, y)
     gap = gap_threshold_s(t) if gap_s is None else float(gap_s)
     ok = np.isfinite(v) & np.isfinite(t)
+    if t.size == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return Runs(start=empty, stop=empty, joined=np.zeros(0, dtype=bool), gap_s=gap)
     with np.errstate(invalid="ignore"):
         joined = ok[:-1] & ok[1:] & (np.diff(t) <= gap)
     # a run starts at a valid sample not joined to its predecessor, ends at one not joined to its successor

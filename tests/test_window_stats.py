@@ -204,3 +204,12 @@ def test_ci_uses_only_samples_inside_joined_runs() -> None:
     assert mean_ci(t, y, 25.0, 35.0) is None
     with pytest.raises(ValueError, match="method"):
         mean_ci(t, y, 0.0, 10.0, method="magic")  # type: ignore[arg-type]
+
+
+def test_empty_and_single_sample_streams() -> None:
+    assert runs([], []) == []
+    assert find_runs([], []).joined.size == 0
+    assert mean_ci([], [], 0.0, 1.0) is None
+    one = window_stats([0.5], [2.0], [[0.0, 1.0]], gap_s=1.0)
+    assert (one.covered_s[0], one.count[0], one.min[0]) == (0.0, 1, 2.0)
+    assert math.isnan(one.mean[0])
