@@ -34,7 +34,6 @@ in the log wins.
 from __future__ import annotations
 
 import re
-import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -44,6 +43,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..config import ColumnSpec, StreamRule, parse_toml, read_toml, validate_mapping
 from ..errors import ConfigError
 from ..frames import ned_frd_to_enu_flu
 from ..streams import FloatArray, Provenance, Stream
@@ -151,91 +151,75 @@ class _Rule:
         return not (self.msg_type is not None and table.type != self.msg_type)
 
 
-def _column(name: str, spec: Any, where: str) -> _Column:
-    if isinstance(spec, str):
-        neg = spec.startswith("-")
-        return _Column(name=name, field=spec.lstrip("-"), scale=-1.0 if neg else 1.0)
-    if isinstance(spec, dict) and isinstance(spec.get("field"), str):
-        unknown = set(spec) - {"field", "scale", "offset", "missing", "valid_min", "valid_max", "equals"}
-        if unknown:
-            raise ConfigError(f"{where}: column {name}: unknown keys {sorted(unknown)}.")
-        f = spec["field"]
-        scale = float(spec.get("scale", 1.0))
-        if f.startswith("-"):
-            f, scale = f[1:], -scale
-        return _Column(
-            name=name,
-            field=f,
-            scale=scale,
-            offset=float(spec.get("offset", 0.0)),
-            missing=tuple(float(m) for m in spec.get("missing", ())),
-            valid_min=None if spec.get("valid_min") is None else float(spec["valid_min"]),
-            valid_max=None if spec.get("valid_max") is None else float(spec["valid_max"]),
-            equals=None if spec.get("equals") is None else float(spec["equals"]),
-        )
-    raise ConfigError(f"{where}: column {name} must be a field name or a table with 'field'.")
+def _column(name: str, spec: ColumnSpec) -> _Column:
+    f, scale = spec.field, spec.scale
+    if f.startswith("-"):
+        f, scale = f[1:], -scale
+    return _Column(
+        name=name,
+        field=f,
+        scale=scale,
+        offset=spec.offset,
+        missing=tuple(spec.missing),
+        valid_min=spec.valid_min,
+        valid_max=spec.valid_max,
+        equals=spec.equals,
+    )
+
+
+def _rule(entry: StreamRule) -> _Rule:
+    quat = None if entry.quaternion is None else (tuple(entry.quaternion.fields), entry.quaternion.convert)
+    idx = entry.each_index
+    instances = entry.instances or ("each" if entry.kind in MULTI_INSTANCE_KINDS else "first")
+    return _Rule(
+        kind=entry.kind,
+        topic=entry.topic,
+        topic_pattern=re.compile(entry.topic_pattern) if entry.topic_pattern else None,
+        msg_type=entry.type,
+        each_instance=instances == "each",
+        columns=tuple(_column(n, c) for n, c in entry.columns.items()),
+        quaternion=quat,
+        each_index=None if idx is None else (idx.prefix, idx.count_field, idx.max),
+        labels={col: dict(table) for col, table in entry.labels.items()},
+    )
 
 
 def _rules(doc: Mapping[str, Any], where: str) -> list[_Rule]:
-    out = []
-    for i, entry in enumerate(doc.get("stream", [])):
-        w = f"{where} [[stream]] #{i + 1}"
-        kind = entry.get("kind")
-        if not isinstance(kind, str):
-            raise ConfigError(f"{w}: 'kind' is required.")
-        pat = entry.get("topic_pattern")
-        quat = entry.get("quaternion")
-        if quat is not None:
-            conv = quat.get("convert", "none")
-            if conv not in _QUAT_CONVERSIONS or len(quat.get("fields", ())) != 4:
-                raise ConfigError(
-                    f"{w}: quaternion needs four fields and convert in {sorted(_QUAT_CONVERSIONS)}."
-                )
-            quat = (tuple(quat["fields"]), conv)
-        idx = entry.get("each_index")
-        if idx is not None:
-            idx = (str(idx["prefix"]), idx.get("count_field"), int(idx.get("max", 8)))
-        labels = {
-            col: {int(k): str(v) for k, v in table.items()} for col, table in entry.get("labels", {}).items()
-        }
-        out.append(
-            _Rule(
-                kind=kind,
-                topic=entry.get("topic"),
-                topic_pattern=re.compile(pat) if pat else None,
-                msg_type=entry.get("type"),
-                each_instance=entry.get("instances", "each" if kind in MULTI_INSTANCE_KINDS else "first")
-                == "each",
-                columns=tuple(_column(n, s, w) for n, s in entry.get("columns", {}).items()),
-                quaternion=quat,
-                each_index=idx,
-                labels=labels,
-            )
-        )
-    return out
+    return [_rule(entry) for entry in validate_mapping(doc, source=where).stream]
 
 
 def load_mapping(name_or_path: str | Path) -> dict[str, Any]:
-    """Load a mapping: a packaged one by format name (``"ulog"``) or a TOML file path.
+    """Load and validate a mapping: a packaged one by format name (``"ulog"``) or a TOML file path.
+
+    Every mapping, packaged or the user's, is checked against
+    :class:`~rotequil_logs.config.MappingDoc`.
+
+    Returns
+    -------
+    dict
+        The mapping document as written (adapters read their own tables from it).
 
     Raises
     ------
     ConfigError
-        The file is missing or not valid TOML.
+        The file is missing, unreadable, not UTF-8 text or not valid TOML, or a key is
+        unknown or wrong (the message names the file and the key, ``stream[3].columns.current_a``).
     """
-    try:
-        if isinstance(name_or_path, Path) or str(name_or_path).endswith(".toml"):
-            text = Path(name_or_path).read_text(encoding="utf-8")
-        else:
+    if isinstance(name_or_path, Path) or str(name_or_path).endswith(".toml"):
+        source = str(name_or_path)
+        doc = read_toml(Path(name_or_path), what="mapping")
+    else:
+        source = f"packaged mapping {name_or_path}.toml"
+        try:
             text = (
                 resources.files("rotequil_logs.ingest")
                 .joinpath(f"mappings/{name_or_path}.toml")
                 .read_text(encoding="utf-8")
             )
-        doc = tomllib.loads(text)
-    except (OSError, tomllib.TOMLDecodeError) as err:
-        raise ConfigError(f"mapping {name_or_path}: cannot be loaded ({err}).") from err
-    _rules(doc, str(name_or_path))  # validate early
+        except (OSError, UnicodeDecodeError) as err:
+            raise ConfigError(f"{source} cannot be loaded ({err}); reinstall rotequil-logs.") from err
+        doc = parse_toml(text, source=source)
+    validate_mapping(doc, source=source)  # validate early
     return doc
 
 
