@@ -349,8 +349,8 @@ class ParamsFile(_Config):
     """A ``--params FILE.toml``: ``[system]``, optionally ``[segmentation]`` and ``[window]``."""
 
     system: SystemConfig
-    segmentation: SegmentationOptions = SegmentationOptions()
-    window: WindowOptions = WindowOptions()
+    segmentation: SegmentationOptions = Field(default_factory=lambda: SegmentationOptions.model_validate({}))
+    window: WindowOptions = Field(default_factory=lambda: WindowOptions.model_validate({}))
 
     @model_validator(mode="before")
     @classmethod
@@ -496,8 +496,8 @@ class PipelineConfig(_Config):
     system: SystemConfig = SystemConfig()
     vehicles: list[VehicleConfig] = Field(min_length=1)
     flights: list[FlightConfig] = Field(min_length=1)
-    window: WindowOptions = WindowOptions()
-    segmentation: SegmentationOptions = SegmentationOptions()
+    window: WindowOptions = Field(default_factory=lambda: WindowOptions.model_validate({}))
+    segmentation: SegmentationOptions = Field(default_factory=lambda: SegmentationOptions.model_validate({}))
     report: ReportConfig = ReportConfig()
 
     @property
@@ -619,7 +619,7 @@ def _column_spec(value: Any) -> Any:
     if isinstance(value, str):
         return {"field": value}
     if not isinstance(value, Mapping):
-        raise ValueError("a field name (\"field\" or \"-field\") or a table with a 'field' key")
+        raise ValueError('a field name ("field" or "-field") or a table with a \'field\' key')
     return value
 
 
@@ -727,7 +727,9 @@ class StreamRule(_Config):
             if name not in known:
                 guess = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
                 hint = f"did you mean {guess[0]!r}? " if guess else ""
-                raise ValueError(f"{name!r} is not a {kind} column ({hint}the {kind} columns: {', '.join(known)})")
+                raise ValueError(
+                    f"{name!r} is not a {kind} column ({hint}the {kind} columns: {', '.join(known)})"
+                )
         return value
 
     @model_validator(mode="after")

@@ -48,6 +48,7 @@ __all__ = [
     "MODES",
     "PHASE_NAMES",
     "POWER_SOURCES",
+    "WRITABLE_FORMATS",
     "BetaSource",
     "FlightMode",
     "FormatName",
@@ -70,6 +71,9 @@ MODES: tuple[FlightMode, ...] = get_args(FlightMode)
 #: Format names, one spelling for reading and writing.
 FormatName = Literal["ulog", "dataflash", "tlog", "mcap", "ros1", "ros2", "crazyflie"]
 FORMAT_NAMES: tuple[FormatName, ...] = get_args(FormatName)
+
+#: Formats the simulator writes (``simulate --format``), in the order it lists them.
+WRITABLE_FORMATS: tuple[FormatName, ...] = ("ulog", "dataflash", "tlog", "mcap", "ros1", "ros2")
 
 #: Older spellings accepted on input (the simulator's first writers used them).
 FORMAT_ALIASES: Mapping[str, FormatName] = {

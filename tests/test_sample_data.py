@@ -35,7 +35,7 @@ def test_sample_data_is_small_and_complete() -> None:
     files = [p for p in SAMPLE.rglob("*") if p.is_file()]
     assert sum(p.stat().st_size for p in files) < 5.5e6
     formats = {v["format"] for _, _, v in VEHICLE_LOGS}
-    assert formats == {"ulog", "bin", "tlog", "mcap", "bag", "ros2"}
+    assert formats == {"ulog", "dataflash", "tlog", "mcap", "ros1", "ros2"}
     index = json.loads((SAMPLE / "campaign" / "truth.json").read_text())
     assert {(f["mode"], f["beta_deg"]) for f in index["flights"]} == {
         (m, b) for m in ("static", "rotating") for b in (45.0, 60.0)

@@ -7,12 +7,22 @@ Heavy modules (numpy-backed model, plotly) are imported inside the command so th
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from ..errors import ConfigError, InputFileError, ModelDomainError
+from ..errors import ModelDomainError
 from ._common import emit_json, err_console, parse_angle_range, user_errors
+from ._system import (
+    AirDensityOpt,
+    ParamsOpt,
+    PayloadMassOpt,
+    QuadMassOpt,
+    RotorRadiusOpt,
+    RotorsOpt,
+    TetherLengthOpt,
+    resolve_system,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..model.params import SystemParams
@@ -34,42 +44,18 @@ def parse_beta_range(text: str) -> list[float]:
     return parse_angle_range(text, option="--beta-range", example="30:60:5", max_angles=10_001)
 
 
-def _load_params_file(path: Path) -> dict[str, Any]:
-    import tomllib
-
-    if not path.is_file():
-        raise InputFileError(f"params file {path} does not exist; pass a TOML file with a [system] table")
-    try:
-        with path.open("rb") as fh:
-            doc = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"params file {path} is not valid TOML: {err}") from None
-    except OSError as err:
-        raise InputFileError(f"cannot read params file {path}: {err.strerror or err}") from None
-    system = doc.get("system")
-    if not isinstance(system, dict):
-        raise ConfigError(
-            f"params file {path} has no [system] table; add one with quad_mass_kg, payload_mass_kg, "
-            "tether_length_m, rotor_radius_m, rotors, air_density_kg_m3"
-        )
-    return system
-
-
 def _system(
     params_file: Path | None,
     overrides: dict[str, float | int | None],
     temperature_c: float | None,
     pressure_pa: float | None,
 ) -> SystemParams:
-    from ..model.params import SystemParams
     from ..model.power import (
         ISA_SEA_LEVEL_PRESSURE_PA,
         ISA_SEA_LEVEL_TEMPERATURE_K,
         air_density_from_celsius_kg_m3,
     )
 
-    table: dict[str, Any] = {} if params_file is None else dict(_load_params_file(params_file))
-    base = SystemParams.from_mapping(table, source=str(params_file) if params_file else "")
     if temperature_c is not None or pressure_pa is not None:
         if overrides.get("air_density_kg_m3") is not None:
             raise ModelDomainError(
@@ -80,8 +66,8 @@ def _system(
             pressure_pa=ISA_SEA_LEVEL_PRESSURE_PA if pressure_pa is None else pressure_pa,
         )
         overrides = {**overrides, "air_density_kg_m3": float(rho)}
-    merged = {**base.to_dict(), **{k: v for k, v in overrides.items() if v is not None}}
-    return SystemParams.from_mapping(merged)
+    params, _ = resolve_system(params_file, overrides)
+    return params
 
 
 def _print_table(analysis: PowerAnalysis) -> None:
@@ -157,33 +143,13 @@ def model(
             "--omega", metavar="RAD_S", help="Also evaluate each β at this formation rate ω_C (rad/s)."
         ),
     ] = None,
-    quad_mass: Annotated[
-        float | None, typer.Option("--quad-mass", metavar="KG", help="Quadrotor mass m_q (kg) [paper: 0.7].")
-    ] = None,
-    payload_mass: Annotated[
-        float | None, typer.Option("--payload-mass", metavar="KG", help="Payload mass m_p (kg) [paper: 0.6].")
-    ] = None,
-    tether_length: Annotated[
-        float | None, typer.Option("--tether-length", metavar="M", help="Tether length ℓ (m) [paper: 1].")
-    ] = None,
-    rotor_radius: Annotated[
-        float | None, typer.Option("--rotor-radius", metavar="M", help="Rotor radius r_p (m) [paper: 0.1].")
-    ] = None,
-    rotors: Annotated[
-        int | None, typer.Option("--rotors", metavar="N", help="Rotors per vehicle N_p [paper: 4].")
-    ] = None,
-    air_density: Annotated[
-        float | None,
-        typer.Option("--air-density", metavar="KG_M3", help="Air density ρ (kg/m³) [paper: 1.225]."),
-    ] = None,
-    params_file: Annotated[
-        Path | None,
-        typer.Option(
-            "--params",
-            metavar="FILE.toml",
-            help="TOML file whose [system] table sets the parameters; flags override it.",
-        ),
-    ] = None,
+    quad_mass: QuadMassOpt = None,
+    payload_mass: PayloadMassOpt = None,
+    tether_length: TetherLengthOpt = None,
+    rotor_radius: RotorRadiusOpt = None,
+    rotors: RotorsOpt = None,
+    air_density: AirDensityOpt = None,
+    params_file: ParamsOpt = None,
     json_out: Annotated[
         bool, typer.Option("--json", help="Write one JSON document {system, model, rows} to stdout.")
     ] = False,

@@ -9,24 +9,33 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Literal, get_args
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from ..errors import ModelDomainError
+from ..vocab import FORMAT_ALIASES, WRITABLE_FORMATS, FlightMode
 from ._common import emit_json, err_console, parse_angle_range, user_errors
+from ._system import (
+    AirDensityOpt,
+    ParamsOpt,
+    PayloadMassOpt,
+    QuadMassOpt,
+    RotorRadiusOpt,
+    RotorsOpt,
+    TetherLengthOpt,
+    resolve_system,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
+    from ..model.params import SystemParams
     from ..sim.export import ExportResult
     from ..sim.flight import FlightSim
 
 __all__ = ["FORMATS", "parse_betas", "simulate", "simulate_campaign"]
 
 #: Output formats, as ``--format`` takes them (the keys of :data:`rotequil_logs.sim.export.EXPORTERS`).
-OutputFormat = Literal["ulog", "bin", "tlog", "mcap", "bag", "ros2"]
-FORMATS: tuple[str, ...] = get_args(OutputFormat)
-#: Flight modes.
-FlightMode = Literal["static", "rotating"]
+FORMATS = WRITABLE_FORMATS
 #: Vehicles of the simulated system, in order.
 _VEHICLES = ("quad1", "quad2")
 
@@ -99,7 +108,19 @@ def _print_flight(sim: FlightSim, result: ExportResult, vehicles: Sequence[str],
     err_console.print(f"truth: {result.truth_path}", markup=False)
 
 
-_FORMAT_HELP = "Output format: " + ", ".join(FORMATS) + "."
+_ALIASES = sorted(a for a, f in FORMAT_ALIASES.items() if f in FORMATS and a in ("bin", "bag"))
+_FORMAT_HELP = (
+    "Output format: "
+    + ", ".join(FORMATS)
+    + " (also "
+    + ", ".join(f"{a} = {FORMAT_ALIASES[a]}" for a in _ALIASES)
+    + ")."
+)
+
+
+def _system(params_file: Path | None, **flags: float | int | None) -> SystemParams:
+    params, _ = resolve_system(params_file, {f"{k}": v for k, v in flags.items()})
+    return params
 
 
 @user_errors
@@ -112,7 +133,7 @@ def simulate(
     duration_hover: Annotated[
         float, typer.Option("--duration-hover", metavar="S", help="Hover duration (s); the paper's is 40.")
     ] = 40.0,
-    format: Annotated[OutputFormat, typer.Option("--format", help=_FORMAT_HELP)] = "ulog",
+    format: Annotated[str, typer.Option("--format", metavar="FORMAT", help=_FORMAT_HELP)] = "ulog",
     vehicles: Annotated[
         int,
         typer.Option(
@@ -136,6 +157,13 @@ def simulate(
         str | None,
         typer.Option("--name", metavar="NAME", help="Flight name and file stem [static_b45, rot_b45]."),
     ] = None,
+    quad_mass: QuadMassOpt = None,
+    payload_mass: PayloadMassOpt = None,
+    tether_length: TetherLengthOpt = None,
+    rotor_radius: RotorRadiusOpt = None,
+    rotors: RotorsOpt = None,
+    air_density: AirDensityOpt = None,
+    params_file: ParamsOpt = None,
     json_out: Annotated[
         bool,
         typer.Option(
@@ -151,9 +179,19 @@ def simulate(
 
     if mode == "static" and omega is not None:
         raise ModelDomainError("--omega is for a rotating flight; drop it or pass --mode rotating")
-    get_exporter(format).check()  # fail before simulating
+    system = _system(
+        params_file,
+        quad_mass_kg=quad_mass,
+        payload_mass_kg=payload_mass,
+        tether_length_m=tether_length,
+        rotor_radius_m=rotor_radius,
+        rotors=rotors,
+        air_density_kg_m3=air_density,
+    )
+    exporter = get_exporter(format)
+    exporter.check()  # fail before simulating
     if mocap:
-        check_mocap(format)
+        check_mocap(exporter.name)
     with err_console.status("simulating", spinner="dots"):
         sim = simulate_flight(
             mode,
@@ -162,11 +200,14 @@ def simulate(
             hover_s=duration_hover,
             seed=seed,
             name=name,
+            system=system,
             mocap=MotionCapture() if mocap else None,
         )
         names = list(_VEHICLES[:vehicles])
         with _writing(out):
-            result = export_flight(sim, out, format=format, vehicles=names, mocap=mocap, mocap_required=mocap)
+            result = export_flight(
+                sim, out, format=exporter.name, vehicles=names, mocap=mocap, mocap_required=mocap
+            )
     last_s = WINDOW_LAST_S
     _print_flight(sim, result, names, last_s)
     if json_out:
@@ -177,8 +218,9 @@ def simulate(
                 "mode": sim.mode,
                 "beta_deg": sim.beta_deg,
                 "omega_rad_s": sim.omega_rad_s,
-                "format": format,
+                "format": exporter.name,
                 "seed": seed,
+                "system": system.to_dict(),
                 "files": _files(result),
                 "truth": str(result.truth_path),
                 "windows": hover_windows(sim, names, last_s),
@@ -202,7 +244,7 @@ def simulate_campaign(
             help="Tether angles (deg) from START to STOP in steps of STEP, STOP included when a step lands on it.",
         ),
     ] = "30:60:7.5",
-    format: Annotated[OutputFormat, typer.Option("--format", help=_FORMAT_HELP)] = "ulog",
+    format: Annotated[str, typer.Option("--format", metavar="FORMAT", help=_FORMAT_HELP)] = "ulog",
     duration_hover: Annotated[
         float, typer.Option("--duration-hover", metavar="S", help="Hover duration of every flight (s).")
     ] = 40.0,
@@ -218,6 +260,13 @@ def simulate_campaign(
         typer.Option("--mocap-rate", metavar="HZ", help="Motion-capture rate (Hz).", min=1.0, max=1000.0),
     ] = 100.0,
     seed: Annotated[int, typer.Option("--seed", metavar="N", help="Noise seed of the campaign.")] = 1,
+    quad_mass: QuadMassOpt = None,
+    payload_mass: PayloadMassOpt = None,
+    tether_length: TetherLengthOpt = None,
+    rotor_radius: RotorRadiusOpt = None,
+    rotors: RotorsOpt = None,
+    air_density: AirDensityOpt = None,
+    params_file: ParamsOpt = None,
     json_out: Annotated[
         bool,
         typer.Option("--json", help="Write one JSON document {out, flights, bench, pipeline} to stdout."),
@@ -229,6 +278,15 @@ def simulate_campaign(
     from ..sim.campaign import write_campaign
 
     angles = parse_betas(betas)
+    system = _system(
+        params_file,
+        quad_mass_kg=quad_mass,
+        payload_mass_kg=payload_mass,
+        tether_length_m=tether_length,
+        rotor_radius_m=rotor_radius,
+        rotors=rotors,
+        air_density_kg_m3=air_density,
+    )
     with (
         _writing(out),
         Progress(
@@ -249,6 +307,7 @@ def simulate_campaign(
             out,
             angles,
             format=format,
+            system=system,
             duration_hover_s=duration_hover,
             mocap=mocap,
             mocap_rate_hz=mocap_rate_hz,

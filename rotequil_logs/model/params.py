@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any
 
-from ..errors import ConfigError, ModelDomainError
+from ..errors import ModelDomainError
 from ._domain import STANDARD_GRAVITY_M_S2, check_positive, check_rotors
 
 __all__ = ["SystemParams"]
@@ -96,9 +96,8 @@ class SystemParams:
         Raises
         ------
         ConfigError
-            For an unknown key or a value of the wrong type.
-        ModelDomainError
-            For a value outside the physical domain.
+            For an unknown key, a value of the wrong type or outside the physical domain
+            (validated by :class:`rotequil_logs.config.SystemConfig`).
 
         Examples
         --------
@@ -107,23 +106,9 @@ class SystemParams:
         >>> SystemParams.from_mapping({"quad_mass": 1.0})
         Traceback (most recent call last):
         ...
-        rotequil_logs.errors.ConfigError: [system] has unknown key 'quad_mass'; valid keys: quad_mass_kg, payload_mass_kg, tether_length_m, rotor_radius_m, rotors, air_density_kg_m3, g_m_s2
+        rotequil_logs.errors.ConfigError: [system]: unknown key quad_mass (did you mean 'quad_mass_kg'?); valid keys: quad_mass_kg, payload_mass_kg, tether_length_m, rotor_radius_m, rotors, air_density_kg_m3, g_m_s2.
         """
-        where = f"{source}: " if source else ""
-        names = [f.name for f in fields(cls)]
-        kwargs: dict[str, Any] = {}
-        for key, value in mapping.items():
-            if key not in names:
-                raise ConfigError(f"{where}[system] has unknown key {key!r}; valid keys: {', '.join(names)}")
-            if key == "rotors":
-                if isinstance(value, bool) or not isinstance(value, int):
-                    raise ConfigError(f"{where}[system] rotors must be a whole number; got {value!r}")
-            elif isinstance(value, bool) or not isinstance(value, int | float):
-                raise ConfigError(f"{where}[system] {key} must be a number; got {value!r}")
-            else:
-                value = float(value)
-            kwargs[key] = value
-        try:
-            return cls(**kwargs)
-        except ModelDomainError as err:
-            raise ModelDomainError(f"{where}{err}") from None
+        from ..config import SystemConfig, parse_config
+
+        table = parse_config(SystemConfig, mapping, source=source or "[system]")
+        return table.to_params()

@@ -20,6 +20,7 @@ from typing import Any
 
 from ..atomic import write_text_atomic
 from ..model.params import SystemParams
+from ..vocab import MODES
 from .bench import simulate_bench, write_bench
 from .export import export_flight, get_exporter, write_json_atomic
 from .flight import DEFAULT_START_UTC, TRUTH_SCHEMA, FlightSim, default_flight_name, simulate_flight
@@ -108,9 +109,9 @@ def pipeline_toml(
     return "\n".join(lines) + "\n"
 
 
-def system_dict() -> dict[str, Any]:
-    """The ``[system]`` table of the simulated vehicles (the paper's)."""
-    return dict(SystemParams().to_dict())
+def system_dict(system: SystemParams | None = None) -> dict[str, Any]:
+    """The ``[system]`` table of the simulated vehicles (the paper's by default)."""
+    return dict((system or SystemParams()).to_dict())
 
 
 def hover_windows(sim: FlightSim, vehicles: Sequence[str], last_s: float) -> dict[str, dict[str, float]]:
@@ -136,6 +137,7 @@ def write_campaign(
     betas_deg: Sequence[float],
     *,
     format: str = "ulog",
+    system: SystemParams | None = None,
     duration_hover_s: float = 40.0,
     mocap: bool = True,
     mocap_rate_hz: float = 100.0,
@@ -151,7 +153,11 @@ def write_campaign(
     betas_deg : sequence of float
         Tether angles, deg; each gets a static and a rotating (ω*) flight.
     format : str
-        Vehicle-log format (a key of :data:`rotequil_logs.sim.export.EXPORTERS`).
+        Vehicle-log format (a key of :data:`rotequil_logs.sim.export.EXPORTERS`, or an alias
+        such as ``bin``); written into ``truth.json`` by its one name.
+    system : SystemParams, optional
+        Masses, tether, rotors and air of the simulated system (the paper's by default);
+        also the pipeline's ``[system]`` table.
     duration_hover_s : float
         Hover duration of every flight, s.
     mocap : bool
@@ -170,14 +176,16 @@ def write_campaign(
     """
     root = Path(out)
     angles = list(dict.fromkeys(float(b) for b in betas_deg))
-    get_exporter(format).check()  # fail before simulating
+    exporter = get_exporter(format)
+    exporter.check()  # fail before simulating
+    params = system or SystemParams()
     hardware = default_vehicles()
     root.mkdir(parents=True, exist_ok=True)
     flights_doc: list[dict[str, Any]] = []
     bench_doc: list[dict[str, Any]] = []
     toml_flights: list[dict[str, Any]] = []
     skipped: list[dict[str, str]] = []
-    plan = [(mode, beta) for beta in angles for mode in ("static", "rotating")]
+    plan = [(mode, beta) for beta in angles for mode in MODES]
     total = len(plan) + len(hardware)
     step = on_step or (lambda _d, _i, _n: None)
 
@@ -201,19 +209,20 @@ def write_campaign(
             }
         )
     for j, (mode, beta) in enumerate(plan):
-        fname = default_flight_name("rotating" if mode == "rotating" else "static", beta)
+        fname = default_flight_name(mode, beta)
         step(f"flight {fname}", len(hardware) + j, total)
         sim = simulate_flight(
             mode,
             beta,
             hover_s=duration_hover_s,
             seed=seed * 1000 + j,
+            system=params,
             vehicles=hardware,
             mocap=MotionCapture(rate_hz=mocap_rate_hz) if mocap else None,
             start_utc=DEFAULT_START_UTC + timedelta(minutes=10 * j),
         )
         fdir = root / "logs" / fname
-        result = export_flight(sim, fdir, format=format, mocap=mocap, last_s=WINDOW_LAST_S)
+        result = export_flight(sim, fdir, format=exporter.name, mocap=mocap, last_s=WINDOW_LAST_S)
         skipped += [{"flight": fname, **s} for s in result.skipped]
         by_kind: dict[str, list[str]] = {}
         for lg in result.logs:
@@ -237,7 +246,7 @@ def write_campaign(
     pipeline = root / "pipelines" / "campaign.toml"
     text = pipeline_toml(
         name=f"simulated campaign, beta {angles[0]:g} to {angles[-1]:g} deg (seed {seed})",
-        system=system_dict(),
+        system=system_dict(params),
         vehicles=[(hw.name, f"../calibration/{hw.name}.json") for hw in hardware],
         flights=toml_flights,
         last_s=min(WINDOW_LAST_S, duration_hover_s),
@@ -256,7 +265,7 @@ def write_campaign(
     index = {
         "schema": TRUTH_SCHEMA.replace("sim-truth", "sim-campaign"),
         "seed": seed,
-        "format": format,
+        "format": exporter.name,
         "betas_deg": angles,
         "duration_hover_s": duration_hover_s,
         "mocap_rate_hz": mocap_rate_hz if mocap else None,

@@ -10,9 +10,12 @@ registry, format name → :class:`Exporter`; :func:`export_flight` writes the lo
 
 Formats
 -------
+Names are :data:`rotequil_logs.vocab.WRITABLE_FORMATS` (the readers' names); the older
+spellings ``bin`` and ``bag`` are accepted as aliases (:func:`rotequil_logs.vocab.canonical_format`).
+
 ``ulog``
     PX4 ULog (``.ulg``), written with :mod:`rotequil_logs.sim.ulog_writer`.
-``bin``, ``tlog``, ``mcap``, ``bag``, ``ros2``
+``dataflash`` (``.bin``), ``tlog``, ``mcap``, ``ros1`` (``.bag``), ``ros2``
     ArduPilot DataFlash, MAVLink telemetry log, MCAP (ROS 2), ROS 1 bag and ROS 2 bag
     (sqlite3 storage; :func:`ros2_exporter` for mcap storage): the conversions live in
     :mod:`rotequil_logs.sim.export_formats` (which says what each file holds), imported when
@@ -42,8 +45,9 @@ import numpy as np
 import numpy.typing as npt
 
 from ..atomic import write_text_atomic
-from ..errors import RotequilError
+from ..errors import ConfigError, RotequilError
 from ..frames import Q_FLU_TO_FRD, Q_NED_TO_ENU, quat_multiply, yaw_deg
+from ..vocab import FormatName, canonical_format
 from .flight import FlightSim, VehicleTrack, WrittenLog
 
 FloatArray = npt.NDArray[np.float64]
@@ -67,7 +71,7 @@ __all__ = [
 #: Storage plugins of a ROS 2 bag.
 Ros2Storage = Literal["sqlite3", "mcap"]
 #: Format whose mocap writer is used when the chosen format has none.
-MOCAP_FALLBACK = "bag"
+MOCAP_FALLBACK: FormatName = "ros1"
 #: Mocap topic of one body (ROS), the VRPN client's layout.
 MOCAP_TOPIC = "/vrpn_client_node/{body}/pose"
 
@@ -94,8 +98,8 @@ class Exporter:
 
     Attributes
     ----------
-    name : str
-        Format name, as ``--format`` takes it.
+    name : FormatName
+        Format name (:data:`rotequil_logs.vocab.WRITABLE_FORMATS`).
     description : str
         Human name.
     suffix : str
@@ -111,7 +115,7 @@ class Exporter:
         simulation needed), so a command can fail before simulating.
     """
 
-    name: str
+    name: FormatName
     description: str
     suffix: str
     write_logs: VehicleWriter
@@ -355,7 +359,7 @@ def _require(module: str, fmt: str) -> ModuleType:
         ) from None
 
 
-def _needs(fmt: str, module: str, packages: Sequence[str]) -> Callable[[], None]:
+def _needs(fmt: FormatName, module: str, packages: Sequence[str]) -> Callable[[], None]:
     """``check`` of a format: its writer module and the third-party packages the writer uses."""
 
     def check() -> None:
@@ -403,7 +407,9 @@ def _mocap_messages(flight: FlightSim) -> list[Any]:
     return out
 
 
-def _mocap_writer(fmt: str, suffix: str, write: Callable[[ModuleType, Path, list[Any]], Path]) -> MocapWriter:
+def _mocap_writer(
+    fmt: FormatName, suffix: str, write: Callable[[ModuleType, Path, list[Any]], Path]
+) -> MocapWriter:
     def writer(flight: FlightSim, out_dir: Path, stem: str) -> WrittenLog:
         ros = _require(_ROS, fmt)
         m = flight.mocap
@@ -474,16 +480,16 @@ def ros2_exporter(storage: Ros2Storage = "sqlite3") -> Exporter:
     )
 
 
-def _build_registry() -> dict[str, Exporter]:
-    return {
+def _build_registry() -> dict[FormatName, Exporter]:
+    registry: dict[FormatName, Exporter] = {
         "ulog": Exporter("ulog", "PX4 ULog", ".ulg", _write_ulog_logs, None, _ok),
-        "bin": Exporter(
-            "bin",
+        "dataflash": Exporter(
+            "dataflash",
             "ArduPilot DataFlash",
             ".bin",
             _lazy("write_dataflash_logs"),
             None,
-            _needs("bin", "rotequil_logs.sim.dataflash_writer", ()),
+            _needs("dataflash", "rotequil_logs.sim.dataflash_writer", ()),
         ),
         "tlog": Exporter(
             "tlog",
@@ -501,24 +507,25 @@ def _build_registry() -> dict[str, Exporter]:
             _mocap_writer("mcap", ".mcap", _write_mcap),
             _needs("mcap", _ROS, ("mcap_ros2", "rosbags")),
         ),
-        "bag": Exporter(
-            "bag",
+        "ros1": Exporter(
+            "ros1",
             "ROS 1 bag",
             ".bag",
             _lazy("write_bag_logs"),
-            _mocap_writer("bag", ".bag", _write_bag),
-            _needs("bag", _ROS, ("rosbags",)),
+            _mocap_writer("ros1", ".bag", _write_bag),
+            _needs("ros1", _ROS, ("rosbags",)),
         ),
         "ros2": ros2_exporter("sqlite3"),
     }
+    return registry
 
 
 #: Format name → exporter. The one registry of output formats.
-EXPORTERS: Mapping[str, Exporter] = _build_registry()
+EXPORTERS: Mapping[FormatName, Exporter] = _build_registry()
 
 
 def get_exporter(name: str) -> Exporter:
-    """The exporter of format ``name``.
+    """The exporter of format ``name`` (a canonical name or an alias such as ``bin``, ``bag``).
 
     Raises
     ------
@@ -529,13 +536,17 @@ def get_exporter(name: str) -> Exporter:
     --------
     >>> get_exporter("ulog").suffix
     '.ulg'
+    >>> get_exporter("bin").name, get_exporter("bag").suffix
+    ('dataflash', '.bag')
     """
+    choices = f"choose one of {', '.join(EXPORTERS)} (or the aliases bin, bag)"
     try:
-        return EXPORTERS[name]
-    except KeyError:
-        raise UnknownOutputFormatError(
-            f"unknown output format {name!r}; choose one of {', '.join(EXPORTERS)}"
-        ) from None
+        fmt = canonical_format(name)
+    except ConfigError:
+        raise UnknownOutputFormatError(f"unknown output format {name!r}; {choices}") from None
+    if fmt not in EXPORTERS:
+        raise UnknownOutputFormatError(f"the simulator writes no {fmt} logs; {choices}")
+    return EXPORTERS[fmt]
 
 
 def mocap_exporter(name: str) -> Exporter:
@@ -570,7 +581,7 @@ def export_flight(
     out_dir : path-like
         Output directory (created if missing). Files of the same names are replaced.
     format : str, optional
-        A key of :data:`EXPORTERS`.
+        A key of :data:`EXPORTERS`, or an alias (``bin``, ``bag``).
     stem : str, optional
         File-name stem; default the flight's name (``rot_b45`` → ``rot_b45_quad1.ulg``).
     vehicles : sequence of str, optional
@@ -598,7 +609,7 @@ def export_flight(
     """
     out = Path(out_dir)
     ex = get_exporter(format)
-    if format == "ros2" and ros2_storage != "sqlite3":
+    if ex.name == "ros2" and ros2_storage != "sqlite3":
         ex = ros2_exporter(ros2_storage)
     ex.check()
     names = list(flight.vehicle_names if vehicles is None else vehicles)
@@ -609,11 +620,11 @@ def export_flight(
     logs = list(ex.write_logs(flight, out, base, names))
     skipped: list[dict[str, str]] = []
     if mocap:
-        mex = ex if ex.write_mocap is not None else mocap_exporter(format)
+        mex = ex if ex.write_mocap is not None else mocap_exporter(ex.name)
         try:
             if flight.mocap is None:
                 raise WriterUnavailableError("the flight was simulated without motion capture")
-            check_mocap(format)
+            check_mocap(ex.name)
             if mex.write_mocap is None:  # pragma: no cover - mocap_exporter returns one that has it
                 raise WriterUnavailableError(f"format {mex.name} writes no motion capture")
             logs.append(mex.write_mocap(flight, out, base))

@@ -52,6 +52,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..frames import quat_multiply
+from ..vocab import FormatName
 from .export import _events, _log_slice, enu_flu_to_ned_frd, enu_to_ned
 from .flight import FlightSim, WrittenLog
 
@@ -594,7 +595,7 @@ def write_dataflash_logs(
     for name in vehicles:
         tables, start, end = dataflash_tables(flight, name)
         path = write_dataflash(out_dir / f"{stem}_{name}.bin", formats, interleave(tables))
-        out.append(WrittenLog(path, "bin", "vehicle", name, start, end))
+        out.append(WrittenLog(path, "dataflash", "vehicle", name, start, end))
     return out
 
 
@@ -920,7 +921,7 @@ def _write_ros_logs(
     stem: str,
     vehicles: Sequence[str],
     *,
-    fmt: str,
+    fmt: FormatName,
     suffix: str,
     ros_version: RosVersion,
     storage: Literal["sqlite3", "mcap"] = "sqlite3",
@@ -933,7 +934,7 @@ def _write_ros_logs(
         path = out_dir / f"{stem}_{name}{suffix}"
         if fmt == "mcap":
             ros.write_mcap_ros2(path, msgs)
-        elif fmt == "bag":
+        elif fmt == "ros1":
             ros.write_ros1_bag(path, msgs)
         else:
             if path.exists():
@@ -965,7 +966,7 @@ def write_bag_logs(flight: FlightSim, out_dir: Path, stem: str, vehicles: Sequen
     -------
     list of WrittenLog
     """
-    return _write_ros_logs(flight, out_dir, stem, vehicles, fmt="bag", suffix=".bag", ros_version=1)
+    return _write_ros_logs(flight, out_dir, stem, vehicles, fmt="ros1", suffix=".bag", ros_version=1)
 
 
 def write_ros2_logs(

@@ -45,6 +45,7 @@ from ..errors import ModelDomainError
 from ..frames import quat_multiply, tilt_deg
 from ..model.equilibrium import equilibrium, omega_star_rad_s
 from ..model.params import SystemParams
+from ..vocab import FormatName
 from .control import FormationController
 from .dynamics import DynamicsParams, attitude_from_thrust, make_scalar_rhs, rk4_steps
 from .mission import MissionPlan, Mode, Phase, check_mode
@@ -117,8 +118,8 @@ class WrittenLog:
     ----------
     path : pathlib.Path
         The file (or bag directory).
-    format : str
-        Exporter name (``ulog``, ``bin``, ...).
+    format : FormatName
+        Format name (``ulog``, ``dataflash``, ``ros1``, ...; :mod:`rotequil_logs.vocab`).
     kind : str
         ``"vehicle"`` (one vehicle's autopilot log) or ``"mocap"`` (poses of every body).
     vehicle : str or None
@@ -132,7 +133,7 @@ class WrittenLog:
     """
 
     path: Path
-    format: str
+    format: FormatName
     kind: str
     vehicle: str | None
     start_sim_s: float

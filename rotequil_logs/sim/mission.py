@@ -4,7 +4,7 @@ The paper's protocol (Section "Experiments"): a static flight is take-off, hover
 rotating flight is take-off (static), spin-up, hover, spin-down, landing. Here each is a
 smooth reference for the formation's centre x_C (the payload's desired position), the
 orientation θ and rate ω_C of the control frame C, and the share λ of the payload the tethers
-carry in the feed-forward. The phase timeline, with the names segmentation uses::
+carry in the feed-forward. The phase timeline, with the names segmentation uses (:data:`rotequil_logs.vocab.PHASE_NAMES`)::
 
     ground   motors stopped (armed, idling, for the last ``arm_lead_s`` of it)
     takeoff  climb: the vehicles rise from the floor until the tethers are taut (payload on
@@ -25,11 +25,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, get_args
 
 import numpy as np
 
 from ..errors import ModelDomainError
+from ..results import Phase
+from ..vocab import PHASE_NAMES, FlightMode, PhaseName, check_mode
 from .control import FormationGeometry, Reference
 
 __all__ = [
@@ -41,52 +42,8 @@ __all__ = [
     "check_mode",
 ]
 
-#: A static flight (ω_C = 0 throughout) or a rotating one.
-Mode = Literal["static", "rotating"]
-
-#: Phase names, in the order they occur (DESIGN.md).
-PHASE_NAMES: tuple[str, ...] = ("ground", "takeoff", "spinup", "hover", "spindown", "landing")
-
-
-def check_mode(mode: str) -> Mode:
-    """Return ``mode`` as a :data:`Mode` or raise :class:`ModelDomainError`.
-
-    Examples
-    --------
-    >>> check_mode("rotating")
-    'rotating'
-    """
-    if mode == "static":
-        return "static"
-    if mode == "rotating":
-        return "rotating"
-    raise ModelDomainError(f"mode must be one of {', '.join(get_args(Mode))}; got {mode!r}")
-
-
-@dataclass(frozen=True, slots=True)
-class Phase:
-    """One phase of a flight.
-
-    Attributes
-    ----------
-    name : str
-        One of :data:`PHASE_NAMES`.
-    start_s, end_s : float
-        Start and end (s) on the clock the phase is given in.
-    """
-
-    name: str
-    start_s: float
-    end_s: float
-
-    @property
-    def duration_s(self) -> float:
-        """Length of the phase (s)."""
-        return self.end_s - self.start_s
-
-    def shifted(self, offset_s: float) -> Phase:
-        """The same phase on a clock that reads ``offset_s`` less."""
-        return Phase(self.name, self.start_s - offset_s, self.end_s - offset_s)
+#: A static flight (ω_C = 0 throughout) or a rotating one (:data:`rotequil_logs.vocab.FlightMode`).
+Mode = FlightMode
 
 
 def _smooth3(x: float) -> tuple[float, float, float]:
@@ -204,12 +161,12 @@ class MissionPlan:
         >>> [p.name for p in MissionPlan("static", 45.0, hover_s=10.0).phases()]
         ['ground', 'takeoff', 'hover', 'landing', 'ground']
         """
-        names = (
+        names: list[PhaseName] = (
             ["takeoff", "spinup", "hover", "spindown", "landing"]
             if self.rotating
             else ["takeoff", "hover", "landing"]
         )
-        lengths = {
+        lengths: dict[PhaseName, float] = {
             "takeoff": self.takeoff_s,
             "spinup": self.spinup_s,
             "hover": self.hover_s,

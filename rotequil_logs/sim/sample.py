@@ -7,10 +7,10 @@
     60° with both vehicles, 20 s hovers, motion capture at 10 Hz, the bench
     motor test and supply CSV of each vehicle, a pipeline TOML and ``truth.json``
     files (see :mod:`rotequil_logs.sim.campaign`).
-``formats/<format>/``
+``formats/<dir>/``
     One short static flight of quad1 at β = 45° in every other format the
-    ingesters read (DataFlash, tlog, MCAP, ROS 1 bag, ROS 2 bag), each with its
-    ``truth.json``.
+    ingesters read (DataFlash in ``bin/``, tlog, MCAP, ROS 1 bag in ``bag/``,
+    ROS 2 bag), each with its ``truth.json`` (see :data:`OTHER_FORMATS`).
 
 Regenerate with ``python -m rotequil_logs.sim.sample sample_data``.
 """
@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import shutil
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 
+from ..vocab import FormatName
 from .campaign import write_campaign
 from .export import export_flight
 from .flight import simulate_flight
@@ -30,8 +32,15 @@ __all__ = ["CAMPAIGN_BETAS_DEG", "OTHER_FORMATS", "write_sample_data"]
 
 #: Tether angles of the sample campaign, deg.
 CAMPAIGN_BETAS_DEG = (45.0, 60.0)
-#: Formats written under ``formats/`` (the campaign itself is ULog).
-OTHER_FORMATS = ("bin", "tlog", "mcap", "bag", "ros2")
+#: Directory under ``formats/`` -> the format written there (the campaign itself is ULog). The
+#: directories keep the names of the files' suffixes (``bin``, ``bag``) that paths in docs use.
+OTHER_FORMATS: Mapping[str, FormatName] = {
+    "bin": "dataflash",
+    "tlog": "tlog",
+    "mcap": "mcap",
+    "bag": "ros1",
+    "ros2": "ros2",
+}
 _SEED = 7
 
 
@@ -56,8 +65,10 @@ def write_sample_data(out_dir: str | Path) -> list[Path]:
         seed=_SEED,
     )
     sim = simulate_flight("static", 45.0, hover_s=5.0, seed=_SEED, vehicles=default_vehicles(), mocap=None)
-    for fmt in OTHER_FORMATS:
-        export_flight(sim, out / "formats" / fmt, format=fmt, vehicles=["quad1"], mocap=False, last_s=5.0)
+    for directory, fmt in OTHER_FORMATS.items():
+        export_flight(
+            sim, out / "formats" / directory, format=fmt, vehicles=["quad1"], mocap=False, last_s=5.0
+        )
     return sorted(p for p in out.rglob("*") if p.is_file())
 
 

@@ -196,7 +196,7 @@ def test_bad_params_files_are_one_line_errors(tmp_path: Path) -> None:
     unknown = tmp_path / "unknown.toml"
     unknown.write_text("[system]\nquad_mass = 1.0\n", encoding="utf-8")
     line = one_line_error(invoke("--beta", "30", "--params", str(unknown)))
-    assert "unknown key 'quad_mass'" in line and str(unknown) in line
+    assert "unknown key system.quad_mass (did you mean 'quad_mass_kg'?)" in line and str(unknown) in line
     negative = tmp_path / "negative.toml"
     negative.write_text("[system]\nrotor_radius_m = -0.1\n", encoding="utf-8")
     line = one_line_error(invoke("--beta", "30", "--params", str(negative)))

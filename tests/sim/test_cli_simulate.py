@@ -88,7 +88,14 @@ def test_simulate_one_vehicle_rotating_with_omega(tmp_path: Path) -> None:
     [
         (["--mode", "static", "--beta", "80"], r"tether angles in \[5, 75\] deg"),
         (["--mode", "static", "--beta", "45", "--omega", "2"], "--omega is for a rotating flight"),
-        (["--mode", "static", "--beta", "45", "--format", "csv"], "Invalid value for '--format'"),
+        (
+            ["--mode", "static", "--beta", "45", "--format", "csv"],
+            "unknown output format 'csv'; choose one of ulog, dataflash, tlog",
+        ),
+        (
+            ["--mode", "static", "--beta", "45", "--format", "crazyflie"],
+            "the simulator writes no crazyflie logs",
+        ),
         (["--mode", "static", "--beta", "45", "--duration-hover", "0.5"], "hover duration must be >= 1 s"),
     ],
 )
@@ -118,10 +125,10 @@ def test_unwritable_out_is_a_user_error(tmp_path: Path, command: str) -> None:
 #: What ``simulate --format X --mocap`` writes besides truth.json: vehicle log suffix, mocap file.
 WRITTEN = {
     "ulog": (".ulg", "static_b30_mocap.bag"),
-    "bin": (".bin", "static_b30_mocap.bag"),
+    "dataflash": (".bin", "static_b30_mocap.bag"),
     "tlog": (".tlog", "static_b30_mocap.bag"),
     "mcap": (".mcap", "static_b30_mocap.mcap"),
-    "bag": (".bag", "static_b30_mocap.bag"),
+    "ros1": (".bag", "static_b30_mocap.bag"),
     "ros2": ("", "static_b30_mocap"),
 }
 
@@ -141,7 +148,7 @@ def test_simulate_writes_each_format(tmp_path: Path, fmt: str) -> None:
     assert [(Path(f["path"]).name, f["kind"], f["format"]) for f in doc["files"]] == [
         (vehicle_logs[0], "vehicle", fmt),
         (vehicle_logs[1], "vehicle", fmt),
-        (mocap, "mocap", fmt if fmt in {"mcap", "bag", "ros2"} else "bag"),
+        (mocap, "mocap", fmt if fmt in {"mcap", "ros1", "ros2"} else "ros1"),
     ]
     if fmt == "ros2":  # bag directories: metadata.yaml and the sqlite3 storage
         for name in (*vehicle_logs, mocap):
@@ -213,3 +220,19 @@ def test_importing_the_commands_stays_light() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize(("alias", "name", "suffix"), [("bin", "dataflash", ".bin"), ("bag", "ros1", ".bag")])
+def test_old_format_spellings_are_aliases(tmp_path: Path, alias: str, name: str, suffix: str) -> None:
+    out = tmp_path / alias
+    result = run(
+        "simulate", "--mode", "static", "--beta", "30", "--duration-hover", "1", "--format", alias,
+        "--vehicles", "1", "--out", str(out), "--json",
+    )  # fmt: skip
+    assert result.exit_code == 0, result.stderr
+    doc = json.loads(result.stdout)
+    assert doc["format"] == name and [f["format"] for f in doc["files"]] == [name]
+    assert Path(doc["files"][0]["path"]).suffix == suffix
+    assert open_log(Path(doc["files"][0]["path"])).format == name
+    truth = json.loads((out / "truth.json").read_text())
+    assert truth["vehicles"]["quad1"]["format"] == name

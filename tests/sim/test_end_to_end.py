@@ -165,6 +165,7 @@ def campaign_calibrations(tmp_path_factory: pytest.TempPathFactory) -> dict[str,
     )  # fmt: skip
     assert result.exit_code == 0, result.stderr
     index = json.loads(result.stdout)
+    assert index["format"] == "dataflash"  # the alias "bin" is written by its one name
     for f in index["flights"]:  # the campaign's flights are in the format asked for
         assert sorted(Path(p).suffix for p in f["files"]) == [".bin", ".bin"]
     records = {}
@@ -205,7 +206,7 @@ def test_calibrate_recovers_the_idle_power(
         assert doc["idle_power_w"] == pytest.approx(doc["truth"]["idle_power_w"], rel=0.03)
 
 
-E2E_FORMATS = ("ulog", "bin", "tlog", "mcap", "bag", "ros2")
+E2E_FORMATS = ("ulog", "dataflash", "tlog", "mcap", "ros1", "ros2")
 
 
 HoverPower = list[tuple[Any, dict[str, Any]]]

@@ -46,7 +46,7 @@ def test_missing_writer_module_is_a_clear_error(monkeypatch: pytest.MonkeyPatch)
 
     monkeypatch.setitem(sys.modules, "rotequil_logs.sim.dataflash_writer", None)  # import now fails
     with pytest.raises(
-        WriterUnavailableError, match="format bin writer not available yet: this installation has no"
+        WriterUnavailableError, match="format dataflash writer not available yet: this installation has no"
     ):
         get_exporter("bin").check()
 

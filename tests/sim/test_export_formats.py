@@ -39,14 +39,14 @@ from rotequil_logs.sim.flight import FlightSim, VehicleTrack, time_weighted_mean
 from rotequil_logs.streams import FlightLog, Stream
 
 #: Every exporter besides ULog; "ros2-mcap" is the ROS 2 bag with mcap storage.
-FORMATS = ("bin", "tlog", "mcap", "bag", "ros2", "ros2-mcap")
-ROS_FORMATS = frozenset({"mcap", "bag", "ros2", "ros2-mcap"})
+FORMATS = ("dataflash", "tlog", "mcap", "ros1", "ros2", "ros2-mcap")
+ROS_FORMATS = frozenset({"mcap", "ros1", "ros2", "ros2-mcap"})
 #: open_log's format name for each exporter.
 READER = {
-    "bin": "dataflash",
+    "dataflash": "dataflash",
     "tlog": "tlog",
     "mcap": "mcap",
-    "bag": "ros1",
+    "ros1": "ros1",
     "ros2": "ros2",
     "ros2-mcap": "ros2",
 }
@@ -77,7 +77,7 @@ class Exports:
     def __call__(self, fmt: str) -> Exported:
         if fmt not in self._done:
             out = self.root / fmt
-            # mocap: the ROS formats write their own; bin shows the ROS 1 bag fallback (tlog's is the same)
+            # mocap: the ROS formats write their own; dataflash shows the ROS 1 bag fallback (tlog's is the same)
             mocap = fmt != "tlog"
             if fmt == "ros2-mcap":
                 result = export_flight(self.flight, out, format="ros2", mocap=True, ros2_storage="mcap")
@@ -139,7 +139,7 @@ def test_files_read_as_their_format(exported: Exported) -> None:
         assert not mocap  # not asked for
         return
     # the ROS formats record motion capture themselves, the others in a ROS 1 bag
-    want = exported.fmt.split("-")[0] if exported.fmt in ROS_FORMATS else "bag"
+    want = exported.fmt.split("-")[0] if exported.fmt in ROS_FORMATS else "ros1"
     assert [lg.format for lg in mocap] == [want] and exported.mocap.format == READER[want]
     assert sorted(s for s in exported.mocap.streams if s.startswith("pose[")) == [
         "pose[payload]",
@@ -200,7 +200,7 @@ def test_positions_and_attitude_are_enu_flu(exported: Exported) -> None:
         dq = np.minimum(
             np.abs(q - v.est_attitude_q[ka]).max(axis=1), np.abs(q + v.est_attitude_q[ka]).max(axis=1)
         )
-        assert dq.max() < (2e-4 if exported.fmt == "bin" else 1e-6)
+        assert dq.max() < (2e-4 if exported.fmt == "dataflash" else 1e-6)
         w = truth["window"]
         m = (att.t_s >= w["start_s"]) & (att.t_s <= w["end_s"])
         assert m.sum() > 100
@@ -258,7 +258,7 @@ def test_phases_and_states_are_consistent_with_the_log(exported: Exported) -> No
         hover_mid = np.array([sum(_span(truth, "hover")) / 2])
         want = "OFFBOARD" if exported.fmt in ROS_FORMATS else "GUIDED"
         assert names[int(_held(mode, "mode_id", hover_mid)[0])] == want
-        if exported.fmt != "bin":  # DataFlash logs arming only on change; the others keep sending it
+        if exported.fmt != "dataflash":  # DataFlash logs arming only on change; the others keep sending it
             assert armed["armed"][armed.t_s < rise].max() == 0.0
 
 
@@ -295,7 +295,7 @@ def test_dataflash_opens_in_dfreader_with_ardupilot_conventions(
     from pymavlink import DFReader
 
     v = rotating_flight.vehicle("quad1")
-    reader = DFReader.DFReader_binary(str(_path(reference, "bin")), zero_time_base=True)
+    reader = DFReader.DFReader_binary(str(_path(reference, "dataflash")), zero_time_base=True)
     rows: dict[str, list[Any]] = {}
     while (m := reader.recv_msg()) is not None:
         rows.setdefault(m.get_type(), []).append(m)
@@ -460,7 +460,7 @@ def test_mcap_opens_in_the_mcap_reader(reference: dict[str, Path], rotating_flig
 @pytest.mark.parametrize(
     ("fmt", "rosout"),
     [
-        ("bag", "rosgraph_msgs/msg/Log"),
+        ("ros1", "rosgraph_msgs/msg/Log"),
         ("ros2", "rcl_interfaces/msg/Log"),
         ("ros2-mcap", "rcl_interfaces/msg/Log"),
     ],

@@ -92,7 +92,6 @@ def test_armed_window_brackets_the_flight() -> None:
         ({"mode": "static", "omega_rad_s": 1.0}, "static flight has ω_C = 0"),
         ({"mode": "rotating", "omega_rad_s": 0.0}, "needs ω_C > 0"),
         ({"mode": "static", "hover_s": 0.0}, "hover_s must be > 0"),
-        ({"mode": "hovering"}, "mode must be one of static, rotating"),
     ],
 )
 def test_bad_plans_are_refused(kwargs: dict[str, object], match: str) -> None:
@@ -100,3 +99,10 @@ def test_bad_plans_are_refused(kwargs: dict[str, object], match: str) -> None:
         MissionPlan(beta_deg=45.0, **kwargs)  # type: ignore[arg-type]
     with pytest.raises(ModelDomainError, match="no 'spinup' phase"):
         MissionPlan("static", 45.0).phase("spinup")
+
+
+def test_mode_comes_from_the_vocabulary() -> None:
+    from rotequil_logs.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="unknown flight mode 'hovering'; expected 'static' or 'rotating'"):
+        MissionPlan("hovering", 45.0)  # type: ignore[arg-type]
