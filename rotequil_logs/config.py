@@ -227,6 +227,8 @@ def _one_error(root: type[BaseModel], err: Mapping[str, Any]) -> str:
             parent = _step(parent, part) if parent is not None else None
         if _model_in(parent) is not None:
             return f"no [{where}] table; add one"
+        if get_origin(parent) is list and _model_in(get_args(parent)[0]) is not None:
+            return f"no [[{where}]] entries; add at least one"
         return f"{where} is missing; add it"
     if kind == "value_error" and isinstance(err.get("input"), Mapping):
         return f"{where}: {_expected(err)}" if loc else _expected(err)

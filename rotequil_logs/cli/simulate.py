@@ -108,13 +108,10 @@ def _print_flight(sim: FlightSim, result: ExportResult, vehicles: Sequence[str],
     err_console.print(f"truth: {result.truth_path}", markup=False)
 
 
-_ALIASES = sorted(a for a, f in FORMAT_ALIASES.items() if f in FORMATS and a in ("bin", "bag"))
 _FORMAT_HELP = (
-    "Output format: "
-    + ", ".join(FORMATS)
-    + " (also "
-    + ", ".join(f"{a} = {FORMAT_ALIASES[a]}" for a in _ALIASES)
-    + ")."
+    f"Output format: {', '.join(FORMATS)}; older spellings accepted: "
+    + ", ".join(f"{a} = {f}" for a, f in FORMAT_ALIASES.items() if f in FORMATS)
+    + "."
 )
 
 

@@ -161,11 +161,7 @@ class MissionPlan:
         >>> [p.name for p in MissionPlan("static", 45.0, hover_s=10.0).phases()]
         ['ground', 'takeoff', 'hover', 'landing', 'ground']
         """
-        names: list[PhaseName] = (
-            ["takeoff", "spinup", "hover", "spindown", "landing"]
-            if self.rotating
-            else ["takeoff", "hover", "landing"]
-        )
+        # airborne phases in the vocabulary's order; a static flight neither spins up nor down
         lengths: dict[PhaseName, float] = {
             "takeoff": self.takeoff_s,
             "spinup": self.spinup_s,
@@ -173,6 +169,9 @@ class MissionPlan:
             "spindown": self.spindown_s,
             "landing": self.landing_s,
         }
+        if not self.rotating:
+            del lengths["spinup"], lengths["spindown"]
+        names = [p for p in PHASE_NAMES if p in lengths]
         out = [Phase("ground", 0.0, self.ground_before_s)]
         t = self.ground_before_s
         for name in names:
