@@ -454,3 +454,18 @@ def test_simulate_campaign_writes_a_pipeline_with_its_system(tmp_path: Path) -> 
     assert omega == pytest.approx(
         math.sqrt(0.7 * G / (2 * 0.7 * 1.0 * math.cos(math.radians(45.0)))), rel=1e-9
     )
+
+
+def test_bundled_pipeline_is_the_sample_campaign_with_the_bundled_records() -> None:
+    from rotequil_logs.sim.sample import bundled_pipeline_toml
+
+    path = REPO / "pipelines" / "sample_campaign.toml"
+    assert path.read_text(encoding="utf-8") == bundled_pipeline_toml(
+        REPO / "sample_data", REPO / "pipelines", REPO / "calibration"
+    ), "regenerate with python -m rotequil_logs.sim.sample sample_data"
+    bundled = load_pipeline(path)  # every log and record exists
+    sample = load_pipeline(SAMPLE_CAMPAIGN / "pipelines" / "campaign.toml", check_files=False)
+    assert bundled.flights == sample.flights
+    assert [v.calibration for v in bundled.vehicles] == [
+        (REPO / "calibration" / f"{v}.json").resolve() for v in ("quad1", "quad2")
+    ]

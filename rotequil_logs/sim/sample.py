@@ -12,23 +12,29 @@
     ingesters read (DataFlash in ``bin/``, tlog, MCAP, ROS 1 bag in ``bag/``,
     ROS 2 bag), each with its ``truth.json`` (see :data:`OTHER_FORMATS`).
 
-Regenerate with ``python -m rotequil_logs.sim.sample sample_data``.
+Regenerate with ``python -m rotequil_logs.sim.sample sample_data``; beside a
+``pipelines/`` and a ``calibration/`` directory (the repository's layout) that also
+rewrites ``pipelines/sample_campaign.toml``, the sample campaign with the bundled
+calibration records (:func:`bundled_pipeline_toml`), ready for ``rotequil-logs run``.
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import sys
 from collections.abc import Mapping
 from pathlib import Path
 
+from ..atomic import write_text_atomic
+from ..config import load_pipeline
 from ..vocab import FormatName
-from .campaign import write_campaign
+from .campaign import pipeline_toml, write_campaign
 from .export import export_flight
 from .flight import simulate_flight
 from .powertrain import default_vehicles
 
-__all__ = ["CAMPAIGN_BETAS_DEG", "OTHER_FORMATS", "write_sample_data"]
+__all__ = ["CAMPAIGN_BETAS_DEG", "OTHER_FORMATS", "bundled_pipeline_toml", "write_sample_data"]
 
 #: Tether angles of the sample campaign, deg.
 CAMPAIGN_BETAS_DEG = (45.0, 60.0)
@@ -72,7 +78,62 @@ def write_sample_data(out_dir: str | Path) -> list[Path]:
     return sorted(p for p in out.rglob("*") if p.is_file())
 
 
+def bundled_pipeline_toml(
+    sample_dir: str | Path, pipelines_dir: str | Path, calibration_dir: str | Path
+) -> str:
+    """The sample campaign's pipeline for ``pipelines_dir``, with the records in ``calibration_dir``.
+
+    Parameters
+    ----------
+    sample_dir : path-like
+        The sample data (written by :func:`write_sample_data`).
+    pipelines_dir : path-like
+        Where the pipeline TOML goes; its paths are written relative to it.
+    calibration_dir : path-like
+        Holds ``<vehicle>.json`` for every vehicle of the campaign.
+
+    Returns
+    -------
+    str
+        The pipeline TOML (flights, system and window as in the sample's own pipeline).
+    """
+    source = Path(sample_dir) / "campaign" / "pipelines" / "campaign.toml"
+    cfg = load_pipeline(source, check_files=False)
+    base = Path(pipelines_dir).resolve()
+
+    def rel(path: Path) -> str:
+        return Path(os.path.relpath(path.resolve(), base)).as_posix()
+
+    flights = [
+        {
+            "name": f.name,
+            "mode": f.mode,
+            "beta_deg": f.beta_deg,
+            "logs": {k: [rel(p) for p in paths] for k, paths in f.logs.items()},
+        }
+        for f in cfg.flights
+    ]
+    return pipeline_toml(
+        name=cfg.campaign.name,
+        system=cfg.params.to_dict(),
+        vehicles=[(v.name, rel(Path(calibration_dir) / f"{v.name}.json")) for v in cfg.vehicles],
+        flights=flights,
+        last_s=cfg.window.last_s or 20.0,
+        report=rel(base.parent / "reports" / "sample_campaign.html"),
+        comments=[
+            "Written by python -m rotequil_logs.sim.sample: the sample campaign (sample_data/campaign)",
+            "with the calibration records fitted to its bench (calibration/). Paths are relative to this file.",
+        ],
+    )
+
+
 if __name__ == "__main__":  # pragma: no cover
-    files = write_sample_data(sys.argv[1] if len(sys.argv) > 1 else "sample_data")
+    out = Path(sys.argv[1] if len(sys.argv) > 1 else "sample_data")
+    files = write_sample_data(out)
     size = sum(p.stat().st_size for p in files)
     print(f"wrote {len(files)} files, {size / 1e6:.2f} MB")
+    pipelines, calibration = out.parent / "pipelines", out.parent / "calibration"
+    if pipelines.is_dir() and calibration.is_dir():
+        target = pipelines / "sample_campaign.toml"
+        write_text_atomic(target, bundled_pipeline_toml(out, pipelines, calibration))
+        print(f"wrote {target}")
