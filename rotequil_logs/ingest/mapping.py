@@ -29,6 +29,12 @@ Mapping file layout (``mappings/<format>.toml``)::
 Several ``[[stream]]`` entries of one kind are alternatives in order of
 preference (new PX4 topic first, older one after): the first whose topic is
 in the log wins.
+
+Every mapping, packaged or a user's ``--mapping``, is validated by
+:class:`rotequil_logs.config.MappingDoc` (unknown keys, a column that is neither a
+field name nor a table, a bad regex, a prefix without ``{i}``...): a bad one is a
+:class:`~rotequil_logs.errors.ConfigError` naming the file and the key
+(``stream[3].columns.current_a``).
 """
 
 from __future__ import annotations
