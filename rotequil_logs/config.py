@@ -40,7 +40,7 @@ import types
 import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Annotated, Any, Literal, TypeVar, Union, get_args, get_origin
+from typing import Annotated, Any, ClassVar, Literal, TypeVar, Union, get_args, get_origin
 
 from pydantic import (
     AfterValidator,
@@ -86,6 +86,9 @@ M = TypeVar("M", bound=BaseModel)
 
 #: Key of ``[flights.logs]`` for sources every vehicle of the flight sees (motion capture).
 SHARED_LOGS = "shared"
+
+#: How alike (difflib ratio) a key must be to a valid one to be offered as "did you mean".
+_CUTOFF = 0.75
 
 #: A TOML number (an integer is accepted, a string or a boolean is not), finite.
 Number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
@@ -180,7 +183,10 @@ def _valid_keys(root: type[BaseModel], loc: Sequence[int | str]) -> list[str]:
         if annotation is None:
             return []
     model = _model_in(annotation)
-    return list(model.model_fields) if model is not None else []
+    if model is None:
+        return []
+    hidden: frozenset[str] = getattr(model, "HIDDEN_KEYS", frozenset())
+    return [k for k in model.model_fields if k not in hidden]
 
 
 def _expected(err: Mapping[str, Any]) -> str:
@@ -217,7 +223,7 @@ def _one_error(root: type[BaseModel], err: Mapping[str, Any]) -> str:
     if kind == "extra_forbidden":
         valid = _valid_keys(root, loc)
         key = str(loc[-1]) if loc else ""
-        guess = difflib.get_close_matches(key, valid, n=1, cutoff=0.6)
+        guess = difflib.get_close_matches(key, valid, n=1, cutoff=_CUTOFF)
         hint = f" (did you mean {guess[0]!r}?)" if guess else ""
         listed = f"; valid keys: {', '.join(valid)}" if valid else "; remove it"
         return f"unknown key {where}{hint}{listed}"
@@ -552,7 +558,7 @@ def _check_pipeline(cfg: PipelineConfig, source: Path, *, check_files: bool) -> 
         for key, paths in f.logs.items():
             where = key_path(("flights", i, "logs", key))
             if key != SHARED_LOGS and key not in names:
-                guess = difflib.get_close_matches(key, [*names, SHARED_LOGS], n=1, cutoff=0.6)
+                guess = difflib.get_close_matches(key, [*names, SHARED_LOGS], n=1, cutoff=_CUTOFF)
                 hint = f"did you mean {guess[0]!r}? " if guess else ""
                 raise ConfigError(
                     f"{source}: {where} names no vehicle of [[vehicles]]; {hint}"
@@ -713,7 +719,7 @@ class StreamRule(_Config):
     @classmethod
     def _kind(cls, value: str) -> str:
         if value not in CANONICAL_COLUMNS:
-            guess = difflib.get_close_matches(value, list(CANONICAL_COLUMNS), n=1, cutoff=0.6)
+            guess = difflib.get_close_matches(value, list(CANONICAL_COLUMNS), n=1, cutoff=_CUTOFF)
             hint = f" (did you mean {guess[0]!r}?)" if guess else ""
             raise ValueError(f"a canonical stream kind{hint}: one of {', '.join(CANONICAL_COLUMNS)}")
         return value
@@ -727,7 +733,7 @@ class StreamRule(_Config):
         known = CANONICAL_COLUMNS[kind]
         for name in value:
             if name not in known:
-                guess = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
+                guess = difflib.get_close_matches(name, list(known), n=1, cutoff=_CUTOFF)
                 hint = f"did you mean {guess[0]!r}? " if guess else ""
                 raise ValueError(
                     f"{name!r} is not a {kind} column ({hint}the {kind} columns: {', '.join(known)})"
@@ -837,6 +843,9 @@ class MappingDoc(_Config):
     dataflash: DataflashTable | None = None
     tlog: TlogTable | None = None
     adapters: dict[str, dict[str, Any]] = {}
+
+    #: Not written in a file (filled from tables named after formats), so not offered as a key.
+    HIDDEN_KEYS: ClassVar[frozenset[str]] = frozenset({"adapters"})
 
     @model_validator(mode="before")
     @classmethod
