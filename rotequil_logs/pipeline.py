@@ -18,7 +18,7 @@ and the others go on.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -31,21 +31,28 @@ from .vocab import FlightMode
 
 if TYPE_CHECKING:  # pragma: no cover
     from .calibration import Calibration
+    from .config import PipelineConfig
     from .model.params import SystemParams
     from .store import Store
     from .streams import FlightLog
 
 __all__ = [
     "REQUIREMENTS",
+    "CampaignResult",
+    "CampaignRow",
     "FlightError",
     "FlightResult",
     "IngestResult",
     "ProcessOptions",
     "Requirement",
+    "campaign_result",
+    "campaign_tasks",
     "classify_source",
     "ingest_logs",
+    "process_campaign_flight",
     "process_flight",
     "resolve_vehicle_name",
+    "run_campaign",
     "store_flight",
 ]
 
@@ -425,3 +432,270 @@ def ingest_logs(
         except RotequilError as err:
             errors.append(FlightError(", ".join(str(g.source) for g in group), str(err)))
     return IngestResult(tuple(flights), tuple(errors))
+
+
+# ---------------------------------------------------------------------------------------------
+# campaigns
+
+
+@dataclass(frozen=True)
+class CampaignRow:
+    """Static versus rotating at one tether angle: the campaign table's row (DESIGN.md).
+
+    Powers are the mean propulsion power of the group's windows (every vehicle's
+    hover windows of every flight at this β), W; ``saving_pct`` is
+    ``100 (static − rotating) / static`` with its 95 % interval and the p-value
+    of "no difference" (:func:`rotequil_logs.comparison.compare_windows`);
+    ``model_saving_pct`` is the actuator-disk model's saving at this β and ω*.
+    A side without windows leaves the comparison ``None``.
+    """
+
+    beta_deg: float
+    static_power_w: float | None
+    static_std_error_w: float | None
+    rotating_power_w: float | None
+    rotating_std_error_w: float | None
+    saving_pct: float | None
+    saving_ci95_pct: tuple[float, float] | None
+    p_value: float | None
+    model_static_power_w: float
+    model_rotating_power_w: float
+    model_saving_pct: float
+    n_static: int
+    n_rotating: int
+    method: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (intervals as lists)."""
+        d = dataclasses.asdict(self)
+        d["saving_ci95_pct"] = list(self.saving_ci95_pct) if self.saving_ci95_pct is not None else None
+        return d
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """A whole campaign: every flight processed, the per-β comparison and the η fit.
+
+    Attributes
+    ----------
+    name : str
+        The campaign's name (``[campaign] name``).
+    flights : tuple of FlightResult
+        One per vehicle and flight that succeeded.
+    errors : tuple of FlightError
+        One per vehicle and flight that failed (the others go on).
+    rows : tuple of CampaignRow
+        Static versus rotating per tether angle.
+    eta, eta_ci95 : float or None, tuple or None
+        Power-train efficiency fitted over every window (measured = model / η).
+    drag_k : float or None
+        Airframe drag coefficient k (measured = (model + k v³) / η), where the
+        joint fit is well posed (rotating windows at several speeds).
+    params : SystemParams
+        The system the model used.
+    warnings : tuple of str
+        Campaign-level warnings (a fit that could not be made, and why).
+    """
+
+    name: str
+    flights: tuple[FlightResult, ...]
+    errors: tuple[FlightError, ...]
+    rows: tuple[CampaignRow, ...]
+    eta: float | None
+    eta_ci95: tuple[float, float] | None
+    drag_k: float | None
+    params: SystemParams
+    warnings: tuple[str, ...] = ()
+
+    def campaign_dict(self) -> dict[str, Any]:
+        """The ``campaign`` document of ``run --json``."""
+        return {
+            "name": self.name,
+            "rows": [r.to_dict() for r in self.rows],
+            "eta": self.eta,
+            "eta_ci95": list(self.eta_ci95) if self.eta_ci95 is not None else None,
+            "drag_k": self.drag_k,
+            "system": self.params.to_dict(),
+            "warnings": list(self.warnings),
+        }
+
+
+#: Called as ``progress(step, done, total)`` while a campaign runs.
+Progress = Callable[[str, int, int], None]
+
+
+def campaign_tasks(config: PipelineConfig) -> list[tuple[str, str, list[Path]]]:
+    """Every (flight name, vehicle, sources) a pipeline asks for, in the file's order."""
+    return [(f.name, v, f.sources(v)) for f in config.flights for v in f.vehicles]
+
+
+def process_campaign_flight(config: PipelineConfig, flight_name: str, vehicle: str) -> FlightResult:
+    """Process one vehicle's flight of a pipeline (what a worker runs)."""
+    flight = next(f for f in config.flights if f.name == flight_name)
+    record = config.vehicle(vehicle).calibration
+    options = ProcessOptions(
+        beta_ref_deg=flight.beta_deg,
+        mode=flight.mode,
+        name=flight.name,
+        offsets_s=dict(flight.offsets),
+        tags=dict(flight.tags),
+        segmentation=config.segmentation,
+        window=config.window,
+    )
+    return process_flight(
+        flight.sources(vehicle), vehicle=vehicle, calibration=record, params=config.params, options=options
+    )
+
+
+def run_campaign(config: PipelineConfig, *, progress: Progress | None = None) -> CampaignResult:
+    """Process every flight of a pipeline, each alone, then the campaign fits.
+
+    Parameters
+    ----------
+    config : PipelineConfig
+        A validated pipeline (:func:`rotequil_logs.config.load_pipeline`).
+    progress : callable, optional
+        ``progress(step, done, total)`` after each flight.
+
+    Returns
+    -------
+    CampaignResult
+    """
+    tasks = campaign_tasks(config)
+    flights: list[FlightResult] = []
+    errors: list[FlightError] = []
+    for i, (name, vehicle, sources) in enumerate(tasks):
+        if progress is not None:
+            progress(f"{name} {vehicle}", i, len(tasks))
+        try:
+            flights.append(process_campaign_flight(config, name, vehicle))
+        except RotequilError as err:
+            errors.append(FlightError(f"{name}/{vehicle}: {', '.join(str(s) for s in sources)}", str(err)))
+    if progress is not None:
+        progress("campaign fits", len(tasks), len(tasks))
+    return campaign_result(config.campaign.name, flights, errors, params=config.params)
+
+
+def campaign_result(
+    name: str,
+    flights: Sequence[FlightResult],
+    errors: Sequence[FlightError] = (),
+    *,
+    params: SystemParams,
+) -> CampaignResult:
+    """The campaign fits over processed flights: per-β static vs rotating, η (and k) over all windows.
+
+    Flights are grouped by their declared tether angle (``beta_deg`` of the
+    pipeline, else the mean measured β of their windows, rounded to 0.1°) and
+    mode. A fit that cannot be made (too few windows, a missing side) leaves
+    its values ``None`` and says why in ``warnings``.
+    """
+    from .comparison import compare_windows, to_measured_window
+    from .errors import ModelDomainError
+    from .model import fit_efficiency, fit_efficiency_and_drag, power_analysis
+
+    warnings: list[str] = []
+    groups: dict[float, dict[str, list[Window]]] = {}
+    measured = []
+    for f in flights:
+        usable = [w for w in f.windows if w.power_mean_w is not None and w.power_ci95_w is not None]
+        if not usable:
+            continue
+        beta = f.beta_ref_deg
+        if beta is None:
+            betas = [w.beta_mean_deg for w in usable if w.beta_mean_deg is not None]
+            if not betas:
+                warnings.append(f"{f.name}/{f.vehicle}: no tether angle (declared or measured); left out.")
+                continue
+            beta = sum(betas) / len(betas)
+        key = round(float(beta), 1)
+        mode = f.mode or ("rotating" if any((w.omega_mean_rad_s or 0.0) > 0.3 for w in usable) else "static")
+        groups.setdefault(key, {"static": [], "rotating": []})[mode].extend(usable)
+        for w in usable:
+            try:
+                measured.append(
+                    to_measured_window(
+                        w, omega_ref_rad_s=0.0 if mode == "static" else None, label=f"{f.name}/{f.vehicle}"
+                    )
+                )
+            except RotequilError as err:
+                warnings.append(f"{f.name}/{f.vehicle}: {err}")
+
+    rows: list[CampaignRow] = []
+    for beta in sorted(groups):
+        static, rotating = groups[beta]["static"], groups[beta]["rotating"]
+        model = power_analysis([beta], params=params)
+        m_static = float(model.power_static_w[0])
+        m_rot = float(model.power_rotating_w[0])
+        common: dict[str, Any] = {
+            "model_static_power_w": m_static,
+            "model_rotating_power_w": m_rot,
+            "model_saving_pct": float(model.saving_pct[0]),
+        }
+        if static and rotating:
+            s = compare_windows(static, rotating)
+            rows.append(
+                CampaignRow(
+                    static_power_w=s.static.mean_w,
+                    static_std_error_w=s.static.std_error_w,
+                    rotating_power_w=s.rotating.mean_w,
+                    rotating_std_error_w=s.rotating.std_error_w,
+                    saving_pct=s.saving_pct,
+                    saving_ci95_pct=s.saving_ci95_pct,
+                    p_value=s.p_value,
+                    method=s.method,
+                    beta_deg=beta,
+                    n_static=len(static),
+                    n_rotating=len(rotating),
+                    **common,
+                )
+            )
+        else:
+            from .comparison import group_mean
+
+            side = group_mean(static or rotating)
+            missing = "rotating" if static else "static"
+            warnings.append(f"β {beta:g}°: no {missing} windows, so no saving can be computed.")
+            rows.append(
+                CampaignRow(
+                    static_power_w=side.mean_w if static else None,
+                    static_std_error_w=side.std_error_w if static else None,
+                    rotating_power_w=side.mean_w if rotating else None,
+                    rotating_std_error_w=side.std_error_w if rotating else None,
+                    saving_pct=None,
+                    saving_ci95_pct=None,
+                    p_value=None,
+                    beta_deg=beta,
+                    n_static=len(static),
+                    n_rotating=len(rotating),
+                    **common,
+                )
+            )
+
+    eta: float | None = None
+    eta_ci: tuple[float, float] | None = None
+    drag_k: float | None = None
+    if len(measured) >= 2:
+        try:
+            fit = fit_efficiency(measured, params=params)
+            eta, eta_ci = fit.efficiency, (float(fit.efficiency_ci[0]), float(fit.efficiency_ci[1]))
+        except ModelDomainError as err:
+            warnings.append(f"η fit: {err}")
+        try:
+            joint = fit_efficiency_and_drag(measured, params=params)
+            drag_k = joint.drag_coeff_kg_m
+        except ModelDomainError as err:
+            warnings.append(f"drag fit: {err}")
+    else:
+        warnings.append(f"η fit: needs at least two windows with power, β and ω; there are {len(measured)}.")
+    return CampaignResult(
+        name=name,
+        flights=tuple(flights),
+        errors=tuple(errors),
+        rows=tuple(rows),
+        eta=eta,
+        eta_ci95=eta_ci,
+        drag_k=drag_k,
+        params=params,
+        warnings=tuple(warnings),
+    )
