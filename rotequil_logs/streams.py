@@ -111,6 +111,18 @@ CANONICAL_COLUMNS: Mapping[str, Mapping[str, str]] = {
         "thrust_y_norm": "commanded thrust along body y (FLU), fraction of maximum",
         "thrust_z_norm": "commanded thrust along body z (FLU, up), fraction of maximum",
     },
+    "thrust": {"thrust_n": "collective thrust the vehicle's controller commanded, N (along body z, up)"},
+    "motor_pwm": {"duty_frac": "motor PWM duty cycle, 0..1 (one stream per motor, motor_pwm[0..3])"},
+    "cable": {
+        "ux_norm": "unit vector along the cable from the payload to the vehicle, east (world ENU)",
+        "uy_norm": "north component of that unit vector",
+        "uz_norm": "up component of that unit vector (cos of the cable angle from vertical)",
+    },
+    "cable_setpoint": {
+        "ux_norm": "desired cable direction of the payload controller, payload to vehicle, east",
+        "uy_norm": "north component of the desired direction",
+        "uz_norm": "up component of the desired direction",
+    },
 }
 
 
@@ -277,6 +289,9 @@ class FlightLog:
         Damage and oddities found while reading, one sentence each.
     metadata : Mapping[str, str]
         Free-form facts (autopilot, hardware, software version, vehicle id).
+    details : Mapping[str, Any]
+        Format-specific structured facts, JSON-ready (for a Crazyflie log: its
+        event types, CRC status and ring-buffer gaps); ``info`` shows them.
     """
 
     source: Path
@@ -291,6 +306,7 @@ class FlightLog:
     messages: tuple[LogMessage, ...] = ()
     warnings: tuple[str, ...] = ()
     metadata: Mapping[str, str] = field(default_factory=dict)
+    details: Mapping[str, Any] = field(default_factory=dict)
 
     def __iter__(self) -> Iterator[Stream]:
         return iter(self.streams.values())
@@ -343,6 +359,7 @@ class FlightLog:
             "messages": len(self.messages),
             "metadata": dict(self.metadata),
             "warnings": list(self.warnings),
+            "details": dict(self.details),
         }
 
 

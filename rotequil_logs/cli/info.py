@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -25,6 +26,7 @@ def info(
     ] = None,
 ) -> None:
     """Show a log's format, duration, start time, topics (counts, rates) and canonical signals."""
+    from rich.markup import escape
     from rich.table import Table
 
     from ..ingest import open_log
@@ -43,17 +45,50 @@ def info(
         "topic", "type", "count", "rate Hz", title=f"{len(flight.topics)} topics", title_justify="left"
     )
     for t in flight.topics:
-        topics.add_row(t.name, t.type, str(t.count), f"{t.rate_hz:.2f}")
+        topics.add_row(escape(t.name), t.type, str(t.count), f"{t.rate_hz:.2f}")
     err_console.print(topics)
     streams = Table(
         "stream", "from", "samples", "rate Hz", "signals", title="canonical streams", title_justify="left"
     )
     for s in flight.streams.values():
         streams.add_row(
-            s.name, s.provenance.topic, str(len(s)), f"{s.rate_hz:.2f}", ", ".join(s.valid_columns())
+            escape(s.name), escape(s.provenance.topic), str(len(s)), f"{s.rate_hz:.2f}", ", ".join(s.valid_columns())
         )
     err_console.print(streams)
+    _print_details(flight.details)
     if not flight.has_signal("battery", "voltage_v") and not flight.has_signal("battery", "current_a"):
         err_console.print("no battery data in this log (it can still serve as a pose/attitude source).")
     if json_out:
         emit_json(doc)
+
+
+def _print_details(details: Mapping[str, Any]) -> None:
+    """Format-specific facts: event types (as Bitcraze's decoder lists them), CRC, gaps, scalars."""
+    from rich.table import Table
+
+    events = details.get("events")
+    if isinstance(events, list) and events:
+        table = Table(
+            "id", "event type", "variables", "records", "first s", "last s", title="event types", title_justify="left"
+        )
+        for e in events:
+            first, last = e.get("first_s"), e.get("last_s")
+            table.add_row(
+                str(e.get("id")),
+                str(e.get("name")),
+                str(len(e.get("variables", []))),
+                str(e.get("records")),
+                "-" if first is None else f"{first:.3f}",
+                "-" if last is None else f"{last:.3f}",
+            )
+        err_console.print(table)
+    scalars = [f"{k} {v}" for k, v in details.items() if isinstance(v, str | int | float) and k != "events"]
+    if scalars:
+        err_console.print("; ".join(scalars), markup=False)
+    gaps = details.get("gaps")
+    if isinstance(gaps, Mapping):
+        err_console.print(
+            f"gaps in {gaps.get('stream')}: {gaps.get('count')} (about {gaps.get('records_lost')} records "
+            f"lost), longest {float(gaps.get('longest_s') or 0.0) * 1e3:.1f} ms",
+            markup=False,
+        )

@@ -28,6 +28,7 @@ READERS: dict[str, str] = {
     "mcap": "rotequil_logs.ingest.mcap:McapReader",
     "ros1": "rotequil_logs.ingest.rosbag:Ros1BagReader",
     "ros2": "rotequil_logs.ingest.rosbag:Ros2BagReader",
+    "crazyflie": "rotequil_logs.ingest.crazyflie:CrazyflieReader",
 }
 
 

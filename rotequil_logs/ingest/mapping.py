@@ -25,6 +25,11 @@ Mapping file layout (``mappings/<format>.toml``)::
     prefix = "esc[{i}]."
     count_field = "esc_count"
     max = 8
+    start = 0                     # index of the first element in field names (motor m1 -> 1)
+    [stream.euler]                # optional: qw..qz from roll, pitch, yaw (rad, z-y-x order)
+    fields = ["roll", "pitch", "-yaw"]   # "-field" negates
+    convert = "none"              # frame of the angles' rotation: body FLU -> world ENU as is
+    # instance = "payload"        # optional: a fixed stream label (pose[payload])
 
 Several ``[[stream]]`` entries of one kind are alternatives in order of
 preference (new PX4 topic first, older one after): the first whose topic is
@@ -45,7 +50,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import ConfigError
-from ..frames import ned_frd_to_enu_flu
+from ..frames import euler_zyx_to_quat, ned_frd_to_enu_flu
 from ..streams import FloatArray, Provenance, Stream
 
 __all__ = ["TopicTable", "apply_mapping", "load_mapping", "matching_kinds"]
@@ -142,6 +147,9 @@ class _Rule:
     quaternion: tuple[tuple[str, ...], str] | None
     each_index: tuple[str, str | None, int] | None
     labels: Mapping[str, Mapping[int, str]] = field(default_factory=dict)
+    euler: tuple[tuple[str, ...], str] | None = None
+    index_start: int = 0
+    instance: str | None = None
 
     def matches(self, table: TopicTable) -> bool:
         if self.topic is not None and table.name != self.topic:
@@ -193,8 +201,19 @@ def _rules(doc: Mapping[str, Any], where: str) -> list[_Rule]:
                 )
             quat = (tuple(quat["fields"]), conv)
         idx = entry.get("each_index")
+        start = 0
         if idx is not None:
+            start = int(idx.get("start", 0))
             idx = (str(idx["prefix"]), idx.get("count_field"), int(idx.get("max", 8)))
+        euler = entry.get("euler")
+        if euler is not None:
+            conv = euler.get("convert", "none")
+            if conv not in _QUAT_CONVERSIONS or len(euler.get("fields", ())) != 3:
+                raise ConfigError(
+                    f"{w}: euler needs three fields (roll, pitch, yaw in rad) and convert in "
+                    f"{sorted(_QUAT_CONVERSIONS)}."
+                )
+            euler = (tuple(str(f) for f in euler["fields"]), conv)
         labels = {
             col: {int(k): str(v) for k, v in table.items()} for col, table in entry.get("labels", {}).items()
         }
@@ -210,6 +229,9 @@ def _rules(doc: Mapping[str, Any], where: str) -> list[_Rule]:
                 quaternion=quat,
                 each_index=idx,
                 labels=labels,
+                euler=euler,
+                index_start=start,
+                instance=None if entry.get("instance") is None else str(entry["instance"]),
             )
         )
     return out
@@ -281,18 +303,31 @@ def _stream_from(
         values = c.compute(raw)
         cols[c.name] = values
         fields[c.name] = prefix + c.expr()
+    q: npt.NDArray[np.float64] | None = None
+    conv = "none"
     if rule.quaternion is not None:
         qf, conv = rule.quaternion
         if all(prefix + f in table.fields for f in qf):
             q = np.stack([np.asarray(table.fields[prefix + f], dtype=np.float64) for f in qf], axis=-1)
-            norm = np.linalg.norm(q, axis=-1, keepdims=True)
-            bad = ~np.isfinite(norm[:, 0]) | (norm[:, 0] < 1e-6)
-            q = q / np.where(bad[:, None], 1.0, norm)
-            q = _QUAT_CONVERSIONS[conv](q)
-            q[bad] = np.nan
-            for i, qname in enumerate(("qw", "qx", "qy", "qz")):
-                cols[qname] = np.ascontiguousarray(q[:, i])
             fields["q"] = f"{conv}({', '.join(prefix + f for f in qf)})"
+    if q is None and rule.euler is not None:
+        ef, conv = rule.euler
+        names = [prefix + f.lstrip("-") for f in ef]
+        if all(n in table.fields for n in names):
+            roll, pitch, yaw = (
+                (-1.0 if f.startswith("-") else 1.0) * np.asarray(table.fields[n], dtype=np.float64)
+                for f, n in zip(ef, names, strict=True)
+            )
+            q = euler_zyx_to_quat(roll, pitch, yaw)
+            fields["q"] = f"{conv}(euler_zyx({', '.join(prefix + f for f in ef)}))"
+    if q is not None:
+        norm = np.linalg.norm(q, axis=-1, keepdims=True)
+        bad = ~np.isfinite(norm[:, 0]) | (norm[:, 0] < 1e-6)
+        q = q / np.where(bad[:, None], 1.0, norm)
+        q = _QUAT_CONVERSIONS[conv](q)
+        q[bad] = np.nan
+        for i, qname in enumerate(("qw", "qx", "qy", "qz")):
+            cols[qname] = np.ascontiguousarray(q[:, i])
     if not cols:
         return None
     return Stream(
@@ -345,7 +380,7 @@ def apply_mapping(
             matched = matched[:1]
         built: dict[str, Stream] = {}
         for table in matched:
-            label: str | int = table.instance
+            label: str | int = table.instance if rule.instance is None else rule.instance
             if rule.topic_pattern is not None:
                 m = rule.topic_pattern.fullmatch(table.name)
                 if m is not None and "instance" in m.groupdict():
@@ -360,7 +395,12 @@ def apply_mapping(
                 base = len(built)
                 for i in range(count):
                     s = _stream_from(
-                        rule, table, f"{rule.kind}[{base + i}]", prefix_t.format(i=i), source, sha256
+                        rule,
+                        table,
+                        f"{rule.kind}[{base + i}]",
+                        prefix_t.format(i=i + rule.index_start),
+                        source,
+                        sha256,
                     )
                     if s is not None:
                         built[s.name] = s
