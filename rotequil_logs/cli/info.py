@@ -52,7 +52,11 @@ def info(
     )
     for s in flight.streams.values():
         streams.add_row(
-            escape(s.name), escape(s.provenance.topic), str(len(s)), f"{s.rate_hz:.2f}", ", ".join(s.valid_columns())
+            escape(s.name),
+            escape(s.provenance.topic),
+            str(len(s)),
+            f"{s.rate_hz:.2f}",
+            ", ".join(s.valid_columns()),
         )
     err_console.print(streams)
     _print_details(flight.details)
@@ -69,7 +73,14 @@ def _print_details(details: Mapping[str, Any]) -> None:
     events = details.get("events")
     if isinstance(events, list) and events:
         table = Table(
-            "id", "event type", "variables", "records", "first s", "last s", title="event types", title_justify="left"
+            "id",
+            "event type",
+            "variables",
+            "records",
+            "first s",
+            "last s",
+            title="event types",
+            title_justify="left",
         )
         for e in events:
             first, last = e.get("first_s"), e.get("last_s")

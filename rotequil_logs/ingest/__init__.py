@@ -112,7 +112,7 @@ def guess_format(path: str | PathLike[str]) -> str:
     for name, reader in readers.items():
         if suffix and suffix in reader.suffixes:
             return name
-    known = ", ".join(f"{r.description} ({'/'.join(r.suffixes)})" for r in readers.values())
+    known = ", ".join(f"{r.description} ({'/'.join(r.suffixes) or 'no suffix'})" for r in readers.values())
     raise UnknownFormatError(
         f"{p}: not a log format rotequil-logs reads (its first bytes match none and the suffix "
         f"{suffix or '(none)'!r} is unknown); supported: {known}."

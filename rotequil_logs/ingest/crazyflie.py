@@ -77,6 +77,8 @@ _VAR_RE = re.compile(r"^(?P<name>[\x21-\x7e]+)\((?P<type>.)\)$")
 _NAME_RE = re.compile(r"^[\x20-\x7e]+$")
 #: Shortest header entry of a variable: one name character, "(T)" and the NUL.
 _MIN_VAR_BYTES = 5
+#: Shortest header entry of an event type: id, one name character and its NUL, variable count.
+_MIN_TYPE_BYTES = 6
 #: A fixedFrequency step longer than this many nominal periods is a ring-buffer drop.
 _GAP_FACTOR = 1.5
 _VEHICLE_RE = re.compile(r"^(?P<vehicle>[A-Za-z][A-Za-z0-9]*?)_\d+$")
@@ -203,6 +205,11 @@ def _cstring(data: bytes, pos: int, limit: int, path: Path, what: str) -> tuple[
 
 def _parse_header(data: bytes, path: Path) -> tuple[int, list[EventType], int]:
     n = len(data)
+    if 0 < n < 5 and data[0] == MAGIC:
+        raise CorruptLogError(
+            f"{path}: the file is only {n} bytes, cut inside the 5-byte start of its header; "
+            "it holds no data, re-copy it from the uSD card."
+        )
     if n < 5 or data[0] != MAGIC:
         raise CorruptLogError(
             f"{path}: not a Crazyflie uSD log (it starts with {data[:1].hex() or 'nothing'}, "
@@ -216,6 +223,11 @@ def _parse_header(data: bytes, path: Path) -> tuple[int, list[EventType], int]:
         )
     if n_types == 0:
         raise CorruptLogError(f"{path}: the header declares no event types; the log holds no data.")
+    if n_types * _MIN_TYPE_BYTES > n - 5:
+        raise CorruptLogError(
+            f"{path}: the header declares {n_types} event types, more than its {n - 5:,} remaining bytes "
+            "can hold; the file is cut in its header or is damaged."
+        )
     pos = 5
     types: list[EventType] = []
     seen: dict[int, str] = {}
@@ -268,9 +280,7 @@ def _parse_header(data: bytes, path: Path) -> tuple[int, list[EventType], int]:
 
 def _record_dtype(et: EventType, version: int) -> np.dtype[np.void]:
     ts = "<u8" if version == 2 else "<u4"
-    return np.dtype(
-        [("id", "<u2"), ("ts", ts)] + [(f"v{i}", _DTYPES[t]) for i, t in enumerate(et.types)]
-    )
+    return np.dtype([("id", "<u2"), ("ts", ts)] + [(f"v{i}", _DTYPES[t]) for i, t in enumerate(et.types)])
 
 
 def _monotonic(ts: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
@@ -444,7 +454,9 @@ def find_gaps(ts_us: npt.NDArray[np.int64], t0_us: int) -> Gaps:
         return Gaps(0, 0.0, 0, nominal / 1e6, None)
     i = int(np.argmax(dt))
     lost = int(np.sum(np.rint(dt[gap] / nominal) - 1))
-    return Gaps(int(gap.sum()), float(dt[i]) / 1e6, max(lost, 0), nominal / 1e6, float(ts_us[i] - t0_us) / 1e6)
+    return Gaps(
+        int(gap.sum()), float(dt[i]) / 1e6, max(lost, 0), nominal / 1e6, float(ts_us[i] - t0_us) / 1e6
+    )
 
 
 def vehicle_from_name(path: str | PathLike[str]) -> str | None:
@@ -458,14 +470,15 @@ class CrazyflieReader:
 
     name: ClassVar[str] = "crazyflie"
     suffixes: ClassVar[tuple[str, ...]] = ()
-    description: ClassVar[str] = "Crazyflie uSD-card log (no suffix)"
+    description: ClassVar[str] = "Crazyflie uSD-card log"
 
     def sniff(self, path: Path, head: bytes) -> bool:
         """True when the head is a sane uSD header: 0xBC, version 1/2, event types, a printable name."""
-        if len(head) < 8 or head[0] != MAGIC:
+        if len(head) < 3 or head[0] != MAGIC or struct.unpack_from("<H", head, 1)[0] not in VERSIONS:
             return False
-        version, n_types = struct.unpack_from("<HH", head, 1)
-        if version not in VERSIONS or n_types == 0:
+        if len(head) < 8:  # a file cut inside its header: the reader says so
+            return len(head) < 5 or struct.unpack_from("<H", head, 3)[0] > 0
+        if struct.unpack_from("<H", head, 3)[0] == 0:
             return False
         end = head.find(b"\0", 7)
         name = head[7:end] if end >= 0 else head[7:]
@@ -525,9 +538,7 @@ class CrazyflieReader:
             )
             if n:
                 tables.append(
-                    TopicTable(
-                        name=et.name, instance=0, t_s=t_s, fields=dict(log.values[et.name]), type=kind
-                    )
+                    TopicTable(name=et.name, instance=0, t_s=t_s, fields=dict(log.values[et.name]), type=kind)
                 )
 
         details: dict[str, Any] = {
@@ -766,13 +777,13 @@ def align_payload(
     go = np.arange(to[0], to[-1], dt)
     a = _resample(tr, pr, gr, 0.5)
     b = _resample(to, po, go, 0.5)
-    centre = np.nanmean(a, axis=0)  # a common shift: differences do not change
-    a -= centre
-    b -= centre
-    ma = np.isfinite(a).all(axis=1).astype(np.float64)
-    mb = np.isfinite(b).all(axis=1).astype(np.float64)
-    a = np.nan_to_num(a) * ma[:, None]
-    b = np.nan_to_num(b) * mb[:, None]
+    centre = np.asarray(np.nanmean(a, axis=0), dtype=np.float64)  # a common shift: differences stay
+    a = a - centre
+    b = b - centre
+    ma = np.asarray(np.isfinite(a).all(axis=1), dtype=np.float64)
+    mb = np.asarray(np.isfinite(b).all(axis=1), dtype=np.float64)
+    a = np.where(ma[:, None] > 0, a, 0.0)
+    b = np.where(mb[:, None] > 0, b, 0.0)
     size = 1 << int(np.ceil(np.log2(a.shape[0] + b.shape[0])))
 
     def xc(u: npt.NDArray[np.float64], v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -788,7 +799,7 @@ def align_payload(
     count = np.rint(xc(ma, mb))
     lags = np.arange(-(b.shape[0] - 1), a.shape[0])
     with np.errstate(invalid="ignore", divide="ignore"):
-        msd = np.maximum(ea + eb - 2.0 * cross, 0.0) / count
+        msd = np.asarray(np.maximum(ea + eb - 2.0 * cross, 0.0) / count, dtype=np.float64)
     ok = (count >= max(min_overlap * min(ma.sum(), mb.sum()), 3.0)) & np.isfinite(msd)
     if max_lag_s is not None:
         # lag k: other's grid sample i meets reference grid sample i + k
