@@ -22,8 +22,8 @@ import pytest
 from typer.testing import CliRunner
 
 from rotequil_logs.cli import app
-from rotequil_logs.errors import CorruptLogError
-from rotequil_logs.ingest import guess_format, open_log
+from rotequil_logs.errors import CorruptLogError, InputFileError
+from rotequil_logs.ingest import Reader, get_reader, guess_format, open_log
 from rotequil_logs.ingest.crazyflie import (
     align_payload,
     decode,
@@ -536,3 +536,17 @@ def test_source_unchanged_and_copy_same_sha(real_logs: Path, tmp_path: Path) -> 
     assert src.read_bytes() == before
     shutil.copy(src, tmp_path / "cf3_02")
     assert open_log(tmp_path / "cf3_02").sha256 == log.sha256
+
+
+def test_empty_file_is_a_clear_error(tmp_path: Path) -> None:
+    empty = tmp_path / "cf3_09"
+    empty.write_bytes(b"")
+    with pytest.raises(InputFileError, match="empty"):
+        open_log(empty, format="crazyflie")
+    code, out = _cli_info(empty)
+    assert code == 2 and "empty" in out
+
+
+def test_is_a_reader() -> None:
+    assert isinstance(get_reader("crazyflie"), Reader)
+    assert get_reader("crazyflie").suffixes == ()
