@@ -284,12 +284,21 @@ def _record_dtype(et: EventType, version: int) -> np.dtype[np.void]:
 
 
 def _monotonic(ts: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
-    """Samples that keep timestamps non-decreasing (a sample is kept if not later than any after it)."""
-    if ts.size < 2:
-        return np.ones(ts.size, dtype=bool)
-    suffix_min = np.minimum.accumulate(ts[::-1])[::-1]
+    """Records whose timestamps keep the stream non-decreasing.
+
+    A record out of order with a neighbour is dropped (a damaged timestamp, too
+    early or too late, costs it and one neighbour), then any record earlier
+    than one kept before it. One bad timestamp never drops the rest of the log.
+    """
     keep = np.ones(ts.size, dtype=bool)
-    keep[:-1] = ts[:-1] <= suffix_min[1:]
+    if ts.size < 2:
+        return keep
+    step_ok = ts[1:] >= ts[:-1]
+    keep[1:] &= step_ok
+    keep[:-1] &= step_ok
+    idx = np.flatnonzero(keep)
+    kept = ts[idx]
+    keep[idx[kept < np.maximum.accumulate(kept)]] = False
     return keep
 
 

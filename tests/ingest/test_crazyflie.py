@@ -550,3 +550,19 @@ def test_empty_file_is_a_clear_error(tmp_path: Path) -> None:
 def test_is_a_reader() -> None:
     assert isinstance(get_reader("crazyflie"), Reader)
     assert get_reader("crazyflie").suffixes == ()
+
+
+def test_one_damaged_timestamp_drops_only_its_neighbourhood(tmp_path: Path) -> None:
+    path = _known(tmp_path, n=100)
+    data = bytearray(path.read_bytes())
+    usd = decode(path)
+    # fixedFrequency record 90: records before it are 90 periodic + 18 events (every 5th from 0)
+    rec_ff = 10 + struct.calcsize("<" + "".join(c for _, c in FF_VARS))
+    rec_ev = 10 + struct.calcsize("<" + "".join(c for _, c in EVENT_VARS))
+    pos = usd.header_bytes + 90 * rec_ff + 18 * rec_ev
+    assert data[pos : pos + 2] == b"\xff\xff"
+    data[pos + 2 : pos + 10] = struct.pack("<Q", 0)  # a timestamp zeroed
+    path.write_bytes(bytes(data))
+    log = open_log(path)
+    assert 97 <= len(log.stream("local_position")) <= 99
+    assert any("out-of-order" in w for w in log.warnings)
