@@ -268,6 +268,11 @@ def _parse_header(data: bytes, path: Path) -> tuple[int, list[EventType], int]:
                 )
             names.append(m["name"])
             codes.append(m["type"])
+        if name in seen.values():
+            raise CorruptLogError(
+                f"{path}: event name {name!r} is declared twice in the header (byte {start:,}); "
+                "the header is damaged."
+            )
         if eid in seen:
             raise CorruptLogError(
                 f"{path}: event id {eid} is declared twice in the header ({seen[eid]!r} and {name!r}); "
@@ -512,6 +517,11 @@ class CrazyflieReader:
         log = decode(path)
         firsts = [int(t[0]) for t in log.timestamps_us.values() if t.size]
         lasts = [int(t[-1]) for t in log.timestamps_us.values() if t.size]
+        if not firsts:
+            raise CorruptLogError(
+                f"{path}: none of its records has a usable timestamp (every one is out of order); "
+                "the log is damaged."
+            )
         t0, t1 = min(firsts), max(lasts)
         warnings = list(log.warnings)
 

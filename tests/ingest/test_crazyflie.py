@@ -12,6 +12,7 @@ import shutil
 import struct
 import subprocess
 import sys
+import tempfile
 import zlib
 from collections.abc import Sequence
 from pathlib import Path
@@ -19,10 +20,12 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from rotequil_logs.cli import app
-from rotequil_logs.errors import CorruptLogError, InputFileError
+from rotequil_logs.errors import CorruptLogError, InputFileError, RotequilError
 from rotequil_logs.ingest import Reader, get_reader, guess_format, open_log
 from rotequil_logs.ingest.crazyflie import (
     align_payload,
@@ -566,3 +569,31 @@ def test_one_damaged_timestamp_drops_only_its_neighbourhood(tmp_path: Path) -> N
     log = open_log(path)
     assert 97 <= len(log.stream("local_position")) <= 99
     assert any("out-of-order" in w for w in log.warnings)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    flips=st.lists(
+        st.tuples(st.integers(min_value=0, max_value=1400), st.integers(min_value=1, max_value=255)),
+        min_size=1,
+        max_size=4,
+    ),
+    keep=st.integers(min_value=0, max_value=6000),
+)
+def test_damaged_header_or_start_never_a_traceback(
+    real_logs: Path, flips: list[tuple[int, int]], keep: int
+) -> None:
+    """Bytes flipped in the header and the first records, the file cut anywhere: a warning or our error."""
+    data = bytearray((real_logs / "crazyflie/cf3_02").read_bytes()[:6000])
+    for at, mask in flips:
+        data[at] ^= mask
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "cf3_02"
+        path.write_bytes(bytes(data[: max(keep, 1)] if keep < len(data) else data))
+        try:
+            log = open_log(path, format="crazyflie")
+        except RotequilError as err:
+            assert str(path) in str(err)  # noqa: PT017
+            assert "\n" not in str(err)  # noqa: PT017
+        else:
+            assert log.warnings  # no CRC any more: it must say so
