@@ -53,6 +53,7 @@ __all__ = [
     "UsdLog",
     "align_payload",
     "decode",
+    "find_gaps",
     "pair_logs",
     "payload_residual_m",
     "vehicle_from_name",
@@ -173,7 +174,11 @@ class UsdLog:
     values : Mapping[str, Mapping[str, numpy.ndarray]]
         Decoded variables per event name (float16 widened to float32).
     crc : {"ok", "mismatch", "missing"}
-        Whether the trailing CRC-32 is there and matches.
+        ``ok``: the last 4 bytes are the CRC-32 of all before them.
+        ``mismatch``: the records end 4 bytes before the end of the file and
+        those bytes are not their CRC-32 (damaged bytes). ``missing``: no
+        CRC-32 after the records (the log was cut or not stopped cleanly, or
+        reading stopped at an undeclared record id).
     warnings : tuple of str
         Damage found while decoding, one sentence each.
     """
@@ -400,7 +405,7 @@ def decode(path: str | PathLike[str]) -> UsdLog:
         crc = "missing"
         left = n - parsed
         if stop_reason == "unknown":
-            pass
+            pass  # already said where reading stopped
         elif left == 0:
             warnings.append(
                 f"{p.name}: no CRC-32 after the last record: the log of {n:,} bytes was not stopped "

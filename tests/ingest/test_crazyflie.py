@@ -347,6 +347,23 @@ def test_cable_angle_from_positions_matches_controller(rel: str, cf_logs: dict[s
     assert np.sqrt(np.mean((beta_sp - beta_pos) ** 2)) < 6.0
 
 
+@pytest.mark.parametrize("rel", CF_LOGS)
+def test_attitude_tilts_thrust_towards_the_acceleration(rel: str, cf_logs: dict[str, FlightLog]) -> None:
+    """FLU body to ENU world: the body z axis leans the way the vehicle accelerates (from its velocity)."""
+    log = cf_logs[rel]
+    att, pos = log.stream("attitude"), log.stream("local_position")
+    q = np.stack([att[c] for c in ("qw", "qx", "qy", "qz")], axis=1)
+    w, x, y, z = q.T
+    body_z_east = 2 * (x * z + w * y)  # third column of the rotation matrix, typed here
+    body_z_north = 2 * (y * z - w * x)
+    smooth = np.ones(9) / 9
+    a_east = np.gradient(np.convolve(pos["vx_m_s"], smooth, "same"), pos.t_s)
+    a_north = np.gradient(np.convolve(pos["vy_m_s"], smooth, "same"), pos.t_s)
+    # measured: 0.98 / 0.99 (cf3), 0.99 / 0.99 (cf9)
+    assert np.corrcoef(body_z_east, a_east)[0, 1] > 0.9
+    assert np.corrcoef(body_z_north, a_north)[0, 1] > 0.9
+
+
 # ---------------------------------------------------------------- logs written here
 
 
