@@ -172,7 +172,7 @@ class UsdLog:
     timestamps_us : Mapping[str, numpy.ndarray]
         Boot-clock time of each record (int64 us) per event name.
     values : Mapping[str, Mapping[str, numpy.ndarray]]
-        Decoded variables per event name (float16 widened to float32).
+        Decoded variables per event name (float16 and float32 widened to float64, integers as logged).
     crc : {"ok", "mismatch", "missing"}
         ``ok``: the last 4 bytes are the CRC-32 of all before them.
         ``mismatch``: the records end 4 bytes before the end of the file and
@@ -432,7 +432,11 @@ def decode(path: str | PathLike[str]) -> UsdLog:
         cols: dict[str, np.ndarray] = {}
         for i, (var, code) in enumerate(zip(et.variables, et.types, strict=True)):
             col = raw[f"v{i}"][keep]
-            cols[var] = col.astype(np.float32) if code == "e" else col.copy()
+            if code in "ef":
+                with np.errstate(invalid="ignore"):  # signalling NaNs in damaged bytes become quiet NaNs
+                    cols[var] = col.astype(np.float64)
+            else:
+                cols[var] = col.copy()
         values[et.name] = cols
     if n_out_of_order:
         warnings.append(
