@@ -652,7 +652,7 @@ class ColumnSpec(_Config):
         The column is 1.0 where the raw value equals this, else 0.0.
     """
 
-    field: Name
+    field: Annotated[str, Field(strict=True)]  # "" only under [stream.each_index]: the prefix alone
     scale: Number = 1.0
     offset: Number = 0.0
     missing: list[Number] = []
@@ -668,12 +668,20 @@ class QuaternionSpec(_Config):
     convert: QuatConversion = "none"
 
 
+class EulerSpec(_Config):
+    """``[stream.euler]``: the attitude from roll, pitch, yaw fields (rad, ZYX; ``-field`` negates)."""
+
+    fields: Annotated[list[Name], Field(min_length=3, max_length=3)]
+    convert: QuatConversion = "none"
+
+
 class EachIndexSpec(_Config):
     """``[stream.each_index]``: one stream per array element (``esc[{i}].``), up to ``max``."""
 
     prefix: Name
     count_field: Name | None = None
     max: Annotated[int, Field(strict=True, ge=1, le=64)] = 8
+    start: Annotated[int, Field(strict=True, ge=0, le=64)] = 0
 
     @field_validator("prefix")
     @classmethod
@@ -700,7 +708,11 @@ class StreamRule(_Config):
     quaternion : QuaternionSpec or None
         Attitude quaternion from four fields.
     each_index : EachIndexSpec or None
-        One stream per array element (per-ESC arrays).
+        One stream per array element (per-ESC arrays); ``start`` is the first element's number.
+    euler : EulerSpec or None
+        Attitude from roll, pitch and yaw fields instead of a quaternion.
+    instance : str or None
+        A fixed instance label for the stream (``pose[payload]``).
     labels : dict of str to dict of int to str
         Names of integer codes of a column (flight-mode numbers).
     """
@@ -714,6 +726,8 @@ class StreamRule(_Config):
     quaternion: QuaternionSpec | None = None
     each_index: EachIndexSpec | None = None
     labels: dict[str, dict[int, Annotated[str, Field(strict=True)]]] = {}
+    euler: EulerSpec | None = None
+    instance: Name | None = None
 
     @field_validator("kind")
     @classmethod
@@ -744,8 +758,18 @@ class StreamRule(_Config):
     def _consistent(self) -> StreamRule:
         if self.topic is None and self.topic_pattern is None and self.type is None:
             raise ValueError("the rule needs topic, topic_pattern or type (what it matches)")
-        if not self.columns and self.quaternion is None:
-            raise ValueError("the rule needs [stream.columns] or [stream.quaternion] (what it builds)")
+        if not self.columns and self.quaternion is None and self.euler is None:
+            raise ValueError(
+                "the rule needs [stream.columns], [stream.quaternion] or [stream.euler] (what it builds)"
+            )
+        if self.quaternion is not None and self.euler is not None:
+            raise ValueError("give [stream.quaternion] or [stream.euler], not both")
+        empty = [name for name, spec in self.columns.items() if spec.field.lstrip("-") == ""]
+        if empty and self.each_index is None:
+            raise ValueError(
+                f"column {empty[0]!r} has an empty field; only a rule with [stream.each_index] may use "
+                "the prefix alone as the field"
+            )
         return self
 
 

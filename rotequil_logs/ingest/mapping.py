@@ -25,6 +25,11 @@ Mapping file layout (``mappings/<format>.toml``)::
     prefix = "esc[{i}]."
     count_field = "esc_count"
     max = 8
+    start = 0                     # index of the first element in field names (motor m1 -> 1)
+    [stream.euler]                # optional: qw..qz from roll, pitch, yaw (rad, z-y-x order)
+    fields = ["roll", "pitch", "-yaw"]   # "-field" negates
+    convert = "none"              # frame of the angles' rotation: body FLU -> world ENU as is
+    # instance = "payload"        # optional: a fixed stream label (pose[payload])
 
 Several ``[[stream]]`` entries of one kind are alternatives in order of
 preference (new PX4 topic first, older one after): the first whose topic is
@@ -51,7 +56,7 @@ import numpy.typing as npt
 
 from ..config import ColumnSpec, StreamRule, parse_toml, read_toml, validate_mapping
 from ..errors import ConfigError
-from ..frames import ned_frd_to_enu_flu
+from ..frames import euler_zyx_to_quat, ned_frd_to_enu_flu
 from ..streams import FloatArray, Provenance, Stream
 
 __all__ = ["TopicTable", "apply_mapping", "load_mapping", "matching_kinds"]
@@ -148,6 +153,9 @@ class _Rule:
     quaternion: tuple[tuple[str, ...], str] | None
     each_index: tuple[str, str | None, int] | None
     labels: Mapping[str, Mapping[int, str]] = field(default_factory=dict)
+    euler: tuple[tuple[str, ...], str] | None = None
+    index_start: int = 0
+    instance: str | None = None
 
     def matches(self, table: TopicTable) -> bool:
         if self.topic is not None and table.name != self.topic:
@@ -187,6 +195,9 @@ def _rule(entry: StreamRule) -> _Rule:
         quaternion=quat,
         each_index=None if idx is None else (idx.prefix, idx.count_field, idx.max),
         labels={col: dict(table) for col, table in entry.labels.items()},
+        euler=None if entry.euler is None else (tuple(entry.euler.fields), entry.euler.convert),
+        index_start=0 if idx is None else idx.start,
+        instance=entry.instance,
     )
 
 
@@ -271,18 +282,31 @@ def _stream_from(
         values = c.compute(raw)
         cols[c.name] = values
         fields[c.name] = prefix + c.expr()
+    q: npt.NDArray[np.float64] | None = None
+    conv = "none"
     if rule.quaternion is not None:
         qf, conv = rule.quaternion
         if all(prefix + f in table.fields for f in qf):
             q = np.stack([np.asarray(table.fields[prefix + f], dtype=np.float64) for f in qf], axis=-1)
-            norm = np.linalg.norm(q, axis=-1, keepdims=True)
-            bad = ~np.isfinite(norm[:, 0]) | (norm[:, 0] < 1e-6)
-            q = q / np.where(bad[:, None], 1.0, norm)
-            q = _QUAT_CONVERSIONS[conv](q)
-            q[bad] = np.nan
-            for i, qname in enumerate(("qw", "qx", "qy", "qz")):
-                cols[qname] = np.ascontiguousarray(q[:, i])
             fields["q"] = f"{conv}({', '.join(prefix + f for f in qf)})"
+    if q is None and rule.euler is not None:
+        ef, conv = rule.euler
+        names = [prefix + f.lstrip("-") for f in ef]
+        if all(n in table.fields for n in names):
+            roll, pitch, yaw = (
+                (-1.0 if f.startswith("-") else 1.0) * np.asarray(table.fields[n], dtype=np.float64)
+                for f, n in zip(ef, names, strict=True)
+            )
+            q = euler_zyx_to_quat(roll, pitch, yaw)
+            fields["q"] = f"{conv}(euler_zyx({', '.join(prefix + f for f in ef)}))"
+    if q is not None:
+        norm = np.linalg.norm(q, axis=-1, keepdims=True)
+        bad = ~np.isfinite(norm[:, 0]) | (norm[:, 0] < 1e-6)
+        q = q / np.where(bad[:, None], 1.0, norm)
+        q = _QUAT_CONVERSIONS[conv](q)
+        q[bad] = np.nan
+        for i, qname in enumerate(("qw", "qx", "qy", "qz")):
+            cols[qname] = np.ascontiguousarray(q[:, i])
     if not cols:
         return None
     return Stream(
@@ -335,7 +359,7 @@ def apply_mapping(
             matched = matched[:1]
         built: dict[str, Stream] = {}
         for table in matched:
-            label: str | int = table.instance
+            label: str | int = table.instance if rule.instance is None else rule.instance
             if rule.topic_pattern is not None:
                 m = rule.topic_pattern.fullmatch(table.name)
                 if m is not None and "instance" in m.groupdict():
@@ -350,7 +374,12 @@ def apply_mapping(
                 base = len(built)
                 for i in range(count):
                     s = _stream_from(
-                        rule, table, f"{rule.kind}[{base + i}]", prefix_t.format(i=i), source, sha256
+                        rule,
+                        table,
+                        f"{rule.kind}[{base + i}]",
+                        prefix_t.format(i=i + rule.index_start),
+                        source,
+                        sha256,
                     )
                     if s is not None:
                         built[s.name] = s
