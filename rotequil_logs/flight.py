@@ -1,7 +1,11 @@
 """One flight's summary: the entry ``ingest --json`` prints for each flight.
 
 Later stages (calibration, phases, windows, model comparison) add their keys
-to the same document; this module only reads canonical streams.
+to the same document; this module only reads canonical streams. Every
+summary carries the log's warnings, the applied record's own warnings
+(:func:`~rotequil_logs.calibration.calibration_warnings`) and the
+plausibility checks (:func:`~rotequil_logs.plausibility.plausibility_warnings`).
+A value that was never measured is ``None``, never ``0.0``.
 """
 
 from __future__ import annotations
@@ -9,7 +13,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .calibration import Calibration, battery_energy
+from .calibration import Calibration, battery_energy, calibration_warnings
+from .plausibility import battery_disconnected, plausibility_warnings
 from .stats import time_weighted_mean
 from .streams import FlightLog, Stream
 
@@ -24,8 +29,14 @@ def _mean(stream: Stream, column: str) -> float | None:
 
 
 def primary_battery(log: FlightLog) -> Stream | None:
-    """The battery the flight is powered from: the lowest instance with a valid current, else voltage."""
-    batteries = log.streams_of("battery")
+    """The battery the flight is powered from: the lowest instance with a valid current, else voltage.
+
+    A battery that reports itself disconnected throughout is taken only when no other has data.
+    """
+    every = log.streams_of("battery")
+    batteries = [b for b in every if not battery_disconnected(b)] + [
+        b for b in every if battery_disconnected(b)
+    ]
     for col in ("current_a", "voltage_v"):
         for b in batteries:
             if col in b.valid_columns():
@@ -90,6 +101,8 @@ def calibration_summary(calibration: Calibration, *, record: str | None) -> dict
         "slope": calibration.slope,
         "offset_a": calibration.offset_a,
         "idle_power_w": calibration.idle_power_w,
+        "vehicle_ids": list(calibration.vehicle_ids),
+        "failed_checks": list(calibration.failed_checks),
     }
 
 
@@ -99,6 +112,9 @@ def flight_summary(
     vehicle: str,
     calibration: Calibration | None = None,
     record: str | None = None,
+    cells: int | None = None,
+    max_power_w: float | None = None,
+    warnings: tuple[str, ...] | list[str] = (),
 ) -> dict[str, Any]:
     """The ``flights[]`` entry of ``ingest --json`` for one log.
 
@@ -113,14 +129,29 @@ def flight_summary(
         The record that was applied (the identity when None was given).
     record : str, optional
         Path of the record file.
+    cells, max_power_w : optional
+        The pack's cell count and the motors' most power, W, for
+        :func:`~rotequil_logs.plausibility.plausibility_warnings`.
+    warnings : sequence of str
+        More warnings to list (the vehicle check's, from
+        :func:`~rotequil_logs.calibration.check_calibration_vehicle`).
 
     Notes
     -----
     ``battery.current_mean_a`` is the calibrated (true) current where a
     calibration was applied; ``current_reported_mean_a`` is the sensor's own.
     Energy, charge and power are integrated from calibrated samples, never
-    taken from the firmware's counters.
+    taken from the firmware's counters. ``warnings`` lists, in order, the
+    log's own, the ones passed in, the calibration record's (repeated on
+    every apply) and the plausibility checks' (prefixed with the file name).
     """
+    name = log.source.name
+    found = [
+        *log.warnings,
+        *warnings,
+        *(calibration_warnings(calibration, record=record or "") if calibration is not None else []),
+        *(f"{name}: {w}" for w in plausibility_warnings(log, cells=cells, max_power_w=max_power_w)),
+    ]
     doc: dict[str, Any] = {
         "source": str(log.source),
         "format": log.format,
@@ -130,7 +161,7 @@ def flight_summary(
         "duration_s": log.duration_s,
         "battery": battery_summary(log),
         "signals": log.signals(),
-        "warnings": list(log.warnings),
+        "warnings": list(dict.fromkeys(found)),
     }
     if calibration is not None:
         doc["calibration"] = calibration_summary(calibration, record=record)

@@ -66,6 +66,7 @@ CANONICAL_COLUMNS: Mapping[str, Mapping[str, str]] = {
         "current_a": "battery current, A, positive on discharge",
         "firmware_discharged_mah": "charge the firmware says was used, mAh (informational)",
         "remaining_frac": "state of charge estimated by the firmware, 0..1",
+        "connected": "1 while the firmware says the battery is connected, 0 otherwise",
     },
     "esc": {
         "current_a": "ESC input current, A",

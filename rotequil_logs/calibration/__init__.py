@@ -11,8 +11,10 @@ The bench step (``rotequil-logs calibrate``)::
                                                          └─ write_calibration_page ──▶ NAME.html
 
 After flights (``ingest --calibration``): :meth:`Calibration.load`,
-:func:`check_vehicle`, :func:`apply_to_log` (or :func:`apply_calibration`
-per battery stream), :func:`coverage_warning`, :func:`battery_energy` /
+:func:`check_calibration_vehicle` (with :func:`log_vehicle_id`: the log's
+own vehicle id against the record's), :func:`calibration_warnings` (what the
+record says about itself, repeated on every apply), :func:`apply_to_log` (or
+:func:`apply_calibration` per battery stream), :func:`coverage_warning`, :func:`battery_energy` /
 :func:`energy_wh` / :func:`charge_mah`. Without a record use
 :func:`identity_calibration`.
 
@@ -27,6 +29,7 @@ from .apply import (
     apply_calibration,
     apply_to_log,
     battery_energy,
+    calibration_warnings,
     charge_mah,
     check_vehicle,
     coverage_warning,
@@ -48,6 +51,7 @@ from .page import write_calibration_page
 from .plateaus import Plateau, find_plateaus, noise_sigma, pair_plateaus
 from .psu_csv import ColumnInfo, PsuTrace, describe_column, read_psu_csv
 from .record import SCHEMA_VERSION, Calibration, PlateauRecord, SourceFile
+from .vehicle import check_calibration_vehicle, log_vehicle_id, log_vehicle_ids
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -66,7 +70,9 @@ __all__ = [
     "apply_to_log",
     "battery_energy",
     "calibrate_bench",
+    "calibration_warnings",
     "charge_mah",
+    "check_calibration_vehicle",
     "check_vehicle",
     "coverage_warning",
     "describe_column",
@@ -75,6 +81,8 @@ __all__ = [
     "find_plateaus",
     "fit_linear",
     "identity_calibration",
+    "log_vehicle_id",
+    "log_vehicle_ids",
     "noise_sigma",
     "pair_plateaus",
     "parameter_warnings",

@@ -45,6 +45,7 @@ __all__ = [
     "apply_calibration",
     "apply_to_log",
     "battery_energy",
+    "calibration_warnings",
     "charge_mah",
     "check_vehicle",
     "coverage_warning",
@@ -136,10 +137,53 @@ def apply_to_log(log: FlightLog, calibration: Calibration) -> FlightLog:
     return dataclasses.replace(log, streams=streams)
 
 
+def calibration_warnings(calibration: Calibration, *, record: str = "") -> list[str]:
+    """The record's own warnings, to repeat wherever it is applied (every ingest).
+
+    A record keeps what was doubtful about its fit. One that failed its own
+    checks (R² < 0.995, fewer than 4 plateaus, curvature) was written only
+    with ``calibrate --accept-warnings``; those sentences say so.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The record applied.
+    record : str
+        Its file, for the messages.
+
+    Returns
+    -------
+    list of str
+        One sentence per warning of the record, naming the vehicle (and the
+        file); empty for the identity record and for a clean fit.
+
+    Examples
+    --------
+    >>> c = Calibration(vehicle="q", slope=0.9, offset_a=0.1, warnings=("R² = 0.3600 is below 0.995.",),
+    ...                 failed_checks=("R² = 0.3600 is below 0.995.",))
+    >>> calibration_warnings(c)
+    ["calibration of 'q', written despite failed checks (--accept-warnings): R² = 0.3600 is below 0.995."]
+    """
+    if calibration.is_identity:
+        return []
+    where = f" ({record})" if record else ""
+    failed = set(calibration.failed_checks)
+    ordered = [*calibration.failed_checks, *(w for w in calibration.warnings if w not in failed)]
+    out = []
+    for w in dict.fromkeys(ordered):
+        how = ", written despite failed checks (--accept-warnings)" if w in failed else ""
+        out.append(f"calibration of {calibration.vehicle!r}{where}{how}: {w}")
+    return out
+
+
 def check_vehicle(
     calibration: Calibration, vehicle: str | None, *, force: bool = False, source: str = ""
 ) -> None:
-    """Refuse a record made for another vehicle unless forced.
+    """Refuse a record made for another vehicle name unless forced.
+
+    Superseded by :func:`rotequil_logs.calibration.check_calibration_vehicle`,
+    which also compares the log's own vehicle id and returns the warning of
+    a forced case.
 
     Raises
     ------
@@ -198,6 +242,17 @@ def coverage_warning(calibration: Calibration, flight_current_a: npt.ArrayLike) 
     )
 
 
+def _measured(t_s: npt.ArrayLike, y: npt.ArrayLike, t_start_s: float | None, t_end_s: float | None) -> bool:
+    """True when ``y`` has a finite sample in the range (touching its ends counts)."""
+    t = np.asarray(t_s, dtype=np.float64)
+    ok = np.isfinite(np.asarray(y, dtype=np.float64))
+    if t_start_s is not None:
+        ok &= t >= t_start_s
+    if t_end_s is not None:
+        ok &= t <= t_end_s
+    return bool(ok.any())
+
+
 def energy_wh(
     t_s: npt.ArrayLike,
     power_w: npt.ArrayLike,
@@ -224,8 +279,11 @@ def energy_wh(
     Returns
     -------
     float
-        Wh.
+        Wh; NaN when power has no finite sample in the range (a signal never
+        measured has no energy, not zero energy).
     """
+    if not _measured(t_s, power_w, t_start_s, t_end_s):
+        return math.nan
     return integrate(t_s, power_w, gap_s=gap_s, t_start_s=t_start_s, t_end_s=t_end_s) / 3600.0
 
 
@@ -239,8 +297,11 @@ def charge_mah(
 ) -> float:
     """Charge, mAh: the time integral of current (A·s / 3.6), not bridging gaps.
 
-    Parameters are as for :func:`energy_wh`, with current in A.
+    Parameters are as for :func:`energy_wh`, with current in A; NaN when the
+    current has no finite sample in the range.
     """
+    if not _measured(t_s, current_a, t_start_s, t_end_s):
+        return math.nan
     return integrate(t_s, current_a, gap_s=gap_s, t_start_s=t_start_s, t_end_s=t_end_s) / 3.6
 
 

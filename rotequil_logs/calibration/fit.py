@@ -53,6 +53,7 @@ from .align import ClockAlignment, estimate_clock_offset
 from .plateaus import Plateau, find_plateaus, pair_plateaus
 from .psu_csv import PsuTrace
 from .record import Calibration, PlateauRecord, SourceFile
+from .vehicle import log_vehicle_ids
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -347,6 +348,9 @@ class ReportedCurrent:
         Intervals (log clock, s) with the vehicle disarmed, where the log says.
     warnings : tuple of str
         From reading the log.
+    vehicle_ids : tuple of str
+        The log's own vehicle identities
+        (:func:`~rotequil_logs.calibration.vehicle.log_vehicle_ids`).
     """
 
     t_s: FloatArray
@@ -358,6 +362,7 @@ class ReportedCurrent:
     parameters: Mapping[str, float | int | str] = field(default_factory=dict)
     disarmed: tuple[tuple[float, float], ...] = ()
     warnings: tuple[str, ...] = ()
+    vehicle_ids: tuple[str, ...] = ()
 
 
 def _intervals_where(t: FloatArray, flag: npt.NDArray[np.bool_]) -> tuple[tuple[float, float], ...]:
@@ -406,6 +411,7 @@ def reported_current_from_log(log: FlightLog) -> ReportedCurrent:
         "parameters": dict(log.parameters),
         "disarmed": disarmed,
         "warnings": tuple(log.warnings),
+        "vehicle_ids": log_vehicle_ids(log),
     }
     for s in log.streams_of("battery"):
         if "current_a" in s.valid_columns():
@@ -672,10 +678,16 @@ def calibrate_bench(
         half = float(stats.t.ppf(0.975, samples.size - 1)) * idle_std / math.sqrt(samples.size)
         idle_ci = (idle_power - half, idle_power + half)
 
-    # warnings
+    # warnings; the fit's own checks also go to failed_checks
+    failed: list[str] = []
+
+    def fail(message: str) -> None:
+        failed.append(message)
+        warnings.append(message)
+
     n_used = sum(fit.used)
     if n_used < MIN_PLATEAUS:
-        warnings.append(
+        fail(
             f"only {n_used} plateaus were used in the fit (fewer than {MIN_PLATEAUS}): the confidence "
             "intervals are wide and linearity cannot be checked; step through more thrust levels."
         )
@@ -687,7 +699,7 @@ def calibrate_bench(
             "of the fit as an outlier."
         )
     if math.isfinite(fit.r2) and fit.r2 < MIN_R2:
-        warnings.append(
+        fail(
             f"R² = {fit.r2:.4f} is below {MIN_R2}: the reported current does not follow the supply "
             f"closely; check the clock offset ({alignment.offset_s:+.2f} s) and the sensor wiring."
         )
@@ -699,12 +711,12 @@ def calibrate_bench(
         )
         if fit.trusted_range_a is not None:
             lo, hi = fit.trusted_range_a
-            warnings.append(
+            fail(
                 f"{head}; the linear map is trustworthy only over {lo:.2f}–{hi:.2f} A of reported current "
                 f"(within {fit.linearity_tol_a:.3f} A)."
             )
         else:
-            warnings.append(
+            fail(
                 f"{head}; no run of three or more levels is linear within {fit.linearity_tol_a:.3f} A, "
                 "so a multi-point curve is needed."
             )
@@ -769,6 +781,8 @@ def calibrate_bench(
         reported_signal=reported.signal,
         psu_columns=psu.description,
         warnings=tuple(dict.fromkeys(warnings)),
+        failed_checks=tuple(dict.fromkeys(failed)),
+        vehicle_ids=reported.vehicle_ids,
         sources=tuple(sources),
         created_utc=created_utc or datetime.now(UTC).isoformat(timespec="seconds").replace("+00:00", "Z"),
         tool_version=__version__,

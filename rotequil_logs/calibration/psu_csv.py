@@ -59,7 +59,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import InputFileError
+from ..errors import CalibrationError, InputFileError
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -682,7 +682,7 @@ def _find_column(names: Sequence[str], wanted: str, path: Path, option: str) -> 
     for name in names:
         if name.lower() == wanted.strip().lower():
             return name
-    raise InputFileError(
+    raise CalibrationError(
         f"{path}: no column named {wanted!r} for {option}; its columns are {', '.join(repr(c) for c in names)}."
     )
 
@@ -738,8 +738,11 @@ def read_psu_csv(
     ------
     InputFileError
         The file is missing, empty, has no numeric rows, no recognisable
-        current (or time) column, or a named column does not exist. The
-        message names the file and lists the columns it has.
+        current (or time) column. The message names the file and lists the
+        columns it has.
+    CalibrationError
+        A column named by ``time_col``/``voltage_col``/``current_col``, or
+        the ``channel``, does not exist; the message lists those that do.
     """
     p = Path(path)
     if not p.exists():
@@ -765,6 +768,18 @@ def read_psu_csv(
     if table.skipped:
         warnings.append(f"{p}: {table.skipped} rows with a different number of fields were skipped.")
 
+    present = sorted(  # channels of the supply's outputs (a "Servo 2" column is no output)
+        {
+            i.channel
+            for i in infos.values()
+            if i.channel is not None and (i.current_score() or i.voltage_score())
+        }
+    )
+    if channel is not None and channel not in present and (present or channel != 1):
+        listed = f"its channels are {', '.join(map(str, present))}" if present else "it has one output"
+        raise CalibrationError(
+            f"{p}: no channel {channel} for --channel; {listed} (columns {', '.join(repr(c) for c in names)})."
+        )
     if current_col is not None:
         cur_name = _find_column(names, current_col, p, "--current-col")
     else:

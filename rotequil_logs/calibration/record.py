@@ -166,6 +166,17 @@ class Calibration:
         Which supply columns were used.
     warnings : tuple of str
         Everything doubtful, one sentence each.
+    failed_checks : tuple of str
+        The warnings that are failed checks of the fit itself (R² below
+        0.995, fewer than 4 plateaus, curvature); ``calibrate`` writes such
+        a record only with ``--accept-warnings``, and
+        :func:`~rotequil_logs.calibration.calibration_warnings` repeats them
+        wherever the record is applied.
+    vehicle_ids : tuple of str
+        Vehicle identities the bench log carried, as ``kind=value``
+        (``sys_uuid=0006…``, ``sysid=1``, ``ros_namespace=quad1``; see
+        :func:`~rotequil_logs.calibration.log_vehicle_ids`), so a flight log of
+        another vehicle can be told apart by id and not only by name.
     sources : tuple of SourceFile
         The bench log and the supply CSV with their SHA-256.
     created_utc : str
@@ -202,6 +213,8 @@ class Calibration:
     reported_signal: str = ""
     psu_columns: str = ""
     warnings: tuple[str, ...] = ()
+    failed_checks: tuple[str, ...] = ()
+    vehicle_ids: tuple[str, ...] = ()
     sources: tuple[SourceFile, ...] = ()
     created_utc: str = ""
     tool_version: str = ""
@@ -249,6 +262,8 @@ class Calibration:
             "clock_offset_s": self.clock_offset_s,
             "n_plateaus": self.n_plateaus,
             "warnings": list(self.warnings),
+            "failed_checks": list(self.failed_checks),
+            "vehicle_ids": list(self.vehicle_ids),
         }
 
     # ------------------------------------------------------------------ JSON
@@ -323,6 +338,8 @@ class Calibration:
                 "reported_signal": str(data.get("reported_signal", "")),
                 "psu_columns": str(data.get("psu_columns", "")),
                 "warnings": tuple(str(w) for w in data.get("warnings", [])),
+                "failed_checks": tuple(str(w) for w in data.get("failed_checks", [])),
+                "vehicle_ids": tuple(str(v) for v in data.get("vehicle_ids", [])),
                 "sources": tuple(
                     SourceFile(role=str(s["role"]), path=str(s["path"]), sha256=str(s["sha256"]))
                     for s in data.get("sources", [])

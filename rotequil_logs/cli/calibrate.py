@@ -51,6 +51,17 @@ def calibrate(
     channel: Annotated[
         int | None, typer.Option("--channel", help="Supply output channel to read (default 1).", min=1)
     ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace an existing record (and its page) at the output path.")
+    ] = False,
+    accept_warnings: Annotated[
+        bool,
+        typer.Option(
+            "--accept-warnings",
+            help="Write the record even when the fit fails its own checks (R², plateaus, curvature); "
+            "every ingest that applies it repeats the warnings.",
+        ),
+    ] = False,
 ) -> None:
     """Align the clocks, find steady plateaus, fit true = slope × reported + offset, measure idle power."""
     from rich.table import Table
@@ -70,6 +81,7 @@ def calibrate(
         )
     record_path = out if out is not None else Path("calibration") / f"{vehicle}.json"
     page_path = report if report is not None else record_path.with_suffix(".html")
+    _refuse_to_replace(record_path, page_path, force=force)
 
     psu = read_psu_csv(
         psu_csv, time_col=time_col, voltage_col=voltage_col, current_col=current_col, channel=channel
@@ -85,8 +97,6 @@ def calibrate(
 
     bench = calibrate_bench(reported, psu, vehicle=vehicle, clock_offset_s=clock_offset)
     cal = bench.calibration
-    written = cal.save(record_path)
-    page = write_calibration_page(page_path, bench)
 
     table = Table("quantity", "value", "95 % CI", title=f"calibration of {vehicle}", title_justify="left")
     ci, oci = cal.slope_ci95, cal.offset_ci95_a
@@ -121,9 +131,48 @@ def calibrate(
     err_console.print(plateaus)
     for w in cal.warnings:
         warn(w)
+    if cal.failed_checks and not accept_warnings:
+        reasons = "; ".join(w.rstrip(".") for w in cal.failed_checks)
+        raise CalibrationError(
+            f"{bench_log}: the fit of {vehicle!r} fails its own checks, so nothing was written: {reasons}; "
+            "repeat the bench test, or pass --accept-warnings to write the record anyway (every ingest "
+            "that applies it then repeats these warnings)."
+        )
+    _refuse_to_replace(record_path, page_path, force=force)  # created meanwhile?
+    written = cal.save(record_path)
+    page = write_calibration_page(page_path, bench)
+    if cal.failed_checks:
+        warn(f"{written} was written despite {len(cal.failed_checks)} failed check(s) (--accept-warnings).")
     err_console.print(f"wrote {written} and {page}", markup=False)
     if json_out:
         doc: dict[str, Any] = cal.summary()
         doc["record"] = str(written)
         doc["report"] = str(page)
         emit_json(doc)
+
+
+def _refuse_to_replace(record: Path, page: Path, *, force: bool) -> None:
+    """Raise unless ``record`` and ``page`` are free (or ``force``): a record is never replaced silently."""
+    from ..calibration import Calibration
+    from ..errors import CalibrationError, RotequilError
+
+    for path, what in ((record, "record"), (page, "page")):
+        if path.is_dir():
+            raise CalibrationError(f"{path}: is a directory; give --out / --report a file name.")
+        if force or not path.exists():
+            continue
+        about = ""
+        if what == "record":
+            try:
+                old = Calibration.load(path)
+            except RotequilError:
+                about = " (not a readable calibration record)"
+            else:
+                made = f", made {old.created_utc}" if old.created_utc else ""
+                about = f" (the calibration of {old.vehicle!r}{made}, slope {old.slope:.5f})"
+        else:
+            about = " (a calibration page)"
+        raise CalibrationError(
+            f"{path} already exists{about}; calibrate never replaces a {what} silently: pass --force to "
+            "replace it, or --out (and --report) to write elsewhere."
+        )

@@ -59,7 +59,9 @@ def test_end_to_end_ulog(
     res = runner.invoke(app, ["calibrate", "bench.ulg", "psu.csv", "--vehicle", "quad1", "--json"])
     assert res.exit_code == 0, res.stderr
     doc = json.loads(res.stdout)
-    assert set(doc) == CONTRACT | {"warnings", "record", "report"}
+    assert set(doc) == CONTRACT | {"warnings", "failed_checks", "vehicle_ids", "record", "report"}
+    assert doc["failed_checks"] == []
+    assert doc["vehicle_ids"] == []  # the synthetic bench log names no vehicle (no sys_uuid, no MAV_SYS_ID)
     assert doc["vehicle"] == "quad1"
     assert doc["slope"] == pytest.approx(truth.slope, rel=0.003)
     assert doc["offset_a"] == pytest.approx(truth.offset_a, abs=0.02)
@@ -99,7 +101,7 @@ def test_explicit_outputs_and_forced_offset(bench: tuple[Path, Path, BenchTruth]
     assert doc["clock_offset_s"] == float(f"{truth.clock_offset_s:.3f}")
     assert Calibration.load(out).clock_offset_method == "forced"
     assert page.exists() and doc["report"] == str(page)
-    human = runner.invoke(app, args)  # without --json nothing goes to stdout
+    human = runner.invoke(app, [*args, "--force"])  # without --json nothing goes to stdout
     assert human.exit_code == 0 and human.stdout == ""
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rotequil_logs.calibration import describe_column, find_plateaus, read_psu_csv
-from rotequil_logs.errors import InputFileError
+from rotequil_logs.errors import CalibrationError, InputFileError
 
 from .synth import LEVELS, BenchData, BenchTruth, make_bench, write_psu_csv
 
@@ -119,9 +119,17 @@ def test_other_channel(bench_csv_dir: Path) -> None:
 
 def test_missing_channel_fails(bench_csv_dir: Path) -> None:
     with pytest.raises(
-        InputFileError, match=r"no current column found for channel 7; its columns are .*'Ch1 A'"
+        CalibrationError, match=r"no channel 7 for --channel; its channels are 1, 2, 3 \(columns .*'Ch1 A'"
     ):
         read_psu_csv(bench_csv_dir / "rigol_dp832_rof2csv.csv", channel=7)
+
+
+@pytest.mark.parametrize("name", ["korad_ka3005p_korad-logger.csv", "tyto_rcbenchmark_series1520.csv"])
+def test_channel_of_a_one_output_csv_fails(bench_csv_dir: Path, name: str) -> None:
+    """--channel 2 on a one-output supply is an error, not silently channel 1 (tyto's "Servo 2" is no output)."""
+    with pytest.raises(CalibrationError, match=r"no channel 2 for --channel; it has one output \(columns .*'Time"):
+        read_psu_csv(bench_csv_dir / name, channel=2)
+    assert read_psu_csv(bench_csv_dir / name, channel=1).columns_used == read_psu_csv(bench_csv_dir / name).columns_used
 
 
 def test_text_error_columns_are_not_candidates(bench_csv_dir: Path) -> None:
@@ -184,10 +192,13 @@ def test_overrides(tmp_path: Path) -> None:
     assert trace.current_a.tolist() == [0.4, 1.5, 3.0]
     assert trace.voltage_v.tolist() == [12.0, 12.0, 11.9]
     assert trace.t_s.tolist() == [0.0, 0.5, 1.0]
-    with pytest.raises(
-        InputFileError, match=r"no column named 'amps' for --current-col; its columns are 'clock'"
-    ):
+    listed = r"its columns are 'clock', 'bus', 'load_mA', 'note'\."
+    with pytest.raises(CalibrationError, match=rf"odd\.csv: no column named 'amps' for --current-col; {listed}"):
         read_psu_csv(path, current_col="amps")
+    with pytest.raises(CalibrationError, match=rf"odd\.csv: no column named 'amps' for --voltage-col; {listed}"):
+        read_psu_csv(path, time_col="clock", voltage_col="amps")
+    with pytest.raises(CalibrationError, match=rf"odd\.csv: no column named 'amps' for --time-col; {listed}"):
+        read_psu_csv(path, time_col="amps")
     unnamed = tmp_path / "unnamed.csv"
     unnamed.write_text("clock,bus,load\n0,12,0.4\n1,12,1.5\n", encoding="utf-8")
     with pytest.raises(
