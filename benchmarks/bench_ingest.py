@@ -4,6 +4,8 @@ Run: ``python benchmarks/bench_ingest.py [LOG ...]`` (default: every log in
 ../shared/real_logs). For each file it prints MB/s and peak traced memory of
 ``rotequil_logs.open_log`` and of a bare full read with the format's own
 library (pyulog, pymavlink, mcap, rosbags), and the time ratio ours/reference.
+Without its inputs (a named log missing, or no logs in the default folder) it
+says which and exits with code 2 instead of printing an empty table.
 Not a test: nothing here asserts on time.
 """
 
@@ -82,6 +84,29 @@ def size_mb(path: Path) -> float:
     return sum(f.stat().st_size for f in files) / 1e6
 
 
+EXIT_MISSING_INPUT = 2
+
+
+def missing_inputs(paths: list[Path], *, default_root: Path | None) -> str | None:
+    """One sentence saying which inputs are missing, or None when there is something to measure."""
+    if default_root is not None and not paths:
+        where = (
+            "does not exist"
+            if not default_root.exists()
+            else "holds no .ulg, .bin, .tlog, .mcap, .bag or ROS 2 bag"
+        )
+        return (
+            f"bench_ingest: no logs to measure: {default_root} {where} (the real third-party logs beside the "
+            "checkout); put them there or name logs: python benchmarks/bench_ingest.py LOG [LOG ...]."
+        )
+    absent = [str(p) for p in paths if not p.exists()]
+    if absent:
+        return (
+            f"bench_ingest: no such log: {', '.join(absent)}; name existing files or ROS 2 bag directories."
+        )
+    return None
+
+
 def main(paths: list[Path]) -> None:
     from rotequil_logs.ingest import guess_format, open_log
 
@@ -100,8 +125,10 @@ def main(paths: list[Path]) -> None:
         )
 
 
-def default_logs() -> list[Path]:
-    root = REPO.parent / "shared" / "real_logs"
+DEFAULT_ROOT = REPO.parent / "shared" / "real_logs"
+
+
+def default_logs(root: Path = DEFAULT_ROOT) -> list[Path]:
     logs = [
         p for p in sorted(root.glob("*/*")) if p.suffix.lower() in {".ulg", ".bin", ".tlog", ".mcap", ".bag"}
     ]
@@ -109,4 +136,10 @@ def default_logs() -> list[Path]:
 
 
 if __name__ == "__main__":
-    main([Path(a) for a in sys.argv[1:]] or default_logs())
+    named = [Path(a) for a in sys.argv[1:]]
+    chosen = named or default_logs()
+    problem = missing_inputs(chosen, default_root=None if named else DEFAULT_ROOT)
+    if problem:
+        print(problem, file=sys.stderr)
+        sys.exit(EXIT_MISSING_INPUT)
+    main(chosen)

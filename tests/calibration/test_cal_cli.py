@@ -7,6 +7,7 @@ import json
 import os
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 from collections.abc import Callable
@@ -186,12 +187,18 @@ def test_subprocess_bad_csv_has_no_traceback(bench: tuple[Path, Path, BenchTruth
 
 
 def test_readme_section_commands_run(tmp_path: Path) -> None:
-    """Every command in the README's Calibrate section runs (python blocks, then bash lines)."""
+    """Every command in the README's Calibrate section runs, writing only to a scratch directory.
+
+    The bundled records (copied here as ``calibration/``) are never touched: the tour writes where
+    its ``--out`` says, and a second run over the same record needs ``--force``.
+    """
     readme = README_PART.read_text(encoding="utf-8")
     start = readme.index("### Calibrate the current sensor")
     text = readme[start : readme.index("\n### ", start + 1)]
     blocks = re.findall(r"```(bash|python|console)\n(.*?)```", text, flags=re.S)
-    ran = 0
+    shutil.copytree(REPO / "calibration", tmp_path / "calibration", ignore=shutil.ignore_patterns("*.html"))
+    bundled = {p.name: p.read_bytes() for p in (tmp_path / "calibration").iterdir()}
+    ran, outs = 0, []
     for kind, body in blocks:
         if kind == "python":
             done = subprocess.run(
@@ -203,6 +210,8 @@ def test_readme_section_commands_run(tmp_path: Path) -> None:
         for line in body.strip().splitlines():
             argv = shlex.split(line.removeprefix("$ "))
             assert argv[0] == "rotequil-logs", line
+            assert "--out" in argv, f"the tour must name a scratch record with --out: {line}"
+            outs.append(Path(argv[argv.index("--out") + 1]))
             cwd = Path.cwd()
             os.chdir(tmp_path)
             try:
@@ -212,9 +221,12 @@ def test_readme_section_commands_run(tmp_path: Path) -> None:
             assert res.exit_code == 0, f"{line}\n{res.stderr}"
             ran += 1
     assert ran == 3
-    cal = Calibration.load(tmp_path / "calibration" / "quad1.json")
-    assert cal.slope == pytest.approx(0.95, rel=0.003) and cal.offset_a == pytest.approx(0.2, abs=0.02)
-    assert (tmp_path / "calibration" / "quad1.html").exists()
+    assert {p.name: p.read_bytes() for p in (tmp_path / "calibration").iterdir()} == bundled
+    for out in outs:
+        assert out.parts[0] != "calibration", out
+        cal = Calibration.load(tmp_path / out)
+        assert cal.slope == pytest.approx(0.95, rel=0.003) and cal.offset_a == pytest.approx(0.2, abs=0.02)
+        assert (tmp_path / out).with_suffix(".html").exists()
 
 
 @pytest.mark.browser

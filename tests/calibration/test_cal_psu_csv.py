@@ -127,9 +127,14 @@ def test_missing_channel_fails(bench_csv_dir: Path) -> None:
 @pytest.mark.parametrize("name", ["korad_ka3005p_korad-logger.csv", "tyto_rcbenchmark_series1520.csv"])
 def test_channel_of_a_one_output_csv_fails(bench_csv_dir: Path, name: str) -> None:
     """--channel 2 on a one-output supply is an error, not silently channel 1 (tyto's "Servo 2" is no output)."""
-    with pytest.raises(CalibrationError, match=r"no channel 2 for --channel; it has one output \(columns .*'Time"):
+    with pytest.raises(
+        CalibrationError, match=r"no channel 2 for --channel; it has one output \(columns .*'Time"
+    ):
         read_psu_csv(bench_csv_dir / name, channel=2)
-    assert read_psu_csv(bench_csv_dir / name, channel=1).columns_used == read_psu_csv(bench_csv_dir / name).columns_used
+    assert (
+        read_psu_csv(bench_csv_dir / name, channel=1).columns_used
+        == read_psu_csv(bench_csv_dir / name).columns_used
+    )
 
 
 def test_text_error_columns_are_not_candidates(bench_csv_dir: Path) -> None:
@@ -193,9 +198,13 @@ def test_overrides(tmp_path: Path) -> None:
     assert trace.voltage_v.tolist() == [12.0, 12.0, 11.9]
     assert trace.t_s.tolist() == [0.0, 0.5, 1.0]
     listed = r"its columns are 'clock', 'bus', 'load_mA', 'note'\."
-    with pytest.raises(CalibrationError, match=rf"odd\.csv: no column named 'amps' for --current-col; {listed}"):
+    with pytest.raises(
+        CalibrationError, match=rf"odd\.csv: no column named 'amps' for --current-col; {listed}"
+    ):
         read_psu_csv(path, current_col="amps")
-    with pytest.raises(CalibrationError, match=rf"odd\.csv: no column named 'amps' for --voltage-col; {listed}"):
+    with pytest.raises(
+        CalibrationError, match=rf"odd\.csv: no column named 'amps' for --voltage-col; {listed}"
+    ):
         read_psu_csv(path, time_col="clock", voltage_col="amps")
     with pytest.raises(CalibrationError, match=rf"odd\.csv: no column named 'amps' for --time-col; {listed}"):
         read_psu_csv(path, time_col="amps")
