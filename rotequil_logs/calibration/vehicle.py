@@ -36,6 +36,7 @@ Examples
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 
 from ..errors import CalibrationError
@@ -46,6 +47,8 @@ __all__ = ["check_calibration_vehicle", "log_vehicle_id", "log_vehicle_ids"]
 
 #: Body names that are never a vehicle (the payload of the tethered formation).
 _NOT_VEHICLES = frozenset({"payload"})
+#: ``--vehicle 2`` / ``sysid2`` picks a system of a tlog (as the tlog reader reads it): an id, not a name.
+_SYSID_SELECTOR = re.compile(r"^\s*(?:sysid|sys|system)?\s*[_#-]?\s*(\d+)\s*$", re.IGNORECASE)
 
 
 def _sysid(value: float | int | str | None) -> str | None:
@@ -153,7 +156,9 @@ def check_calibration_vehicle(
         checks every kind the log carries: a match by any id accepts, else
         a contradiction by any id refuses.
     requested : str or None
-        The vehicle the user named (``--vehicle``), if any.
+        The vehicle the user named (``--vehicle``), if any. A MAVLink system
+        id (``2``, ``sysid2``: which system of a tlog to read) names no
+        vehicle; the log's id, which then is that system's, is checked.
     force : bool
         ``--force-calibration``: apply it anyway, with a warning.
     source : str
@@ -191,6 +196,8 @@ def check_calibration_vehicle(
     where = f"{source}: " if source else ""
     rec = f"the calibration record {record}" if record else "the calibration record"
     name = calibration.vehicle
+    if requested is not None and requested != name and _SYSID_SELECTOR.match(requested):
+        requested = None  # it chose which system of a tlog to read; the log's sysid is checked below
     if requested is not None and requested != name:
         if not force:
             raise CalibrationError(

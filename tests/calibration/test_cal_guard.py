@@ -228,3 +228,23 @@ def test_an_option_naming_nothing_lists_what_exists(
     assert code == 2 and stdout == ""
     assert message in err, err
     assert "Traceback" not in err and not out.exists()
+
+
+def test_ingest_repeats_the_warnings_of_an_accepted_record(tmp_path: Path) -> None:
+    out = tmp_path / "quad1.json"
+    code, _, err = _calibrate(
+        str(FLIGHT_AS_BENCH), str(PSU_QUAD1), "--vehicle", "quad1", "--out", str(out), "--accept-warnings"
+    )
+    assert code == 0, err
+    record = Calibration.load(out)
+    flight = SAMPLE / "logs" / "rot_b45" / "rot_b45_quad1.ulg"
+    for _ in range(2):  # every ingest, not only the first
+        res = runner.invoke(
+            app, ["ingest", str(flight), "--calibration", str(out), "--store", str(tmp_path / "s"), "--json"]
+        )
+        assert res.exit_code == 0, res.stderr
+        (entry,) = json.loads(res.stdout)["flights"]
+        assert calibration_warnings(record, record=str(out)) == [
+            w for w in entry["warnings"] if w.startswith("calibration of 'quad1'")
+        ]
+        assert any("written despite failed checks" in w and "R² = " in w for w in entry["warnings"])

@@ -214,6 +214,16 @@ def test_a_uuid_never_contradicts_a_name_but_a_ros_namespace_does() -> None:
         check_calibration_vehicle(old, log_vehicle="ros_namespace=quad2", requested=None, force=False)
 
 
+def test_a_tlog_system_selector_is_an_id_not_a_name() -> None:
+    quad2 = _record("quad2", ("sysid=2",))
+    for selector in ("2", "sysid2"):
+        assert check_calibration_vehicle(quad2, log_vehicle="sysid=2", requested=selector, force=False) == []
+    with pytest.raises(
+        CalibrationError, match=r"MAVLink system id '1' but the calibration record is for 'quad2'"
+    ):
+        check_calibration_vehicle(quad2, log_vehicle="sysid=1", requested="1", force=False)
+
+
 def test_nothing_to_check() -> None:
     cal = _record("quad1", ("sys_uuid=AAAA",))
     assert check_calibration_vehicle(cal, log_vehicle=None, requested=None, force=False) == []
