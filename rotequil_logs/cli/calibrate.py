@@ -27,11 +27,14 @@ def calibrate(
         str, typer.Option("--vehicle", help="Vehicle name (names the record).", show_default=False)
     ],
     out: Annotated[
-        Path | None, typer.Option("--out", help="Record to write [default: calibration/VEHICLE.json].")
+        Path | None,
+        typer.Option(
+            "--out", help="Record to write (default calibration/VEHICLE.json); an existing one needs --force."
+        ),
     ] = None,
     report: Annotated[
         Path | None,
-        typer.Option("--report", help="HTML page to write [default: the record's path with .html]."),
+        typer.Option("--report", help="HTML page to write (default the record's path with .html)."),
     ] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")] = False,
     time_col: Annotated[str | None, typer.Option("--time-col", help="Supply CSV: the time column.")] = None,
