@@ -283,7 +283,8 @@ def process_flight(
         Any user error (unreadable source, wrong calibration, unmet ``--require``...).
     """
     from . import flight as flight_mod
-    from .calibration import Calibration, apply_to_log, check_vehicle, coverage_warning, identity_calibration
+    from .calibration import Calibration, apply_to_log, coverage_warning, identity_calibration
+    from .calibration.vehicle import check_calibration_vehicle, log_vehicle_ids
     from .ingest import open_log
     from .model.params import SystemParams
 
@@ -314,14 +315,16 @@ def process_flight(
     name = resolve_vehicle_name(primary, requested=vehicle, calibration=record)
     forced = False
     if record is not None:
-        mismatch = vehicle is not None and not record.is_identity and record.vehicle != vehicle
-        check_vehicle(record, vehicle, force=opts.force_calibration, source=record_path or "")
-        if mismatch:
-            forced = True
-            warnings.append(
-                f"{record_path or 'calibration'}: the record is for vehicle {record.vehicle!r} but was "
-                f"applied to {vehicle!r} (--force-calibration)."
-            )
+        vehicle_warnings = check_calibration_vehicle(
+            record,
+            log_vehicle=log_vehicle_ids(primary),
+            requested=vehicle,
+            force=opts.force_calibration,
+            source=Path(primary.source).name,
+            record=record_path or "",
+        )
+        forced = bool(vehicle_warnings)
+        warnings.extend(vehicle_warnings)
     cal = record if record is not None else identity_calibration(name)
 
     alignment: list[Alignment] = [Alignment(str(primary.source), 0.0, "primary", 1.0)]
@@ -347,12 +350,12 @@ def process_flight(
         covered = coverage_warning(cal, main["current_a"])
         if covered:
             warnings.append(f"{Path(primary.source).name}: {covered}")
-    if record is not None:
-        warnings.extend(f"{record_path or 'calibration'}: {w}" for w in record.warnings)
 
-    all_warnings = (*calibrated.warnings, *warnings)
+    summary = flight_mod.flight_summary(
+        calibrated, vehicle=name, calibration=cal, record=record_path, warnings=warnings
+    )
+    all_warnings = tuple(summary["warnings"])
     calibrated = dataclasses.replace(calibrated, warnings=all_warnings)
-    summary = flight_mod.flight_summary(calibrated, vehicle=name, calibration=cal, record=record_path)
     return FlightResult(
         name=opts.name or Path(primary.source).stem,
         vehicle=name,

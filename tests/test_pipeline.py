@@ -89,3 +89,37 @@ def test_bad_offset_and_require_are_one_sentence(tmp_path: Path) -> None:
         res = runner.invoke(app, ["ingest", str(QUAD1), "--store", str(tmp_path / "s"), *extra])
         assert res.exit_code == 2
         assert res.stderr.startswith("error: ") and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_a_record_for_another_vehicle_is_refused_then_forced_with_a_stored_warning(tmp_path: Path) -> None:
+    quad2_log = CAMPAIGN / "rot_b60" / "rot_b60_quad2.ulg"
+    store = str(tmp_path / "s")
+    res = runner.invoke(
+        app, ["ingest", str(quad2_log), "--calibration", str(RECORD), "--store", store, "--json"]
+    )
+    assert res.exit_code == 2
+    doc = json.loads(res.stdout)
+    assert doc["flights"] == []
+    (err,) = doc["errors"]
+    assert "quad2" in err["error"] and "quad1" in err["error"]
+    res = runner.invoke(
+        app,
+        [
+            "ingest",
+            str(quad2_log),
+            "--calibration",
+            str(RECORD),
+            "--force-calibration",
+            "--store",
+            store,
+            "--json",
+        ],
+    )
+    assert res.exit_code == 0, res.stderr
+    (flight,) = json.loads(res.stdout)["flights"]
+    forced = [w for w in flight["warnings"] if "force" in w.lower()]
+    assert forced and "quad1" in forced[0]
+    from rotequil_logs.store import Store
+
+    stored = Store(tmp_path / "s").load_flight(flight["flight_id"])
+    assert any("force" in w.lower() for w in stored["summary"]["warnings"])
