@@ -17,8 +17,9 @@ from pathlib import Path
 from ..errors import ConfigError, InputFileError, UnknownFormatError
 from ..streams import FlightLog
 from .base import HEAD_BYTES, Reader, file_sha256
+from .fast import ENGINES, Engine
 
-__all__ = ["READERS", "Reader", "file_sha256", "get_reader", "guess_format", "open_log"]
+__all__ = ["ENGINES", "READERS", "Engine", "Reader", "file_sha256", "get_reader", "guess_format", "open_log"]
 
 #: Format name -> "module:Class" of its adapter, in sniffing order.
 READERS: dict[str, str] = {
@@ -32,7 +33,9 @@ READERS: dict[str, str] = {
 }
 
 
-def get_reader(name: str, *, mapping: str | PathLike[str] | None = None) -> Reader:
+def get_reader(
+    name: str, *, mapping: str | PathLike[str] | None = None, engine: Engine | None = None
+) -> Reader:
     """Return an instance of the adapter for format ``name``.
 
     Parameters
@@ -42,6 +45,9 @@ def get_reader(name: str, *, mapping: str | PathLike[str] | None = None) -> Read
     mapping : path-like, optional
         A user mapping TOML whose ``[[stream]]`` entries are tried before the
         packaged ones (topic patterns, body names...).
+    engine : {"fast", "library"}, optional
+        Decoding path of adapters that have both (the ROS-side readers);
+        None: the adapter's default. Adapters with one path ignore it.
 
     Raises
     ------
@@ -58,15 +64,21 @@ def get_reader(name: str, *, mapping: str | PathLike[str] | None = None) -> Read
         ) from None
     module, _, cls = target.partition(":")
     factory = getattr(importlib.import_module(module), cls)
+    kwargs: dict[str, object] = {}
+    if engine is not None:
+        if engine not in ENGINES:
+            raise ConfigError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}.")
+        if "engine" in inspect.signature(factory).parameters:
+            kwargs["engine"] = engine
     if mapping is None:
-        reader: Reader = factory()
+        reader: Reader = factory(**kwargs)
         return reader
     if "mapping" not in inspect.signature(factory).parameters:
         raise ConfigError(
             f"{mapping}: the {name} reader takes no mapping override yet (ROS and MCAP readers do); "
             f"edit rotequil_logs/ingest/mappings/{name}.toml instead."
         )
-    reader = factory(mapping=Path(mapping))
+    reader = factory(mapping=Path(mapping), **kwargs)
     return reader
 
 
@@ -126,6 +138,7 @@ def open_log(
     streams: Collection[str] | None = None,
     vehicle: str | None = None,
     mapping: str | PathLike[str] | None = None,
+    engine: Engine | None = None,
 ) -> FlightLog:
     """Read any supported log into canonical streams.
 
@@ -141,6 +154,9 @@ def open_log(
         Which vehicle or body, for logs that hold several.
     mapping : path-like, optional
         A user mapping TOML tried before the packaged one (see :func:`get_reader`).
+    engine : {"fast", "library"}, optional
+        ``library``: the reference readers only; ``fast``: numpy bulk decoding
+        where an adapter has it (the streams are identical); None: the default.
 
     Returns
     -------
@@ -155,4 +171,4 @@ def open_log(
     p = Path(path)
     _check_path(p)
     name = format or guess_format(p)
-    return get_reader(name, mapping=mapping).read(p, streams=streams, vehicle=vehicle)
+    return get_reader(name, mapping=mapping, engine=engine).read(p, streams=streams, vehicle=vehicle)

@@ -20,6 +20,7 @@ from typing import Any, ClassVar
 from ..errors import CorruptLogError
 from ..streams import FlightLog
 from .base import file_sha256
+from .fast import Engine
 from .ros_common import RosCollector, load_ros_mapping
 
 __all__ = ["MAGIC", "McapReader", "McapScan", "scan_mcap"]
@@ -198,14 +199,19 @@ class McapReader:
     mapping : str, path or mapping, optional
         A user mapping TOML whose ``[[stream]]`` entries are tried before
         the packaged ``ros.toml`` (:func:`~.ros_common.load_ros_mapping`).
+    engine : {"fast", "library"}
+        ``fast``: numpy bulk decoding (:mod:`.fast.mcap`); ``library``: the reference walk.
     """
 
     name: ClassVar[str] = "mcap"
     suffixes: ClassVar[tuple[str, ...]] = (".mcap",)
     description: ClassVar[str] = "MCAP"
 
-    def __init__(self, *, mapping: str | Path | Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self, *, mapping: str | Path | Mapping[str, Any] | None = None, engine: Engine = "fast"
+    ) -> None:
         self._mapping_override = mapping
+        self._engine = engine
 
     def sniff(self, path: Path, head: bytes) -> bool:
         """True when the file starts with the MCAP magic bytes."""
@@ -229,7 +235,10 @@ class McapReader:
         """
         _check_file(path)
         collector = RosCollector(load_ros_mapping(self._mapping_override), kinds=streams)
-        scan = scan_mcap(path, collector)
+        from .fast.mcap import scan_mcap_fast
+
+        fast = scan_mcap_fast(path, collector) if self._engine == "fast" else None
+        scan = fast.scan if fast is not None else scan_mcap(path, collector)
         if collector.n_messages == 0 and not scan.complete:
             raise CorruptLogError(
                 f"{path}: the MCAP file is damaged or cut before its first complete message "
@@ -240,7 +249,7 @@ class McapReader:
         return collector.build(
             path=path,
             fmt=self.name,
-            sha256=file_sha256(path),
+            sha256=fast.sha256 if fast is not None else file_sha256(path),
             what="MCAP file",
             vehicle=vehicle,
             warnings=mcap_warnings(path, scan, collector.n_messages),

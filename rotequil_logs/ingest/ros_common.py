@@ -447,6 +447,7 @@ class _Topic:
     row_log_ns: list[int] = field(default_factory=list)
     row_stamp_ns: list[int] = field(default_factory=list)
     rows: list[dict[str, float | str]] = field(default_factory=list)
+    columns: dict[str, np.ndarray] | None = None  # bulk-decoded rows (ingest.fast), instead of ``rows``
     failures: int = 0
     first_error: str = ""
 
@@ -521,6 +522,22 @@ class RosCollector:
         tp.rows.append(flatten_message(msg, keep_strings=_STRING_FIELDS.get(norm, ()), cache=self._cache))
         tp.row_log_ns.append(int(log_ns))
         tp.row_stamp_ns.append(header_stamp_ns(msg))
+
+    def add_columns(
+        self, topic: str, msgtype: str, log_ns: np.ndarray, stamp_ns: np.ndarray, columns: dict[str, np.ndarray]
+    ) -> None:
+        """Record all messages of a topic at once, decoded in bulk (:mod:`.fast`): flattened columns."""
+        tp = self._topic(topic, msgtype)
+        if tp.rows or tp.columns is not None:
+            raise ValueError(f"{topic}: add_columns after other decoded messages of the topic")
+        tp.log_ns.extend(log_ns.tolist())
+        tp.row_log_ns.extend(log_ns.tolist())
+        tp.row_stamp_ns.extend(stamp_ns.tolist())
+        tp.columns = columns
+
+    def add_counted(self, topic: str, msgtype: str, log_ns: np.ndarray) -> None:
+        """Record many messages of a topic that are counted only, not decoded (:mod:`.fast`)."""
+        self._topic(topic, msgtype).log_ns.extend(log_ns.tolist())
 
     def failed(self, topic: str, msgtype: str, log_ns: int, error: BaseException | str) -> None:
         """Record a message that could not be decoded (it still counts)."""
@@ -690,7 +707,7 @@ class RosCollector:
 
     def _tables(self, with_msgs: list[_Topic], t0: int) -> tuple[list[_Built], dict[str, float]]:
         offsets: dict[str, float] = {}
-        decoded = sorted((t for t in with_msgs if t.rows), key=lambda t: (normalise_type(t.type), t.name))
+        decoded = sorted((t for t in with_msgs if t.rows or t.columns is not None), key=lambda t: (normalise_type(t.type), t.name))
         per_type: dict[str, int] = {}
         built: list[_Built] = []
         for tp in decoded:
@@ -707,7 +724,10 @@ class RosCollector:
             elif (stamp > 0).any():
                 offsets[tp.name] = float(np.median(np.abs(stamp[stamp > 0] - log[stamp > 0]) / 1e9))
             order = np.argsort(t_ns, kind="stable")
-            fields, labels = _columns([tp.rows[i] for i in order])
+            if tp.columns is not None:
+                fields, labels = {k: v[order] for k, v in tp.columns.items()}, {}
+            else:
+                fields, labels = _columns([tp.rows[i] for i in order])
             n = len(order)
             derive = _DERIVED.get(norm)
             if derive is not None:

@@ -1,0 +1,460 @@
+"""Bulk decoding of ROS messages (CDR for ROS 2, ROS 1 serialisation) with numpy.
+
+A message type is compiled once, from the type definitions the reference
+library parsed (``rosbags`` field definitions), into a :class:`Plan`: the
+flat list of fields :func:`~..ros_common.flatten_message` would produce,
+with their wire types, plus the variable-length parts (strings and
+sequences) between them. :func:`decode` then walks all messages of a topic
+at once: one offset per message, advanced field by field; fixed runs of
+fields are gathered with one fancy index and viewed through a structured
+dtype, per CDR alignment residue (a string before them shifts the padding).
+
+The bulk decoder is only used when it is certain to give what the
+reference decoders give: anything it does not handle raises
+:class:`Unsupported` at compile time (sequences of messages or strings,
+``wstring``, types the reference decoders spell differently), and
+:func:`decode` returns None when a message is not clean (out of bounds,
+big-endian, a string that is not plain ASCII or lacks its terminator, a
+size mismatch the reference decoder would reject); the caller then decodes
+that topic with the library, message by message.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from ..ros_common import MAX_FLAT_ARRAY
+
+__all__ = ["Decoded", "Plan", "Unsupported", "Wire", "compile_plan", "decode"]
+
+#: Wire format: ``cdr`` (ROS 2, XCDR1 little-endian, aligned) or ``ros1`` (packed).
+Wire = Literal["cdr", "ros1"]
+
+_MAX_DEPTH = 6  # as ros_common._MAX_DEPTH: nested messages deeper than this are not flattened
+_PRIM: Mapping[str, str] = {
+    "bool": "u1",
+    "int8": "i1",
+    "uint8": "u1",
+    "int16": "<i2",
+    "uint16": "<u2",
+    "int32": "<i4",
+    "uint32": "<u4",
+    "int64": "<i8",
+    "uint64": "<u8",
+    "float32": "<f4",
+    "float64": "<f8",
+}
+_STAMP_SEC = "\0stamp.sec"
+_STAMP_NSEC = "\0stamp.nsec"
+#: Messages decoded per gather, to bound the temporary index arrays.
+_BATCH = 1 << 16
+
+
+class Unsupported(Exception):
+    """The message layout is one the bulk decoder does not handle (use the library)."""
+
+
+@dataclass(frozen=True, slots=True)
+class _Prim:
+    key: str | None  # flattened name; None = skipped (bytes walked, not kept)
+    dtype: np.dtype[Any]
+    count: int  # 1 for a scalar, n for a fixed array (keys name[i])
+    array: bool
+    is_bool: bool
+
+
+@dataclass(frozen=True, slots=True)
+class _String:
+    pass
+
+
+@dataclass(frozen=True, slots=True)
+class _Seq:
+    key: str | None
+    dtype: np.dtype[Any]
+    is_bool: bool
+
+
+_Op = _Prim | _String | _Seq
+
+
+@dataclass(frozen=True, slots=True)
+class Plan:
+    """A compiled message layout.
+
+    Attributes
+    ----------
+    typename : str
+        Message type (``sensor_msgs/msg/BatteryState``).
+    wire : {"cdr", "ros1"}
+        Serialisation.
+    ops : tuple
+        Fields in wire order (fixed fields, strings, primitive sequences).
+    """
+
+    typename: str
+    wire: Wire
+    ops: tuple[_Op, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Decoded:
+    """All messages of a topic, decoded.
+
+    Attributes
+    ----------
+    stamp_ns : numpy.ndarray
+        ``header.stamp`` per message in ns (0 without a header), int64.
+    fields : dict of str to numpy.ndarray
+        Flattened fields as float64, NaN where a message lacks the key.
+    """
+
+    stamp_ns: np.ndarray
+    fields: dict[str, np.ndarray]
+
+
+def _split(desc: Any) -> tuple[Any, Any]:
+    return desc[0], desc[1]
+
+
+def compile_plan(fielddefs: Mapping[str, Any], typename: str, wire: Wire) -> Plan:
+    """Compile the layout of ``typename`` from rosbags field definitions.
+
+    Parameters
+    ----------
+    fielddefs : Mapping
+        ``Typestore.fielddefs`` or the result of ``get_types_from_msg``:
+        type name -> (constants, fields).
+    typename : str
+        Message type to compile.
+    wire : {"cdr", "ros1"}
+        Serialisation of the messages.
+
+    Raises
+    ------
+    Unsupported
+        The type (or a nested one) is unknown, or has a part the bulk decoder
+        does not handle.
+    """
+    ops: list[_Op] = []
+    _compile(fielddefs, typename, "", 0, ops, top=True, keep=True)
+    return Plan(typename=typename, wire=wire, ops=tuple(ops))
+
+
+def _kept(name: str) -> bool:
+    return not name.startswith("_") and not name.isupper()
+
+
+def _compile(
+    defs: Mapping[str, Any], typename: str, prefix: str, depth: int, ops: list[_Op], *, top: bool, keep: bool
+) -> None:
+    try:
+        _consts, fields = defs[typename]
+    except KeyError:
+        raise Unsupported(f"no definition of {typename}") from None
+    if not fields:
+        raise Unsupported(f"{typename} has no fields")
+    for name, desc in fields:
+        kind, detail = _split(desc)
+        kind = int(kind)
+        kept = keep and _kept(name)
+        if top and name == "header":
+            _compile_header(defs, detail if kind == 2 else "", ops)
+            continue
+        key = prefix + name if kept else None
+        if kind == 1:  # BASE
+            _base(detail[0], key, depth, ops)
+        elif kind == 2:  # NAME: a nested message
+            _compile(defs, detail, (key or "") + ".", depth + 1, ops, top=False, keep=kept and depth < _MAX_DEPTH)
+        elif kind == 3:  # ARRAY (fixed length)
+            sub, length = detail
+            skind, sdetail = _split(sub)
+            skind = int(skind)
+            if skind == 1 and sdetail[0] in _PRIM:
+                # rosbags: numpy array (no depth limit); mcap_ros2: a list (depth limit); both agree below it
+                if depth >= _MAX_DEPTH:
+                    raise Unsupported("a primitive array nested too deep")
+                arr_key = key if key is not None and length <= MAX_FLAT_ARRAY else None
+                ops.append(_prim(sdetail[0], arr_key, length, array=True))
+            elif skind == 1 and sdetail[0] == "string":
+                ops.extend(_String() for _ in range(length))
+            elif skind == 2:
+                flat = key is not None and length <= MAX_FLAT_ARRAY and depth < _MAX_DEPTH
+                for i in range(length):
+                    _compile(
+                        defs, sdetail, f"{key}[{i}]." if flat else ".", depth + 2, ops, top=False,
+                        keep=flat and depth + 1 < _MAX_DEPTH,
+                    )
+            else:
+                raise Unsupported(f"array of {sdetail}")
+        elif kind == 4:  # SEQUENCE
+            sub, _bound = detail
+            skind, sdetail = _split(sub)
+            if int(skind) == 1 and sdetail[0] in _PRIM:
+                if depth >= _MAX_DEPTH:
+                    raise Unsupported("a primitive sequence nested too deep")
+                dt = np.dtype(_PRIM[sdetail[0]])
+                ops.append(_Seq(key=key, dtype=dt, is_bool=sdetail[0] == "bool"))
+            else:
+                raise Unsupported(f"sequence of {sdetail}")
+        else:
+            raise Unsupported(f"field kind {kind}")
+
+
+def _prim(typ: str, key: str | None, count: int, *, array: bool) -> _Prim:
+    return _Prim(key=key, dtype=np.dtype(_PRIM[typ]), count=count, array=array, is_bool=typ == "bool")
+
+
+def _base(typ: str, key: str | None, depth: int, ops: list[_Op]) -> None:
+    if typ in _PRIM:
+        ops.append(_prim(typ, key, 1, array=False))
+    elif typ == "string":
+        ops.append(_String())
+    else:
+        raise Unsupported(f"primitive type {typ}")
+
+
+def _compile_header(defs: Mapping[str, Any], typename: str, ops: list[_Op]) -> None:
+    """The top-level header: not flattened, but its ``stamp`` is kept for the time base."""
+    if not typename:
+        raise Unsupported("a header field that is not a message")
+    try:
+        _consts, fields = defs[typename]
+    except KeyError:
+        raise Unsupported(f"no definition of {typename}") from None
+    for name, desc in fields:
+        kind, detail = _split(desc)
+        if name == "stamp" and int(kind) == 2:
+            try:
+                _c, tfields = defs[detail]
+            except KeyError:
+                raise Unsupported(f"no definition of {detail}") from None
+            names = [n for n, _ in tfields]
+            if len(tfields) != 2 or names not in (["sec", "nanosec"], ["secs", "nsecs"]):
+                raise Unsupported(f"header stamp of type {detail}")
+            for (_n, d), special in zip(tfields, (_STAMP_SEC, _STAMP_NSEC), strict=True):
+                k, det = _split(d)
+                if int(k) != 1 or det[0] not in _PRIM:
+                    raise Unsupported("header stamp fields")
+                ops.append(_prim(det[0], special, 1, array=False))
+        else:
+            _compile_field(defs, name, desc, ops)
+
+
+def _compile_field(defs: Mapping[str, Any], name: str, desc: Any, ops: list[_Op]) -> None:
+    # a field of the header other than stamp (seq, frame_id): walked, not kept
+    kind, detail = _split(desc)
+    kind = int(kind)
+    if kind == 1:
+        _base(detail[0], None, 0, ops)
+    elif kind == 2:
+        _compile(defs, detail, ".", 1, ops, top=False, keep=False)
+    else:
+        raise Unsupported(f"header field {name}")
+
+
+# ----------------------------------------------------------------------------- decoding
+
+
+def _u32(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    b = buf[pos[:, None] + np.arange(4)]
+    return np.ascontiguousarray(b).view("<u4")[:, 0].astype(np.int64)
+
+
+def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> Decoded | None:
+    """Decode every message of a topic at once.
+
+    Parameters
+    ----------
+    plan : Plan
+        The compiled layout.
+    buf : numpy.ndarray
+        uint8 buffer holding the messages' serialised bytes.
+    starts, lengths : numpy.ndarray
+        Where each message starts in ``buf`` and how long it is (int64); for
+        CDR, including its 4-byte encapsulation header.
+
+    Returns
+    -------
+    Decoded or None
+        None when any message is not clean: the caller decodes this topic
+        with the reference library instead.
+    """
+    n = int(starts.size)
+    starts = np.asarray(starts, dtype=np.int64)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    cdr = plan.wire == "cdr"
+    if cdr:
+        if n and (int(lengths.min()) < 4):
+            return None
+        if n:
+            enc = buf[starts[:, None] + np.arange(2)]
+            if not (bool((enc[:, 0] == 0).all()) and bool((enc[:, 1] == 1).all())):
+                return None  # big-endian or another encapsulation
+        base = starts + 4
+        end = starts + lengths
+    else:
+        base = starts
+        end = starts + lengths
+    off = np.zeros(n, dtype=np.int64)  # relative to base
+    out: dict[str, np.ndarray] = {}
+    stamp_sec = np.zeros(n, dtype=np.int64)
+    stamp_nsec = np.zeros(n, dtype=np.int64)
+    have_stamp = False
+    ops = plan.ops
+    i = 0
+    while i < len(ops):
+        op = ops[i]
+        if isinstance(op, _Prim):
+            j = i
+            while j < len(ops) and isinstance(ops[j], _Prim):
+                j += 1
+            run = [o for o in ops[i:j] if isinstance(o, _Prim)]
+            off = _fixed_run(run, buf, base, end, off, cdr, out)
+            if off is None:
+                return None
+            for o in run:
+                if o.key == _STAMP_SEC:
+                    stamp_sec = out.pop(_STAMP_SEC).astype(np.int64)
+                    have_stamp = True
+                elif o.key == _STAMP_NSEC:
+                    stamp_nsec = out.pop(_STAMP_NSEC).astype(np.int64)
+            i = j
+            continue
+        if cdr:
+            off = (off + 3) & ~3
+        if n and bool((base + off + 4 > end).any()):
+            return None
+        count = _u32(buf, base + off) if n else np.zeros(0, dtype=np.int64)
+        off = off + 4
+        if isinstance(op, _String):
+            if cdr and n and bool((count < 1).any()):
+                return None
+            if n and bool((base + off + count > end).any()):
+                return None
+            if n and not _ascii_ok(buf, base + off, count, terminated=cdr):
+                return None
+            off = off + count
+        else:
+            size = op.dtype.itemsize
+            if cdr and size > 1:
+                off = np.where(count > 0, (off + size - 1) & ~(size - 1), off)
+            if n and bool((base + off + count * size > end).any()):
+                return None
+            if op.key is not None and n:
+                small = count <= MAX_FLAT_ARRAY
+                top = int(count[small].max()) if bool(small.any()) else 0
+                for k in range(top):
+                    has = small & (count > k)
+                    col = np.full(n, np.nan)
+                    idx = np.nonzero(has)[0]
+                    if idx.size:
+                        pos = base[idx] + off[idx] + k * size
+                        raw = np.ascontiguousarray(buf[pos[:, None] + np.arange(size)]).view(op.dtype)[:, 0]
+                        col[idx] = (raw != 0) if op.is_bool else raw
+                    out[f"{op.key}[{k}]"] = col
+            off = off + count * size
+        i += 1
+    if n:
+        final = base + off
+        if cdr:
+            # rosbags rejects a message with more than 3 bytes of padding after its last field
+            if bool((final > end).any()) or bool((final + 3 < end).any()):
+                return None
+        elif bool((final != end).any()):
+            return None
+    stamp = stamp_sec * 1_000_000_000 + stamp_nsec if have_stamp else np.zeros(n, dtype=np.int64)
+    return Decoded(stamp_ns=stamp, fields=out)
+
+
+def _ascii_ok(buf: np.ndarray, pos: np.ndarray, count: np.ndarray, *, terminated: bool) -> bool:
+    """True when every string is plain ASCII (and, in CDR, ends with its NUL)."""
+    total = int(count.sum())
+    if total == 0:
+        return True
+    cum = np.cumsum(count) - count
+    idx = np.repeat(pos - cum, count) + np.arange(total, dtype=np.int64)
+    chars = buf[idx]
+    if terminated:
+        last = buf[pos + count - 1]
+        if bool((last != 0).any()):
+            return False
+        # the terminator is the only NUL allowed; others would still decode, so only ASCII matters
+    return bool((chars < 0x80).all())
+
+
+def _layout(run: list[_Prim], residue: int, cdr: bool) -> tuple[list[int], int]:
+    pos = residue
+    offs = []
+    for o in run:
+        if cdr and o.dtype.itemsize > 1 and o.count > 0:
+            a = o.dtype.itemsize
+            pos = (pos + a - 1) & ~(a - 1)
+        offs.append(pos - residue)
+        pos += o.dtype.itemsize * o.count
+    return offs, pos - residue
+
+
+def _fixed_run(
+    run: list[_Prim],
+    buf: np.ndarray,
+    base: np.ndarray,
+    end: np.ndarray,
+    off: np.ndarray,
+    cdr: bool,
+    out: dict[str, np.ndarray],
+) -> np.ndarray | None:
+    n = int(off.size)
+    residues = (off & 7) if cdr else np.zeros(n, dtype=np.int64)
+    new_off = off.copy()
+    cols: dict[str, np.ndarray] = {}
+    for o in run:
+        if o.key is None:
+            continue
+        if o.array:
+            for k in range(o.count):
+                cols[f"{o.key}[{k}]"] = np.empty(n)
+        else:
+            cols[o.key] = np.empty(n) if not o.key.startswith("\0") else np.empty(n, dtype=np.int64)
+    for r in np.unique(residues).tolist() if n else []:
+        sel = np.nonzero(residues == r)[0] if cdr else np.arange(n)
+        offs, length = _layout(run, int(r), cdr)
+        start = base[sel] + off[sel]
+        if bool((start + length > end[sel]).any()):
+            return None
+        new_off[sel] = off[sel] + length
+        kept = [(o, fo) for o, fo in zip(run, offs, strict=True) if o.key is not None]
+        if not kept:
+            continue
+        lo = min(fo for _, fo in kept)
+        hi = max(fo + o.dtype.itemsize * o.count for o, fo in kept)
+        dt = np.dtype(
+            {
+                "names": [f"f{k}" for k in range(len(kept))],
+                "formats": [(o.dtype, (o.count,)) if o.array else o.dtype for o, _ in kept],
+                "offsets": [fo - lo for _, fo in kept],
+                "itemsize": hi - lo,
+            }
+        )
+        width = np.arange(hi - lo, dtype=np.int64)
+        for b0 in range(0, sel.size, _BATCH):
+            part = sel[b0 : b0 + _BATCH]
+            block = buf[(start[b0 : b0 + _BATCH] + lo)[:, None] + width]
+            rec = np.ascontiguousarray(block).view(dt)[:, 0]
+            for k, (o, _fo) in enumerate(kept):
+                v = rec[f"f{k}"]
+                assert o.key is not None
+                if o.array:
+                    for e in range(o.count):
+                        ve = v[:, e]
+                        cols[f"{o.key}[{e}]"][part] = (ve != 0) if o.is_bool else ve
+                else:
+                    cols[o.key][part] = (v != 0) if o.is_bool else v
+        if not cdr:
+            break
+    out.update(cols)
+    return new_off

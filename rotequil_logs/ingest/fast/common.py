@@ -1,0 +1,113 @@
+"""What the fast ROS paths share: which types may be bulk-decoded, reading a file once, and
+accumulating the wanted messages' bytes topic by topic."""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import mmap
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..ros_common import _LOG_TYPES, _STRING_FIELDS, RosCollector, normalise_type
+from .cdr import Plan, decode
+
+__all__ = ["Bulk", "bulk_decodable", "mapped_file", "sha256_of"]
+
+log = logging.getLogger(__name__)
+
+
+def bulk_decodable(msgtype: str) -> bool:
+    """False for types the collector reads specially (text logs, kept strings): the library decodes those."""
+    norm = normalise_type(msgtype)
+    return norm not in _LOG_TYPES and norm not in _STRING_FIELDS
+
+
+@contextmanager
+def mapped_file(path: Path) -> Iterator[np.ndarray]:
+    """The file's bytes as a read-only uint8 array (memory-mapped: the page cache, read once)."""
+    with path.open("rb") as fh:
+        mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        try:
+            arr = np.frombuffer(mm, dtype=np.uint8)
+            yield arr
+            del arr
+        finally:
+            try:
+                mm.close()
+            except BufferError:  # a view still alive (an exception traceback); the GC closes it
+                pass
+
+
+def sha256_of(buf: np.ndarray) -> str:
+    """SHA-256 of the bytes already mapped (the same digest as :func:`~..base.file_sha256`)."""
+    return hashlib.sha256(memoryview(buf)).hexdigest()
+
+
+@dataclass(slots=True)
+class Bulk:
+    """The messages of one (topic, type) to bulk-decode: their bytes, compacted, and log times.
+
+    Attributes
+    ----------
+    topic, msgtype : str
+        As the collector keys them.
+    plan : Plan
+        Compiled layout.
+    parts : list of numpy.ndarray
+        uint8 pieces holding the messages back to back.
+    lengths : list of numpy.ndarray
+        Message lengths per piece.
+    log_ns : list of numpy.ndarray
+        Log (receive) times per piece.
+    """
+
+    topic: str
+    msgtype: str
+    plan: Plan
+    parts: list[np.ndarray] = field(default_factory=list)
+    lengths: list[np.ndarray] = field(default_factory=list)
+    log_ns: list[np.ndarray] = field(default_factory=list)
+
+    def extend(self, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, log_ns: np.ndarray) -> None:
+        """Copy the messages at ``starts`` (of ``lengths`` bytes) out of ``buf``."""
+        total = int(lengths.sum())
+        if total:
+            cum = np.cumsum(lengths) - lengths
+            idx = np.repeat(starts - cum, lengths) + np.arange(total, dtype=np.int64)
+            self.parts.append(buf[idx])
+        self.lengths.append(lengths.astype(np.int64))
+        self.log_ns.append(log_ns.astype(np.int64))
+
+    def messages(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(bytes, starts, lengths) of all messages, plus nothing else."""
+        buf = np.concatenate(self.parts) if self.parts else np.zeros(0, np.uint8)
+        lengths = np.concatenate(self.lengths) if self.lengths else np.zeros(0, np.int64)
+        starts = np.cumsum(lengths) - lengths
+        return buf, starts, lengths
+
+    def times(self) -> np.ndarray:
+        """Log times of all messages, ns."""
+        return np.concatenate(self.log_ns) if self.log_ns else np.zeros(0, np.int64)
+
+    def finish(self, collector: RosCollector) -> bool:
+        """Decode and hand the topic to ``collector``; False when the library must decode it instead."""
+        buf, starts, lengths = self.messages()
+        dec = decode(self.plan, buf, starts, lengths)
+        if dec is None:
+            log.debug("%s (%s): a message is not clean for the bulk decoder; the library decodes it",
+                      self.topic, self.msgtype)
+            return False
+        collector.add_columns(self.topic, self.msgtype, self.times(), dec.stamp_ns, dec.fields)
+        return True
+
+    def raw(self) -> Iterator[tuple[int, bytes]]:
+        """(log time, bytes) of each message, for the library fallback."""
+        buf, starts, lengths = self.messages()
+        raw = buf.tobytes()
+        for t, s, n in zip(self.times().tolist(), starts.tolist(), lengths.tolist(), strict=True):
+            yield t, raw[s : s + n]

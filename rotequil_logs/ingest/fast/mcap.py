@@ -1,0 +1,310 @@
+"""Fast MCAP path: the mcap library reads the summary, numpy decodes the wanted channels in bulk.
+
+The summary (schemas, channels, chunk indexes, statistics) comes from
+:meth:`mcap.reader.SeekingReader.get_summary`. Each chunk is decompressed on
+its own (``zstandard`` / ``lz4`` as the library does); its message index
+records give every message's offset, and the message records are read there
+with numpy (opcode, channel, log time, data), checked to tile the chunk with
+the chunk's other records the way a sequential reader walks it. Messages of
+the channels the mapping wants are copied out per topic and decoded with
+:mod:`.cdr` at the end; the others are only counted.
+
+The whole file falls back to the reference walk (:func:`..mcap.scan_mcap`)
+when it has no summary, statistics or message indexes (a cut or streamed
+recording), when a chunk does not match its index or does not decompress,
+or when the messages found do not add up to the statistics. A topic whose
+schema the bulk decoder does not handle (``ros1``/``json`` encodings, nested
+sequences...) or whose messages are not clean is decoded with the library's
+decoders message by message. Each fallback is logged at debug level.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..mcap import MAGIC, McapScan, _add, _json_decoder_factory
+from ..ros_common import RosCollector
+from .cdr import Plan, Unsupported, compile_plan
+from .common import Bulk, bulk_decodable, mapped_file, sha256_of
+
+__all__ = ["FastScan", "scan_mcap_fast"]
+
+log = logging.getLogger(__name__)
+
+_OP_MESSAGE = 0x05
+_OP_CHUNK = 0x06
+_OP_MESSAGE_INDEX = 0x07
+_OP_SCHEMA = 0x03
+_OP_CHANNEL = 0x04
+
+
+class _Fallback(Exception):
+    """The fast path cannot read this file: the reference walk reads it."""
+
+
+@dataclass(frozen=True, slots=True)
+class FastScan:
+    """Result of the fast MCAP path.
+
+    Attributes
+    ----------
+    scan : McapScan
+        The same facts the reference walk reports.
+    sha256 : str
+        SHA-256 of the file, computed on the bytes read.
+    """
+
+    scan: McapScan
+    sha256: str
+
+
+def _u(buf: np.ndarray, pos: int, n: int) -> int:
+    return int.from_bytes(buf[pos : pos + n].tobytes(), "little")
+
+
+def _gather(buf: np.ndarray, pos: np.ndarray, dtype: str) -> np.ndarray:
+    size = np.dtype(dtype).itemsize
+    return np.ascontiguousarray(buf[pos[:, None] + np.arange(size)]).view(dtype)[:, 0]
+
+
+def scan_mcap_fast(path: Path, collector: RosCollector) -> FastScan | None:
+    """Read an MCAP file with the fast path, feeding ``collector``.
+
+    Returns
+    -------
+    FastScan or None
+        None when the file must be read by the reference walk instead
+        (nothing has been fed to ``collector`` then).
+    """
+    with mapped_file(path) as buf:
+        if buf[: len(MAGIC)].tobytes() != MAGIC:
+            return None
+        try:
+            scan, feed = _read(path, buf, collector)
+        except _Fallback as why:
+            log.debug("%s: fast MCAP path not used (%s); the mcap library reads the file", path, why)
+            return None
+        except Exception as err:  # the mcap library raises many types on damaged summaries
+            log.debug("%s: fast MCAP path not used (%s: %s); the mcap library reads the file",
+                      path, type(err).__name__, err)
+            return None
+        feed()
+        digest = sha256_of(buf)
+    return FastScan(scan=scan, sha256=digest)
+
+
+def _plan_for(channel: Any, schema: Any, cache: dict[int, Plan | None]) -> Plan | None:
+    if schema is None:
+        return None
+    if schema.id in cache:
+        return cache[schema.id]
+    plan = None
+    if channel.message_encoding == "cdr" and schema.encoding == "ros2msg" and bulk_decodable(schema.name):
+        from rosbags.typesys import get_types_from_msg
+
+        try:
+            types = get_types_from_msg(schema.data.decode(), schema.name)
+            plan = compile_plan(types, schema.name, "cdr")
+        except Unsupported as why:
+            log.debug("%s: not bulk-decodable (%s); the library decodes it", schema.name, why)
+        except Exception as err:  # rosbags' parser on a schema it cannot read
+            log.debug("%s: schema not parsed by rosbags (%s); the library decodes it", schema.name, err)
+    cache[schema.id] = plan
+    return plan
+
+
+def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapScan, Any]:
+    from mcap.reader import SeekingReader
+
+    size = int(buf.size)
+    fh = io.BytesIO(memoryview(buf))  # no copy: the mapped bytes
+    reader = SeekingReader(fh)
+    header = reader.get_header()
+    summary = reader.get_summary()
+    if summary is None or summary.statistics is None:
+        raise _Fallback("no summary or statistics")
+    if summary.statistics.message_count and not summary.chunk_indexes:
+        raise _Fallback("messages outside chunks")
+    channels = summary.channels
+    schemas = summary.schemas
+    wanted: dict[int, tuple[str, str]] = {}
+    msgtypes: dict[int, str] = {}
+    for cid, ch in channels.items():
+        sc = schemas.get(ch.schema_id)
+        msgtypes[cid] = sc.name if sc is not None and sc.name else ch.message_encoding
+        if collector.wants(ch.topic, msgtypes[cid]):
+            wanted[cid] = (ch.topic, msgtypes[cid])
+    plans: dict[int, Plan | None] = {}
+    bulks: dict[tuple[str, str], Bulk | None] = {}  # None: this key is decoded by the library
+    plan_of: dict[tuple[str, str], Plan | None] = {}
+    for cid, key in wanted.items():
+        plan = _plan_for(channels[cid], schemas.get(channels[cid].schema_id), plans)
+        if key in plan_of and plan_of[key] != plan:
+            plan = None
+        plan_of[key] = plan
+    for key, plan in plan_of.items():
+        bulks[key] = Bulk(topic=key[0], msgtype=key[1], plan=plan) if plan is not None else None
+    slow: dict[tuple[str, str], list[tuple[int, int, bytes]]] = {k: [] for k, b in bulks.items() if b is None}
+    counted: dict[int, list[np.ndarray]] = {}
+    n_total = 0
+    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        chunk = _chunk_bytes(buf, ci, size)
+        cids, offsets = _message_index(buf, ci, size)
+        if offsets.size == 0:
+            continue
+        order = np.argsort(offsets, kind="stable")
+        cids, offsets = cids[order], offsets[order]
+        m = int(chunk.size)
+        if int(offsets.max()) + 31 > m:
+            raise _Fallback("a message index points past its chunk")
+        if not bool((chunk[offsets] == _OP_MESSAGE).all()):
+            raise _Fallback("a message index does not point at a message")
+        rec_len = _gather(chunk, offsets + 1, "<u8").astype(np.int64)
+        if bool((rec_len < 22).any()) or bool((offsets + 9 + rec_len > m).any()):
+            raise _Fallback("a message record length is damaged")
+        if not bool((_gather(chunk, offsets + 9, "<u2").astype(np.int64) == cids).all()):
+            raise _Fallback("a message's channel disagrees with its index")
+        _check_tiling(chunk, offsets, rec_len)
+        log_ns = _gather(chunk, offsets + 15, "<u8").astype(np.int64)
+        data_start = offsets + 31
+        data_len = rec_len - 22
+        n_total += int(offsets.size)
+        for cid in np.unique(cids).tolist():
+            sel = cids == cid
+            if cid not in channels:
+                continue  # the reference walk skips messages of unknown channels
+            key = wanted.get(cid)
+            if key is None:
+                counted.setdefault(cid, []).append(log_ns[sel])
+                continue
+            bulk = bulks[key]
+            if bulk is not None:
+                bulk.extend(chunk, data_start[sel], data_len[sel], log_ns[sel])
+            else:
+                raw = chunk.tobytes()
+                for o, s, ln, t in zip(offsets[sel].tolist(), data_start[sel].tolist(), data_len[sel].tolist(),
+                                       log_ns[sel].tolist(), strict=True):
+                    slow[key].append((o, t, raw[s : s + ln]))
+                    del o
+    if n_total != int(summary.statistics.message_count):
+        raise _Fallback(f"{n_total} indexed messages, the statistics count {summary.statistics.message_count}")
+
+    scan = McapScan(file_bytes=size, good_bytes=size, complete=True,
+                    profile=header.profile, library=header.library)
+
+    def feed() -> None:
+        for cid, parts in counted.items():
+            collector.add_counted(channels[cid].topic, msgtypes[cid], np.concatenate(parts))
+        from mcap_ros1.decoder import DecoderFactory as Ros1DecoderFactory
+        from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
+
+        factories = [Ros2DecoderFactory(), Ros1DecoderFactory(), _json_decoder_factory()]
+        decoders: dict[int, Any] = {}
+        key_channel = {key: cid for cid, key in wanted.items()}
+        for key, bulk in bulks.items():
+            if bulk is not None and bulk.finish(collector):
+                continue
+            ch = channels[key_channel[key]]
+            items = [(t, d) for _o, t, d in slow.get(key, [])] if bulk is None else list(bulk.raw())
+            if bulk is None:
+                log.debug("%s: %s (%s) is decoded by the library", path.name, key[0], key[1])
+            for t, data in items:
+                _add(collector, scan, ch, schemas.get(ch.schema_id), _Msg(t, data), factories, decoders)
+
+    return scan, feed
+
+
+@dataclass(frozen=True, slots=True)
+class _Msg:
+    log_time: int
+    data: bytes
+
+
+def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
+    """The decompressed records of one chunk, checked against its chunk index."""
+    start = int(ci.chunk_start_offset)
+    if start + 9 + 8 * 3 + 4 + 4 > size or int(buf[start]) != _OP_CHUNK:
+        raise _Fallback("a chunk index does not point at a chunk")
+    rec_len = _u(buf, start + 1, 8)
+    if 9 + rec_len != int(ci.chunk_length) or start + 9 + rec_len > size:
+        raise _Fallback("a chunk's length disagrees with its index")
+    p = start + 9
+    usize = _u(buf, p + 16, 8)
+    clen = _u(buf, p + 28, 4)
+    if p + 32 + clen + 8 > start + 9 + rec_len:
+        raise _Fallback("a chunk's header is damaged")
+    compression = buf[p + 32 : p + 32 + clen].tobytes().decode("utf-8", "replace")
+    q = p + 32 + clen
+    dlen = _u(buf, q, 8)
+    if q + 8 + dlen != start + 9 + rec_len or compression != ci.compression:
+        raise _Fallback("a chunk's header disagrees with its index")
+    data = memoryview(buf[q + 8 : q + 8 + dlen])
+    try:
+        if compression == "zstd":
+            import zstandard
+
+            raw = zstandard.decompress(data, usize)
+        elif compression == "lz4":
+            import lz4.frame
+
+            raw = lz4.frame.decompress(data)
+        elif compression == "":
+            return buf[q + 8 : q + 8 + dlen]
+        else:
+            raise _Fallback(f"chunk compression {compression!r}")
+    except _Fallback:
+        raise
+    except Exception as err:  # zstandard / lz4 errors on damaged data
+        raise _Fallback(f"a chunk does not decompress ({err})") from err
+    out = np.frombuffer(raw, dtype=np.uint8)
+    if out.size != usize:
+        raise _Fallback("a chunk's size disagrees with its header")
+    return out
+
+
+def _message_index(buf: np.ndarray, ci: Any, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """(channel id, offset in the chunk) of every message the chunk's message indexes list."""
+    cids, offs = [], []
+    for cid, pos in ci.message_index_offsets.items():
+        pos = int(pos)
+        if pos + 15 > size or int(buf[pos]) != _OP_MESSAGE_INDEX:
+            raise _Fallback("a message index offset is damaged")
+        rec_len = _u(buf, pos + 1, 8)
+        if _u(buf, pos + 9, 2) != cid:
+            raise _Fallback("a message index names another channel")
+        n_bytes = _u(buf, pos + 11, 4)
+        if n_bytes % 16 or 6 + n_bytes != rec_len or pos + 15 + n_bytes > size:
+            raise _Fallback("a message index record is damaged")
+        pairs = buf[pos + 15 : pos + 15 + n_bytes].view("<u8").reshape(-1, 2)
+        offs.append(pairs[:, 1].astype(np.int64))
+        cids.append(np.full(len(pairs), cid, dtype=np.int64))
+    if not offs:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(cids), np.concatenate(offs)
+
+
+def _check_tiling(chunk: np.ndarray, offsets: np.ndarray, rec_len: np.ndarray) -> None:
+    """The message records and the records between them cover the chunk exactly, as a sequential walk reads it."""
+    ends = offsets + 9 + rec_len
+    starts_next = np.append(offsets[1:], chunk.size)
+    gaps = np.nonzero(ends != starts_next)[0].tolist()
+    spans = [(0, int(offsets[0]))] if int(offsets[0]) else []
+    spans += [(int(ends[i]), int(starts_next[i])) for i in gaps]
+    for a, b in spans:
+        pos = a
+        while pos < b:
+            if pos + 9 > b:
+                raise _Fallback("a chunk holds a record the index does not describe")
+            op = int(chunk[pos])
+            length = _u(chunk, pos + 1, 8)
+            if op == _OP_MESSAGE:
+                raise _Fallback("a chunk holds a message its index does not list")
+            pos += 9 + length
+        if pos != b:
+            raise _Fallback("the records of a chunk overlap")
