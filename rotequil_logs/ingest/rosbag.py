@@ -36,6 +36,7 @@ from typing import Any, ClassVar
 from ..errors import CorruptLogError
 from ..streams import FlightLog
 from .base import file_sha256
+from .fast import Engine
 from .mcap import MAGIC as MCAP_MAGIC
 from .mcap import mcap_warnings, scan_mcap
 from .ros_common import EXTRA_MSG_DEFINITIONS, RosCollector, load_ros_mapping
@@ -182,8 +183,11 @@ class Ros1BagReader:
     suffixes: ClassVar[tuple[str, ...]] = (".bag",)
     description: ClassVar[str] = "ROS 1 bag"
 
-    def __init__(self, *, mapping: str | Path | Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self, *, mapping: str | Path | Mapping[str, Any] | None = None, engine: Engine = "fast"
+    ) -> None:
         self._mapping_override = mapping
+        self._engine = engine
 
     def sniff(self, path: Path, head: bytes) -> bool:
         """True when the file starts with ``#ROSBAG V``."""
@@ -219,8 +223,14 @@ class Ros1BagReader:
                 f"{ROS1_MAGIC!r}); check that this is the .bag file the recorder wrote."
             )
         collector = RosCollector(load_ros_mapping(self._mapping_override), kinds=streams)
-        with _staged(path, "log.bag") as staged:
-            walk = _walk(staged, collector, source=path, what="ROS 1 bag")
+        from .fast.rosbag1 import read_bag1_fast
+
+        fast = read_bag1_fast(path, collector) if self._engine == "fast" else None
+        if fast is not None:
+            walk = _Walk()
+        else:
+            with _staged(path, "log.bag") as staged:
+                walk = _walk(staged, collector, source=path, what="ROS 1 bag")
         warnings = []
         if walk.error:
             warnings.append(
@@ -230,7 +240,7 @@ class Ros1BagReader:
         return collector.build(
             path=path,
             fmt=self.name,
-            sha256=file_sha256(path),
+            sha256=fast.sha256 if fast is not None else file_sha256(path),
             what="ROS 1 bag",
             vehicle=vehicle,
             warnings=warnings,

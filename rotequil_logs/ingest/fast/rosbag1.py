@@ -1,0 +1,316 @@
+"""Fast ROS 1 bag path: rosbags reads the bag's records, numpy decodes the wanted connections.
+
+``rosbags.rosbag1.Reader`` parses the bag header, the connection records
+(topics, types, message definitions) and the chunk infos and chunk headers;
+its index-data step is replaced by a numpy one (one array per connection and
+chunk instead of a Python tuple per message). Each chunk is then
+decompressed once with rosbags' decompressor; the message data records the
+index points at are checked (header layout, op, connection and time equal to
+the index, as rosbags asserts) and the messages of the wanted connections are
+copied out per topic and decoded with :mod:`.cdr` (ROS 1 serialisation). The
+type store is built the way ``rosbags.highlevel.AnyReader`` builds it, so a
+topic the bulk decoder does not handle is deserialised by rosbags exactly
+as the reference reader does.
+
+The whole bag falls back to the reference reader when rosbags cannot open
+it, a message record does not match the index, or a digest check fails.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..ros_common import RosCollector
+from .cdr import Plan, Unsupported, compile_plan
+from .common import Bulk, bulk_decodable, mapped_file, sha256_of
+
+__all__ = ["FastBag", "read_bag1_fast"]
+
+log = logging.getLogger(__name__)
+
+_INDEX_DTYPE = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
+
+
+class _Fallback(Exception):
+    """The fast path cannot read this bag: the reference reader reads it."""
+
+
+@dataclass(frozen=True, slots=True)
+class FastBag:
+    """Result of the fast ROS 1 path.
+
+    Attributes
+    ----------
+    sha256 : str
+        SHA-256 of the bag, computed on the bytes read.
+    """
+
+    sha256: str
+
+
+def _reader_class() -> Any:
+    from rosbags.rosbag1 import Reader
+
+    class _NumpyIndexReader(Reader):  # type: ignore[misc]
+        """rosbags' bag reader whose index data are kept as numpy arrays."""
+
+        np_index: list[tuple[int, int, np.ndarray]]
+
+        def read_index_data(self, pos: int, indexes: dict[int, list[Any]]) -> None:
+            bio = self.bio
+            hlen = int.from_bytes(bio.read(4), "little")
+            head = bio.read(hlen)
+            fields: dict[str, bytes] = {}
+            i = 0
+            while i + 4 <= len(head):
+                n = int.from_bytes(head[i : i + 4], "little")
+                name, _, value = head[i + 4 : i + 4 + n].partition(b"=")
+                fields[name.decode("ascii", "replace")] = value
+                i += 4 + n
+            if fields.get("op") != b"\x04" or int.from_bytes(fields.get("ver", b""), "little") != 1:
+                raise _Fallback("an index data record is damaged or of another version")
+            conn = int.from_bytes(fields["conn"], "little")
+            count = int.from_bytes(fields["count"], "little")
+            size = int.from_bytes(bio.read(4), "little")
+            if size != 12 * count:
+                raise _Fallback("an index data record's size disagrees with its count")
+            data = bio.read(size)
+            if len(data) != size:
+                raise _Fallback("the bag is cut inside its index")
+            if not hasattr(self, "np_index"):
+                self.np_index = []
+            self.np_index.append((pos, conn, np.frombuffer(data, dtype=_INDEX_DTYPE)))
+
+    return _NumpyIndexReader
+
+
+def _typestore(connections: list[Any]) -> Any:
+    """The type store ``AnyReader`` would build for these connections (same registrations, same checks)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    typs: dict[str, Any] = {}
+    digests: dict[str, str] = {}
+    for c in connections:
+        typs.update(get_types_from_msg(c.msgdef.data, c.msgtype))
+        if c.digest:
+            digests[c.msgtype] = c.digest
+    store = get_typestore(Stores.EMPTY)
+    store.register(typs)
+    for msgtype, digest in digests.items():
+        if store.generate_msgdef(msgtype)[1] != digest:
+            raise _Fallback(f"message type {msgtype} hash mismatch")
+    return store
+
+
+def read_bag1_fast(path: Path, collector: RosCollector) -> FastBag | None:
+    """Read a ROS 1 bag with the fast path, feeding ``collector``.
+
+    Returns
+    -------
+    FastBag or None
+        None when the bag must be read by the reference reader (nothing has
+        been fed to ``collector`` then).
+    """
+    try:
+        with mapped_file(path) as buf:
+            feed = _read(path, buf, collector)
+            digest = sha256_of(buf)
+    except _Fallback as why:
+        log.debug("%s: fast ROS 1 path not used (%s); rosbags reads the bag", path, why)
+        return None
+    except Exception as err:  # rosbags raises several unrelated types for damaged bags
+        log.debug("%s: fast ROS 1 path not used (%s: %s); rosbags reads the bag", path, type(err).__name__, err)
+        return None
+    feed()
+    return FastBag(sha256=digest)
+
+
+def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
+    reader = _reader_class()(path)
+    reader.open()
+    try:
+        connections = list(reader.connections)
+        chunks = dict(reader.chunks)
+        np_index: list[tuple[int, int, np.ndarray]] = getattr(reader, "np_index", [])
+    finally:
+        reader.close()
+    if not connections:
+        raise _Fallback("no connections")
+    if any(c.msgdef.data == "" for c in connections):
+        raise _Fallback("a connection without a message definition")
+    store = _typestore(connections)
+    conn_by_id = {c.id: c for c in connections}
+    # index arrays per connection, in chunk order (as rosbags reads them)
+    per_conn: dict[int, list[tuple[int, np.ndarray]]] = {}
+    for pos, conn, arr in np_index:
+        if conn not in conn_by_id:
+            raise _Fallback(f"index data of unknown connection {conn}")
+        per_conn.setdefault(conn, []).append((pos, arr))
+    plans: dict[tuple[str, str], Plan | None] = {}
+    for c in connections:
+        key = (c.topic, c.msgtype)
+        if key in plans or not collector.wants(*key):
+            continue
+        plan = None
+        if bulk_decodable(c.msgtype):
+            try:
+                plan = compile_plan(store.fielddefs, c.msgtype, "ros1")
+            except Unsupported as why:
+                log.debug("%s: %s not bulk-decodable (%s); rosbags decodes it", path.name, c.msgtype, why)
+        plans[key] = plan
+    # decompressed chunks, one at a time; messages located and checked
+    chunk_cache: dict[int, np.ndarray] = {}
+    located: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]] = {}
+    by_chunk: dict[int, list[tuple[int, np.ndarray]]] = {}
+    for conn, items in per_conn.items():
+        for pos, arr in items:
+            by_chunk.setdefault(pos, []).append((conn, arr))
+    for pos in sorted(by_chunk):
+        ch = chunks[pos]
+        raw = buf[ch.datapos : ch.datapos + ch.datasize]
+        if raw.size != ch.datasize:
+            raise _Fallback("the bag is cut inside a chunk")
+        try:
+            data = np.frombuffer(ch.decompressor(raw.tobytes()), dtype=np.uint8)
+        except Exception as err:  # bz2 / lz4 errors on damaged data
+            raise _Fallback(f"a chunk does not decompress ({err})") from err
+        chunk_cache.clear()
+        for conn, arr in by_chunk[pos]:
+            times = arr["sec"].astype(np.int64) * 1_000_000_000 + arr["nsec"].astype(np.int64)
+            offs = arr["offset"].astype(np.int64)
+            starts, lengths = _locate(data, offs, conn, arr)
+            key = (conn_by_id[conn].topic, conn_by_id[conn].msgtype)
+            if plans.get(key) is not None or key in plans:
+                part = Bulk(topic=key[0], msgtype=key[1], plan=plans[key] or _EMPTY)
+                part.extend(data, starts, lengths, times)
+                located.setdefault(conn, []).append((part.parts[0] if part.parts else np.zeros(0, np.uint8),
+                                                     part.lengths[0], times, np.zeros(0)))
+            else:
+                located.setdefault(conn, []).append((np.zeros(0, np.uint8), lengths, times, np.zeros(0)))
+
+    def feed() -> None:
+        # one key (topic, type) may be published by several connections: rosbags merges them by time
+        keys: dict[tuple[str, str], list[int]] = {}
+        for c in connections:
+            keys.setdefault((c.topic, c.msgtype), []).append(c.id)
+        for key, ids in keys.items():
+            pieces = [p for cid in ids for p in located.get(cid, [])]
+            if not pieces:
+                continue
+            # per connection: stable sort by time (rosbags sorts each connection's index); then merge
+            bufs, lens, times = [], [], []
+            for cid in ids:
+                cp = located.get(cid, [])
+                if not cp:
+                    continue
+                b = np.concatenate([p[0] for p in cp])
+                ln = np.concatenate([p[1] for p in cp])
+                t = np.concatenate([p[2] for p in cp])
+                order = np.argsort(t, kind="stable")
+                st = np.cumsum(ln) - ln
+                bufs.append((b, st[order], ln[order]))
+                times.append(t[order])
+            t_all = np.concatenate(times)
+            if key not in plans:
+                collector.add_counted(key[0], key[1], t_all)
+                continue
+            merged = Bulk(topic=key[0], msgtype=key[1], plan=plans[key] or _EMPTY)
+            for (b, st, ln), t in zip(bufs, times, strict=True):
+                merged.extend(b, st, ln, t)
+            order = np.argsort(t_all, kind="stable")
+            mbuf, mst, mln = merged.messages()
+            final = Bulk(topic=key[0], msgtype=key[1], plan=plans[key] or _EMPTY)
+            final.extend(mbuf, mst[order], mln[order], t_all[order])
+            if plans[key] is not None and final.finish(collector):
+                continue
+            log.debug("%s: %s (%s) is decoded by rosbags", path.name, key[0], key[1])
+            _library(collector, store, key, final)
+
+    return feed
+
+
+_EMPTY = Plan(typename="", wire="ros1", ops=())
+
+
+def _library(collector: RosCollector, store: Any, key: tuple[str, str], bulk: Bulk) -> None:
+    """Decode a topic message by message with rosbags, as the reference walk does."""
+    from rosbags.highlevel.anyreader import AnyReaderError
+    from rosbags.serde import SerdeError
+
+    topic, msgtype = key
+    broken = ""
+    ok = 0
+    for t, raw in bulk.raw():
+        if broken:
+            collector.failed(topic, msgtype, t, broken)
+            continue
+        try:
+            try:
+                msg = store.deserialize_ros1(raw, msgtype)
+            except SerdeError as err:
+                raise AnyReaderError(*err.args) from None
+        except Exception as err:  # unknown type or damaged message
+            collector.failed(topic, msgtype, t, err)
+            if not ok:
+                broken = str(err) or type(err).__name__
+            continue
+        ok += 1
+        collector.add(topic, msgtype, t, msg)
+
+
+def _locate(data: np.ndarray, offs: np.ndarray, conn: int, arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start and length of each message's data in a decompressed chunk, checked against the index."""
+    m = int(data.size)
+    if offs.size == 0:
+        return offs, offs
+    if int(offs.max()) + 4 > m:
+        raise _Fallback("an index offset points past its chunk")
+    hlen = _u32(data, offs)
+    if bool((offs + 4 + hlen + 4 > m).any()):
+        raise _Fallback("a message header runs past its chunk")
+    first = int(offs[0])
+    h0 = int(hlen[0])
+    if not bool((hlen == h0).all()):
+        raise _Fallback("message headers of one connection differ in layout")
+    head = data[first + 4 : first + 4 + h0].tobytes()
+    layout: dict[str, tuple[int, int]] = {}
+    const = np.zeros(h0, dtype=bool)
+    i = 0
+    while i + 4 <= h0:
+        n = int.from_bytes(head[i : i + 4], "little")
+        name, eq, _ = head[i + 4 : i + 4 + n].partition(b"=")
+        if not eq or i + 4 + n > h0:
+            raise _Fallback("a message header is damaged")
+        const[i : i + 4 + len(name) + 1] = True
+        layout[name.decode("ascii", "replace")] = (i + 4 + len(name) + 1, n - len(name) - 1)
+        i += 4 + n
+    if i != h0 or set(layout) - {"op", "conn", "time"} or layout.get("op", (0, 0))[1] != 1:
+        raise _Fallback("a message header has an unexpected layout")
+    if layout.get("conn", (0, 0))[1] != 4 or layout.get("time", (0, 0))[1] != 8:
+        raise _Fallback("a message header has an unexpected layout")
+    hdr = data[(offs + 4)[:, None] + np.arange(h0)]
+    if not bool((hdr[:, const] == np.frombuffer(head, np.uint8)[const]).all()):
+        raise _Fallback("a message header differs from the others")
+    op = hdr[:, layout["op"][0]]
+    c_at = layout["conn"][0]
+    t_at = layout["time"][0]
+    conns = np.ascontiguousarray(hdr[:, c_at : c_at + 4]).view("<u4")[:, 0]
+    tt = np.ascontiguousarray(hdr[:, t_at : t_at + 8]).view("<u4")
+    if not (bool((op == 2).all()) and bool((conns == conn).all())):
+        raise _Fallback("an index entry does not point at a message of its connection")
+    if not (bool((tt[:, 0] == arr["sec"]).all()) and bool((tt[:, 1] == arr["nsec"]).all())):
+        raise _Fallback("a message's time disagrees with the index")
+    dlen = _u32(data, offs + 4 + hlen)
+    starts = offs + 8 + hlen
+    if bool((starts + dlen > m).any()):
+        raise _Fallback("a message runs past its chunk")
+    return starts, dlen
+
+
+def _u32(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(buf[pos[:, None] + np.arange(4)]).view("<u4")[:, 0].astype(np.int64)
