@@ -261,8 +261,11 @@ class Ros2BagReader:
     suffixes: ClassVar[tuple[str, ...]] = (".db3",)
     description: ClassVar[str] = "ROS 2 bag (directory with metadata.yaml, or .db3)"
 
-    def __init__(self, *, mapping: str | Path | Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self, *, mapping: str | Path | Mapping[str, Any] | None = None, engine: Engine = "fast"
+    ) -> None:
         self._mapping_override = mapping
+        self._engine = engine
 
     def sniff(self, path: Path, head: bytes) -> bool:
         """True for a bag directory (or its ``metadata.yaml``) and for SQLite files."""
@@ -315,7 +318,12 @@ class Ros2BagReader:
 
         collector = RosCollector(mapping, kinds=streams)
         with _readable(bag, files, storage, warnings) as readable:
-            walk = _walk(readable, collector, source=source, what="ROS 2 bag")
+            from .fast.ros2 import read_ros2_sqlite_fast
+
+            walk = _Walk()
+            fast = self._engine == "fast" and storage == "sqlite3"
+            if not (fast and read_ros2_sqlite_fast(readable, collector, walk, _typestore())):
+                walk = _walk(readable, collector, source=source, what="ROS 2 bag")
         meta.update(walk.metadata)
         got = collector.counts()
         silent = sorted(t for t, n in walk.announced.items() if n > 0 and got.get(t, 0) == 0)
