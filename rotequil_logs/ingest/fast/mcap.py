@@ -152,6 +152,8 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
         bulks[key] = Bulk(topic=key[0], msgtype=key[1], plan=plan) if plan is not None else None
     slow: dict[tuple[str, str], list[tuple[int, int, bytes]]] = {k: [] for k, b in bulks.items() if b is None}
     counted: dict[int, list[np.ndarray]] = {}
+    found: list[tuple[str, Any]] = []
+    _top_level(buf, size, found)
     n_total = 0
     for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
         chunk = _chunk_bytes(buf, ci, size)
@@ -170,7 +172,7 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
             raise _Fallback("a message record length is damaged")
         if not bool((_gather(chunk, offsets + 9, "<u2").astype(np.int64) == cids).all()):
             raise _Fallback("a message's channel disagrees with its index")
-        _check_tiling(chunk, offsets, rec_len)
+        _check_tiling(chunk, offsets, rec_len, found)
         log_ns = _gather(chunk, offsets + 15, "<u8").astype(np.int64)
         data_start = offsets + 31
         data_len = rec_len - 22
@@ -192,6 +194,7 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
                                        log_ns[sel].tolist(), strict=True):
                     slow[key].append((o, t, raw[s : s + ln]))
                     del o
+    _check_definitions(found, summary)
     if n_total != int(summary.statistics.message_count):
         raise _Fallback(f"{n_total} indexed messages, the statistics count {summary.statistics.message_count}")
 
@@ -289,7 +292,45 @@ def _message_index(buf: np.ndarray, ci: Any, size: int) -> tuple[np.ndarray, np.
     return np.concatenate(cids), np.concatenate(offs)
 
 
-def _check_tiling(chunk: np.ndarray, offsets: np.ndarray, rec_len: np.ndarray) -> None:
+def _definition(op: int, content: bytes) -> tuple[str, Any]:
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Schema
+
+    stream = ReadDataStream(io.BytesIO(content))
+    if op == _OP_SCHEMA:
+        return "schema", Schema.read(stream)
+    return "channel", Channel.read(stream)
+
+
+def _check_definitions(found: list[tuple[str, Any]], summary: Any) -> None:
+    """Schemas and channels of the data section must be the summary's (a reader walking the data uses those)."""
+    for kind, rec in found:
+        table = summary.schemas if kind == "schema" else summary.channels
+        if table.get(rec.id) != rec:
+            raise _Fallback(f"the summary's {kind} {rec.id} differs from the data section's")
+
+
+def _top_level(buf: np.ndarray, size: int, found: list[tuple[str, Any]]) -> None:
+    """Walk the data section's top-level records (chunks, indexes, definitions) up to DataEnd."""
+    pos = 8
+    while pos + 9 <= size:
+        op = int(buf[pos])
+        length = _u(buf, pos + 1, 8)
+        if op == 0x0F:  # DataEnd
+            return
+        if pos + 9 + length > size:
+            raise _Fallback("a data-section record runs past the end of the file")
+        if op in (_OP_SCHEMA, _OP_CHANNEL):
+            found.append(_definition(op, buf[pos + 9 : pos + 9 + length].tobytes()))
+        elif op == _OP_MESSAGE:
+            raise _Fallback("a message outside chunks")
+        pos += 9 + length
+    raise _Fallback("no DataEnd record")
+
+
+def _check_tiling(
+    chunk: np.ndarray, offsets: np.ndarray, rec_len: np.ndarray, found: list[tuple[str, Any]]
+) -> None:
     """The message records and the records between them cover the chunk exactly, as a sequential walk reads it."""
     ends = offsets + 9 + rec_len
     starts_next = np.append(offsets[1:], chunk.size)
@@ -305,6 +346,10 @@ def _check_tiling(chunk: np.ndarray, offsets: np.ndarray, rec_len: np.ndarray) -
             length = _u(chunk, pos + 1, 8)
             if op == _OP_MESSAGE:
                 raise _Fallback("a chunk holds a message its index does not list")
+            if pos + 9 + length > b:
+                raise _Fallback("the records of a chunk overlap")
+            if op in (_OP_SCHEMA, _OP_CHANNEL):
+                found.append(_definition(op, chunk[pos + 9 : pos + 9 + length].tobytes()))
             pos += 9 + length
         if pos != b:
             raise _Fallback("the records of a chunk overlap")

@@ -1,0 +1,209 @@
+"""The fast ROS paths against the reference readers: identical canonical streams, file by file.
+
+Every file is read twice, with ``engine="library"`` (the reference: mcap,
+mcap-ros2 and rosbags decoding one message at a time) and ``engine="fast"``
+(numpy bulk decoding), and everything a later stage sees must be the same:
+stream names, columns, times and values bit for bit (NaN where NaN), topics,
+warnings, hash. Inputs: the real third-party logs, the bundled sample logs,
+logs the simulator writes here, MCAP copies rewritten with other chunk
+compressions, and damaged copies (cut, one flipped byte). A damaged file the
+reference refuses must be refused by the fast path with the same error.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rotequil_logs.ingest.mcap as mcap_mod
+import rotequil_logs.ingest.rosbag as rosbag_mod
+from rotequil_logs.errors import RotequilError
+from rotequil_logs.ingest import open_log
+from rotequil_logs.sim.export import export_flight
+from rotequil_logs.sim.flight import simulate_flight
+from rotequil_logs.streams import FlightLog
+
+SAMPLE = Path(__file__).resolve().parents[2] / "sample_data"
+SAMPLE_LOGS = [
+    SAMPLE / "formats/mcap/static_b45_quad1.mcap",
+    SAMPLE / "formats/bag/static_b45_quad1.bag",
+    SAMPLE / "formats/ros2/static_b45_quad1",
+    *sorted((SAMPLE / "campaign/logs").glob("*/*.bag")),
+]
+REAL = ["mcap/nav2_turtlebot.mcap", "ros1/example.bag", "ros1/tilt_laser.bag", "ros2/rosbag2_test"]
+
+
+def assert_same(lib: FlightLog, fast: FlightLog) -> None:
+    """Everything downstream stages read is identical."""
+    assert sorted(lib.streams) == sorted(fast.streams)
+    for name, a in lib.streams.items():
+        b = fast.streams[name]
+        assert list(a.columns) == list(b.columns), name
+        assert a.t_s.dtype == b.t_s.dtype and np.array_equal(a.t_s, b.t_s), name
+        for col, va in a.columns.items():
+            vb = b.columns[col]
+            assert va.dtype == vb.dtype, (name, col)
+            both_nan = np.isnan(va) & np.isnan(vb)
+            assert np.array_equal(va.view(np.uint64)[~both_nan], vb.view(np.uint64)[~both_nan]), (name, col)
+        assert a.provenance == b.provenance and a.labels == b.labels and a.kind == b.kind, name
+    assert lib.topics == fast.topics
+    assert lib.warnings == fast.warnings
+    assert lib.messages == fast.messages
+    assert (lib.sha256, lib.duration_s, lib.start_utc, lib.format) == (
+        fast.sha256,
+        fast.duration_s,
+        fast.start_utc,
+        fast.format,
+    )
+    assert lib.metadata == fast.metadata
+
+
+def compare(path: Path, **kw: object) -> FlightLog | None:
+    """Read with both engines; equal results, or the same refusal. The library's result (None if refused)."""
+    try:
+        lib = open_log(path, engine="library", **kw)  # type: ignore[arg-type]
+    except RotequilError as err:
+        with pytest.raises(type(err)) as fast_err:
+            open_log(path, engine="fast", **kw)  # type: ignore[arg-type]
+        assert str(fast_err.value) == str(err)
+        return None
+    assert_same(lib, open_log(path, engine="fast", **kw))  # type: ignore[arg-type]
+    return lib
+
+
+@pytest.mark.parametrize("rel", REAL)
+def test_real_logs_identical(real_logs: Path, rel: str) -> None:
+    lib = compare(real_logs / rel)
+    assert lib is not None and lib.streams
+
+
+@pytest.mark.parametrize("path", SAMPLE_LOGS, ids=lambda p: p.name)
+def test_sample_logs_identical(path: Path) -> None:
+    lib = compare(path)
+    assert lib is not None and lib.streams
+    compare(path, vehicle="quad1", streams={"battery", "pose"})
+
+
+def test_fast_path_reads_without_the_reference_walk(monkeypatch: pytest.MonkeyPatch) -> None:
+    """On clean files the fast path does the whole read itself (the reference walk is never called)."""
+
+    def boom(*_a: object, **_k: object) -> None:
+        raise AssertionError("the reference walk was used")
+
+    monkeypatch.setattr(mcap_mod, "scan_mcap", boom)
+    monkeypatch.setattr(rosbag_mod, "_walk", boom)
+    for path in SAMPLE_LOGS[:3]:
+        log = open_log(path, engine="fast")
+        assert "battery[0]" in log.streams and len(log.streams["battery[0]"]) > 100
+
+
+def test_default_engine_is_fast(monkeypatch: pytest.MonkeyPatch) -> None:
+    def boom(*_a: object, **_k: object) -> None:
+        raise AssertionError("the reference walk was used")
+
+    monkeypatch.setattr(mcap_mod, "scan_mcap", boom)
+    assert open_log(SAMPLE_LOGS[0]).streams
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    out = tmp_path_factory.mktemp("sim")
+    flight = simulate_flight("rotating", 60.0, hover_s=6.0, seed=7, name="rot_b60")
+    paths: dict[str, Path] = {}
+    for fmt in ("mcap", "ros1", "ros2"):
+        res = export_flight(flight, out / fmt, format=fmt)
+        for i, w in enumerate(res.logs):
+            paths[f"{fmt}-{i}"] = Path(w.path)
+    res = export_flight(flight, out / "ros2mcap", format="ros2", ros2_storage="mcap", vehicles=["quad1"])
+    paths["ros2-mcap"] = Path(res.logs[0].path)
+    return paths
+
+
+def test_simulated_logs_identical(simulated: dict[str, Path]) -> None:
+    assert {"mcap-0", "mcap-1", "ros1-0", "ros1-1", "ros2-0", "ros2-1", "ros2-mcap"} <= set(simulated)
+    for path in simulated.values():
+        lib = compare(path)
+        assert lib is not None and lib.streams
+
+
+@pytest.mark.parametrize("compression", ["none", "lz4", "zstd"])
+def test_mcap_chunk_compressions_identical(tmp_path: Path, compression: str) -> None:
+    """The sample MCAP rewritten with uncompressed, lz4 and zstd chunks (small chunks: many of them)."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    src = SAMPLE_LOGS[0]
+    dst = tmp_path / f"copy_{compression}.mcap"
+    with src.open("rb") as fin, dst.open("wb") as fout:
+        reader = make_reader(fin)
+        w = Writer(fout, compression=CompressionType[compression.upper()], chunk_size=16 * 1024)
+        header = reader.get_header()
+        w.start(profile=header.profile, library=header.library)
+        schema_ids: dict[int, int] = {}
+        channel_ids: dict[int, int] = {}
+        for schema, channel, message in reader.iter_messages():
+            if schema is not None and schema.id not in schema_ids:
+                schema_ids[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
+            if channel.id not in channel_ids:
+                channel_ids[channel.id] = w.register_channel(
+                    channel.topic, channel.message_encoding, schema_ids.get(channel.schema_id, 0)
+                )
+            w.add_message(channel_ids[channel.id], message.log_time, message.data, message.publish_time)
+        w.finish()
+    lib = compare(dst)
+    assert lib is not None and len(lib.streams["battery[0]"]) > 100
+    ref = open_log(src, engine="library")
+    assert sorted(lib.streams) == sorted(ref.streams)
+    for name, s in ref.streams.items():
+        assert np.array_equal(s.t_s, lib.streams[name].t_s)
+        for col, v in s.columns.items():
+            assert np.array_equal(v, lib.streams[name][col], equal_nan=True), (name, col)
+
+
+def _damaged(src: Path, dst_dir: Path, how: str, where: float) -> Path:
+    """A copy of ``src`` (file or bag directory) cut at, or with one byte flipped at, a fraction of its size."""
+    if src.is_dir():
+        dst = dst_dir / src.name
+        shutil.copytree(src, dst)
+        target = sorted(dst.glob("*.db3"))[0]
+    else:
+        dst = dst_dir / src.name
+        shutil.copyfile(src, dst)
+        target = dst
+    data = bytearray(target.read_bytes())
+    pos = int(where * (len(data) - 1))
+    if how == "cut":
+        del data[max(pos, 1) :]
+    else:
+        data[pos] ^= 0x5A
+    target.write_bytes(bytes(data))
+    return dst
+
+
+@pytest.mark.parametrize("src", SAMPLE_LOGS[:4], ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    ("how", "where"),
+    [("cut", 0.37), ("cut", 0.9), ("cut", 0.999), ("flip", 0.05), ("flip", 0.3), ("flip", 0.55),
+     ("flip", 0.8), ("flip", 0.97), ("flip", 0.995)],
+)
+def test_damaged_copies_identical(tmp_path: Path, src: Path, how: str, where: float) -> None:
+    compare(_damaged(src, tmp_path, how, where))
+
+
+def test_real_damaged_copies_identical(tmp_path: Path, real_logs: Path) -> None:
+    for i, rel in enumerate(REAL):
+        for how, where in (("cut", 0.6), ("flip", 0.42), ("flip", 0.9)):
+            d = tmp_path / f"{i}-{how}-{where}"
+            d.mkdir()
+            compare(_damaged(real_logs / rel, d, how, where))
+
+
+def test_fallbacks_are_logged(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    cut = _damaged(SAMPLE_LOGS[0], tmp_path, "cut", 0.9)
+    with caplog.at_level(logging.DEBUG, logger="rotequil_logs.ingest.fast"):
+        assert open_log(cut, engine="fast").warnings
+    assert any("fast MCAP path not used" in r.getMessage() for r in caplog.records)
