@@ -123,3 +123,23 @@ def test_a_record_for_another_vehicle_is_refused_then_forced_with_a_stored_warni
 
     stored = Store(tmp_path / "s").load_flight(flight["flight_id"])
     assert any("force" in w.lower() for w in stored["summary"]["warnings"])
+
+
+def test_ingest_params_file_sets_the_system_and_a_bad_key_is_one_sentence(tmp_path: Path) -> None:
+    bad = tmp_path / "p.toml"
+    bad.write_text("[system]\nquad_mas_kg = 0.8\n")
+    res = runner.invoke(
+        app, ["ingest", str(QUAD1), "--params", str(bad), "--store", str(tmp_path / "s"), "--json"]
+    )
+    assert res.exit_code == 2
+    (err,) = json.loads(res.stdout)["errors"]
+    assert err["source"] == str(bad)
+    assert "system.quad_mas_kg" in err["error"] and "quad_mass_kg" in err["error"]
+    assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    good = tmp_path / "q.toml"
+    good.write_text("[system]\nquad_mass_kg = 0.8\n[window]\nlast_s = 10\n")
+    from rotequil_logs.config import load_params
+
+    settings = load_params(good)
+    result = process_flight([QUAD1], params=settings.params, options=ProcessOptions(window=settings.window))
+    assert result.params.quad_mass_kg == 0.8

@@ -98,25 +98,50 @@ def ingest(
     tag: Annotated[
         list[str], typer.Option("--tag", help="Attach key=value to the flights (repeatable).")
     ] = [],  # noqa: B006
+    params: Annotated[
+        Path | None,
+        typer.Option(
+            "--params",
+            metavar="FILE.toml",
+            help="TOML with [system] (and optionally [segmentation], [window]) for the model comparison.",
+        ),
+    ] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")] = False,
 ) -> None:
     """Read each log into canonical streams, calibrate, summarise and store it (each flight alone)."""
+    import dataclasses
+
     from rich.table import Table
 
+    from ..config import load_params
     from ..pipeline import ProcessOptions, ingest_logs, store_flight
     from ..store import Store
 
-    options = ProcessOptions(
-        mapping=mapping,
-        force_calibration=force_calibration,
-        beta_ref_deg=beta,
-        name=flight,
-        offsets_s=_parse_offsets(offset),
-        require=_parse_require(require),
-        tags=_parse_tags(tag),
-    )
+    try:
+        settings = load_params(params) if params is not None else None
+        options = ProcessOptions(
+            mapping=mapping,
+            force_calibration=force_calibration,
+            beta_ref_deg=beta,
+            name=flight,
+            offsets_s=_parse_offsets(offset),
+            require=_parse_require(require),
+            tags=_parse_tags(tag),
+        )
+    except RotequilError as err:  # nothing was processed: the document still says why
+        if json_out:
+            where = str(params) if params is not None and str(params) in str(err) else ""
+            emit_json({"store": str(store), "flights": [], "errors": [{"source": where, "error": str(err)}]})
+        raise
+    if settings is not None:
+        options = dataclasses.replace(options, segmentation=settings.segmentation, window=settings.window)
     result = ingest_logs(
-        logs, vehicle=vehicle, calibration=calibration, options=options, one_flight=flight is not None
+        logs,
+        vehicle=vehicle,
+        calibration=calibration,
+        params=settings.params if settings else None,
+        options=options,
+        one_flight=flight is not None,
     )
     target = Store(store)
     flights: list[dict[str, Any]] = []
