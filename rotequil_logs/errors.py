@@ -9,6 +9,7 @@ one or two plain sentences: what failed, where, why, and what to do next.
 from __future__ import annotations
 
 __all__ = [
+    "AlignmentError",
     "CalibrationError",
     "ConfigError",
     "CorruptLogError",
@@ -55,3 +56,7 @@ class ConfigError(RotequilError, ValueError):
 
 class StoreError(RotequilError, OSError):
     """The result store cannot be read or written."""
+
+
+class AlignmentError(RotequilError, ValueError):
+    """Two sources' clocks cannot be put on one timeline without help (pass ``--offset``)."""
