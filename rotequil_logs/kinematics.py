@@ -1,0 +1,397 @@
+"""Formation kinematics in the paper's notation: tether angle β, formation rate ω_C, tilt.
+
+:func:`formation_kinematics` turns one vehicle's flight (its own log, joined
+with motion capture where there is one) into a ``kinematics`` stream on a
+uniform grid over ``[0, duration_s]`` with the columns
+
+``beta_deg``
+    angle of the vehicle's tether from vertical (deg);
+``omega_rad_s``
+    formation rate ω_C, signed, positive counter-clockwise about world +z (rad/s);
+``tangential_speed_m_s``
+    ``|ω_C| · R`` with R the vehicle's horizontal distance from the formation axis (m/s);
+``centre_x_m``, ``centre_y_m``
+    the formation axis (circle centre) in the world frame (m);
+``tilt_deg``
+    angle of the vehicle's thrust axis (body +z) from vertical, from the
+    ``attitude`` quaternion (or the vehicle's motion-capture pose) (deg).
+
+Where β comes from (``beta_source``), in order of preference:
+
+``"mocap"``
+    the payload's position ``pose[payload]`` and the vehicle's (``pose[<vehicle>]``
+    from the same motion capture, else its ``local_position``): β is the angle of
+    vehicle − payload from vertical, and the axis passes through the payload.
+    A Crazyflie logs its own position and the payload's, so its cable angle comes
+    from this same path (:func:`cable_angle_deg`).
+``"vehicles"``
+    both vehicles' positions (``partner``, on the same timeline and in the same
+    world frame): their separation is ``2 ℓ sin β``; the axis is the midpoint.
+``"circle"``
+    one vehicle's circular motion about the formation axis: a least-squares
+    circle through the last :data:`CIRCLE_WINDOW_S` of horizontal positions
+    (accepted where the arc is round enough to fit) gives radius R and the
+    axis; ``β = asin(R / ℓ)``. Measured only while the formation rotates.
+``"reference"``
+    nothing to measure it from: β is ``beta_ref_deg`` (``--beta``), not a measurement.
+``"none"``
+    no measurement and no reference: ``beta_deg`` is NaN.
+
+ω_C is the time derivative of the unwrapped angle of the vehicle about the axis
+(of the vehicle–vehicle baseline for ``"vehicles"``), after a centred moving
+average over ``smooth_s``; it is NaN where the vehicle is within 5 % of ℓ of
+the axis (the angle is then noise).
+
+Examples
+--------
+A vehicle circling a payload at ω = 1.5 rad/s on a 1.2 m tether at β = 40°:
+
+>>> from pathlib import Path
+>>> import numpy as np
+>>> from rotequil_logs.model.params import SystemParams
+>>> from rotequil_logs.streams import FlightLog, Provenance, Stream
+>>> t = np.arange(0.0, 20.0, 0.02)
+>>> R, h = 1.2 * np.sin(np.radians(40)), 1.2 * np.cos(np.radians(40))
+>>> pose = lambda x, y, z: {"x_m": x, "y_m": y, "z_m": z}
+>>> p = Stream("pose[payload]", t, pose(0 * t, 0 * t, 0 * t + 1.0), Provenance("m", "", "p"))
+>>> v = Stream("pose[q]", t, pose(R * np.cos(1.5 * t), R * np.sin(1.5 * t), 1.0 + h + 0 * t), Provenance("m", "", "q"))
+>>> log = FlightLog(Path("m.bag"), "ros1", "", 20.0, streams={s.name: s for s in (p, v)})
+>>> k = formation_kinematics(log, vehicle="q", params=SystemParams(tether_length_m=1.2))
+>>> k.beta_source, round(float(np.nanmedian(k.stream["beta_deg"])), 3), round(float(np.nanmedian(k.stream["omega_rad_s"])), 3)
+('mocap', 40.0, 1.5)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._signal import FloatArray, median_dt, moving_average, resample, uniform_grid
+from .model.params import SystemParams
+from .streams import FlightLog, Provenance, Stream
+from .vocab import BetaSource
+
+__all__ = [
+    "CIRCLE_WINDOW_S",
+    "KINEMATICS_COLUMNS",
+    "Kinematics",
+    "cable_angle_deg",
+    "formation_kinematics",
+    "tilt_deg",
+]
+
+#: Columns of the ``kinematics`` stream.
+KINEMATICS_COLUMNS: tuple[str, ...] = (
+    "beta_deg",
+    "omega_rad_s",
+    "tangential_speed_m_s",
+    "centre_x_m",
+    "centre_y_m",
+    "tilt_deg",
+)
+
+#: Length of the sliding window of the circle fit (``beta_source = "circle"``), s.
+CIRCLE_WINDOW_S = 3.0
+
+
+@dataclass(frozen=True, slots=True)
+class Kinematics:
+    """The formation's kinematics for one vehicle.
+
+    Attributes
+    ----------
+    stream : Stream or None
+        The ``kinematics`` stream (columns :data:`KINEMATICS_COLUMNS`) on the
+        flight's timeline; None when the log holds neither positions nor attitude.
+    beta_source : {"mocap", "vehicles", "circle", "reference", "none"}
+        Where ``beta_deg`` comes from (module docstring).
+    warnings : tuple of str
+        Doubts found on the way (a tether distance unlike ℓ, β measured only
+        part of the time...), one sentence each.
+    """
+
+    stream: Stream | None
+    beta_source: BetaSource
+    warnings: tuple[str, ...] = ()
+
+
+def cable_angle_deg(vehicle_m: FloatArray, payload_m: FloatArray) -> FloatArray:
+    """Angle of the cable (payload → vehicle) from vertical, deg.
+
+    Parameters
+    ----------
+    vehicle_m, payload_m : numpy.ndarray
+        Positions, shape (n, 3), world ENU (m).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> cable_angle_deg(np.array([[0.5, 0.0, 1.5 + 0.5]]), np.array([[0.0, 0.0, 1.5]])).round(6)
+    array([45.])
+    """
+    r = np.asarray(vehicle_m, dtype=np.float64) - np.asarray(payload_m, dtype=np.float64)
+    out: FloatArray = np.degrees(np.arctan2(np.hypot(r[:, 0], r[:, 1]), r[:, 2]))
+    return out
+
+
+def tilt_deg(qw: FloatArray, qx: FloatArray, qy: FloatArray, qz: FloatArray) -> FloatArray:
+    """Angle of body +z from world +z for scalar-first quaternions (FLU → ENU), deg.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a = np.radians(10.0) / 2  # 10 deg about body x
+    >>> tilt_deg(np.array([np.cos(a)]), np.array([np.sin(a)]), np.array([0.0]), np.array([0.0])).round(6)
+    array([10.])
+    """
+    n2 = qw * qw + qx * qx + qy * qy + qz * qz
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = 1.0 - 2.0 * (qx * qx + qy * qy) / n2
+    out: FloatArray = np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+    return out
+
+
+def _xyz(s: Stream, grid: FloatArray) -> FloatArray:
+    return np.column_stack([resample(s.t_s, s[c], grid) for c in ("x_m", "y_m", "z_m")])
+
+
+def _has_xyz(s: Stream | None) -> bool:
+    return s is not None and {"x_m", "y_m", "z_m"} <= set(s.valid_columns()) and len(s) >= 2
+
+
+def _has_quat(s: Stream | None) -> bool:
+    return s is not None and {"qw", "qx", "qy", "qz"} <= set(s.valid_columns()) and len(s) >= 2
+
+
+def _rate(theta: FloatArray, dt: float, smooth_s: float) -> FloatArray:
+    """d/dt of an angle with NaN gaps: unwrapped per valid run, smoothed, differentiated."""
+    ok = np.isfinite(theta)
+    out = np.full(theta.shape, np.nan)
+    if ok.sum() < 3:
+        return out
+    idx = np.flatnonzero(ok)
+    run_breaks = np.flatnonzero(np.diff(idx) > 1)
+    starts = np.concatenate(([0], run_breaks + 1))
+    ends = np.concatenate((run_breaks + 1, [idx.size]))
+    n = max(1, round(smooth_s / dt))
+    for a, b in zip(starts, ends, strict=True):
+        seg = idx[a:b]
+        if seg.size < 3:
+            continue
+        th = moving_average(np.unwrap(theta[seg]), n)
+        out[seg] = np.gradient(th, dt)
+    return out
+
+
+def _unwrap(theta: FloatArray) -> FloatArray:
+    """``numpy.unwrap`` over the finite values, NaN kept where it was."""
+    out = theta.copy()
+    ok = np.isfinite(theta)
+    if ok.any():
+        out[ok] = np.unwrap(theta[ok])
+    return out
+
+
+def _circle_fit(xy: FloatArray, n: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Sliding (centred, ``n`` samples) least-squares circle through ``xy``.
+
+    Returns centre x and y (m), radius (m), roundness (ratio of the smaller to
+    the larger spread of the window's positions: 1 for a full circle, 0 for a
+    line) and spread (RMS distance of the window's positions from their mean, m).
+    """
+    m = xy.shape[0]
+    nan = np.full(m, np.nan)
+    ok = np.isfinite(xy).all(axis=1)
+    if ok.sum() < max(8, n // 2):
+        return nan, nan.copy(), nan.copy(), nan.copy(), nan.copy()
+    x0, y0 = float(np.mean(xy[ok, 0])), float(np.mean(xy[ok, 1]))
+    x = np.where(ok, xy[:, 0] - x0, 0.0)
+    y = np.where(ok, xy[:, 1] - y0, 0.0)
+    w = ok.astype(np.float64)
+    z = x * x + y * y
+    terms = np.stack([w, x, y, x * x, y * y, x * y, z, x * z, y * z])
+    cs = np.concatenate((np.zeros((terms.shape[0], 1)), np.cumsum(terms, axis=1)), axis=1)
+    h = n // 2
+    i = np.arange(m)
+    lo, hi = np.clip(i - h, 0, m), np.clip(i + h + 1, 0, m)
+    S = cs[:, hi] - cs[:, lo]
+    N, Sx, Sy, Sxx, Syy, Sxy, Sz, Sxz, Syz = S
+    A = np.empty((m, 3, 3))
+    A[:, 0] = np.stack([Sxx, Sxy, Sx], axis=1)
+    A[:, 1] = np.stack([Sxy, Syy, Sy], axis=1)
+    A[:, 2] = np.stack([Sx, Sy, N], axis=1)
+    rhs = np.stack([Sxz, Syz, Sz], axis=1)
+    det = np.linalg.det(A)
+    good = (max(8, n // 2) <= N) & np.isfinite(det) & (np.abs(det) > 1e-12)
+    cx, cy, r, roundness, spread = nan.copy(), nan.copy(), nan.copy(), nan.copy(), nan.copy()
+    if not good.any():
+        return cx, cy, r, roundness, spread
+    u = np.linalg.solve(A[good], rhs[good][:, :, None])[:, :, 0]
+    a, b = u[:, 0] / 2.0, u[:, 1] / 2.0
+    r2 = u[:, 2] + a * a + b * b
+    # roundness: ratio of the spreads of the window's positions (1 for a full circle, 0 for a line)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mx, my = Sx[good] / N[good], Sy[good] / N[good]
+        vxx = Sxx[good] / N[good] - mx * mx
+        vyy = Syy[good] / N[good] - my * my
+        vxy = Sxy[good] / N[good] - mx * my
+        tr, dd = vxx + vyy, np.sqrt(np.maximum(0.0, (vxx - vyy) ** 2 + 4 * vxy * vxy))
+        ratio = np.sqrt(np.clip((tr - dd) / (tr + dd), 0.0, 1.0))
+    cx[good], cy[good] = a + x0, b + y0
+    r[good] = np.sqrt(np.where(r2 > 0, r2, np.nan))
+    roundness[good] = ratio
+    spread[good] = np.sqrt(np.maximum(tr, 0.0))
+    return cx, cy, r, roundness, spread
+
+
+def formation_kinematics(
+    log: FlightLog,
+    *,
+    vehicle: str,
+    params: SystemParams,
+    partner: FlightLog | None = None,
+    beta_ref_deg: float | None = None,
+    smooth_s: float = 1.0,
+) -> Kinematics:
+    """β, ω_C, tangential speed, axis and tilt of one vehicle (module docstring).
+
+    Parameters
+    ----------
+    log : FlightLog
+        The vehicle's flight: its own log, joined with motion capture where
+        there is one (:func:`rotequil_logs.timeline.join`).
+    vehicle : str
+        The vehicle's name (its motion-capture body is ``pose[<vehicle>]``).
+    params : SystemParams
+        The system; its tether length ℓ (m) turns distances into β.
+    partner : FlightLog, optional
+        The other vehicle's flight on the same timeline (its ``local_position``).
+    beta_ref_deg : float, optional
+        The reference tether angle (``--beta``), deg, used where β cannot be measured.
+    smooth_s : float
+        Width of the moving average before differentiating the angle, s.
+
+    Returns
+    -------
+    Kinematics
+    """
+    ell = params.tether_length_m
+    warnings: list[str] = []
+    payload = log.streams.get("pose[payload]")
+    own_pose = log.streams.get(f"pose[{vehicle}]")
+    lp = log.streams.get("local_position")
+    if _has_xyz(payload) and _has_xyz(own_pose):
+        vpos: Stream | None = own_pose
+    elif _has_xyz(lp):
+        vpos = lp
+    elif _has_xyz(own_pose):
+        vpos = own_pose
+    else:
+        vpos = None
+    att = log.streams.get("attitude")
+    if not _has_quat(att):
+        att = own_pose if _has_quat(own_pose) else None
+    partner_pos = partner.streams.get("local_position") if partner is not None else None
+    if partner is not None and not _has_xyz(partner_pos):
+        warnings.append(f"{partner.source}: the partner has no local_position, so β is not taken from it.")
+        partner_pos = None
+    used = [s for s in (vpos, payload if _has_xyz(payload) else None, att) if s is not None]
+    if not used:
+        return Kinematics(None, "reference" if beta_ref_deg is not None else "none", tuple(warnings))
+    dt = float(np.clip(min(median_dt(s.t_s) for s in used), 0.01, 0.1))
+    grid = uniform_grid(0.0, max(log.duration_s, dt), dt)
+    m = grid.size
+    nan = np.full(m, np.nan)
+    beta, cx, cy, radius, theta = nan.copy(), nan.copy(), nan.copy(), nan.copy(), nan.copy()
+    source: BetaSource = "none"
+    other = payload if _has_xyz(payload) else partner_pos
+    if vpos is not None and other is not None:
+        # derived on the native samples of the sparser stream, then resampled: interpolating a
+        # 10 Hz position on a circle would cut its chords and shrink the radius
+        base = vpos if len(vpos) <= len(other) else other
+        tb = base.t_s
+        v, o = _xyz(vpos, tb), _xyz(other, tb)
+        r = v - o
+        if other is payload:
+            b_beta = cable_angle_deg(v, o)
+            b_cx, b_cy = o[:, 0], o[:, 1]
+            b_radius = np.hypot(r[:, 0], r[:, 1])
+            source = "mocap"
+            fin = np.isfinite(r).all(axis=1)
+            dist = float(np.median(np.linalg.norm(r[fin], axis=1))) if fin.any() else float("nan")
+            if np.isfinite(dist) and abs(dist - ell) > 0.25 * ell:
+                warnings.append(
+                    f"{log.source}: the vehicle is a median {dist:.2f} m from the payload but the tether is "
+                    f"{ell:g} m; check the tether length and that both positions share one frame."
+                )
+        else:
+            d = np.linalg.norm(r, axis=1)
+            with np.errstate(invalid="ignore"):
+                over = d > 2 * ell
+            if np.any(over):
+                warnings.append(
+                    f"{log.source}: the vehicles are up to {float(np.nanmax(d)):.2f} m apart, more than 2ℓ = "
+                    f"{2 * ell:g} m; β is clipped to 90° there (check the frames and the tether length)."
+                )
+            b_beta = np.degrees(np.arcsin(np.clip(d / (2 * ell), 0.0, 1.0)))
+            b_cx, b_cy = 0.5 * (v[:, 0] + o[:, 0]), 0.5 * (v[:, 1] + o[:, 1])
+            b_radius = 0.5 * np.hypot(r[:, 0], r[:, 1])
+            source = "vehicles"
+        b_theta = np.arctan2(r[:, 1], r[:, 0])
+        beta, cx, cy, radius = (resample(tb, x, grid) for x in (b_beta, b_cx, b_cy, b_radius))
+        theta = resample(tb, _unwrap(np.where(b_radius >= 0.05 * ell, b_theta, np.nan)), grid)
+    elif vpos is not None:
+        tb = vpos.t_s
+        v = _xyz(vpos, tb)
+        n = max(8, round(CIRCLE_WINDOW_S / median_dt(tb)))
+        fx, fy, fr, round_, spread = _circle_fit(v[:, :2], n)
+        with np.errstate(invalid="ignore"):
+            valid = (round_ > 0.3) & (fr < ell) & (spread > np.maximum(0.05 * ell, 0.2 * fr))
+        if valid.any():
+            b_cx, b_cy, b_radius = (np.where(valid, x, np.nan) for x in (fx, fy, fr))
+            b_theta = np.arctan2(v[:, 1] - b_cy, v[:, 0] - b_cx)
+            cx, cy, radius = (resample(tb, x, grid) for x in (b_cx, b_cy, b_radius))
+            theta = resample(tb, _unwrap(b_theta), grid)
+            beta = np.degrees(np.arcsin(np.clip(radius / ell, 0.0, 1.0)))
+            source = "circle"
+            covered = float(np.isfinite(beta).mean())
+            if covered < 0.95:
+                warnings.append(
+                    f"{log.source}: β comes from the vehicle's circle about the formation axis, measured only "
+                    f"while it circles ({100 * covered:.0f} % of the log); elsewhere it is NaN."
+                )
+    if source == "none" and beta_ref_deg is not None:
+        beta = np.full(m, float(beta_ref_deg))
+        source = "reference"
+    omega = _rate(theta, dt, smooth_s)
+    speed = np.abs(omega) * radius
+    tilt = nan.copy()
+    if att is not None:
+        q = [resample(att.t_s, att[c], grid) for c in ("qw", "qx", "qy", "qz")]
+        tilt = tilt_deg(*q)
+    fields = {
+        "beta_deg": {
+            "mocap": "angle of vehicle - pose[payload] from vertical",
+            "vehicles": "asin(separation / 2 l) with the partner's local_position",
+            "circle": "asin(R / l), R from a circle fit of the vehicle's path",
+            "reference": "the reference angle given by the user",
+            "none": "not measured",
+        }[source],
+        "omega_rad_s": "d/dt of the vehicle's angle about the formation axis",
+        "tilt_deg": f"body +z from vertical, from {att.name if att is not None else 'nothing'}",
+    }
+    stream = Stream(
+        name="kinematics",
+        t_s=grid,
+        columns={
+            "beta_deg": beta,
+            "omega_rad_s": omega,
+            "tangential_speed_m_s": speed,
+            "centre_x_m": cx,
+            "centre_y_m": cy,
+            "tilt_deg": tilt,
+        },
+        provenance=Provenance(source=str(log.source), sha256=log.sha256, topic="kinematics", fields=fields),
+    )
+    return Kinematics(stream, source, tuple(warnings))
