@@ -34,6 +34,11 @@ class SegmentationOptions(BaseModel):
     smooth_s : float
         Width of the smoothing applied to altitude, vertical speed and ω_C
         before thresholds are applied. Default 1 s.
+    max_event_lag_s : float
+        Events alone overstate airborne time: when the armed/landed state or
+        the thrust says "flying" more than this long before the altitude
+        lifts off (or after it touches down), the take-off start (landing
+        end) moves to the altitude's own lift-off (touch-down). Default 5 s.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -44,6 +49,7 @@ class SegmentationOptions(BaseModel):
     steady_omega_frac: float = Field(0.05, gt=0, lt=1)
     min_hover_s: float = Field(3.0, gt=0)
     smooth_s: float = Field(1.0, gt=0)
+    max_event_lag_s: float = Field(5.0, gt=0)
 
 
 class WindowOptions(BaseModel):
