@@ -62,13 +62,14 @@ import numpy as np
 
 from ._signal import BoolArray, FloatArray, moving_average, resample, uniform_grid
 from .errors import MissingSignalError
-from .kinematics import Kinematics
+from .kinematics import Kinematics, formation_kinematics
+from .model.params import SystemParams
 from .options import SegmentationOptions
 from .results import Phase
 from .streams import FlightLog, Stream
 from .vocab import PhaseName
 
-__all__ = ["GRID_DT_S", "segment"]
+__all__ = ["GRID_DT_S", "analyse", "segment"]
 
 #: Step of the segmentation grid, s.
 GRID_DT_S = 0.05
@@ -535,8 +536,35 @@ def segment(
                 )
             )
         cursor = seq[-1][1]
+        if mid_end:  # still airborne when the log ends
+            seq[-1] = (seq[-1][0], duration)
+            return _tile(seq, duration)
     seq.append(("ground", duration))
     return _tile(seq, duration)
+
+
+def analyse(
+    log: FlightLog,
+    *,
+    vehicle: str,
+    params: SystemParams,
+    options: SegmentationOptions,
+    partner: FlightLog | None = None,
+    beta_ref_deg: float | None = None,
+) -> tuple[Kinematics, tuple[Phase, ...]]:
+    """Kinematics and phases of one vehicle's flight in one call.
+
+    :func:`~rotequil_logs.kinematics.formation_kinematics` (smoothed over
+    ``options.smooth_s``) followed by :func:`segment`; the arguments are theirs.
+
+    Returns
+    -------
+    (Kinematics, tuple of Phase)
+    """
+    kin = formation_kinematics(
+        log, vehicle=vehicle, params=params, partner=partner, beta_ref_deg=beta_ref_deg, smooth_s=options.smooth_s
+    )
+    return kin, segment(log, kinematics=kin, options=options)
 
 
 def _tile(seq: Sequence[tuple[PhaseName, float]], duration: float) -> tuple[Phase, ...]:
