@@ -31,7 +31,8 @@ Where β comes from (``beta_source``), in order of preference:
     one vehicle's circular motion about the formation axis: a least-squares
     circle through the last :data:`CIRCLE_WINDOW_S` of horizontal positions
     (accepted where the arc is round enough to fit) gives radius R and the
-    axis; ``β = asin(R / ℓ)``. Measured only while the formation rotates.
+    axis; ``β = asin(R / ℓ)``. Measured only while the formation rotates, for
+    at least twice that window without a break.
 ``"reference"``
     nothing to measure it from: β is ``beta_ref_deg`` (``--beta``), not a measurement.
 ``"none"``
@@ -40,7 +41,12 @@ Where β comes from (``beta_source``), in order of preference:
 ω_C is the time derivative of the unwrapped angle of the vehicle about the axis
 (of the vehicle–vehicle baseline for ``"vehicles"``), after a centred moving
 average over ``smooth_s``; it is NaN where the vehicle is within 5 % of ℓ of
-the axis (the angle is then noise).
+the axis (the angle is then noise). Its gaps (a circle too slow to fit; the
+part of the flight a motion-capture recording does not cover) are filled,
+within each stretch where the vehicle keeps moving faster than
+:data:`MIN_TURN_SPEED_M_S` and that ω_C measures somewhere, with the turn
+rate of the vehicle's horizontal velocity from its own position: on a circle
+about a fixed axis the two are equal.
 
 Examples
 --------
@@ -67,7 +73,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._signal import FloatArray, median_dt, moving_average, resample, uniform_grid
+from ._signal import BoolArray, FloatArray, median_dt, moving_average, resample, uniform_grid
 from .model.params import SystemParams
 from .streams import FlightLog, Provenance, Stream
 from .vocab import BetaSource
@@ -75,6 +81,7 @@ from .vocab import BetaSource
 __all__ = [
     "CIRCLE_WINDOW_S",
     "KINEMATICS_COLUMNS",
+    "MIN_TURN_SPEED_M_S",
     "Kinematics",
     "cable_angle_deg",
     "formation_kinematics",
@@ -90,6 +97,9 @@ KINEMATICS_COLUMNS: tuple[str, ...] = (
     "centre_y_m",
     "tilt_deg",
 )
+
+#: Slowest horizontal speed at which the velocity's direction gives a turn rate, m/s.
+MIN_TURN_SPEED_M_S = 0.15
 
 #: Length of the sliding window of the circle fit (``beta_source = "circle"``), s.
 CIRCLE_WINDOW_S = 3.0
@@ -181,6 +191,42 @@ def _rate(theta: FloatArray, dt: float, smooth_s: float) -> FloatArray:
             continue
         th = moving_average(np.unwrap(theta[seg]), n)
         out[seg] = np.gradient(th, dt)
+    return out
+
+
+def _heading(s: Stream, grid: FloatArray) -> FloatArray:
+    """Unwrapped direction of the horizontal velocity on ``grid`` (rad); NaN below :data:`MIN_TURN_SPEED_M_S`."""
+    t = s.t_s
+    n = max(1, round(0.5 / median_dt(t)))
+    x, y = moving_average(s["x_m"], n), moving_average(s["y_m"], n)
+    with np.errstate(invalid="ignore"):
+        vx, vy = np.gradient(x, t), np.gradient(y, t)
+        moving = np.hypot(vx, vy) > MIN_TURN_SPEED_M_S
+    heading = np.where(moving, np.arctan2(vy, vx), np.nan)
+    return resample(t, _unwrap(heading), grid)
+
+
+def _long_runs(mask: BoolArray, n: int) -> BoolArray:
+    """``mask`` with its True runs shorter than ``n`` samples cleared."""
+    m = np.concatenate(([False], mask, [False])).astype(np.int8)
+    starts, ends = np.flatnonzero(np.diff(m) == 1), np.flatnonzero(np.diff(m) == -1)
+    out = np.zeros_like(mask)
+    for a, b in zip(starts, ends, strict=True):
+        if b - a >= n:
+            out[a:b] = True
+    return out
+
+
+def _fill_turn_rate(omega: FloatArray, turn: FloatArray, n_min: int) -> FloatArray:
+    """``omega``'s gaps filled by ``turn`` within each stretch of motion where ``omega`` measures ``n_min`` samples."""
+    moving = np.isfinite(turn)
+    m = np.concatenate(([False], moving, [False])).astype(np.int8)
+    starts, ends = np.flatnonzero(np.diff(m) == 1), np.flatnonzero(np.diff(m) == -1)
+    out = omega.copy()
+    for a, b in zip(starts, ends, strict=True):
+        seg = out[a:b]
+        if int(np.isfinite(seg).sum()) >= n_min:
+            out[a:b] = np.where(np.isfinite(seg), seg, turn[a:b])
     return out
 
 
@@ -348,11 +394,11 @@ def formation_kinematics(
         fx, fy, fr, round_, spread = _circle_fit(v[:, :2], n)
         with np.errstate(invalid="ignore"):
             valid = (round_ > 0.3) & (fr < ell) & (spread > np.maximum(0.05 * ell, 0.2 * fr))
+        valid = _long_runs(valid, round(2 * CIRCLE_WINDOW_S / median_dt(tb)))  # sustained circling only
         if valid.any():
             b_cx, b_cy, b_radius = (np.where(valid, x, np.nan) for x in (fx, fy, fr))
-            b_theta = np.arctan2(v[:, 1] - b_cy, v[:, 0] - b_cx)
             cx, cy, radius = (resample(tb, x, grid) for x in (b_cx, b_cy, b_radius))
-            theta = resample(tb, _unwrap(b_theta), grid)
+            theta = resample(tb, _unwrap(np.arctan2(v[:, 1] - b_cy, v[:, 0] - b_cx)), grid)
             beta = np.degrees(np.arcsin(np.clip(radius / ell, 0.0, 1.0)))
             source = "circle"
             covered = float(np.isfinite(beta).mean())
@@ -365,6 +411,9 @@ def formation_kinematics(
         beta = np.full(m, float(beta_ref_deg))
         source = "reference"
     omega = _rate(theta, dt, smooth_s)
+    own = lp if _has_xyz(lp) else vpos
+    if own is not None and np.isfinite(omega).any() and not np.isfinite(omega).all():
+        omega = _fill_turn_rate(omega, _rate(_heading(own, grid), dt, smooth_s), round(CIRCLE_WINDOW_S / dt))
     speed = np.abs(omega) * radius
     tilt = nan.copy()
     if att is not None:

@@ -43,13 +43,13 @@ class SegmentationOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    airborne_height_m: float = Field(0.3, gt=0)
-    steady_vz_m_s: float = Field(0.15, gt=0)
-    rotating_omega_rad_s: float = Field(0.3, gt=0)
-    steady_omega_frac: float = Field(0.05, gt=0, lt=1)
-    min_hover_s: float = Field(3.0, gt=0)
-    smooth_s: float = Field(1.0, gt=0)
-    max_event_lag_s: float = Field(5.0, gt=0)
+    airborne_height_m: float = Field(default=0.3, gt=0)
+    steady_vz_m_s: float = Field(default=0.15, gt=0)
+    rotating_omega_rad_s: float = Field(default=0.3, gt=0)
+    steady_omega_frac: float = Field(default=0.05, gt=0, lt=1)
+    min_hover_s: float = Field(default=3.0, gt=0)
+    smooth_s: float = Field(default=1.0, gt=0)
+    max_event_lag_s: float = Field(default=5.0, gt=0)
 
 
 class WindowOptions(BaseModel):

@@ -22,8 +22,10 @@ The rules
    start (end) is moved to the altitude's own lift-off (touch-down) when the
    events lead (lag) it by more than ``max_event_lag_s``.
 3. **No state logged** (trajectory-only logs): the ground is the lowest
-   altitude level; a flight is a stretch more than ``airborne_height_m`` above
-   it, starting and ending where the altitude leaves and regains that level.
+   altitude level, and only if the log starts or ends sitting still on it
+   (its first or last 2 s within ``airborne_height_m / 3`` of it); a flight is
+   a stretch more than ``airborne_height_m`` above it, starting and ending
+   where the altitude leaves and regains that level.
    A log that neither starts nor ends on the ground (it starts mid-air and
    never lands, like a Crazyflie SD-card log), or whose altitude never leaves
    its lowest level, is **one phase**: ``hover`` if at least 90 % of it has a
@@ -75,6 +77,8 @@ __all__ = ["GRID_DT_S", "analyse", "segment"]
 GRID_DT_S = 0.05
 #: A state stream starting later than this is an event record (state before it = the opposite), s.
 LATE_STATE_S = 2.0
+#: Without state streams, a log starts (ends) on the ground only if its first (last) this-many seconds sit still at its lowest level, s.
+GROUND_STILL_S = 2.0
 #: An edge is where the signal comes within this fraction of its step from the plateau.
 EDGE_BAND = 0.01
 #: Length of plateau beside an edge whose median is the plateau's level, s.
@@ -406,6 +410,13 @@ def _trim(
     return a, b
 
 
+def _still_at(z: FloatArray, g: float, h: float, part: slice) -> bool:
+    """True when ``z[part]`` sits still (range below h/3) within h/3 of the ground level ``g``."""
+    seg = z[part]
+    seg = seg[np.isfinite(seg)]
+    return bool(seg.size >= 4 and np.ptp(seg) < h / 3 and abs(float(np.median(seg)) - g) < h / 3)
+
+
 def _ground_level(z: FloatArray, t: FloatArray, t0: float, t1: float) -> float:
     sel = (t >= t0) & (t <= t1)
     return _median(z[sel])
@@ -496,7 +507,9 @@ def segment(
         g = float(np.nanpercentile(sig.z, 2))
         with np.errstate(invalid="ignore"):
             up = sig.z > g + h
-        for a, b in _runs(up):
+        w = round(GROUND_STILL_S / GRID_DT_S)
+        on_ground_at_ends = _still_at(sig.z, g, h, slice(0, w)) or _still_at(sig.z, g, h, slice(-w, None))
+        for a, b in _runs(up) if on_ground_at_ends else []:
             mid_start, mid_end = a == 0, b == grid.size
             lo, hi = a, b
             if not mid_start:
@@ -562,7 +575,12 @@ def analyse(
     (Kinematics, tuple of Phase)
     """
     kin = formation_kinematics(
-        log, vehicle=vehicle, params=params, partner=partner, beta_ref_deg=beta_ref_deg, smooth_s=options.smooth_s
+        log,
+        vehicle=vehicle,
+        params=params,
+        partner=partner,
+        beta_ref_deg=beta_ref_deg,
+        smooth_s=options.smooth_s,
     )
     return kin, segment(log, kinematics=kin, options=options)
 
