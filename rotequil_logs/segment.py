@@ -21,7 +21,8 @@ The rules
    ground level before it (the median altitude of the 2 s before), and its
    start (end) is moved to the altitude's own lift-off (touch-down) when the
    events lead (lag) it by more than ``max_event_lag_s``.
-3. **No state logged** (trajectory-only logs): the ground is the lowest
+3. **No state logged** (trajectory-only logs), or a state that says
+   "airborne" from the log's first sample to its last: the ground is the lowest
    altitude level, and only if the log starts or ends sitting still on it
    (its first or last 2 s within ``airborne_height_m / 3`` of it); a flight is
    a stretch more than ``airborne_height_m`` above it, starting and ending
@@ -410,6 +411,29 @@ def _trim(
     return a, b
 
 
+def _altitude_flights(sig: _Signals, h: float) -> list[tuple[int, int, bool, bool, float, float]]:
+    """Flights from the altitude alone (rule 3); empty unless the log starts or ends still on the ground."""
+    g = float(np.nanpercentile(sig.z, 2))
+    with np.errstate(invalid="ignore"):
+        up = sig.z > g + h
+    w = round(GROUND_STILL_S / GRID_DT_S)
+    if not (_still_at(sig.z, g, h, slice(0, w)) or _still_at(sig.z, g, h, slice(-w, None))):
+        return []
+    n = sig.z.size
+    out = []
+    for a, b in _runs(up):
+        mid_start, mid_end = a == 0, b == n
+        lo, hi = a, b
+        if not mid_start:
+            e = _edge(sig.zl, a, _median(sig.z[a:b]), side=-1, lo=0, hi=b)
+            lo = e if e is not None else a
+        if not mid_end:
+            e = _edge(sig.zl, b - 1, _median(sig.z[a:b]), side=1, lo=a, hi=n)
+            hi = e + 1 if e is not None else b
+        out.append((lo, min(hi, n), mid_start, mid_end, g, g))
+    return out
+
+
 def _still_at(z: FloatArray, g: float, h: float, part: slice) -> bool:
     """True when ``z[part]`` sits still (range below h/3) within h/3 of the ground level ``g``."""
     seg = z[part]
@@ -503,22 +527,9 @@ def segment(
                         mid_end=mid_end,
                     )
             flights.append((a, b, mid_start, mid_end, g0, g1))
-    elif has_z:
-        g = float(np.nanpercentile(sig.z, 2))
-        with np.errstate(invalid="ignore"):
-            up = sig.z > g + h
-        w = round(GROUND_STILL_S / GRID_DT_S)
-        on_ground_at_ends = _still_at(sig.z, g, h, slice(0, w)) or _still_at(sig.z, g, h, slice(-w, None))
-        for a, b in _runs(up) if on_ground_at_ends else []:
-            mid_start, mid_end = a == 0, b == grid.size
-            lo, hi = a, b
-            if not mid_start:
-                e = _edge(sig.zl, a, _median(sig.z[a:b]), side=-1, lo=0, hi=b)
-                lo = e if e is not None else a
-            if not mid_end:
-                e = _edge(sig.zl, b - 1, _median(sig.z[a:b]), side=1, lo=a, hi=grid.size)
-                hi = e + 1 if e is not None else b
-            flights.append((lo, min(hi, grid.size), mid_start, mid_end, g, g))
+    if has_z and (not has_state or (len(flights) == 1 and flights[0][2] and flights[0][3])):
+        # no state, or a state that says "airborne" throughout: the altitude alone (rule 3)
+        flights = _altitude_flights(sig, h) or flights
     # the whole log one phase (rule 3)
     whole_air = (len(flights) == 1 and flights[0][2] and flights[0][3]) or (not has_state and not flights)
     if whole_air:

@@ -29,7 +29,8 @@ How an offset is found
    within a few hundredths of a second of each other.
 3. **Absolute time**: when both logs know ``start_utc``, the UTC offset is
    used if the cross-correlation agrees with it within
-   :data:`UTC_AGREEMENT_S` (method ``"utc"``); if it disagrees, one clock is
+   :data:`UTC_AGREEMENT_S` (method ``"utc"``, confidence the larger of 0.9
+   and the check's); if it disagrees, one clock is
    wrong (motion-capture computers often are) and the cross-correlation wins
    (method ``"xcorr:<signal>"``, the disagreement in ``detail``). When no
    shared signal can check it, UTC is used with confidence 0.5.

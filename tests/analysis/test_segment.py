@@ -176,13 +176,21 @@ def test_events_only_flight_is_transit() -> None:
     lengths=st.lists(st.floats(0.5, 15.0), min_size=6, max_size=6),
     states=st.booleans(),
     seed=st.integers(0, 1000),
+    start_z=st.sampled_from([0.05, 0.05, 1.5]),
+    end_z=st.sampled_from([0.05, 0.05, 2.0]),
 )
 def test_phases_tile_the_timeline(
-    levels: list[float], rates: list[float], lengths: list[float], states: bool, seed: int
+    levels: list[float],
+    rates: list[float],
+    lengths: list[float],
+    states: bool,
+    seed: int,
+    start_z: float,
+    end_z: float,
 ) -> None:
-    knots = [(0.0, 0.05, 0.0)]
+    knots = [(0.0, start_z, 0.0)]
     t = 0.0
-    for i, z in enumerate([*levels, 0.05]):
+    for i, z in enumerate([*levels, end_z]):
         t += lengths[i % len(lengths)]
         knots.append((t, z, rates[i % len(rates)] if 0 < i < len(levels) else 0.0))
     p = Profile(knots=knots, names=["transit"] * (len(knots) - 1))
@@ -217,3 +225,15 @@ def test_sample_campaign_phases(flight: str) -> None:
         assert_tiles(phases, own.duration_s)
         expected = [(q["name"], q["start_s"], q["end_s"]) for q in truth["vehicles"][vehicle]["phases"]]
         assert_matches(phases, expected, 0.5)
+
+
+def test_armed_throughout_falls_back_to_the_altitude() -> None:
+    """A log armed from its first sample to its last still shows the take-off and landing inside it."""
+    from rotequil_logs.streams import Provenance, Stream
+
+    p = static_two_hovers()
+    v = vehicle_log(p, states=False)
+    t = np.arange(0.0, v.duration_s, 0.1)
+    armed = Stream("armed", t, {"armed": np.ones_like(t)}, Provenance("x", "", "status"))
+    log = dataclasses.replace(v, streams={**v.streams, "armed": armed})
+    assert_matches(segment(log, kinematics=None, options=OPTIONS), p.phases(), 0.5)
