@@ -19,7 +19,7 @@ from rotequil_logs.model.params import SystemParams
 from rotequil_logs.options import SegmentationOptions
 from rotequil_logs.results import Phase
 from rotequil_logs.segment import analyse, segment
-from rotequil_logs.streams import FlightLog
+from rotequil_logs.streams import FlightLog, Provenance, Stream
 from rotequil_logs.timeline import align, join
 from rotequil_logs.vocab import PHASE_NAMES
 
@@ -81,18 +81,14 @@ def test_min_hover_is_honoured() -> None:
 def test_flight_that_never_takes_off() -> None:
     p = Profile(knots=[(0.0, 0.05, 0.0), (40.0, 0.05, 0.0)], names=["ground"])
     v = vehicle_log(p, states=False)
-    armed = dataclasses.replace(vehicle_log(rotating_profile()), duration_s=v.duration_s)
     streams = {**v.streams}
     t = np.arange(0.0, 40.0, 0.1)
-    from rotequil_logs.streams import Provenance, Stream
-
     prov = Provenance("x", "", "state")
     streams["armed"] = Stream("armed", t, {"armed": ((t > 5) & (t < 30)).astype(float)}, prov)
     # the land detector even says "flying" for 2 s (a hop the altitude does not confirm)
     streams["landed"] = Stream("landed", t, {"landed": 1.0 - ((t > 10) & (t < 12)).astype(float)}, prov)
     log = dataclasses.replace(v, streams=streams)
     assert segment(log, kinematics=None, options=OPTIONS) == (Phase("ground", 0.0, v.duration_s),)
-    del armed
 
 
 def test_log_starting_mid_air() -> None:
@@ -117,8 +113,6 @@ def test_trajectory_only_log_in_the_air_throughout_is_one_phase(z_amplitude_m: f
     rng = np.random.default_rng(4)
     x = 0.05 * t  # it translates slowly
     z = 0.8 + z_amplitude_m * np.sin(2 * np.pi * t / 10.0) + 0.003 * rng.standard_normal(t.size)
-    from rotequil_logs.streams import Provenance, Stream
-
     prov = Provenance("cf3_02", "", "ctrl")
     lp = Stream("local_position", t, {"x_m": x, "y_m": 0 * t, "z_m": z}, prov)
     pl = Stream("pose[payload]", t, {"x_m": x, "y_m": 0 * t + 0.2, "z_m": z - 0.45}, prov)
@@ -197,8 +191,6 @@ def test_phases_tile_the_timeline(
     v = vehicle_log(p, states=False, seed=seed)
     if states:
         t10 = np.arange(0.0, v.duration_s, 0.1)
-        from rotequil_logs.streams import Provenance, Stream
-
         landed = (np.interp(t10, [k[0] for k in knots], [k[1] for k in knots]) < 0.2).astype(float)
         v = dataclasses.replace(
             v,
@@ -229,8 +221,6 @@ def test_sample_campaign_phases(flight: str) -> None:
 
 def test_armed_throughout_falls_back_to_the_altitude() -> None:
     """A log armed from its first sample to its last still shows the take-off and landing inside it."""
-    from rotequil_logs.streams import Provenance, Stream
-
     p = static_two_hovers()
     v = vehicle_log(p, states=False)
     t = np.arange(0.0, v.duration_s, 0.1)
