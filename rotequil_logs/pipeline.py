@@ -24,7 +24,7 @@ from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, get_args
 
-from .errors import MissingSignalError, RotequilError
+from .errors import AlignmentError, MissingSignalError, RotequilError
 from .options import SegmentationOptions, WindowOptions
 from .results import Alignment, Phase, SourceInfo, Window
 from .vocab import FlightMode
@@ -248,6 +248,12 @@ def _offset_for(path: Path, offsets: Mapping[str, float]) -> float | None:
     return None
 
 
+def _open_all(sources: Sequence[SourceLike | FlightLog], opts: ProcessOptions) -> list[FlightLog]:
+    from .ingest import open_log
+
+    return [open_log(Path(s), mapping=opts.mapping) if isinstance(s, str | PathLike) else s for s in sources]
+
+
 def process_flight(
     sources: Sequence[SourceLike | FlightLog],
     *,
@@ -255,6 +261,7 @@ def process_flight(
     calibration: Calibration | SourceLike | None = None,
     params: SystemParams | None = None,
     options: ProcessOptions | None = None,
+    partners: Sequence[SourceLike | FlightLog] = (),
 ) -> FlightResult:
     """Process one vehicle's flight from its sources.
 
@@ -272,6 +279,10 @@ def process_flight(
         The system's parameters (default: the paper's vehicle).
     options : ProcessOptions, optional
         Everything else.
+    partners : sequence of path or FlightLog
+        The other vehicles' own logs of the same formation flight: aligned
+        onto this vehicle's clock and used for the kinematics (β from the
+        vehicles' separation where no motion capture sees the payload).
 
     Returns
     -------
@@ -287,6 +298,9 @@ def process_flight(
     from .calibration.vehicle import check_calibration_vehicle, log_vehicle_ids
     from .ingest import open_log
     from .model.params import SystemParams
+    from .segment import analyse
+    from .timeline import align, join, shift
+    from .windows import compute_windows
 
     opts = options or ProcessOptions()
     system = params or SystemParams()
@@ -325,31 +339,69 @@ def process_flight(
         )
         forced = bool(vehicle_warnings)
         warnings.extend(vehicle_warnings)
+        if forced and vehicle is None:  # another vehicle's record, forced: the log still names its own
+            name = resolve_vehicle_name(primary, requested=None, calibration=None)
     cal = record if record is not None else identity_calibration(name)
 
+    # align: every other source onto the primary's clock (flight t_s = source t_s + offset)
     alignment: list[Alignment] = [Alignment(str(primary.source), 0.0, "primary", 1.0)]
     infos: list[SourceInfo] = [
         SourceInfo(str(primary.source), primary.format, primary.sha256, 0.0, "vehicle")
     ]
-    for log, role in others:
+    pose_sources: list[tuple[FlightLog, Alignment]] = []
+    partner_logs: list[FlightLog] = []
+    for log, role in [*others, *((p, "partner") for p in _open_all(partners, opts))]:
         forced_offset = _offset_for(Path(log.source), opts.offsets_s)
-        offset = 0.0 if forced_offset is None else forced_offset
-        method = "forced" if forced_offset is not None else "none"
-        alignment.append(
-            Alignment(str(log.source), offset, method, 1.0 if forced_offset is not None else 0.0)
-        )
-        infos.append(SourceInfo(str(log.source), log.format, log.sha256, offset, role))
-
-    joined = primary
+        try:
+            found = align(primary, log, vehicle=name, forced_offset_s=forced_offset, name=str(log.source))
+        except AlignmentError as err:
+            if role != "partner":
+                raise
+            # a partner only informs the kinematics: without a clock it is left out, loudly
+            warnings.append(f"{Path(log.source).name}: not used for the formation kinematics: {err}")
+            continue
+        alignment.append(found)
+        infos.append(SourceInfo(str(log.source), log.format, log.sha256, found.offset_s, role))
+        if role == "partner":
+            partner_logs.append(shift(log, found.offset_s))
+        else:  # a second vehicle log of the same vehicle, or motion capture: its streams join
+            pose_sources.append((log, found))
+    joined = join(primary, pose_sources) if pose_sources else primary
     if opts.require:
         _check_requirements(joined, opts.require, [Path(s) for s in (i.path for i in infos)])
 
+    # calibrate
     calibrated = apply_to_log(joined, cal)
     main = flight_mod.primary_battery(calibrated)
     if main is not None and "current_a" in main.columns:
         covered = coverage_warning(cal, main["current_a"])
         if covered:
             warnings.append(f"{Path(primary.source).name}: {covered}")
+
+    # kinematics -> segment -> windows (with the model comparison)
+    kin, phases = analyse(
+        calibrated,
+        vehicle=name,
+        params=system,
+        options=opts.segmentation,
+        partner=partner_logs[0] if partner_logs else None,
+        beta_ref_deg=opts.beta_ref_deg,
+    )
+    warnings.extend(kin.warnings)
+    windows = compute_windows(
+        calibrated,
+        phases,
+        kinematics=kin.stream,
+        options=opts.window,
+        params=system,
+        beta_ref_deg=opts.beta_ref_deg,
+        beta_source=kin.beta_source,
+        omega_ref_rad_s=0.0 if opts.mode == "static" else None,
+    )
+    for w in windows:
+        warnings.extend(
+            f"{Path(primary.source).name}: window {w.start_s:.1f}–{w.end_s:.1f} s: {x}" for x in w.warnings
+        )
 
     summary = flight_mod.flight_summary(
         calibrated, vehicle=name, calibration=cal, record=record_path, warnings=warnings
@@ -370,6 +422,9 @@ def process_flight(
         beta_ref_deg=opts.beta_ref_deg,
         tags=dict(opts.tags),
         alignment=tuple(alignment),
+        phases=tuple(phases),
+        windows=tuple(windows),
+        kinematics=kin,
         warnings=tuple(all_warnings),
     )
 
@@ -377,6 +432,14 @@ def process_flight(
 def store_flight(store: Store, result: FlightResult) -> str:
     """Write one flight to the store (the only writer); returns its flight id."""
     return store.put(result.log, vehicle=result.vehicle, summary=result.to_dict(), tags=dict(result.tags))
+
+
+def _formation_name(groups: Sequence[Sequence[FlightLog]], names: Sequence[str]) -> str:
+    """``rot_b60`` for ``rot_b60_quad1.ulg`` + ``rot_b60_quad2.ulg``: the stems without the vehicle names."""
+    stems = {Path(g[0].source).stem.replace(n, "").strip("_-. ") for g, n in zip(groups, names, strict=True)}
+    if len(stems) == 1 and (stem := stems.pop()):
+        return stem
+    return "+".join(Path(g[0].source).stem for g in groups)
 
 
 def ingest_logs(
@@ -391,9 +454,12 @@ def ingest_logs(
     """Process the logs ``ingest`` was given, each flight alone.
 
     Each log carrying the vehicle's own data (battery, attitude, position) is
-    one flight; a pose-only source (motion capture) joins every such flight
-    (its clock is aligned onto each); with ``one_flight`` every source goes
-    into one flight (``--flight NAME``).
+    one vehicle's flight; a pose-only source (motion capture) joins every such
+    flight (its clock is aligned onto each). Vehicle logs of different
+    vehicles given together are one formation flight: each vehicle's result
+    has the others as partners (aligned, for the kinematics) and the flight's
+    name is their common stem. With ``one_flight`` every source goes into one
+    flight (``--flight NAME``).
 
     Parameters
     ----------
@@ -426,11 +492,24 @@ def ingest_logs(
         own = [log for log in opened if classify_source(log) == "vehicle"]
         pose = [log for log in opened if classify_source(log) == "pose"]
         groups = [[log, *pose] for log in own] if own else [[log] for log in pose]
+    # several vehicles' own logs given together, each naming another vehicle: one formation flight
+    names = [resolve_vehicle_name(g[0], requested=vehicle, calibration=None) for g in groups]
+    formation = not one_flight and len(groups) > 1 and len(set(names)) == len(names)
+    flight_name = opts.name or (_formation_name(groups, names) if formation else None)
     flights: list[FlightResult] = []
-    for group in groups:
+    for i, group in enumerate(groups):
+        partners = [g[0] for j, g in enumerate(groups) if j != i] if formation else []
+        this = dataclasses.replace(opts, name=flight_name) if flight_name else opts
         try:
             flights.append(
-                process_flight(group, vehicle=vehicle, calibration=calibration, params=params, options=opts)
+                process_flight(
+                    group,
+                    vehicle=vehicle,
+                    calibration=calibration,
+                    params=params,
+                    options=this,
+                    partners=partners,
+                )
             )
         except RotequilError as err:
             errors.append(FlightError(", ".join(str(g.source) for g in group), str(err)))

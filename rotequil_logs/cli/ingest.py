@@ -146,9 +146,12 @@ def ingest(
     target = Store(store)
     flights: list[dict[str, Any]] = []
     errors = [e.to_dict() for e in result.errors]
+    shown: set[str] = set()
     for f in result.flights:
         for w in f.warnings:
-            warn(w)
+            if w not in shown:  # a shared source (motion capture) warns once, not once per vehicle
+                shown.add(w)
+                warn(w)
         entry = f.to_dict()
         try:
             entry["flight_id"] = store_flight(target, f)
