@@ -438,7 +438,8 @@ def _formation_name(groups: Sequence[Sequence[FlightLog]], names: Sequence[str])
     """``rot_b60`` for ``rot_b60_quad1.ulg`` + ``rot_b60_quad2.ulg``: the stems without the vehicle names."""
     stems = {Path(g[0].source).stem.replace(n, "").strip("_-. ") for g, n in zip(groups, names, strict=True)}
     if len(stems) == 1 and (stem := stems.pop()):
-        return stem
+        # "cf3_02" + "cf9_02" leave only the take number: keep the vehicles in the name
+        return stem if len(stem) >= 4 else f"{'+'.join(names)}_{stem}"
     return "+".join(Path(g[0].source).stem for g in groups)
 
 

@@ -21,7 +21,10 @@ How an offset is found
    formation climb and land together; altitude only). Altitude ``z`` and
    vertical velocity (its derivative) are resampled on a 0.05 s grid,
    z-scored, and their Pearson correlation is computed for every lag with
-   at least :data:`MIN_OVERLAP_S` of overlap (FFT cross-correlation); the
+   at least :data:`MIN_OVERLAP_S` of overlap (FFT cross-correlation; for two
+   recordings of about the same stretch, the shorter at least half the
+   longer, :data:`SHORT_OVERLAP_FRAC` of the shorter one's span suffices, but
+   at least :data:`SHORT_OVERLAP_S`: uSD logs of a few seconds); the
    mean of the two correlations is the score. The best lag is then refined
    on a 5 ms scan of the native samples (altitude, plus the horizontal
    position when both sources describe the same body in agreeing frames)
@@ -39,10 +42,10 @@ Confidence (0..1) of a cross-correlation is the product of three factors:
 the correlation at the peak (clipped to 0..1); its distinctness,
 ``min(1, (r_peak - r_second) / 0.2)``, where ``r_second`` is the highest
 other peak separated from the main one by a dip; and the overlap,
-``min(1, overlap_s / 20 s)``. An alignment is refused with
+``min(1, overlap_s / min(20 s, span of the shorter source))``. An alignment is refused with
 :class:`~rotequil_logs.errors.AlignmentError` when a signal is flat (altitude
 standard deviation below :data:`FLAT_STD_M`), the sources overlap less than
-:data:`MIN_OVERLAP_S`, the peak correlation is below :data:`MIN_PEAK_R`, or a
+that minimum, the peak correlation is below :data:`MIN_PEAK_R`, or a
 second peak comes within :data:`MIN_PEAK_MARGIN` of the first; the message
 says to pass ``--offset SOURCE=SECONDS``.
 
@@ -83,6 +86,8 @@ __all__ = [
     "MIN_OVERLAP_S",
     "MIN_PEAK_MARGIN",
     "MIN_PEAK_R",
+    "SHORT_OVERLAP_FRAC",
+    "SHORT_OVERLAP_S",
     "UTC_AGREEMENT_S",
     "align",
     "join",
@@ -93,6 +98,9 @@ __all__ = [
 GRID_DT_S = 0.05
 #: Shortest overlap of the two signals considered, s.
 MIN_OVERLAP_S = 10.0
+#: A source shorter than MIN_OVERLAP_S must overlap by this fraction of its span (and ≥ SHORT_OVERLAP_S).
+SHORT_OVERLAP_FRAC = 0.75
+SHORT_OVERLAP_S = 4.0
 #: An altitude with a smaller standard deviation than this is flat (nothing to align on), m.
 FLAT_STD_M = 0.05
 #: Lowest peak correlation accepted.
@@ -242,10 +250,15 @@ def _cross_correlate(pair: _Pair, source: str, reference: str) -> _Xcorr:
                 f"{what}: the altitude in {who} is flat (std {float(np.std(z)):.3f} m), "
                 f"so there is nothing to match; {advice}"
             )
-    min_overlap = round(MIN_OVERLAP_S / dt)
+    # two short recordings of one flight (uSD logs of a few seconds) match over most of the shorter one
+    shorter_s, longer_s = dt * min(rz.size, oz.size), dt * max(rz.size, oz.size)
+    need_s = MIN_OVERLAP_S
+    if shorter_s >= 0.5 * longer_s:  # two recordings of about the same stretch, not a clip of a long log
+        need_s = min(MIN_OVERLAP_S, max(SHORT_OVERLAP_S, SHORT_OVERLAP_FRAC * shorter_s))
+    min_overlap = round(need_s / dt)
     if min(rz.size, oz.size) < min_overlap:
         raise AlignmentError(
-            f"{what}: one source spans less than {MIN_OVERLAP_S:g} s, too little to match; {advice}"
+            f"{what}: one source spans {shorter_s:.1f} s, less than the {need_s:g} s needed to match; {advice}"
         )
     lags, r_z = _pearson_by_lag(_zscore(rz), _zscore(oz), min_overlap)
     _, r_v = _pearson_by_lag(_zscore(rv), _zscore(ov), min_overlap)
@@ -253,7 +266,7 @@ def _cross_correlate(pair: _Pair, source: str, reference: str) -> _Xcorr:
     k = int(np.argmax(r))
     r_peak = float(r[k])
     if not np.isfinite(r_peak):
-        raise AlignmentError(f"{what}: the sources never overlap by {MIN_OVERLAP_S:g} s; {advice}")
+        raise AlignmentError(f"{what}: the sources never overlap by {need_s:g} s; {advice}")
     r_second = _second_peak(r, k, dt)
     coarse = r0 - o0 + float(lags[k]) * dt
     overlap_s = dt * float(min(rz.size, oz.size + lags[k]) - max(0, lags[k]))
@@ -284,7 +297,7 @@ def _cross_correlate(pair: _Pair, source: str, reference: str) -> _Xcorr:
         if 0 < i < score.size - 1 and np.isfinite(score[i - 1]) and np.isfinite(score[i + 1]):
             best += _parabola(float(score[i - 1]), float(score[i]), float(score[i + 1])) * step
     distinct = 1.0 if r_second < -0.5 else min(1.0, (r_peak - r_second) / 0.2)
-    confidence = max(0.0, min(1.0, r_peak)) * distinct * min(1.0, overlap_s / 20.0)
+    confidence = max(0.0, min(1.0, r_peak)) * distinct * min(1.0, overlap_s / min(20.0, shorter_s))
     return _Xcorr(best, confidence, r_peak, r_second, overlap_s, "+".join(channels))
 
 

@@ -105,7 +105,7 @@ def test_two_similar_peaks_are_refused() -> None:
 def test_too_little_overlap_is_refused() -> None:
     p = rotating_profile()
     m = mocap_log(p, t_start=5.0, t_end=11.0, utc_error_s=None)
-    with pytest.raises(AlignmentError, match="less than 10 s"):
+    with pytest.raises(AlignmentError, match="less than the 10 s needed"):
         align(vehicle_log(p), m, vehicle="quad1")
 
 
