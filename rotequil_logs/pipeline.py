@@ -451,6 +451,7 @@ def ingest_logs(
     params: SystemParams | None = None,
     options: ProcessOptions | None = None,
     one_flight: bool = False,
+    jobs: int = 1,
 ) -> IngestResult:
     """Process the logs ``ingest`` was given, each flight alone.
 
@@ -470,22 +471,34 @@ def ingest_logs(
         As for :func:`process_flight`.
     one_flight : bool
         Put every source into one flight.
+    jobs : int
+        Worker processes reading the logs and processing the flights (1: this
+        process). The results are the same, in the same order.
 
     Returns
     -------
     IngestResult
         The flights that succeeded and ``{source, error}`` for each that did not.
     """
-    from .ingest import open_log
+    from .errors import ConfigError
 
+    if jobs < 1:
+        raise ConfigError(f"jobs must be at least 1 (got {jobs}).")
     opts = options or ProcessOptions()
     opened: list[FlightLog] = []
     errors: list[FlightError] = []
-    for p in paths:
-        try:
-            opened.append(open_log(Path(p), vehicle=vehicle, mapping=opts.mapping))
-        except RotequilError as err:
-            errors.append(FlightError(str(p), str(err)))
+    pool = _pool(jobs, len(paths))
+    try:
+        outs = _map(pool, _open_one, [(Path(p), vehicle, opts.mapping) for p in paths])
+    except BaseException:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+        raise
+    for out in outs:
+        if isinstance(out, FlightError):
+            errors.append(out)
+        else:
+            opened.append(out)
     groups: list[list[FlightLog]]
     if one_flight:
         groups = [opened] if opened else []
@@ -498,23 +511,63 @@ def ingest_logs(
     formation = not one_flight and len(groups) > 1 and len(set(names)) == len(names)
     flight_name = opts.name or (_formation_name(groups, names) if formation else None)
     flights: list[FlightResult] = []
-    for i, group in enumerate(groups):
-        partners = [g[0] for j, g in enumerate(groups) if j != i] if formation else []
-        this = dataclasses.replace(opts, name=flight_name) if flight_name else opts
-        try:
-            flights.append(
-                process_flight(
-                    group,
-                    vehicle=vehicle,
-                    calibration=calibration,
-                    params=params,
-                    options=this,
-                    partners=partners,
-                )
-            )
-        except RotequilError as err:
-            errors.append(FlightError(", ".join(str(g.source) for g in group), str(err)))
+    this = dataclasses.replace(opts, name=flight_name) if flight_name else opts
+    work = [
+        (group, vehicle, calibration, params, this, [g[0] for j, g in enumerate(groups) if j != i] if formation else [])
+        for i, group in enumerate(groups)
+    ]
+    try:
+        results = _map(pool, _process_one, work)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    for res in results:
+        if isinstance(res, FlightError):
+            errors.append(res)
+        else:
+            flights.append(res)
     return IngestResult(tuple(flights), tuple(errors))
+
+
+def _pool(jobs: int, n: int) -> Any:
+    """A process pool of ``jobs`` workers, or None when one process does the work."""
+    if jobs == 1 or n <= 1:
+        return None
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=min(jobs, n))
+
+
+def _map(pool: Any, fn: Callable[..., Any], args: Sequence[tuple[Any, ...]]) -> list[Any]:
+    """``[fn(*a) for a in args]``, in a pool's workers when there is one (results in order)."""
+    if pool is None or len(args) <= 1:
+        return [fn(*a) for a in args]
+    return [f.result() for f in [pool.submit(fn, *a) for a in args]]
+
+
+def _open_one(path: Path, vehicle: str | None, mapping: Any) -> FlightLog | FlightError:
+    from .ingest import open_log
+
+    try:
+        return open_log(path, vehicle=vehicle, mapping=mapping)
+    except RotequilError as err:
+        return FlightError(str(path), str(err))
+
+
+def _process_one(
+    group: list[FlightLog],
+    vehicle: str | None,
+    calibration: SourceLike | None,
+    params: SystemParams | None,
+    options: ProcessOptions,
+    partners: list[FlightLog],
+) -> FlightResult | FlightError:
+    try:
+        return process_flight(
+            group, vehicle=vehicle, calibration=calibration, params=params, options=options, partners=partners
+        )
+    except RotequilError as err:
+        return FlightError(", ".join(str(g.source) for g in group), str(err))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -630,33 +683,144 @@ def process_campaign_flight(config: PipelineConfig, flight_name: str, vehicle: s
     )
 
 
-def run_campaign(config: PipelineConfig, *, progress: Progress | None = None) -> CampaignResult:
+#: Where the flights of a campaign run: worker processes on this machine, or a Dask cluster.
+Executor = Literal["process", "dask"]
+
+
+def _campaign_task(config: PipelineConfig, name: str, vehicle: str) -> FlightResult | str:
+    """What a worker runs: the flight's result, or the one-sentence error that stopped it."""
+    try:
+        return process_campaign_flight(config, name, vehicle)
+    except RotequilError as err:
+        return str(err)
+
+
+def run_campaign(
+    config: PipelineConfig,
+    *,
+    jobs: int = 1,
+    executor: Executor = "process",
+    scheduler: Any = None,
+    progress: Progress | None = None,
+) -> CampaignResult:
     """Process every flight of a pipeline, each alone, then the campaign fits.
+
+    Flights are independent: with ``jobs`` > 1 they run in worker processes,
+    with ``executor="dask"`` on a Dask distributed cluster. Workers read and
+    analyse; the results come back here in the pipeline's order (the same
+    :class:`CampaignResult` as with ``jobs=1``), and only the caller writes a
+    store.
 
     Parameters
     ----------
     config : PipelineConfig
         A validated pipeline (:func:`rotequil_logs.config.load_pipeline`).
+    jobs : int
+        Worker processes (``process``), or workers of the local cluster
+        started when ``executor="dask"`` has no ``scheduler``. 1: in this process.
+    executor : {"process", "dask"}
+        ``dask`` needs the extra ``rotequil-logs[dask]``; every worker must see
+        the pipeline's log and calibration paths (a shared file system).
+    scheduler : str or distributed.Client, optional
+        With ``dask``: the scheduler's address (``tcp://host:8786``) or a
+        connected client; None starts a ``LocalCluster`` of ``jobs`` workers.
     progress : callable, optional
-        ``progress(step, done, total)`` after each flight.
+        ``progress(step, done, total)`` as flights finish.
 
     Returns
     -------
     CampaignResult
+
+    Raises
+    ------
+    ConfigError
+        ``jobs`` < 1, an unknown executor, or Dask not installed / scheduler unreachable.
     """
+    from .errors import ConfigError
+
+    if jobs < 1:
+        raise ConfigError(f"jobs must be at least 1 (got {jobs}).")
+    if executor not in get_args(Executor):
+        raise ConfigError(f"unknown executor {executor!r}; choose one of {', '.join(get_args(Executor))}.")
     tasks = campaign_tasks(config)
+    total = len(tasks)
+    outcomes: list[FlightResult | str | None] = [None] * total
+
+    def done(i: int, n_done: int) -> None:
+        if progress is not None:
+            progress(f"{tasks[i][0]} {tasks[i][1]}", n_done, total)
+
+    if executor == "dask":
+        _run_dask(config, tasks, outcomes, jobs=jobs, scheduler=scheduler, done=done)
+    elif jobs == 1 or total <= 1:
+        for i, (name, vehicle, _sources) in enumerate(tasks):
+            if progress is not None:
+                progress(f"{name} {vehicle}", i, total)
+            outcomes[i] = _campaign_task(config, name, vehicle)
+    else:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=min(jobs, total)) as pool:
+            futures = {pool.submit(_campaign_task, config, n, v): i for i, (n, v, _s) in enumerate(tasks)}
+            for k, fut in enumerate(as_completed(futures), start=1):
+                outcomes[futures[fut]] = fut.result()
+                done(futures[fut], k)
     flights: list[FlightResult] = []
     errors: list[FlightError] = []
-    for i, (name, vehicle, sources) in enumerate(tasks):
-        if progress is not None:
-            progress(f"{name} {vehicle}", i, len(tasks))
-        try:
-            flights.append(process_campaign_flight(config, name, vehicle))
-        except RotequilError as err:
-            errors.append(FlightError(f"{name}/{vehicle}: {', '.join(str(s) for s in sources)}", str(err)))
+    for (name, vehicle, sources), out in zip(tasks, outcomes, strict=True):
+        if isinstance(out, FlightResult):
+            flights.append(out)
+        else:
+            errors.append(FlightError(f"{name}/{vehicle}: {', '.join(str(s) for s in sources)}", str(out)))
     if progress is not None:
-        progress("campaign fits", len(tasks), len(tasks))
+        progress("campaign fits", total, total)
     return campaign_result(config.campaign.name, flights, errors, params=config.params)
+
+
+def _run_dask(
+    config: PipelineConfig,
+    tasks: Sequence[tuple[str, str, list[Path]]],
+    outcomes: list[FlightResult | str | None],
+    *,
+    jobs: int,
+    scheduler: Any,
+    done: Callable[[int, int], None],
+) -> None:
+    """Run the campaign's flights on a Dask cluster, filling ``outcomes`` in task order."""
+    from .errors import ConfigError
+
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError as err:
+        raise ConfigError(
+            "executor 'dask' needs Dask distributed; install it with pip install 'rotequil-logs[dask]'."
+        ) from err
+    cluster = None
+    if isinstance(scheduler, Client):
+        client, own = scheduler, False
+    else:
+        try:
+            if scheduler is None:
+                cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None)
+                client = Client(cluster)
+            else:
+                client = Client(str(scheduler), timeout="10s")
+        except (OSError, TimeoutError) as err:
+            raise ConfigError(
+                f"cannot reach the Dask scheduler {scheduler!r} ({err}); check the address (tcp://host:8786)."
+            ) from err
+        own = True
+    try:
+        futures = [client.submit(_campaign_task, config, n, v, pure=False) for n, v, _s in tasks]
+        index = {f.key: i for i, f in enumerate(futures)}
+        for k, fut in enumerate(as_completed(futures), start=1):
+            outcomes[index[fut.key]] = fut.result()
+            done(index[fut.key], k)
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
 
 
 def campaign_result(
