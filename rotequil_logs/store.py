@@ -2,54 +2,247 @@
 
 Layout of a store directory (default ``.rotequil/`` under the working directory)::
 
-    catalog.duckdb                 one row per ingested flight
-    flights/<flight_id>/flight.json    summary, metadata, parameters, messages, warnings
-    flights/<flight_id>/<stream>.parquet   t_s + columns, provenance in the schema metadata
+    catalog.duckdb                       the catalog (tables below); the commit point
+    write.lock                           flock: one writer at a time
+    catalog.lock                         flock: the writer's catalog transaction vs readers
+    flights/<directory>/flight.json      summary, metadata, parameters, messages, warnings
+    flights/<directory>/<stream>.parquet t_s + columns, provenance in the schema metadata
 
-A flight is identified by the source's SHA-256 and the vehicle name, so
-re-ingesting the same file for the same vehicle replaces its entry. A
-flight's directory is built beside the final one and renamed into place; the
-catalog row is replaced inside one DuckDB transaction. Nothing is ever
-written next to the source log.
+Catalog tables (schema version :data:`SCHEMA_VERSION`):
+
+``schema_version``
+    One row per schema version the store went through (``max(version)`` is current).
+``flights``
+    One row per vehicle and flight, keyed by ``flight_id`` (SHA-256 of the
+    primary source and the vehicle name); ``directory`` names the flight's
+    folder under ``flights/``; typed battery means beside the JSON summary.
+``sources``
+    Every input file of a flight (:class:`~rotequil_logs.results.SourceInfo`).
+``calibrations``
+    The calibration applied to each flight.
+``phases``
+    :class:`~rotequil_logs.results.Phase` rows, ``idx`` in time order.
+``windows``
+    :class:`~rotequil_logs.results.Window` rows, ``power_ci95_w`` as
+    ``power_ci95_lo_w``/``power_ci95_hi_w``.
+
+How a write commits (:meth:`Store.put`): under ``write.lock`` the flight is
+written into ``flights/.tmp-<directory>/`` and renamed to a directory name no
+other version ever had; then one DuckDB transaction replaces the flight's rows
+in every table, pointing ``flights.directory`` at the new folder. That
+transaction is the commit point. Only after it is the superseded folder
+deleted, and every folder the catalog does not reference (a killed write's
+leftovers, ``.tmp-*``, ``.old-*``) is swept away. A process killed at any
+moment therefore leaves each flight fully present (row and complete folder)
+or absent, and a replaced flight in its old or its new version.
+
+Readers open the catalog read-only under a shared ``catalog.lock``, so they
+wait for a writer's transaction (milliseconds) instead of failing on DuckDB's
+own file lock; a connection refused because some other program holds the
+catalog is retried until ``lock_timeout_s``. Nothing is ever written next to
+a source log.
 """
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import errno
+import fcntl
+import hashlib
 import json
+import math
 import os
 import shutil
-import tempfile
+import time
 import uuid
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
 from .errors import StoreError
+from .results import Phase, SourceInfo, Window
 from .streams import FlightLog, Provenance, Stream
+from .vocab import check_mode, check_phase
 
-__all__ = ["DEFAULT_STORE", "Store", "flight_id_for"]
+__all__ = [
+    "DEFAULT_STORE",
+    "PUT_STEPS",
+    "SCHEMA_VERSION",
+    "PutStep",
+    "Store",
+    "flight_id_for",
+]
 
 #: Default store directory, relative to the working directory.
 DEFAULT_STORE = Path(".rotequil")
 
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS flights (
-    flight_id    VARCHAR PRIMARY KEY,
-    source_path  VARCHAR NOT NULL,
-    sha256       VARCHAR NOT NULL,
-    format       VARCHAR NOT NULL,
-    vehicle      VARCHAR NOT NULL,
-    start_utc    TIMESTAMPTZ,
-    duration_s   DOUBLE,
-    tags         VARCHAR,          -- JSON object
-    ingested_utc TIMESTAMPTZ NOT NULL,
-    n_streams    INTEGER,
-    summary      VARCHAR           -- JSON: the ingest --json entry of this flight
+#: Schema version this code writes. 1: the single ``flights`` table of the first release.
+SCHEMA_VERSION = 2
+
+#: The named steps of :meth:`Store.put`, in order, as passed to ``fault_hook``.
+PutStep = Literal[
+    "locked",  # the write lock is held, nothing written yet
+    "stream_written",  # after each Parquet file in the temporary folder
+    "flight_json_written",  # the temporary folder is complete
+    "renamed",  # the folder has its final, unique name; the catalog does not know it
+    "catalog_open",  # the catalog is connected (and migrated), no transaction yet
+    "rows_deleted",  # inside the transaction: the flight's old rows deleted
+    "rows_inserted",  # inside the transaction: the new rows inserted, not committed
+    "committed",  # the catalog points at the new folder; the old one still exists
+    "old_removed",  # the superseded folder is gone
+    "swept",  # unreferenced folders are gone; the write lock is about to be released
+]
+PUT_STEPS: tuple[PutStep, ...] = get_args(PutStep)
+
+_TMP_PREFIX = ".tmp-"
+
+_TABLES: dict[str, str] = {
+    "schema_version": """
+CREATE TABLE schema_version (
+    version     INTEGER NOT NULL,
+    applied_utc TIMESTAMPTZ NOT NULL,
+    note        VARCHAR
+)""",
+    "flights": """
+CREATE TABLE flights (
+    flight_id         VARCHAR PRIMARY KEY,
+    name              VARCHAR,
+    vehicle           VARCHAR NOT NULL,
+    mode              VARCHAR,          -- static | rotating | NULL
+    beta_ref_deg      DOUBLE,
+    source_path       VARCHAR NOT NULL, -- the primary source, resolved
+    sha256            VARCHAR NOT NULL, -- of the primary source
+    format            VARCHAR NOT NULL,
+    start_utc         TIMESTAMPTZ,
+    duration_s        DOUBLE,
+    tags              JSON,
+    ingested_utc      TIMESTAMPTZ NOT NULL,
+    n_streams         INTEGER,
+    directory         VARCHAR NOT NULL, -- folder under flights/
+    voltage_mean_v    DOUBLE,
+    current_mean_a    DOUBLE,
+    power_mean_w      DOUBLE,
+    power_prop_mean_w DOUBLE,
+    energy_wh         DOUBLE,
+    summary           JSON              -- the ingest --json entry of this flight
+)""",
+    "sources": """
+CREATE TABLE sources (
+    flight_id VARCHAR NOT NULL,
+    idx       INTEGER NOT NULL,
+    path      VARCHAR NOT NULL,
+    format    VARCHAR NOT NULL,
+    sha256    VARCHAR NOT NULL,
+    offset_s  DOUBLE NOT NULL,  -- flight t_s = source t_s + offset_s
+    role      VARCHAR NOT NULL,
+    PRIMARY KEY (flight_id, idx)
+)""",
+    "calibrations": """
+CREATE TABLE calibrations (
+    flight_id     VARCHAR PRIMARY KEY,
+    vehicle       VARCHAR,
+    record_path   VARCHAR,
+    record_sha256 VARCHAR,
+    slope         DOUBLE,
+    offset_a      DOUBLE,
+    idle_power_w  DOUBLE,
+    identity      BOOLEAN NOT NULL,
+    forced        BOOLEAN NOT NULL,
+    warnings      JSON
+)""",
+    "phases": """
+CREATE TABLE phases (
+    flight_id VARCHAR NOT NULL,
+    idx       INTEGER NOT NULL,
+    name      VARCHAR NOT NULL,
+    start_s   DOUBLE NOT NULL,
+    end_s     DOUBLE NOT NULL,
+    PRIMARY KEY (flight_id, idx)
+)""",
+    "windows": """
+CREATE TABLE windows (
+    flight_id               VARCHAR NOT NULL,
+    idx                     INTEGER NOT NULL,
+    phase                   VARCHAR NOT NULL,
+    start_s                 DOUBLE NOT NULL,
+    end_s                   DOUBLE NOT NULL,
+    power_source            VARCHAR NOT NULL,
+    power_mean_w            DOUBLE,
+    power_std_w             DOUBLE,
+    power_min_w             DOUBLE,
+    power_max_w             DOUBLE,
+    power_ci95_lo_w         DOUBLE,
+    power_ci95_hi_w         DOUBLE,
+    n_eff                   DOUBLE,
+    ci_method               VARCHAR NOT NULL,
+    electrical_power_mean_w DOUBLE,
+    voltage_mean_v          DOUBLE,
+    current_mean_a          DOUBLE,
+    energy_j                DOUBLE,
+    covered_s               DOUBLE NOT NULL,
+    omega_mean_rad_s        DOUBLE,
+    beta_mean_deg           DOUBLE,
+    beta_source             VARCHAR NOT NULL,
+    tilt_mean_deg           DOUBLE,
+    model_power_w           DOUBLE,
+    measured_over_model     DOUBLE,
+    warnings                JSON,
+    PRIMARY KEY (flight_id, idx)
+)""",
+}
+
+_FLIGHT_COLUMNS = (
+    "flight_id",
+    "name",
+    "vehicle",
+    "mode",
+    "beta_ref_deg",
+    "source_path",
+    "sha256",
+    "format",
+    "start_utc",
+    "duration_s",
+    "tags",
+    "ingested_utc",
+    "n_streams",
+    "directory",
+    "voltage_mean_v",
+    "current_mean_a",
+    "power_mean_w",
+    "power_prop_mean_w",
+    "energy_wh",
+    "summary",
 )
-"""
+#: Typed copies of ``summary["battery"][key]`` in the flights table.
+_BATTERY_COLUMNS = ("voltage_mean_v", "current_mean_a", "power_mean_w", "power_prop_mean_w", "energy_wh")
+_WINDOW_FIELDS = tuple(f.name for f in dataclasses.fields(Window))
+_WINDOW_COLUMNS = (
+    "flight_id",
+    "idx",
+    *(
+        c
+        for f in _WINDOW_FIELDS
+        for c in (("power_ci95_lo_w", "power_ci95_hi_w") if f == "power_ci95_w" else (f,))
+    ),
+)
+_SOURCE_COLUMNS = ("flight_id", "idx", "path", "format", "sha256", "offset_s", "role")
+_PHASE_COLUMNS = ("flight_id", "idx", "name", "start_s", "end_s")
+_CALIBRATION_COLUMNS = (
+    "flight_id",
+    "vehicle",
+    "record_path",
+    "record_sha256",
+    "slope",
+    "offset_a",
+    "idle_power_w",
+    "identity",
+    "forced",
+    "warnings",
+)
 
 
 def flight_id_for(sha256: str, vehicle: str) -> str:
@@ -62,6 +255,10 @@ def _stream_file(name: str) -> str:
     return name.replace("[", "@").replace("]", "") + ".parquet"
 
 
+def _insert_sql(table: str, columns: Sequence[str]) -> str:
+    return f"INSERT INTO {table} ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})"
+
+
 class Store:
     """A result store rooted at a directory.
 
@@ -69,30 +266,168 @@ class Store:
     ----------
     root : path-like
         Store directory; created on first write.
+    lock_timeout_s : float
+        How long a writer waits for another writer, and anyone waits for the
+        catalog, before giving up with a :class:`StoreError`, s.
+    fault_hook : callable, optional
+        Called with each :data:`PutStep` name as :meth:`put` reaches it (tests
+        kill the process there to check that every step is crash-safe).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> store = Store(tempfile.mkdtemp())
+    >>> store.flights()
+    []
     """
 
-    def __init__(self, root: str | os.PathLike[str] = DEFAULT_STORE) -> None:
+    def __init__(
+        self,
+        root: str | os.PathLike[str] = DEFAULT_STORE,
+        *,
+        lock_timeout_s: float = 120.0,
+        fault_hook: Callable[[str], None] | None = None,
+    ) -> None:
         self.root = Path(root)
+        self.lock_timeout_s = lock_timeout_s
+        self._fault_hook = fault_hook
+
+    # ------------------------------------------------------------------ paths and locks
 
     @property
     def catalog_path(self) -> Path:
         """The DuckDB catalog file."""
         return self.root / "catalog.duckdb"
 
-    def _connect(self, *, read_only: bool = False) -> Any:
+    @property
+    def flights_dir(self) -> Path:
+        """The folder holding one sub-folder per stored flight version."""
+        return self.root / "flights"
+
+    def _step(self, name: PutStep) -> None:
+        if self._fault_hook is not None:
+            self._fault_hook(name)
+
+    @contextlib.contextmanager
+    def _flock(self, name: str, *, exclusive: bool) -> Iterator[None]:
+        """Hold ``flock`` on ``root/name`` (created if possible), waiting up to ``lock_timeout_s``."""
+        path = self.root / name
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError as err:
+            try:  # a store the user may read but not write: lock the existing file read-only
+                fd = os.open(path, os.O_RDONLY)
+            except OSError:
+                if exclusive:
+                    raise StoreError(
+                        f"{path}: cannot create the store's lock file ({err.strerror}); "
+                        "check that the --store directory is writable."
+                    ) from err
+                yield  # no lock file and no right to create one: rely on DuckDB's lock and retries
+                return
+        try:
+            mode = (fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH) | fcntl.LOCK_NB
+            deadline = time.monotonic() + self.lock_timeout_s
+            pause = 0.001
+            while True:
+                try:
+                    fcntl.flock(fd, mode)
+                    break
+                except BlockingIOError:
+                    if time.monotonic() > deadline:
+                        raise StoreError(
+                            f"{path}: another process has held this store's lock for more than "
+                            f"{self.lock_timeout_s:.0f} s; wait for it to finish or look for a hung "
+                            "rotequil-logs process."
+                        ) from None
+                    time.sleep(pause)
+                    pause = min(pause * 2, 0.05)
+            yield
+        finally:
+            os.close(fd)  # closing the descriptor releases the lock
+
+    def _connect(self, *, read_only: bool) -> Any:
+        """A DuckDB connection, retried while another program holds the catalog file."""
         import duckdb
 
-        try:
-            if not read_only:
-                self.root.mkdir(parents=True, exist_ok=True)
-            con = duckdb.connect(str(self.catalog_path), read_only=read_only)
-            if not read_only:
-                con.execute(_SCHEMA)
-            return con
-        except (duckdb.Error, OSError) as err:
+        deadline = time.monotonic() + self.lock_timeout_s
+        pause = 0.005
+        while True:
+            try:
+                return duckdb.connect(str(self.catalog_path), read_only=read_only)
+            except duckdb.IOException as err:
+                if "lock" not in str(err).lower() or time.monotonic() > deadline:
+                    raise StoreError(
+                        f"{self.catalog_path}: the catalog cannot be opened ({_first_line(err)}); "
+                        "check the --store directory and that no other program holds it open."
+                    ) from err
+            except duckdb.Error as err:
+                raise StoreError(
+                    f"{self.catalog_path}: the catalog cannot be opened ({_first_line(err)}); "
+                    "it is not a rotequil-logs catalog or it is damaged."
+                ) from err
+            time.sleep(pause)
+            pause = min(pause * 2, 0.1)
+
+    # ------------------------------------------------------------------ schema
+
+    def _version(self, con: Any) -> int:
+        """Schema version of an open catalog (0: empty)."""
+        tables = {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables()").fetchall()}
+        if "schema_version" in tables:
+            (v,) = con.execute("SELECT max(version) FROM schema_version").fetchone()
+            return int(v)
+        return 1 if "flights" in tables else 0
+
+    def _ensure_schema(self, con: Any) -> None:
+        """Create the tables of a new catalog or migrate an old one (inside the caller's locks)."""
+        version = self._version(con)
+        if version == SCHEMA_VERSION:
+            return
+        if version > SCHEMA_VERSION:
             raise StoreError(
-                f"{self.catalog_path}: the catalog cannot be opened ({err}); check the --store directory."
-            ) from err
+                f"{self.catalog_path}: the store has schema version {version}, newer than this "
+                f"rotequil-logs understands ({SCHEMA_VERSION}); upgrade rotequil-logs."
+            )
+        con.execute("BEGIN TRANSACTION")
+        try:
+            if version == 0:
+                for ddl in _TABLES.values():
+                    con.execute(ddl)
+                note = "new store"
+            else:
+                first = con.execute("SELECT min(ingested_utc) FROM flights").fetchone()[0]
+                note = _migrate_v1(con, self.flights_dir)
+                con.execute(
+                    "INSERT INTO schema_version VALUES (1, ?, 'first release: one flights table')",
+                    [first or datetime.now(UTC)],
+                )
+            con.execute(
+                "INSERT INTO schema_version VALUES (?, ?, ?)", [SCHEMA_VERSION, datetime.now(UTC), note]
+            )
+            con.execute("COMMIT")
+        except BaseException:
+            con.execute("ROLLBACK")
+            raise
+
+    def migrate(self) -> int:
+        """Bring the catalog to :data:`SCHEMA_VERSION` (done by every write and read anyway).
+
+        Returns
+        -------
+        int
+            The schema version of the store afterwards.
+        """
+        self.root.mkdir(parents=True, exist_ok=True)
+        with self._flock("write.lock", exclusive=True), self._flock("catalog.lock", exclusive=True):
+            con = self._connect(read_only=False)
+            try:
+                self._ensure_schema(con)
+                return self._version(con)
+            finally:
+                con.close()
+
+    # ------------------------------------------------------------------ writing
 
     def put(
         self,
@@ -102,107 +437,394 @@ class Store:
         summary: Mapping[str, Any],
         tags: Mapping[str, str] | None = None,
         extra_streams: Mapping[str, Stream] | None = None,
+        name: str | None = None,
+        mode: str | None = None,
+        beta_ref_deg: float | None = None,
+        sources: Sequence[SourceInfo] = (),
+        calibration: Mapping[str, Any] | None = None,
+        phases: Sequence[Phase] = (),
+        windows: Sequence[Window] = (),
     ) -> str:
         """Store one flight (replacing an earlier ingest of the same source and vehicle).
 
         Parameters
         ----------
         log : FlightLog
-            The canonical log.
+            The canonical log; its ``sha256`` is the primary source's.
         vehicle : str
             Vehicle name.
         summary : Mapping
-            The flight's JSON summary (as ``ingest --json`` prints it).
+            The flight's JSON summary (as ``ingest --json`` prints it); the
+            typed battery columns are taken from ``summary["battery"]``.
         tags : Mapping, optional
             Free ``key=value`` tags.
         extra_streams : Mapping, optional
             Derived streams to store beside the log's own (calibrated power...).
+        name : str, optional
+            Flight name (a pipeline's ``[[flights]] name``).
+        mode : {"static", "rotating"}, optional
+            Flight mode.
+        beta_ref_deg : float, optional
+            Reference tether angle, deg.
+        sources : sequence of SourceInfo, optional
+            Every input file, primary first; by default the log itself.
+        calibration : Mapping, optional
+            The calibration applied: ``record`` (path or None), ``vehicle``,
+            ``slope``, ``offset_a`` (A), ``idle_power_w`` (W), ``identity``,
+            and optionally ``forced``, ``warnings``, ``record_sha256`` (computed
+            from the record file when absent). By default ``summary["calibration"]``.
+        phases : sequence of Phase, optional
+            The flight's phases, in time order.
+        windows : sequence of Window, optional
+            The flight's windows.
 
         Returns
         -------
         str
             The flight id.
+
+        Raises
+        ------
+        StoreError
+            The store cannot be written, or another writer holds it past ``lock_timeout_s``.
+        ConfigError
+            ``mode`` or a phase name is not in the vocabulary.
         """
         fid = flight_id_for(log.sha256, vehicle)
-        flights = self.root / "flights"
-        final = flights / fid
+        if mode is not None:
+            check_mode(mode)
+        for p in phases:
+            check_phase(p.name)
+        streams = {**dict(log.streams), **dict(extra_streams or {})}
+        cal = calibration if calibration is not None else summary.get("calibration")
+        srcs = tuple(sources) or (SourceInfo(path=str(log.source), format=log.format, sha256=log.sha256),)
+        tags_doc = dict(tags or {})
+        summary_doc = _clean(dict(summary))
+        cal_row = _calibration_row(fid, cal, vehicle) if cal is not None else None
+        directory = f"{fid}.{uuid.uuid4().hex[:12]}"
+        battery = _battery(summary_doc)
+        flight_row = {
+            "flight_id": fid,
+            "name": name,
+            "vehicle": vehicle,
+            "mode": mode,
+            "beta_ref_deg": _num(beta_ref_deg),
+            "source_path": str(Path(log.source).resolve()),
+            "sha256": log.sha256,
+            "format": log.format,
+            "start_utc": log.start_utc,
+            "duration_s": _num(log.duration_s),
+            "tags": json.dumps(tags_doc),
+            "ingested_utc": datetime.now(UTC),
+            "n_streams": len(streams),
+            "directory": directory,
+            **{c: _num(battery.get(c)) for c in _BATTERY_COLUMNS},
+            "summary": json.dumps(summary_doc, allow_nan=False),
+        }
+        doc = {
+            "flight_id": fid,
+            "directory": directory,
+            "vehicle": vehicle,
+            "name": name,
+            "mode": mode,
+            "beta_ref_deg": beta_ref_deg,
+            "tags": tags_doc,
+            "summary": summary_doc,
+            "source": str(log.source),
+            "sha256": log.sha256,
+            "format": log.format,
+            "start_utc": log.start_utc.isoformat() if log.start_utc else None,
+            "duration_s": log.duration_s,
+            "sources": [s.to_dict() for s in srcs],
+            "calibration": cal,
+            "phases": [p.to_dict() for p in phases],
+            "windows": [w.to_dict() for w in windows],
+            "metadata": dict(log.metadata),
+            "parameters": dict(log.parameters),
+            "parameter_changes": [list(c) for c in log.parameter_changes],
+            "messages": [{"t_s": m.t_s, "level": m.level, "text": m.text} for m in log.messages],
+            "warnings": list(log.warnings),
+            "streams": {s.name: _stream_file(s.name) for s in streams.values()},
+        }
+        doc_text = json.dumps(_clean(doc), indent=1, allow_nan=False)
+
+        flights = self.flights_dir
+        final = flights / directory
+        tmp = flights / f"{_TMP_PREFIX}{directory}"
         try:
             flights.mkdir(parents=True, exist_ok=True)
-            tmp = Path(tempfile.mkdtemp(dir=flights, prefix=f".tmp-{fid}-"))
-            streams = {**dict(log.streams), **dict(extra_streams or {})}
-            for s in streams.values():
-                _write_parquet(tmp / _stream_file(s.name), s)
-            doc = {
-                "flight_id": fid,
-                "vehicle": vehicle,
-                "tags": dict(tags or {}),
-                "summary": dict(summary),
-                "source": str(log.source),
-                "sha256": log.sha256,
-                "format": log.format,
-                "start_utc": log.start_utc.isoformat() if log.start_utc else None,
-                "duration_s": log.duration_s,
-                "metadata": dict(log.metadata),
-                "parameters": dict(log.parameters),
-                "parameter_changes": [list(c) for c in log.parameter_changes],
-                "messages": [{"t_s": m.t_s, "level": m.level, "text": m.text} for m in log.messages],
-                "warnings": list(log.warnings),
-                "streams": {s.name: _stream_file(s.name) for s in streams.values()},
-            }
-            (tmp / "flight.json").write_text(
-                json.dumps(doc, indent=1, default=_json_default), encoding="utf-8"
-            )
-            old = None
-            if final.exists():
-                old = flights / f".old-{fid}-{uuid.uuid4().hex[:8]}"
-                final.rename(old)
-            tmp.rename(final)
-            if old is not None:
-                shutil.rmtree(old, ignore_errors=True)
         except OSError as err:
             raise StoreError(
-                f"{final}: cannot write the flight ({err.strerror}); check the --store directory."
+                f"{flights}: cannot create the store ({err.strerror}); check the --store directory."
             ) from err
-
-        con = self._connect()
-        try:
-            con.execute("BEGIN TRANSACTION")
-            con.execute("DELETE FROM flights WHERE flight_id = ?", [fid])
-            con.execute(
-                "INSERT INTO flights VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                [
-                    fid,
-                    str(Path(log.source).resolve()),
-                    log.sha256,
-                    log.format,
-                    vehicle,
-                    log.start_utc,
-                    log.duration_s,
-                    json.dumps(dict(tags or {})),
-                    datetime.now(UTC),
-                    len(log.streams) + len(extra_streams or {}),
-                    json.dumps(dict(summary), default=_json_default),
-                ],
-            )
-            con.execute("COMMIT")
-        except Exception:
-            con.execute("ROLLBACK")
-            raise
-        finally:
-            con.close()
+        with self._flock("write.lock", exclusive=True):
+            self._step("locked")
+            try:
+                tmp.mkdir()
+                for s in streams.values():
+                    _write_parquet(tmp / _stream_file(s.name), s)
+                    self._step("stream_written")
+                (tmp / "flight.json").write_text(doc_text, encoding="utf-8")
+                self._step("flight_json_written")
+                tmp.rename(final)
+                self._step("renamed")
+            except OSError as err:
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise StoreError(
+                    f"{final}: cannot write the flight ({err.strerror}); check the --store directory."
+                ) from err
+            try:
+                old, referenced = self._commit(fid, flight_row, srcs, cal_row, phases, windows)
+            except BaseException:
+                self._discard_unless_committed(fid, directory)
+                raise
+            self._step("committed")
+            if old is not None and old != directory:
+                shutil.rmtree(flights / old, ignore_errors=True)
+            self._step("old_removed")
+            self._sweep(referenced)
+            self._step("swept")
         return fid
 
-    def flights(self) -> list[dict[str, Any]]:
-        """Catalog rows, oldest first (empty when nothing was stored)."""
-        if not self.catalog_path.exists():
-            return []
-        con = self._connect(read_only=True)
+    def _commit(
+        self,
+        fid: str,
+        flight_row: Mapping[str, Any],
+        srcs: Sequence[SourceInfo],
+        cal_row: Sequence[Any] | None,
+        phases: Sequence[Phase],
+        windows: Sequence[Window],
+    ) -> tuple[str | None, set[str]]:
+        """The catalog transaction; returns the superseded directory and every referenced one."""
+        import duckdb
+
+        with self._flock("catalog.lock", exclusive=True):
+            con = self._connect(read_only=False)
+            committed = False
+            try:
+                self._ensure_schema(con)
+                self._step("catalog_open")
+                con.execute("BEGIN TRANSACTION")
+                try:
+                    prev = con.execute("SELECT directory FROM flights WHERE flight_id = ?", [fid]).fetchone()
+                    for table in ("flights", "sources", "calibrations", "phases", "windows"):
+                        con.execute(f"DELETE FROM {table} WHERE flight_id = ?", [fid])
+                    self._step("rows_deleted")
+                    con.execute(
+                        _insert_sql("flights", _FLIGHT_COLUMNS), [flight_row[c] for c in _FLIGHT_COLUMNS]
+                    )
+                    con.executemany(
+                        _insert_sql("sources", _SOURCE_COLUMNS),
+                        [
+                            [fid, i, _resolved(s.path), s.format, s.sha256, float(s.offset_s), s.role]
+                            for i, s in enumerate(srcs)
+                        ],
+                    )
+                    if cal_row is not None:
+                        con.execute(_insert_sql("calibrations", _CALIBRATION_COLUMNS), list(cal_row))
+                    if phases:
+                        con.executemany(
+                            _insert_sql("phases", _PHASE_COLUMNS),
+                            [
+                                [fid, i, p.name, float(p.start_s), float(p.end_s)]
+                                for i, p in enumerate(phases)
+                            ],
+                        )
+                    if windows:
+                        con.executemany(
+                            _insert_sql("windows", _WINDOW_COLUMNS),
+                            [_window_row(fid, i, w) for i, w in enumerate(windows)],
+                        )
+                    referenced = {r[0] for r in con.execute("SELECT directory FROM flights").fetchall()}
+                    self._step("rows_inserted")
+                    con.execute("COMMIT")
+                    committed = True
+                except BaseException:
+                    with contextlib.suppress(duckdb.Error):
+                        con.execute("ROLLBACK")
+                    raise
+            except duckdb.Error as err:
+                raise StoreError(
+                    f"{self.catalog_path}: the flight {fid} cannot be committed ({_first_line(err)})."
+                ) from err
+            finally:
+                if committed:
+                    with contextlib.suppress(duckdb.Error):
+                        con.close()
+                else:
+                    con.close()
+        return (prev[0] if prev else None), referenced
+
+    def _discard_unless_committed(self, fid: str, directory: str) -> None:
+        """After a failed commit: remove the new folder if the catalog does not point at it.
+
+        When in doubt the folder stays; an unreferenced folder is swept by the next write.
+        """
+        with contextlib.suppress(Exception), self._flock("catalog.lock", exclusive=False):
+            con = self._connect(read_only=True)
+            try:
+                row = con.execute("SELECT directory FROM flights WHERE flight_id = ?", [fid]).fetchone()
+            finally:
+                con.close()
+            if row is None or row[0] != directory:
+                shutil.rmtree(self.flights_dir / directory, ignore_errors=True)
+
+    def _sweep(self, referenced: set[str]) -> list[str]:
+        """Remove every folder under ``flights/`` the catalog does not reference (under the write lock)."""
+        removed = []
         try:
-            cur = con.execute("SELECT * FROM flights ORDER BY ingested_utc")
-            cols = [d[0] for d in cur.description]
-            return [dict(zip(cols, row, strict=True)) for row in cur.fetchall()]
-        finally:
-            con.close()
+            entries = list(os.scandir(self.flights_dir))
+        except FileNotFoundError:
+            return []
+        for entry in entries:
+            if entry.name in referenced or not entry.is_dir(follow_symlinks=False):
+                continue
+            shutil.rmtree(entry.path, ignore_errors=True)
+            removed.append(entry.name)
+        return sorted(removed)
+
+    def sweep(self) -> list[str]:
+        """Remove leftovers of killed writes: folders under ``flights/`` that no catalog row references.
+
+        :meth:`put` does this after every commit; call it to clean a store
+        without writing to it.
+
+        Returns
+        -------
+        list of str
+            Names of the removed folders.
+        """
+        if not self.catalog_path.exists() and not self.flights_dir.exists():
+            return []
+        self.root.mkdir(parents=True, exist_ok=True)
+        with self._flock("write.lock", exclusive=True):
+            with self._flock("catalog.lock", exclusive=True):
+                con = self._connect(read_only=False)
+                try:
+                    self._ensure_schema(con)
+                    referenced = {r[0] for r in con.execute("SELECT directory FROM flights").fetchall()}
+                finally:
+                    con.close()
+            return self._sweep(referenced)
+
+    # ------------------------------------------------------------------ reading
+
+    def _query(self, sql: str, params: Sequence[Any] = ()) -> tuple[list[str], list[tuple[Any, ...]]]:
+        """Run one read-only query; an absent catalog gives no rows."""
+        import duckdb
+
+        if not self.catalog_path.exists():
+            return [], []
+        for _ in range(2):
+            with self._flock("catalog.lock", exclusive=False):
+                if not self.catalog_path.exists():
+                    return [], []
+                con = self._connect(read_only=True)
+                try:
+                    version = self._version(con)
+                    if version == 0:
+                        return [], []
+                    if version == SCHEMA_VERSION:
+                        cur = con.execute(sql, list(params))
+                        return [d[0] for d in cur.description], cur.fetchall()
+                    if version > SCHEMA_VERSION:
+                        self._ensure_schema(con)  # raises the "newer store" error
+                except duckdb.Error as err:
+                    raise StoreError(
+                        f"{self.catalog_path}: the catalog cannot be read ({_first_line(err)})."
+                    ) from err
+                finally:
+                    con.close()
+            self.migrate()  # an older store: migrate once (needs write access), then read
+        raise StoreError(
+            f"{self.catalog_path}: the catalog could not be migrated to version {SCHEMA_VERSION}."
+        )
+
+    def _rows(self, sql: str, params: Sequence[Any] = ()) -> list[dict[str, Any]]:
+        cols, rows = self._query(sql, params)
+        return [dict(zip(cols, row, strict=True)) for row in rows]
+
+    def schema_version(self) -> int:
+        """The catalog's schema version (0 for an empty or absent store)."""
+        _, rows = self._query("SELECT max(version) FROM schema_version")
+        return int(rows[0][0]) if rows else 0
+
+    def flights(self) -> list[dict[str, Any]]:
+        """Catalog rows of the ``flights`` table, oldest first (empty when nothing was stored).
+
+        JSON columns (``tags``, ``summary``) are JSON text, as DuckDB returns them.
+        """
+        return self._rows("SELECT * FROM flights ORDER BY ingested_utc, flight_id")
+
+    def sources(self, flight_id: str) -> list[SourceInfo]:
+        """The input files of one flight, primary first."""
+        _, rows = self._query(
+            "SELECT path, format, sha256, offset_s, role FROM sources WHERE flight_id = ? ORDER BY idx",
+            [flight_id],
+        )
+        return [SourceInfo(path=r[0], format=r[1], sha256=r[2], offset_s=r[3], role=r[4]) for r in rows]
+
+    def phases(self, flight_id: str) -> list[Phase]:
+        """The phases of one flight, in time order."""
+        _, rows = self._query(
+            "SELECT name, start_s, end_s FROM phases WHERE flight_id = ? ORDER BY idx", [flight_id]
+        )
+        return [Phase(name=check_phase(r[0]), start_s=r[1], end_s=r[2]) for r in rows]
+
+    def windows(self, flight_id: str) -> list[Window]:
+        """The windows of one flight, in stored order."""
+        cols, rows = self._query(
+            f"SELECT {', '.join(_WINDOW_COLUMNS[2:])} FROM windows WHERE flight_id = ? ORDER BY idx",
+            [flight_id],
+        )
+        return [_window_from_row(dict(zip(cols, r, strict=True))) for r in rows]
+
+    def calibrations(self, flight_id: str | None = None) -> list[dict[str, Any]]:
+        """Rows of the ``calibrations`` table (one per flight), optionally of one flight.
+
+        ``warnings`` is decoded into a list.
+        """
+        where, params = ("WHERE flight_id = ?", [flight_id]) if flight_id is not None else ("", [])
+        rows = self._rows(f"SELECT * FROM calibrations {where} ORDER BY flight_id", params)
+        for r in rows:
+            r["warnings"] = json.loads(r["warnings"]) if r["warnings"] is not None else []
+        return rows
+
+    def _directory(self, flight_id: str) -> Path:
+        _, rows = self._query("SELECT directory FROM flights WHERE flight_id = ?", [flight_id])
+        if not rows:
+            raise StoreError(f"{self.catalog_path}: flight {flight_id} is not in the store.")
+        return self.flights_dir / str(rows[0][0])
+
+    def _read_in_flight(self, flight_id: str, read: Callable[[Path], Any]) -> Any:
+        """``read(folder)`` of the flight's current folder, re-resolved if a writer just replaced it."""
+        last: FileNotFoundError | None = None
+        for _ in range(3):
+            folder = self._directory(flight_id)
+            try:
+                return read(folder)
+            except FileNotFoundError as err:
+                last = err
+                if self._directory(flight_id) == folder:
+                    break
+        raise StoreError(
+            f"{last.filename if last else folder}: missing from flight {flight_id} of store {self.root}; "
+            "the store was changed by hand or damaged: ingest the flight again."
+        ) from last
+
+    def load_flight(self, flight_id: str) -> dict[str, Any]:
+        """The stored ``flight.json`` document of a flight."""
+
+        def read(folder: Path) -> dict[str, Any]:
+            doc: dict[str, Any] = json.loads((folder / "flight.json").read_text(encoding="utf-8"))
+            return doc
+
+        result: dict[str, Any] = self._read_in_flight(flight_id, read)
+        return result
+
+    def stream_names(self, flight_id: str) -> list[str]:
+        """Names of the streams stored for a flight (``battery[0]``, ``power``...), sorted."""
+        return sorted(self.load_flight(flight_id)["streams"])
 
     def load_stream(self, flight_id: str, name: str) -> Stream:
         """Read one stored stream back.
@@ -212,31 +834,217 @@ class Store:
         StoreError
             The flight or stream is not in the store.
         """
-        import pyarrow.parquet as pq
 
-        path = self.root / "flights" / flight_id / _stream_file(name)
-        if not path.exists():
-            raise StoreError(f"{path}: no stream {name!r} stored for flight {flight_id}.")
-        table = pq.read_table(path)
-        meta = table.schema.metadata or {}
-        prov = json.loads(meta.get(b"rotequil.provenance", b"{}"))
-        labels = json.loads(meta.get(b"rotequil.labels", b"{}"))
-        cols = {c: table.column(c).to_numpy().astype(np.float64) for c in table.column_names if c != "t_s"}
-        return Stream(
-            name=name,
-            t_s=table.column("t_s").to_numpy().astype(np.float64),
-            columns=cols,
-            provenance=Provenance(**prov) if prov else Provenance("", "", ""),
-            labels={k: {int(i): v for i, v in d.items()} for k, d in labels.items()},
+        def read(folder: Path) -> Stream:
+            path = folder / _stream_file(name)
+            if not path.exists() and (folder / "flight.json").exists():
+                raise StoreError(f"{path}: no stream {name!r} stored for flight {flight_id}.")
+            return _read_parquet(path, name)
+
+        stream: Stream = self._read_in_flight(flight_id, read)
+        return stream
+
+
+# ---------------------------------------------------------------------- rows and values
+
+
+def _first_line(err: BaseException) -> str:
+    return str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+
+
+def _num(value: Any) -> float | None:
+    """A finite float, or None (NULL) for None, NaN and infinities."""
+    if value is None:
+        return None
+    f = float(value)
+    return f if math.isfinite(f) else None
+
+
+def _clean(obj: Any) -> Any:
+    """A JSON-ready copy: numpy scalars as Python numbers, non-finite floats as None, tuples as lists."""
+    if isinstance(obj, Mapping):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [_clean(v) for v in obj.tolist()]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, bool | int | str) or obj is None:
+        return obj
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, datetime):
+        return obj.isoformat()
+    return str(obj)
+
+
+def _battery(summary: Mapping[str, Any]) -> Mapping[str, Any]:
+    """``summary["battery"]`` when it is a mapping, else an empty one."""
+    b = summary.get("battery")
+    return b if isinstance(b, Mapping) else {}
+
+
+def _resolved(path: str) -> str:
+    """``path`` made absolute (symlinks resolved) so the catalog is valid from any working directory."""
+    return str(Path(path).resolve())
+
+
+def _file_sha256(path: Path) -> str | None:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def _calibration_row(fid: str, cal: Mapping[str, Any], vehicle: str) -> list[Any]:
+    record = cal.get("record")
+    record_path: str | None = None
+    sha = cal.get("record_sha256")
+    if record is not None:
+        path = Path(str(record))
+        record_path = str(path.resolve()) if path.exists() else str(path)
+        if sha is None and path.is_file():
+            sha = _file_sha256(path)
+    return [
+        fid,
+        cal.get("vehicle", vehicle),
+        record_path,
+        sha,
+        _num(cal.get("slope")),
+        _num(cal.get("offset_a")),
+        _num(cal.get("idle_power_w")),
+        bool(cal.get("identity", record is None)),
+        bool(cal.get("forced", False)),
+        json.dumps(_clean(list(cal.get("warnings", ())))),
+    ]
+
+
+def _window_row(fid: str, idx: int, w: Window) -> list[Any]:
+    row: list[Any] = [fid, idx]
+    for f in _WINDOW_FIELDS:
+        v = getattr(w, f)
+        if f == "power_ci95_w":
+            row.extend([None, None] if v is None else [_num(v[0]), _num(v[1])])
+        elif f == "warnings":
+            row.append(json.dumps(list(v)))
+        elif isinstance(v, str):
+            row.append(v)
+        else:
+            row.append(_num(v))
+    return row
+
+
+def _window_from_row(r: Mapping[str, Any]) -> Window:
+    lo, hi = r["power_ci95_lo_w"], r["power_ci95_hi_w"]
+    kwargs: dict[str, Any] = {}
+    for f in _WINDOW_FIELDS:
+        if f == "power_ci95_w":
+            kwargs[f] = None if lo is None or hi is None else (lo, hi)
+        elif f == "warnings":
+            kwargs[f] = tuple(json.loads(r[f])) if r[f] is not None else ()
+        else:
+            kwargs[f] = r[f]
+    kwargs["phase"] = check_phase(kwargs["phase"])
+    return Window(**kwargs)
+
+
+# ---------------------------------------------------------------------- migration
+
+
+def _migrate_v1(con: Any, flights_dir: Path) -> str:
+    """Rewrite a version-1 catalog (one ``flights`` table) into the current tables, in the caller's transaction.
+
+    Rows are kept; ``sources`` gets each flight's one source and
+    ``calibrations`` the calibration recorded in its summary. A version-1
+    write killed between its two renames left the row's folder missing and the
+    previous version under ``.old-<flight_id>-*``: that folder is put back;
+    a row whose folder is gone without trace is dropped (and said so in the note).
+    """
+    cur = con.execute("SELECT * FROM flights")
+    cols = [d[0] for d in cur.description]
+    old_rows = [dict(zip(cols, r, strict=True)) for r in cur.fetchall()]
+    con.execute("ALTER TABLE flights RENAME TO flights_v1")
+    for ddl in _TABLES.values():
+        con.execute(ddl)
+    restored, dropped = [], []
+    for row in old_rows:
+        fid = str(row["flight_id"])
+        folder = flights_dir / fid
+        if not (folder / "flight.json").exists():
+            backups = sorted(flights_dir.glob(f".old-{fid}-*"), key=lambda p: p.stat().st_mtime)
+            backups = [b for b in backups if (b / "flight.json").exists()]
+            if backups:
+                if folder.exists():
+                    shutil.rmtree(folder)
+                backups[-1].rename(folder)
+                restored.append(fid)
+            else:
+                dropped.append(fid)
+                continue
+        summary = _loads(row.get("summary"))
+        summary = summary if isinstance(summary, dict) else {}
+        battery = _battery(summary)
+        new = {
+            "flight_id": fid,
+            "name": None,
+            "vehicle": row["vehicle"],
+            "mode": None,
+            "beta_ref_deg": None,
+            "source_path": row["source_path"],
+            "sha256": row["sha256"],
+            "format": row["format"],
+            "start_utc": row["start_utc"],
+            "duration_s": _num(row["duration_s"]),
+            "tags": json.dumps(_clean(_loads(row.get("tags")) or {})),
+            "ingested_utc": row["ingested_utc"],
+            "n_streams": row["n_streams"],
+            "directory": fid,
+            **{c: _num(battery.get(c)) for c in _BATTERY_COLUMNS},
+            "summary": json.dumps(_clean(summary), allow_nan=False),
+        }
+        con.execute(_insert_sql("flights", _FLIGHT_COLUMNS), [new[c] for c in _FLIGHT_COLUMNS])
+        con.execute(
+            _insert_sql("sources", _SOURCE_COLUMNS),
+            [fid, 0, row["source_path"], row["format"], row["sha256"], 0.0, "vehicle"],
         )
+        cal = summary.get("calibration")
+        if isinstance(cal, dict):
+            # the path as version 1 recorded it; the record's hash at ingest time is unknown
+            con.execute(
+                _insert_sql("calibrations", _CALIBRATION_COLUMNS),
+                [
+                    fid,
+                    cal.get("vehicle", row["vehicle"]),
+                    cal.get("record"),
+                    None,
+                    _num(cal.get("slope")),
+                    _num(cal.get("offset_a")),
+                    _num(cal.get("idle_power_w")),
+                    bool(cal.get("identity", cal.get("record") is None)),
+                    bool(cal.get("forced", False)),
+                    json.dumps(_clean(list(cal.get("warnings", ())))),
+                ],
+            )
+    con.execute("DROP TABLE flights_v1")
+    note = f"migrated from version 1: {len(old_rows) - len(dropped)} flights kept"
+    if restored:
+        note += f", previous version restored for {', '.join(restored)}"
+    if dropped:
+        note += f", dropped (folder missing): {', '.join(dropped)}"
+    return note
 
-    def load_flight(self, flight_id: str) -> dict[str, Any]:
-        """The stored ``flight.json`` document of a flight."""
-        path = self.root / "flights" / flight_id / "flight.json"
-        if not path.exists():
-            raise StoreError(f"{path}: flight {flight_id} is not in the store.")
-        doc: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-        return doc
+
+def _loads(text: Any) -> Any:
+    if text is None:
+        return None
+    try:
+        return json.loads(str(text))
+    except ValueError:
+        return None
+
+
+# ---------------------------------------------------------------------- Parquet
 
 
 def _write_parquet(path: Path, stream: Stream) -> None:
@@ -266,11 +1074,25 @@ def _write_parquet(path: Path, stream: Stream) -> None:
     pq.write_table(table, path, compression="zstd")
 
 
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, datetime):
-        return obj.isoformat()
-    if isinstance(obj, float | int | str):
-        return obj
-    return str(obj)
+def _read_parquet(path: Path, name: str) -> Stream:
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+    except FileNotFoundError:
+        raise
+    except OSError as err:
+        if getattr(err, "errno", None) == errno.ENOENT or not path.exists():
+            raise FileNotFoundError(errno.ENOENT, "no such file", str(path)) from err
+        raise StoreError(f"{path}: the stored stream cannot be read ({_first_line(err)}).") from err
+    meta = table.schema.metadata or {}
+    prov = json.loads(meta.get(b"rotequil.provenance", b"{}"))
+    labels = json.loads(meta.get(b"rotequil.labels", b"{}"))
+    cols = {c: table.column(c).to_numpy().astype(np.float64) for c in table.column_names if c != "t_s"}
+    return Stream(
+        name=name,
+        t_s=table.column("t_s").to_numpy().astype(np.float64),
+        columns=cols,
+        provenance=Provenance(**prov) if prov else Provenance("", "", ""),
+        labels={k: {int(i): v for i, v in d.items()} for k, d in labels.items()},
+    )
