@@ -25,6 +25,7 @@ from rotequil_logs.errors import ConfigError, StoreError
 from rotequil_logs.results import Phase, SourceInfo, Window
 from rotequil_logs.store import SCHEMA_VERSION, Store, flight_id_for
 from rotequil_logs.streams import FlightLog, Provenance, Stream
+from rotequil_logs.vocab import PhaseName
 
 V1_STORE = Path(__file__).parent / "data" / "store_v1"
 
@@ -39,7 +40,7 @@ def make_log(folder: Path, name: str, *, n: int = 200) -> FlightLog:
     folder.mkdir(parents=True, exist_ok=True)
     if not src.exists():
         src.write_bytes(rng.bytes(256))
-    t = np.arange(n) * 0.1
+    t = np.arange(n, dtype=np.float64) * 0.1
     prov = Provenance(str(src), hashlib.sha256(src.read_bytes()).hexdigest(), "battery_status[0]")
     battery = Stream(
         "battery[0]",
@@ -87,7 +88,7 @@ def summary_for(log: FlightLog, marker: str) -> dict[str, Any]:
 
 
 def phases_for(n: int) -> list[Phase]:
-    names = ("ground", "takeoff", "hover", "landing", "ground")
+    names: tuple[PhaseName, ...] = ("ground", "takeoff", "hover", "landing", "ground")
     return [Phase(names[k], 4.0 * k, 4.0 * (k + 1)) for k in range(n)]
 
 
@@ -167,7 +168,7 @@ def check_consistent(root: Path, *, swept: bool = False) -> dict[str, dict[str, 
             assert len(doc["streams"]) == n_streams
             for file in doc["streams"].values():
                 assert (folder / file).stat().st_size > 0
-                duckdb.sql(f"SELECT count(*) FROM read_parquet('{folder / file}')").fetchall()
+                con.execute(f"SELECT count(*) FROM read_parquet('{folder / file}')").fetchall()
             marker = json.loads(tags)["version"]
             assert doc["tags"]["version"] == marker == json.loads(summary)["marker"]
             n_phases = con.execute("SELECT count(*) FROM phases WHERE flight_id = ?", [fid]).fetchone()
@@ -286,11 +287,11 @@ def test_readme_query_over_windows_and_flights(tmp_path: Path) -> None:
            FROM windows w JOIN flights f USING (flight_id) WHERE w.phase = 'hover'
            ORDER BY f.flight_id, w.idx"""
     ).fetchall()
-    con.close()
     assert len(rows) == 4 and all(r[3] == 150.0 and (r[4], r[5]) == (148.5, 151.75) for r in rows)
-    pq = duckdb.sql(
+    pq = con.execute(
         f"SELECT count(*), min(current_a) > 9 FROM read_parquet('{root}/flights/*/battery@0.parquet')"
     ).fetchall()
+    con.close()
     assert pq == [(400, True)]
 
 
@@ -369,7 +370,7 @@ def test_a_file_that_is_not_a_catalog_is_a_store_error(tmp_path: Path) -> None:
     root = tmp_path / "s"
     root.mkdir()
     (root / "catalog.duckdb").write_bytes(b"this is not duckdb" * 100)
-    with pytest.raises(StoreError, match="catalog.duckdb: the catalog cannot be opened"):
+    with pytest.raises(StoreError, match=r"catalog\.duckdb: the catalog cannot be opened"):
         Store(root).flights()
 
 
@@ -378,7 +379,7 @@ def test_a_newer_schema_is_refused(tmp_path: Path) -> None:
     con = duckdb.connect(str(tmp_path / "s" / "catalog.duckdb"))
     con.execute("INSERT INTO schema_version VALUES (99, now(), 'future')")
     con.close()
-    with pytest.raises(StoreError, match="schema version 99, newer than .* upgrade rotequil-logs"):
+    with pytest.raises(StoreError, match=r"schema version 99, newer than .* upgrade rotequil-logs"):
         Store(tmp_path / "s").flights()
     with pytest.raises(StoreError, match="schema version 99"):
         put_flight(tmp_path / "s", "b", "v1")
@@ -389,7 +390,7 @@ def test_a_held_write_lock_times_out_with_a_sentence(tmp_path: Path) -> None:
     put_flight(root, "a", "v1")
     with (root / "write.lock").open("a") as fh:
         fcntl.flock(fh, fcntl.LOCK_EX)
-        with pytest.raises(StoreError, match="write.lock: another process has held this store's lock"):
+        with pytest.raises(StoreError, match=r"write\.lock: another process has held this store's lock"):
             put_flight(root, "b", "v1", lock_timeout_s=0.2)
         assert len(Store(root).flights()) == 1  # readers are not blocked by the write lock
     put_flight(root, "b", "v1")
