@@ -138,12 +138,11 @@ CREATE TABLE sources (
     format    VARCHAR NOT NULL,
     sha256    VARCHAR NOT NULL,
     offset_s  DOUBLE NOT NULL,  -- flight t_s = source t_s + offset_s
-    role      VARCHAR NOT NULL,
-    PRIMARY KEY (flight_id, idx)
+    role      VARCHAR NOT NULL
 )""",
     "calibrations": """
 CREATE TABLE calibrations (
-    flight_id     VARCHAR PRIMARY KEY,
+    flight_id     VARCHAR NOT NULL,
     vehicle       VARCHAR,
     record_path   VARCHAR,
     record_sha256 VARCHAR,
@@ -160,8 +159,7 @@ CREATE TABLE phases (
     idx       INTEGER NOT NULL,
     name      VARCHAR NOT NULL,
     start_s   DOUBLE NOT NULL,
-    end_s     DOUBLE NOT NULL,
-    PRIMARY KEY (flight_id, idx)
+    end_s     DOUBLE NOT NULL
 )""",
     "windows": """
 CREATE TABLE windows (
@@ -190,8 +188,7 @@ CREATE TABLE windows (
     tilt_mean_deg           DOUBLE,
     model_power_w           DOUBLE,
     measured_over_model     DOUBLE,
-    warnings                JSON,
-    PRIMARY KEY (flight_id, idx)
+    warnings                JSON
 )""",
 }
 
@@ -255,8 +252,17 @@ def _stream_file(name: str) -> str:
     return name.replace("[", "@").replace("]", "") + ".parquet"
 
 
-def _insert_sql(table: str, columns: Sequence[str]) -> str:
-    return f"INSERT INTO {table} ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})"
+def _insert_sql(table: str, columns: Sequence[str], n_rows: int = 1) -> str:
+    one = f"({', '.join('?' * len(columns))})"
+    return f"INSERT INTO {table} ({', '.join(columns)}) VALUES {', '.join([one] * n_rows)}"
+
+
+def _insert_rows(con: Any, table: str, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
+    """Insert rows with multi-row ``VALUES`` statements (DuckDB's ``executemany`` costs ms per row)."""
+    chunk = 256
+    for k in range(0, len(rows), chunk):
+        part = rows[k : k + chunk]
+        con.execute(_insert_sql(table, columns, len(part)), [v for row in part for v in row])
 
 
 class Store:
@@ -291,6 +297,7 @@ class Store:
         self.root = Path(root)
         self.lock_timeout_s = lock_timeout_s
         self._fault_hook = fault_hook
+        self._dirs: dict[str, str] = {}  # flight_id -> folder, as last read from the catalog
 
     # ------------------------------------------------------------------ paths and locks
 
@@ -373,11 +380,14 @@ class Store:
 
     def _version(self, con: Any) -> int:
         """Schema version of an open catalog (0: empty)."""
-        tables = {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables()").fetchall()}
-        if "schema_version" in tables:
+        import duckdb
+
+        try:
             (v,) = con.execute("SELECT max(version) FROM schema_version").fetchone()
             return int(v)
-        return 1 if "flights" in tables else 0
+        except duckdb.CatalogException:  # no schema_version table: a version-1 or an empty catalog
+            tables = {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables()").fetchall()}
+            return 1 if "flights" in tables else 0
 
     def _ensure_schema(self, con: Any) -> None:
         """Create the tables of a new catalog or migrate an old one (inside the caller's locks)."""
@@ -606,36 +616,37 @@ class Store:
                 self._step("catalog_open")
                 con.execute("BEGIN TRANSACTION")
                 try:
-                    prev = con.execute("SELECT directory FROM flights WHERE flight_id = ?", [fid]).fetchone()
-                    for table in ("flights", "sources", "calibrations", "phases", "windows"):
-                        con.execute(f"DELETE FROM {table} WHERE flight_id = ?", [fid])
+                    dirs = dict(con.execute("SELECT flight_id, directory FROM flights").fetchall())
+                    prev = dirs.pop(fid, None)
+                    if prev is not None:  # child rows exist only for catalogued flights
+                        for table in ("flights", "sources", "calibrations", "phases", "windows"):
+                            con.execute(f"DELETE FROM {table} WHERE flight_id = ?", [fid])
                     self._step("rows_deleted")
-                    con.execute(
-                        _insert_sql("flights", _FLIGHT_COLUMNS), [flight_row[c] for c in _FLIGHT_COLUMNS]
-                    )
-                    con.executemany(
-                        _insert_sql("sources", _SOURCE_COLUMNS),
+                    _insert_rows(con, "flights", _FLIGHT_COLUMNS, [[flight_row[c] for c in _FLIGHT_COLUMNS]])
+                    _insert_rows(
+                        con,
+                        "sources",
+                        _SOURCE_COLUMNS,
                         [
                             [fid, i, _resolved(s.path), s.format, s.sha256, float(s.offset_s), s.role]
                             for i, s in enumerate(srcs)
                         ],
                     )
                     if cal_row is not None:
-                        con.execute(_insert_sql("calibrations", _CALIBRATION_COLUMNS), list(cal_row))
-                    if phases:
-                        con.executemany(
-                            _insert_sql("phases", _PHASE_COLUMNS),
-                            [
-                                [fid, i, p.name, float(p.start_s), float(p.end_s)]
-                                for i, p in enumerate(phases)
-                            ],
-                        )
-                    if windows:
-                        con.executemany(
-                            _insert_sql("windows", _WINDOW_COLUMNS),
-                            [_window_row(fid, i, w) for i, w in enumerate(windows)],
-                        )
-                    referenced = {r[0] for r in con.execute("SELECT directory FROM flights").fetchall()}
+                        _insert_rows(con, "calibrations", _CALIBRATION_COLUMNS, [list(cal_row)])
+                    _insert_rows(
+                        con,
+                        "phases",
+                        _PHASE_COLUMNS,
+                        [[fid, i, p.name, float(p.start_s), float(p.end_s)] for i, p in enumerate(phases)],
+                    )
+                    _insert_rows(
+                        con,
+                        "windows",
+                        _WINDOW_COLUMNS,
+                        [_window_row(fid, i, w) for i, w in enumerate(windows)],
+                    )
+                    referenced = {*dirs.values(), str(flight_row["directory"])}
                     self._step("rows_inserted")
                     con.execute("COMMIT")
                     committed = True
@@ -653,7 +664,7 @@ class Store:
                         con.close()
                 else:
                     con.close()
-        return (prev[0] if prev else None), referenced
+        return (None if prev is None else str(prev)), referenced
 
     def _discard_unless_committed(self, fid: str, directory: str) -> None:
         """After a failed commit: remove the new folder if the catalog does not point at it.
@@ -754,7 +765,9 @@ class Store:
 
         JSON columns (``tags``, ``summary``) are JSON text, as DuckDB returns them.
         """
-        return self._rows("SELECT * FROM flights ORDER BY ingested_utc, flight_id")
+        rows = self._rows("SELECT * FROM flights ORDER BY ingested_utc, flight_id")
+        self._dirs.update({r["flight_id"]: r["directory"] for r in rows})
+        return rows
 
     def sources(self, flight_id: str) -> list[SourceInfo]:
         """The input files of one flight, primary first."""
@@ -779,6 +792,35 @@ class Store:
         )
         return [_window_from_row(dict(zip(cols, r, strict=True))) for r in rows]
 
+    def phases_by_flight(self) -> dict[str, list[Phase]]:
+        """Every flight's phases (one catalog read), keyed by flight id."""
+        _, rows = self._query("SELECT flight_id, name, start_s, end_s FROM phases ORDER BY flight_id, idx")
+        out: dict[str, list[Phase]] = {}
+        for r in rows:
+            out.setdefault(r[0], []).append(Phase(name=check_phase(r[1]), start_s=r[2], end_s=r[3]))
+        return out
+
+    def windows_by_flight(self) -> dict[str, list[Window]]:
+        """Every flight's windows (one catalog read), keyed by flight id."""
+        cols, rows = self._query(
+            f"SELECT flight_id, {', '.join(_WINDOW_COLUMNS[2:])} FROM windows ORDER BY flight_id, idx"
+        )
+        out: dict[str, list[Window]] = {}
+        for r in rows:
+            out.setdefault(r[0], []).append(_window_from_row(dict(zip(cols[1:], r[1:], strict=True))))
+        return out
+
+    def query(self, sql: str, params: Sequence[Any] = ()) -> list[dict[str, Any]]:
+        """Run one read-only SQL query over the catalog (e.g. windows joined with flights).
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> Store(tempfile.mkdtemp()).query("SELECT count(*) AS n FROM flights")
+        []
+        """
+        return self._rows(sql, params)
+
     def calibrations(self, flight_id: str | None = None) -> list[dict[str, Any]]:
         """Rows of the ``calibrations`` table (one per flight), optionally of one flight.
 
@@ -790,25 +832,33 @@ class Store:
             r["warnings"] = json.loads(r["warnings"]) if r["warnings"] is not None else []
         return rows
 
-    def _directory(self, flight_id: str) -> Path:
-        _, rows = self._query("SELECT directory FROM flights WHERE flight_id = ?", [flight_id])
-        if not rows:
-            raise StoreError(f"{self.catalog_path}: flight {flight_id} is not in the store.")
-        return self.flights_dir / str(rows[0][0])
+    def _folder(self, flight_id: str, *, refresh: bool) -> Path:
+        """The flight's current folder (from this instance's cache unless ``refresh``)."""
+        if refresh or flight_id not in self._dirs:
+            _, rows = self._query("SELECT directory FROM flights WHERE flight_id = ?", [flight_id])
+            if not rows:
+                self._dirs.pop(flight_id, None)
+                raise StoreError(f"{self.catalog_path}: flight {flight_id} is not in the store.")
+            self._dirs[flight_id] = str(rows[0][0])
+        return self.flights_dir / self._dirs[flight_id]
 
     def _read_in_flight(self, flight_id: str, read: Callable[[Path], Any]) -> Any:
-        """``read(folder)`` of the flight's current folder, re-resolved if a writer just replaced it."""
+        """``read(folder)`` of the flight's folder, looked up again if a writer replaced it meanwhile."""
         last: FileNotFoundError | None = None
-        for _ in range(3):
-            folder = self._directory(flight_id)
+        tried: list[Path] = []
+        for attempt in range(4):
+            folder = self._folder(flight_id, refresh=attempt > 0)
+            if folder in tried:
+                break  # the catalog still points here: the file is really missing
+            tried.append(folder)
             try:
                 return read(folder)
             except FileNotFoundError as err:
                 last = err
-                if self._directory(flight_id) == folder:
-                    break
+        if isinstance(last, _NoStreamError):
+            raise StoreError(f"{last.filename}: no stream {last.stream!r} stored for flight {flight_id}.")
         raise StoreError(
-            f"{last.filename if last else folder}: missing from flight {flight_id} of store {self.root}; "
+            f"{last.filename if last else tried[-1]}: missing from flight {flight_id} of store {self.root}; "
             "the store was changed by hand or damaged: ingest the flight again."
         ) from last
 
@@ -838,11 +888,19 @@ class Store:
         def read(folder: Path) -> Stream:
             path = folder / _stream_file(name)
             if not path.exists() and (folder / "flight.json").exists():
-                raise StoreError(f"{path}: no stream {name!r} stored for flight {flight_id}.")
+                raise _NoStreamError(name, str(path))
             return _read_parquet(path, name)
 
         stream: Stream = self._read_in_flight(flight_id, read)
         return stream
+
+
+class _NoStreamError(FileNotFoundError):
+    """A flight folder without the stream asked for (the folder itself exists)."""
+
+    def __init__(self, stream: str, filename: str) -> None:
+        super().__init__(errno.ENOENT, "no such stream", filename)
+        self.stream = stream
 
 
 # ---------------------------------------------------------------------- rows and values

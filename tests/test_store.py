@@ -487,3 +487,40 @@ def test_migration_drops_a_row_whose_folder_is_gone(tmp_path: Path) -> None:
     root = v1_copy(tmp_path)
     shutil.rmtree(root / "flights" / "0b4b8379cb889b41-quad2")
     assert [r["flight_id"] for r in Store(root).flights()] == ["bbb3483d8bf9fdde-quad1"]
+
+
+def test_bulk_readers_and_query_match_the_per_flight_readers(tmp_path: Path) -> None:
+    root = tmp_path / "s"
+    fa = put_flight(root, "a", "v1", n_phases=3)
+    fb = put_flight(root, "b", "v1", n_phases=1)
+    store = Store(root)
+    assert store.phases_by_flight() == {fa: store.phases(fa), fb: store.phases(fb)}
+    assert store.windows_by_flight() == {fa: store.windows(fa), fb: store.windows(fb)}
+    assert len(store.phases(fa)) == 3 and len(store.windows(fb)) == 1
+    rows = store.query(
+        "SELECT f.flight_id, count(*) AS n FROM windows w JOIN flights f USING (flight_id) "
+        "WHERE f.vehicle = ? GROUP BY ALL ORDER BY n",
+        ["quad1"],
+    )
+    assert rows == [{"flight_id": fb, "n": 1}, {"flight_id": fa, "n": 3}]
+
+
+def test_a_reader_follows_a_replacement_made_by_another_store_object(tmp_path: Path) -> None:
+    root = tmp_path / "s"
+    fid = put_flight(root, "a", "old")
+    reader = Store(root)
+    assert reader.stream_names(fid) == ["attitude", "battery[0]"]  # the reader now knows the old folder
+    put_flight(root, "a", "new", extra=True)  # another writer replaces it; the old folder is deleted
+    assert reader.load_flight(fid)["tags"] == {"version": "new"}
+    assert len(reader.load_stream(fid, "power")) == 200
+    with pytest.raises(StoreError, match="no stream 'gps' stored"):
+        reader.load_stream(fid, "gps")
+
+
+def test_a_folder_deleted_by_hand_is_a_store_error(tmp_path: Path) -> None:
+    root = tmp_path / "s"
+    fid = put_flight(root, "a", "v1")
+    (directory,) = [d["directory"] for d in check_consistent(root).values()]
+    shutil.rmtree(root / "flights" / directory)
+    with pytest.raises(StoreError, match=f"missing from flight {fid}.*ingest the flight again"):
+        Store(root).load_stream(fid, "battery[0]")
