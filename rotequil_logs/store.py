@@ -5,8 +5,12 @@ Layout of a store directory (default ``.rotequil/`` under the working directory)
     catalog.duckdb                       the catalog (tables below); the commit point
     write.lock                           flock: one writer at a time
     catalog.lock                         flock: the writer's catalog transaction vs readers
-    flights/<directory>/flight.json      summary, metadata, parameters, messages, warnings
-    flights/<directory>/<stream>.parquet t_s + columns, provenance in the schema metadata
+    flights/<flight_id>.<version>/flight.json        summary, sources, calibration, phases,
+                                                     windows, metadata, parameters, messages
+    flights/<flight_id>.<version>/<stream>.parquet   t_s + columns, provenance in the schema metadata
+
+(``<version>`` is a random token; a store migrated from version 1 keeps its
+folders named ``<flight_id>``. ``flights.directory`` names the folder.)
 
 Catalog tables (schema version :data:`SCHEMA_VERSION`):
 
@@ -25,6 +29,11 @@ Catalog tables (schema version :data:`SCHEMA_VERSION`):
 ``windows``
     :class:`~rotequil_logs.results.Window` rows, ``power_ci95_w`` as
     ``power_ci95_lo_w``/``power_ci95_hi_w``.
+
+Child tables carry ``flight_id`` and ``idx`` without index constraints (an
+index per table doubles the cost of a commit); every write replaces all of a
+flight's rows in one transaction, so ``(flight_id, idx)`` is unique by
+construction.
 
 How a write commits (:meth:`Store.put`): under ``write.lock`` the flight is
 written into ``flights/.tmp-<directory>/`` and renamed to a directory name no

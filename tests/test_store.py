@@ -186,6 +186,10 @@ def check_consistent(root: Path, *, swept: bool = False) -> dict[str, dict[str, 
     return out
 
 
+def rows_dirs(con: duckdb.DuckDBPyConnection) -> list[str]:
+    return [r[0] for r in con.execute("SELECT directory FROM flights ORDER BY flight_id").fetchall()]
+
+
 def v1_copy(tmp_path: Path) -> Path:
     """A scratch copy of the committed version-1 store, catalog unpacked."""
     root = tmp_path / "v1"
@@ -288,8 +292,14 @@ def test_readme_query_over_windows_and_flights(tmp_path: Path) -> None:
            ORDER BY f.flight_id, w.idx"""
     ).fetchall()
     assert len(rows) == 4 and all(r[3] == 150.0 and (r[4], r[5]) == (148.5, 151.75) for r in rows)
+    # a leftover of a killed write: the glob sees it, the join with the catalog does not
+    leftover = root / "flights" / "0123456789abcdef-quad1.0123456789ab"
+    shutil.copytree(root / "flights" / str(rows_dirs(con)[0]), leftover)
+    glob = f"read_parquet('{root}/flights/*/battery@0.parquet', filename = true)"
+    assert con.execute(f"SELECT count(*) FROM {glob}").fetchall() == [(600,)]
     pq = con.execute(
-        f"SELECT count(*), min(current_a) > 9 FROM read_parquet('{root}/flights/*/battery@0.parquet')"
+        f"""SELECT count(*), min(b.current_a) > 9 FROM {glob} AS b
+            JOIN flights AS f ON parse_filename(parse_dirpath(b.filename)) = f.directory"""
     ).fetchall()
     con.close()
     assert pq == [(400, True)]
