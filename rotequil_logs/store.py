@@ -408,6 +408,8 @@ class Store:
                 f"{self.catalog_path}: the store has schema version {version}, newer than this "
                 f"rotequil-logs understands ({SCHEMA_VERSION}); upgrade rotequil-logs."
             )
+        if version == 0:
+            self._refuse_if_flight_folders()
         con.execute("BEGIN TRANSACTION")
         try:
             if version == 0:
@@ -429,6 +431,51 @@ class Store:
             con.execute("ROLLBACK")
             raise
 
+    def _refuse_if_flight_folders(self) -> None:
+        """A new catalog must not be started over flight folders: the first sweep would delete them."""
+        try:
+            found = [
+                e.name
+                for e in os.scandir(self.flights_dir)
+                if not e.name.startswith(".") and os.path.exists(os.path.join(e.path, "flight.json"))
+            ]
+        except FileNotFoundError:
+            return
+        if found:
+            raise StoreError(
+                f"{self.catalog_path}: the catalog is missing or empty but {self.flights_dir} holds "
+                f"{len(found)} stored flight(s) ({found[0]}...); restore catalog.duckdb, or move the "
+                "flights folder away to start a new store."
+            )
+
+    def _create_catalog(self) -> None:
+        """Create an absent catalog with every table, atomically (under the write lock).
+
+        The catalog is built under a temporary name and renamed into place, so
+        a kill leaves either no catalog or a complete one.
+        """
+        if self.catalog_path.exists():
+            return
+        import duckdb
+
+        self._refuse_if_flight_folders()
+        tmp = self.root / f".catalog-{uuid.uuid4().hex[:12]}.duckdb.tmp"
+        try:
+            con = duckdb.connect(str(tmp))
+            try:
+                self._ensure_schema(con)
+            finally:
+                con.close()
+            os.replace(tmp, self.catalog_path)
+        except (duckdb.Error, OSError) as err:
+            raise StoreError(
+                f"{self.catalog_path}: cannot create the catalog ({_first_line(err)}); "
+                "check the --store directory."
+            ) from err
+        finally:
+            for leftover in self.root.glob(f"{tmp.name}*"):
+                leftover.unlink(missing_ok=True)
+
     def migrate(self) -> int:
         """Bring the catalog to :data:`SCHEMA_VERSION` (done by every write and read anyway).
 
@@ -439,6 +486,7 @@ class Store:
         """
         self.root.mkdir(parents=True, exist_ok=True)
         with self._flock("write.lock", exclusive=True), self._flock("catalog.lock", exclusive=True):
+            self._create_catalog()
             con = self._connect(read_only=False)
             try:
                 self._ensure_schema(con)
@@ -578,6 +626,7 @@ class Store:
             ) from err
         with self._flock("write.lock", exclusive=True):
             self._step("locked")
+            self._create_catalog()
             try:
                 tmp.mkdir()
                 for s in streams.values():
@@ -692,6 +741,8 @@ class Store:
     def _sweep(self, referenced: set[str]) -> list[str]:
         """Remove every folder under ``flights/`` the catalog does not reference (under the write lock)."""
         removed = []
+        for leftover in self.root.glob(".catalog-*.duckdb.tmp*"):  # a killed _create_catalog
+            leftover.unlink(missing_ok=True)
         try:
             entries = list(os.scandir(self.flights_dir))
         except FileNotFoundError:
@@ -718,6 +769,7 @@ class Store:
             return []
         self.root.mkdir(parents=True, exist_ok=True)
         with self._flock("write.lock", exclusive=True):
+            self._create_catalog()
             with self._flock("catalog.lock", exclusive=True):
                 con = self._connect(read_only=False)
                 try:

@@ -360,6 +360,19 @@ def test_leftovers_of_killed_writes_are_swept_by_the_next_write(tmp_path: Path) 
 # ---------------------------------------------------------------------- errors
 
 
+def test_flight_folders_without_their_catalog_are_never_swept(tmp_path: Path) -> None:
+    root = tmp_path / "s"
+    put_flight(root, "a", "v1")
+    (root / "catalog.duckdb").unlink()
+    before = sorted(p.name for p in (root / "flights").iterdir())
+    with pytest.raises(StoreError, match=r"catalog is missing or empty but .* holds 1 stored flight"):
+        put_flight(root, "b", "v1")
+    with pytest.raises(StoreError, match=r"restore catalog\.duckdb"):
+        Store(root).sweep()
+    assert sorted(p.name for p in (root / "flights").iterdir()) == before
+    assert Store(root).flights() == []
+
+
 def test_bad_mode_and_phase_are_config_errors(tmp_path: Path) -> None:
     log = make_log(tmp_path / "logs", "a")
     with pytest.raises(ConfigError, match="unknown flight mode 'spinning'"):

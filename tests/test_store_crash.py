@@ -88,32 +88,38 @@ def _child(code: str, *args: object) -> subprocess.Popen[str]:
 COMMIT = PUT_STEPS.index("committed")
 
 
-@pytest.mark.parametrize("scenario", ["new", "replace"])
+@pytest.mark.parametrize("scenario", ["new", "replace", "first"])
 def test_a_kill_at_each_step_of_put_leaves_a_consistent_store(tmp_path: Path, scenario: str) -> None:
+    """new: a second flight; replace: a new version of the one flight; first: into an empty store."""
     steps = list(PUT_STEPS)
+    if scenario == "first":  # the steps around the catalog's creation and the commit point
+        steps = ["locked", "renamed", "rows_inserted", "committed", "swept"]
     children = {}
     for step in steps:
         root = tmp_path / step / "store"
-        put_flight(root, "a", "old", n_phases=4)
-        if scenario == "new":
-            args = (root, "b", "new", step, 1, 2, 0)
+        if scenario == "first":
+            args: tuple[object, ...] = (root, "b", "new", step, 1, 2, 0)
         else:
-            args = (root, "a", "new", step, 1, 2, 1)
+            put_flight(root, "a", "old", n_phases=4)
+            args = (
+                (root, "b", "new", step, 1, 2, 0) if scenario == "new" else (root, "a", "new", step, 1, 2, 1)
+            )
         children[step] = (root, _child(_KILL_AT, *args))
-    fid_a = Store(tmp_path / steps[0] / "store").flights()[0]["flight_id"]
+    fid_a = put_flight(tmp_path / "ids", "a", "x")
     for step, (root, child) in children.items():
         out, err = child.communicate(timeout=120)
         assert child.returncode == -signal.SIGKILL, f"{step}: {child.returncode} {out} {err}"
         state = check_consistent(root)
-        committed = steps.index(step) >= COMMIT
-        if scenario == "new":
-            assert state[fid_a]["marker"] == "old", step
-            new = [s for f, s in state.items() if f != fid_a]
-            assert [s["marker"] for s in new] == (["new"] if committed else []), step
-        else:
+        committed = PUT_STEPS.index(step) >= COMMIT
+        if scenario == "replace":
             assert set(state) == {fid_a}, step
             assert state[fid_a]["marker"] == ("new" if committed else "old"), step
             assert ("power" in state[fid_a]["streams"]) == committed, step
+        else:
+            if scenario == "new":
+                assert state[fid_a]["marker"] == "old", step
+            new = [s for f, s in state.items() if f != fid_a]
+            assert [s["marker"] for s in new] == (["new"] if committed else []), step
         # the store's own readers work after the kill, and the next write sweeps the leftovers
         rows = Store(root).flights()
         assert {r["flight_id"] for r in rows} == set(state)
@@ -125,6 +131,7 @@ def test_a_kill_at_each_step_of_put_leaves_a_consistent_store(tmp_path: Path, sc
             f: s["marker"] for f, s in state.items()
         }
         assert not [p for p in (root / "flights").iterdir() if p.name.startswith(".")], step
+        assert not list(root.glob(".catalog-*")), step
 
 
 def test_a_kill_midway_through_the_parquet_files_of_a_replacement(tmp_path: Path) -> None:
