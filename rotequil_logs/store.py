@@ -284,6 +284,11 @@ class Store:
     lock_timeout_s : float
         How long a writer waits for another writer, and anyone waits for the
         catalog, before giving up with a :class:`StoreError`, s.
+    durable : bool
+        Also survive a power cut or an OS crash: fsync every file and folder
+        of a flight before the commit (about 40 ms per flight here). Without
+        it a write is safe against the process being killed at any moment;
+        DuckDB's commit itself is always synced.
     fault_hook : callable, optional
         Called with each :data:`PutStep` name as :meth:`put` reaches it (tests
         kill the process there to check that every step is crash-safe).
@@ -301,10 +306,12 @@ class Store:
         root: str | os.PathLike[str] = DEFAULT_STORE,
         *,
         lock_timeout_s: float = 120.0,
+        durable: bool = False,
         fault_hook: Callable[[str], None] | None = None,
     ) -> None:
         self.root = Path(root)
         self.lock_timeout_s = lock_timeout_s
+        self.durable = durable
         self._fault_hook = fault_hook
         self._dirs: dict[str, str] = {}  # flight_id -> folder, as last read from the catalog
 
@@ -633,8 +640,14 @@ class Store:
                     _write_parquet(tmp / _stream_file(s.name), s)
                     self._step("stream_written")
                 (tmp / "flight.json").write_text(doc_text, encoding="utf-8")
+                if self.durable:
+                    for f in tmp.iterdir():
+                        _fsync(f)
+                    _fsync(tmp)
                 self._step("flight_json_written")
                 tmp.rename(final)
+                if self.durable:
+                    _fsync(flights)
                 self._step("renamed")
             except OSError as err:
                 shutil.rmtree(tmp, ignore_errors=True)
@@ -1007,6 +1020,15 @@ def _battery(summary: Mapping[str, Any]) -> Mapping[str, Any]:
 def _resolved(path: str) -> str:
     """``path`` made absolute (symlinks resolved) so the catalog is valid from any working directory."""
     return str(Path(path).resolve())
+
+
+def _fsync(path: Path) -> None:
+    """Flush a file's or a folder's data and metadata to stable storage."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def _file_sha256(path: Path) -> str | None:

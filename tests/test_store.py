@@ -330,6 +330,12 @@ def test_extra_streams_are_stored_and_counted(tmp_path: Path) -> None:
 # ---------------------------------------------------------------------- replacement and sweeping
 
 
+def test_a_durable_store_writes_the_same_flight(tmp_path: Path) -> None:
+    fid = put_flight(tmp_path / "s", "a", "v1", durable=True)
+    fid2 = put_flight(tmp_path / "s", "a", "v2", durable=True)
+    assert fid == fid2 and check_consistent(tmp_path / "s", swept=True)[fid]["marker"] == "v2"
+
+
 def test_replacing_a_flight_keeps_one_row_and_one_folder(tmp_path: Path) -> None:
     root = tmp_path / "s"
     fid = put_flight(root, "a", "old", n_phases=4)
