@@ -314,6 +314,7 @@ class Store:
         self.durable = durable
         self._fault_hook = fault_hook
         self._dirs: dict[str, str] = {}  # flight_id -> folder, as last read from the catalog
+        self._session: Any = None  # the connection of a reading() block
 
     # ------------------------------------------------------------------ paths and locks
 
@@ -794,36 +795,83 @@ class Store:
 
     # ------------------------------------------------------------------ reading
 
+    @contextlib.contextmanager
+    def _reader(self) -> Iterator[Any]:
+        """A read-only connection at the current schema version (None: absent or empty store).
+
+        Held under a shared ``catalog.lock``; an older store is migrated first
+        (which needs write access).
+        """
+        import duckdb
+
+        if self._session is not None:
+            yield self._session
+            return
+        for attempt in range(2):
+            if not self.catalog_path.exists():
+                yield None
+                return
+            with self._flock("catalog.lock", exclusive=False):
+                con = self._connect(read_only=True)
+                try:
+                    try:
+                        version = self._version(con)
+                    except duckdb.Error as err:
+                        raise StoreError(
+                            f"{self.catalog_path}: the catalog cannot be read ({_first_line(err)})."
+                        ) from err
+                    if version in (0, SCHEMA_VERSION):
+                        yield con if version else None
+                        return
+                    if version > SCHEMA_VERSION:
+                        self._ensure_schema(con)  # raises the "newer store" error
+                finally:
+                    con.close()
+            if attempt == 0:
+                self.migrate()  # an older store: migrate once, then read
+        raise StoreError(
+            f"{self.catalog_path}: the catalog could not be migrated to version {SCHEMA_VERSION}."
+        )
+
+    @contextlib.contextmanager
+    def reading(self) -> Iterator[Store]:
+        """Serve every read inside the block from one catalog connection.
+
+        Each reader method otherwise opens the catalog for itself (about
+        15 ms); a report reading many flights is faster in one block. Writers
+        wait until the block ends, so keep it short.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> with Store(tempfile.mkdtemp()).reading() as store:
+        ...     store.flights()
+        []
+        """
+        if self._session is not None:
+            yield self
+            return
+        with self._reader() as con:
+            self._session = con
+            try:
+                yield self
+            finally:
+                self._session = None
+
     def _query(self, sql: str, params: Sequence[Any] = ()) -> tuple[list[str], list[tuple[Any, ...]]]:
         """Run one read-only query; an absent catalog gives no rows."""
         import duckdb
 
-        if not self.catalog_path.exists():
-            return [], []
-        for _ in range(2):
-            with self._flock("catalog.lock", exclusive=False):
-                if not self.catalog_path.exists():
-                    return [], []
-                con = self._connect(read_only=True)
-                try:
-                    version = self._version(con)
-                    if version == 0:
-                        return [], []
-                    if version == SCHEMA_VERSION:
-                        cur = con.execute(sql, list(params))
-                        return [d[0] for d in cur.description], cur.fetchall()
-                    if version > SCHEMA_VERSION:
-                        self._ensure_schema(con)  # raises the "newer store" error
-                except duckdb.Error as err:
-                    raise StoreError(
-                        f"{self.catalog_path}: the catalog cannot be read ({_first_line(err)})."
-                    ) from err
-                finally:
-                    con.close()
-            self.migrate()  # an older store: migrate once (needs write access), then read
-        raise StoreError(
-            f"{self.catalog_path}: the catalog could not be migrated to version {SCHEMA_VERSION}."
-        )
+        with self._reader() as con:
+            if con is None:
+                return [], []
+            try:
+                cur = con.execute(sql, list(params))
+                return [d[0] for d in cur.description], cur.fetchall()
+            except duckdb.Error as err:
+                raise StoreError(
+                    f"{self.catalog_path}: the catalog cannot be read ({_first_line(err)})."
+                ) from err
 
     def _rows(self, sql: str, params: Sequence[Any] = ()) -> list[dict[str, Any]]:
         cols, rows = self._query(sql, params)

@@ -553,3 +553,25 @@ def test_a_folder_deleted_by_hand_is_a_store_error(tmp_path: Path) -> None:
     shutil.rmtree(root / "flights" / directory)
     with pytest.raises(StoreError, match=f"missing from flight {fid}.*ingest the flight again"):
         Store(root).load_stream(fid, "battery[0]")
+
+
+def test_a_reading_block_answers_like_single_reads_and_holds_writers_back(tmp_path: Path) -> None:
+    root = tmp_path / "s"
+    fa = put_flight(root, "a", "v1", n_phases=3)
+    fb = put_flight(root, "b", "v1")
+    single = Store(root)
+    expected = (
+        single.flights(),
+        single.windows(fa),
+        single.phases(fb),
+        single.sources(fa),
+        single.calibrations(),
+    )
+    with Store(root).reading() as store:
+        got = (store.flights(), store.windows(fa), store.phases(fb), store.sources(fa), store.calibrations())
+        assert len(store.load_stream(fb, "attitude")) == 200
+        with pytest.raises(StoreError, match=r"catalog\.lock: another process has held"):
+            put_flight(root, "c", "v1", lock_timeout_s=0.2)  # the commit waits for the block
+    assert got == expected
+    put_flight(root, "c", "v1")
+    assert len(Store(root).flights()) == 3
