@@ -91,10 +91,24 @@ def main() -> None:
     for name, ts in (("put (this revision)", t_new), (f"put ({args.baseline})", t_old)):
         print(f"  {name:22s} best {min(ts) * 1e3:7.1f} ms   median {statistics.median(ts) * 1e3:7.1f} ms")
     fid = new_store.flights()[0]["flight_id"]
+
+    def report_like(store: Store) -> None:
+        for row in store.flights():
+            f = row["flight_id"]
+            store.calibrations(f), store.phases(f), store.windows(f), store.sources(f)
+            for name in store.stream_names(f)[:3]:
+                store.load_stream(f, name)
+
+    def in_block() -> None:
+        with Store(tmp / "new").reading() as store:
+            report_like(store)
+
     for name, fn in (
         ("flights()", new_store.flights),
         ("windows(fid)", lambda: new_store.windows(fid)),
         ("load_stream(battery)", lambda: new_store.load_stream(fid, "battery[0]")),
+        ("report-like, per call", lambda: report_like(Store(tmp / "new"))),
+        ("report-like, reading()", in_block),
     ):
         ts = timings(fn, args.repeat)
         print(f"  {name:22s} best {min(ts) * 1e3:7.1f} ms   median {statistics.median(ts) * 1e3:7.1f} ms")
