@@ -14,6 +14,7 @@ import random
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -211,41 +212,53 @@ def test_readers_do_not_crash_while_another_process_writes(tmp_path: Path) -> No
     fid = put_flight(root, "a", "r0")
     writer = _child(_LOOP, root, 1)
     reads = 0
+    versions: set[str] = set()
     try:
         assert writer.stdout is not None and writer.stdout.readline().strip() == "ready"
         deadline = time.monotonic() + 3.0
         store = Store(root)
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline or reads < 3:
             rows = store.flights()
             assert fid in {r["flight_id"] for r in rows}
             assert len(store.load_stream(fid, "battery[0]")) == 200
             assert 1 <= len(store.windows(fid)) <= 4 and 1 <= len(store.phases(fid)) <= 4
-            assert store.load_flight(fid)["flight_id"] == fid
+            doc = store.load_flight(fid)
+            assert doc["flight_id"] == fid
+            versions.add(doc["tags"]["version"])
             reads += 1
+        assert writer.poll() is None, "the writer stopped: the reads did not overlap writes"
+        assert len(versions) >= 2, "the reads saw one version only: no write overlapped them"
     finally:
         writer.send_signal(signal.SIGKILL)
         writer.communicate(timeout=60)
-    assert reads >= 5
     check_consistent(root)
 
 
 def test_a_reader_waits_for_another_program_holding_the_catalog(tmp_path: Path) -> None:
     root = tmp_path / "store"
     put_flight(root, "a", "v1")
+    release = tmp_path / "release"
     hold = (
         "import duckdb, sys, time\n"
+        "from pathlib import Path\n"
         "con = duckdb.connect(sys.argv[1])\n"
         "print('held', flush=True)\n"
-        "time.sleep(1.0)\n"
+        "while not Path(sys.argv[2]).exists():\n"
+        "    time.sleep(0.01)\n"
         "con.close()\n"
     )
-    holder = _child(hold, root / "catalog.duckdb")
+    holder = _child(hold, root / "catalog.duckdb", release)
     assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
     with pytest.raises(duckdb.IOException):  # DuckDB alone refuses while the file is held
         duckdb.connect(str(root / "catalog.duckdb"), read_only=True)
-    t0 = time.monotonic()
-    assert len(Store(root).flights()) == 1  # the store retries until the holder lets go
-    assert time.monotonic() - t0 > 0.3
-    holder.communicate(timeout=30)
+    got: list[int] = []
+    reader = threading.Thread(target=lambda: got.append(len(Store(root).flights())))
+    reader.start()
+    reader.join(0.5)
+    assert reader.is_alive() and not got  # retrying, not failing
+    release.touch()
+    reader.join(60)
+    holder.communicate(timeout=60)
+    assert got == [1]
     put_flight(root, "b", "v1")
     assert len(Store(root).flights()) == 2
