@@ -30,8 +30,8 @@ Catalog tables (schema version :data:`SCHEMA_VERSION`):
     :class:`~rotequil_logs.results.Window` rows, ``power_ci95_w`` as
     ``power_ci95_lo_w``/``power_ci95_hi_w``.
 
-Child tables carry ``flight_id`` and ``idx`` without index constraints (an
-index per table doubles the cost of a commit); every write replaces all of a
+Child tables carry ``flight_id`` and ``idx`` without index constraints (each
+index adds to the checkpoint of every commit); every write replaces all of a
 flight's rows in one transaction, so ``(flight_id, idx)`` is unique by
 construction.
 
@@ -43,13 +43,19 @@ transaction is the commit point. Only after it is the superseded folder
 deleted, and every folder the catalog does not reference (a killed write's
 leftovers, ``.tmp-*``, ``.old-*``) is swept away. A process killed at any
 moment therefore leaves each flight fully present (row and complete folder)
-or absent, and a replaced flight in its old or its new version.
+or absent, and a replaced flight in its old or its new version. A new
+catalog is built under a temporary name and renamed into place; a missing
+catalog beside stored flights is an error, never a reason to sweep them.
 
 Readers open the catalog read-only under a shared ``catalog.lock``, so they
 wait for a writer's transaction (milliseconds) instead of failing on DuckDB's
 own file lock; a connection refused because some other program holds the
-catalog is retried until ``lock_timeout_s``. Nothing is ever written next to
-a source log.
+catalog is retried until ``lock_timeout_s``. A store written by the first
+release (schema version 1: one ``flights`` table) is migrated in place the
+first time it is opened. Nothing is ever written next to a source log.
+
+A :class:`Store` object may be used from one thread at a time; separate
+objects (and processes) may share a store directory.
 """
 
 from __future__ import annotations
