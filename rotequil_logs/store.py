@@ -353,8 +353,10 @@ class Store:
                         f"{path}: cannot create the store's lock file ({err.strerror}); "
                         "check that the --store directory is writable."
                     ) from err
-                yield  # no lock file and no right to create one: rely on DuckDB's lock and retries
-                return
+                fd = -1  # no lock file and no right to create one: rely on DuckDB's lock and retries
+        if fd < 0:
+            yield
+            return
         try:
             mode = (fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH) | fcntl.LOCK_NB
             deadline = time.monotonic() + self.lock_timeout_s
@@ -386,7 +388,9 @@ class Store:
             try:
                 return duckdb.connect(str(self.catalog_path), read_only=read_only)
             except duckdb.IOException as err:
-                if "lock" not in str(err).lower() or time.monotonic() > deadline:
+                message = str(err).lower()
+                held = "could not set lock" in message or "conflicting lock" in message
+                if not held or time.monotonic() > deadline:
                     raise StoreError(
                         f"{self.catalog_path}: the catalog cannot be opened ({_first_line(err)}); "
                         "check the --store directory and that no other program holds it open."
