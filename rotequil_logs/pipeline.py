@@ -430,8 +430,37 @@ def process_flight(
 
 
 def store_flight(store: Store, result: FlightResult) -> str:
-    """Write one flight to the store (the only writer); returns its flight id."""
-    return store.put(result.log, vehicle=result.vehicle, summary=result.to_dict(), tags=dict(result.tags))
+    """Write one flight to the store (the only writer): streams, sources, calibration, phases, windows.
+
+    Returns
+    -------
+    str
+        The flight id.
+    """
+    from .flight import calibration_summary
+
+    calibration = {
+        **calibration_summary(result.calibration, record=result.calibration_record),
+        "forced": result.calibration_forced,
+        "warnings": list(result.calibration.warnings),
+    }
+    extra = {}
+    if result.kinematics is not None and getattr(result.kinematics, "stream", None) is not None:
+        extra["kinematics"] = result.kinematics.stream
+    return store.put(
+        result.log,
+        vehicle=result.vehicle,
+        summary=result.to_dict(),
+        tags=dict(result.tags),
+        extra_streams=extra,
+        name=result.name,
+        mode=result.mode,
+        beta_ref_deg=result.beta_ref_deg,
+        sources=result.sources,
+        calibration=calibration,
+        phases=result.phases,
+        windows=result.windows,
+    )
 
 
 def _formation_name(groups: Sequence[Sequence[FlightLog]], names: Sequence[str]) -> str:

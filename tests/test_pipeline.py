@@ -143,3 +143,32 @@ def test_ingest_params_file_sets_the_system_and_a_bad_key_is_one_sentence(tmp_pa
     settings = load_params(good)
     result = process_flight([QUAD1], params=settings.params, options=ProcessOptions(window=settings.window))
     assert result.params.quad_mass_kg == 0.8
+
+
+def test_ingest_stores_sources_calibration_phases_and_windows(tmp_path: Path) -> None:
+    from rotequil_logs.store import Store
+
+    res = runner.invoke(
+        app,
+        [
+            "ingest",
+            str(QUAD1),
+            str(MOCAP),
+            "--calibration",
+            str(RECORD),
+            "--store",
+            str(tmp_path / "s"),
+            "--json",
+        ],
+    )
+    assert res.exit_code == 0, res.stderr
+    (flight,) = json.loads(res.stdout)["flights"]
+    store = Store(tmp_path / "s")
+    fid = flight["flight_id"]
+    assert [p.to_dict() for p in store.phases(fid)] == flight["phases"]
+    assert [w.to_dict() for w in store.windows(fid)] == flight["windows"]
+    assert [s.role for s in store.sources(fid)] == ["vehicle", "pose"]
+    assert store.sources(fid)[1].offset_s == pytest.approx(flight["alignment"][1]["offset_s"])
+    (cal,) = store.calibrations(fid)
+    assert cal["slope"] == pytest.approx(json.loads(RECORD.read_text())["slope"])
+    assert "kinematics" in store.stream_names(fid)
