@@ -725,7 +725,7 @@ class RosCollector:
                 offsets[tp.name] = float(np.median(np.abs(stamp[stamp > 0] - log[stamp > 0]) / 1e9))
             order = np.argsort(t_ns, kind="stable")
             if tp.columns is not None:
-                fields, labels = {k: v[order] for k, v in tp.columns.items()}, {}
+                fields, labels = _bulk_columns(tp.columns, order)
             else:
                 fields, labels = _columns([tp.rows[i] for i in order])
             n = len(order)
@@ -764,6 +764,22 @@ class RosCollector:
 
 def _stamp_ns(stamp: Any) -> int:
     return header_stamp_ns({"header": {"stamp": stamp}}) if stamp is not None else 0
+
+
+def _bulk_columns(
+    columns: Mapping[str, np.ndarray], order: np.ndarray
+) -> tuple[dict[str, np.ndarray], dict[str, dict[int, str]]]:
+    """Bulk-decoded columns in time order; string columns coded as :func:`_columns` codes them."""
+    fields: dict[str, np.ndarray] = {}
+    labels: dict[str, dict[int, str]] = {}
+    for k, v in columns.items():
+        if v.dtype == object:
+            codes: dict[str, int] = {}
+            fields[k] = np.array([codes.setdefault(x, len(codes)) for x in v[order].tolist()], dtype=np.float64)
+            labels[k] = {c: s for s, c in codes.items()}
+        else:
+            fields[k] = v[order]
+    return fields, labels
 
 
 def _columns(rows: list[dict[str, float | str]]) -> tuple[dict[str, np.ndarray], dict[str, dict[int, str]]]:

@@ -69,7 +69,7 @@ class _Prim:
 
 @dataclass(frozen=True, slots=True)
 class _String:
-    pass
+    key: str | None = None  # kept (decoded to str) only when named in keep_strings
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,7 +110,8 @@ class Decoded:
     stamp_ns : numpy.ndarray
         ``header.stamp`` per message in ns (0 without a header), int64.
     fields : dict of str to numpy.ndarray
-        Flattened fields as float64, NaN where a message lacks the key.
+        Flattened fields as float64, NaN where a message lacks the key; kept
+        string fields as object arrays of ``str``.
     """
 
     stamp_ns: np.ndarray
@@ -121,7 +122,9 @@ def _split(desc: Any) -> tuple[Any, Any]:
     return desc[0], desc[1]
 
 
-def compile_plan(fielddefs: Mapping[str, Any], typename: str, wire: Wire) -> Plan:
+def compile_plan(
+    fielddefs: Mapping[str, Any], typename: str, wire: Wire, *, keep_strings: frozenset[str] = frozenset()
+) -> Plan:
     """Compile the layout of ``typename`` from rosbags field definitions.
 
     Parameters
@@ -133,6 +136,9 @@ def compile_plan(fielddefs: Mapping[str, Any], typename: str, wire: Wire) -> Pla
         Message type to compile.
     wire : {"cdr", "ros1"}
         Serialisation of the messages.
+    keep_strings : frozenset of str
+        Flattened names of string fields decoded to ``str`` (as
+        :func:`~..ros_common.flatten_message` keeps them).
 
     Raises
     ------
@@ -142,6 +148,9 @@ def compile_plan(fielddefs: Mapping[str, Any], typename: str, wire: Wire) -> Pla
     """
     ops: list[_Op] = []
     _compile(fielddefs, typename, "", 0, ops, top=True, keep=True)
+    ops = [
+        op if not isinstance(op, _String) or op.key in keep_strings else _String() for op in ops
+    ]
     return Plan(typename=typename, wire=wire, ops=tuple(ops))
 
 
@@ -213,7 +222,7 @@ def _base(typ: str, key: str | None, depth: int, ops: list[_Op]) -> None:
     if typ in _PRIM:
         ops.append(_prim(typ, key, 1, array=False))
     elif typ == "string":
-        ops.append(_String())
+        ops.append(_String(key=key))
     else:
         raise Unsupported(f"primitive type {typ}")
 
@@ -265,6 +274,35 @@ def _u32(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(b).view("<u4")[:, 0].astype(np.int64)
 
 
+@dataclass(frozen=True, slots=True)
+class _Grid:
+    """Messages of one length stored back to back: the buffer seen as an (n, length) matrix."""
+
+    mat: np.ndarray
+    hdr: int  # bytes before the payload (the CDR encapsulation header)
+
+
+def _grid(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, hdr: int) -> _Grid | None:
+    n = int(starts.size)
+    if n < 2:
+        return None
+    length = int(lengths[0])
+    if length <= 0 or not bool((lengths == length).all()) or not bool((np.diff(starts) == length).all()):
+        return None
+    s0 = int(starts[0])
+    return _Grid(mat=buf[s0 : s0 + n * length].reshape(n, length), hdr=hdr)
+
+
+def _take(buf: np.ndarray, base: np.ndarray, off: np.ndarray, width: int, grid: _Grid | None) -> np.ndarray:
+    """``width`` bytes at payload offset ``off`` of every message, as an (n, width) contiguous array."""
+    if grid is not None and off.size:
+        o = int(off[0])
+        if bool((off == o).all()):
+            c = grid.hdr + o
+            return np.ascontiguousarray(grid.mat[:, c : c + width])
+    return np.ascontiguousarray(buf[(base + off)[:, None] + np.arange(width, dtype=np.int64)])
+
+
 def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> Decoded | None:
     """Decode every message of a topic at once.
 
@@ -300,6 +338,7 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
     else:
         base = starts
         end = starts + lengths
+    grid = _grid(buf, starts, lengths, 4 if cdr else 0)
     off = np.zeros(n, dtype=np.int64)  # relative to base
     out: dict[str, np.ndarray] = {}
     stamp_sec = np.zeros(n, dtype=np.int64)
@@ -314,7 +353,7 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
             while j < len(ops) and isinstance(ops[j], _Prim):
                 j += 1
             run = [o for o in ops[i:j] if isinstance(o, _Prim)]
-            off = _fixed_run(run, buf, base, end, off, cdr, out)
+            off = _fixed_run(run, buf, base, end, off, cdr, out, grid)
             if off is None:
                 return None
             for o in run:
@@ -329,7 +368,9 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
             off = (off + 3) & ~3
         if n and bool((base + off + 4 > end).any()):
             return None
-        count = _u32(buf, base + off) if n else np.zeros(0, dtype=np.int64)
+        count = (
+            _take(buf, base, off, 4, grid).view("<u4")[:, 0].astype(np.int64) if n else np.zeros(0, dtype=np.int64)
+        )
         off = off + 4
         if isinstance(op, _String):
             if cdr and n and bool((count < 1).any()):
@@ -338,6 +379,14 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
                 return None
             if n and not _ascii_ok(buf, base + off, count, terminated=cdr):
                 return None
+            if op.key is not None:
+                raw = buf.tobytes()
+                cut = 1 if cdr else 0
+                values = np.empty(n, dtype=object)
+                values[:] = [
+                    raw[p : p + c - cut].decode("ascii") for p, c in zip((base + off).tolist(), count.tolist(), strict=True)
+                ]
+                out[op.key] = values
             off = off + count
         else:
             size = op.dtype.itemsize
@@ -407,6 +456,7 @@ def _fixed_run(
     off: np.ndarray,
     cdr: bool,
     out: dict[str, np.ndarray],
+    grid: _Grid | None = None,
 ) -> np.ndarray | None:
     n = int(off.size)
     residues = (off & 7) if cdr else np.zeros(n, dtype=np.int64)
@@ -440,11 +490,15 @@ def _fixed_run(
                 "itemsize": hi - lo,
             }
         )
-        width = np.arange(hi - lo, dtype=np.int64)
+        whole = grid is not None and sel.size == n
         for b0 in range(0, sel.size, _BATCH):
             part = sel[b0 : b0 + _BATCH]
-            block = buf[(start[b0 : b0 + _BATCH] + lo)[:, None] + width]
-            rec = np.ascontiguousarray(block).view(dt)[:, 0]
+            if whole and grid is not None:
+                rows = _Grid(mat=grid.mat[b0 : b0 + _BATCH], hdr=grid.hdr)
+                block = _take(buf, base[part], off[part] + lo, hi - lo, rows)
+            else:
+                block = _take(buf, base[part], off[part] + lo, hi - lo, None)
+            rec = block.view(dt)[:, 0]
             for k, (o, _fo) in enumerate(kept):
                 v = rec[f"f{k}"]
                 assert o.key is not None

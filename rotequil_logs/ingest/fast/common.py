@@ -16,15 +16,19 @@ import numpy as np
 from ..ros_common import _LOG_TYPES, _STRING_FIELDS, RosCollector, normalise_type
 from .cdr import Plan, decode
 
-__all__ = ["Bulk", "bulk_decodable", "mapped_file", "sha256_of"]
+__all__ = ["Bulk", "bulk_decodable", "kept_strings", "mapped_file", "sha256_of"]
 
 log = logging.getLogger(__name__)
 
 
 def bulk_decodable(msgtype: str) -> bool:
-    """False for types the collector reads specially (text logs, kept strings): the library decodes those."""
-    norm = normalise_type(msgtype)
-    return norm not in _LOG_TYPES and norm not in _STRING_FIELDS
+    """False for types the collector reads specially (text logs): the library decodes those."""
+    return normalise_type(msgtype) not in _LOG_TYPES
+
+
+def kept_strings(msgtype: str) -> frozenset[str]:
+    """String fields the collector keeps for this type (as labelled codes)."""
+    return frozenset(_STRING_FIELDS.get(normalise_type(msgtype), ()))
 
 
 @contextmanager
@@ -77,9 +81,10 @@ class Bulk:
         """Copy the messages at ``starts`` (of ``lengths`` bytes) out of ``buf``."""
         total = int(lengths.sum())
         if total:
-            cum = np.cumsum(lengths) - lengths
-            idx = np.repeat(starts - cum, lengths) + np.arange(total, dtype=np.int64)
-            self.parts.append(buf[idx])
+            # slicing a memoryview per message and one join beats a byte-wise fancy index
+            mv = memoryview(buf)
+            joined = b"".join([mv[a : a + n] for a, n in zip(starts.tolist(), lengths.tolist(), strict=True)])
+            self.parts.append(np.frombuffer(joined, dtype=np.uint8))
         self.lengths.append(lengths.astype(np.int64))
         self.log_ns.append(log_ns.astype(np.int64))
 

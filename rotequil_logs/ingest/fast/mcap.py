@@ -31,7 +31,7 @@ import numpy as np
 from ..mcap import MAGIC, McapScan, _add, _json_decoder_factory
 from ..ros_common import RosCollector
 from .cdr import Plan, Unsupported, compile_plan
-from .common import Bulk, bulk_decodable, mapped_file, sha256_of
+from .common import Bulk, bulk_decodable, kept_strings, mapped_file, sha256_of
 
 __all__ = ["FastScan", "scan_mcap_fast"]
 
@@ -110,7 +110,7 @@ def _plan_for(channel: Any, schema: Any, cache: dict[int, Plan | None]) -> Plan 
 
         try:
             types = get_types_from_msg(schema.data.decode(), schema.name)
-            plan = compile_plan(types, schema.name, "cdr")
+            plan = compile_plan(types, schema.name, "cdr", keep_strings=kept_strings(schema.name))
         except Unsupported as why:
             log.debug("%s: not bulk-decodable (%s); the library decodes it", schema.name, why)
         except Exception as err:  # rosbags' parser on a schema it cannot read

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..ros_common import RosCollector
 from .cdr import Plan, Unsupported, compile_plan
-from .common import Bulk, bulk_decodable
+from .common import Bulk, bulk_decodable, kept_strings
 
 __all__ = ["read_ros2_sqlite_fast"]
 
@@ -106,7 +106,9 @@ def _query(con: Any, reader: Any, collector: RosCollector) -> Any:
         plan = None
         if wanted and bulk_decodable(conn.msgtype):
             try:
-                plan = compile_plan(reader.typestore.fielddefs, conn.msgtype, "cdr")
+                plan = compile_plan(
+                    reader.typestore.fielddefs, conn.msgtype, "cdr", keep_strings=kept_strings(conn.msgtype)
+                )
             except Unsupported as why:
                 log.debug("%s: not bulk-decodable (%s); rosbags decodes it", conn.msgtype, why)
         work.append((conn, tid, plan, wanted))

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..ros_common import RosCollector
 from .cdr import Plan, Unsupported, compile_plan
-from .common import Bulk, bulk_decodable, mapped_file, sha256_of
+from .common import Bulk, bulk_decodable, kept_strings, mapped_file, sha256_of
 
 __all__ = ["FastBag", "read_bag1_fast"]
 
@@ -159,7 +159,7 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
         plan = None
         if bulk_decodable(c.msgtype):
             try:
-                plan = compile_plan(store.fielddefs, c.msgtype, "ros1")
+                plan = compile_plan(store.fielddefs, c.msgtype, "ros1", keep_strings=kept_strings(c.msgtype))
             except Unsupported as why:
                 log.debug("%s: %s not bulk-decodable (%s); rosbags decodes it", path.name, c.msgtype, why)
         plans[key] = plan
