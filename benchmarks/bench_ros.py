@@ -119,7 +119,9 @@ def _tile_mcap(src: Path, dst: Path, target: int, compression: str) -> Path:
         for k in range(copies):
             shift = k * span
             for _s, c, m in items:
-                w.add_message(cids[c.id], m.log_time + shift, _restamp(m.data, shift, cdr=True), m.publish_time + shift)
+                w.add_message(
+                    cids[c.id], m.log_time + shift, _restamp(m.data, shift, cdr=True), m.publish_time + shift
+                )
         w.finish()
     return dst
 
@@ -134,7 +136,9 @@ def _restamp(raw: bytes, shift_ns: int, *, cdr: bool) -> bytes:
     if sec <= 0 or nsec >= 1_000_000_000:
         return raw
     total = sec * 1_000_000_000 + nsec + shift_ns
-    new = (total // 1_000_000_000).to_bytes(4, "little", signed=cdr) + (total % 1_000_000_000).to_bytes(4, "little")
+    new = (total // 1_000_000_000).to_bytes(4, "little", signed=cdr) + (total % 1_000_000_000).to_bytes(
+        4, "little"
+    )
     return raw[:off] + new + raw[off + 8 :]
 
 
@@ -146,7 +150,10 @@ def _tile_bag1(src: Path, dst: Path, target: int) -> Path:
     per_copy = sum(len(m[4]) + 60 for m in msgs)
     copies = max(1, target // per_copy)
     with Writer(dst) as w:
-        out = {str(c.id): w.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, md5sum=c.digest) for c in conns}
+        out = {
+            str(c.id): w.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, md5sum=c.digest)
+            for c in conns
+        }
         for k in range(copies):
             shift = k * span
             for _topic, _typ, key, t, raw in msgs:
@@ -192,7 +199,9 @@ def _reference(path: Path, kind: str) -> int:
             summary = r.get_summary()
             assert summary is not None
             topics = [
-                c.topic for c in summary.channels.values() if summary.schemas[c.schema_id].name in WANTED_TYPES
+                c.topic
+                for c in summary.channels.values()
+                if summary.schemas[c.schema_id].name in WANTED_TYPES
             ]
             for _s, ch, m, msg in r.iter_decoded_messages(topics=topics):
                 rows.setdefault(ch.topic, []).append({"t": m.log_time, **flatten_message(msg)})
@@ -203,7 +212,9 @@ def _reference(path: Path, kind: str) -> int:
         with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as r:
             conns = [c for c in r.connections if c.msgtype in WANTED_TYPES]
             for c, t, raw in r.messages(connections=conns):
-                rows.setdefault(c.topic, []).append({"t": t, **flatten_message(r.deserialize(raw, c.msgtype))})
+                rows.setdefault(c.topic, []).append(
+                    {"t": t, **flatten_message(r.deserialize(raw, c.msgtype))}
+                )
     frames = {k: pd.DataFrame(v) for k, v in rows.items()}
     return sum(len(f) for f in frames.values())
 
@@ -218,13 +229,13 @@ def one(method: str, path: Path, kind: str) -> dict[str, Any]:
     if method in ("library", "fast", "reference"):
         import mcap.reader  # noqa: F401
         import mcap_ros2.decoder  # noqa: F401
-        import rosbags.highlevel  # noqa: F401
+        import rosbags.highlevel
         import rosbags.rosbag1  # noqa: F401
 
-        import rotequil_logs.ingest.fast.mcap  # noqa: F401
-        import rotequil_logs.ingest.fast.ros2  # noqa: F401
-        import rotequil_logs.ingest.fast.rosbag1  # noqa: F401
-        import rotequil_logs.ingest.mcap  # noqa: F401
+        import rotequil_logs.ingest.fast.mcap
+        import rotequil_logs.ingest.fast.ros2
+        import rotequil_logs.ingest.fast.rosbag1
+        import rotequil_logs.ingest.mcap
         import rotequil_logs.ingest.rosbag  # noqa: F401
     rss0 = _peak_rss_mb()
     t = time.perf_counter()
@@ -248,7 +259,11 @@ def _count_messages(path: Path, kind: str) -> int:
 
 
 def _size(path: Path) -> int:
-    return sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) if path.is_dir() else path.stat().st_size
+    return (
+        sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+        if path.is_dir()
+        else path.stat().st_size
+    )
 
 
 def _sub(args: list[str]) -> dict[str, Any]:
@@ -264,8 +279,8 @@ def campaign(jobs: int) -> dict[str, Any]:
     from rotequil_logs.pipeline import run_campaign
 
     cfg = load_pipeline(REPO / "pipelines" / "sample_campaign.toml")
-    import rotequil_logs.ingest.mcap  # noqa: F401
-    import rotequil_logs.ingest.rosbag  # noqa: F401
+    import rotequil_logs.ingest.mcap
+    import rotequil_logs.ingest.rosbag
     import rotequil_logs.ingest.ulog  # noqa: F401
 
     t = time.perf_counter()
@@ -275,8 +290,12 @@ def campaign(jobs: int) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--size-mb", type=float, default=100.0, help="size of each generated log, MB (default 100)")
-    ap.add_argument("--only", default="mcap,mcap-zstd,ros1,ros2", help="comma-separated: mcap,mcap-zstd,ros1,ros2")
+    ap.add_argument(
+        "--size-mb", type=float, default=100.0, help="size of each generated log, MB (default 100)"
+    )
+    ap.add_argument(
+        "--only", default="mcap,mcap-zstd,ros1,ros2", help="comma-separated: mcap,mcap-zstd,ros1,ros2"
+    )
     ap.add_argument("--methods", default="raw,reference,library,fast")
     ap.add_argument("--no-campaign", action="store_true")
     ap.add_argument("--one", nargs=3, metavar=("METHOD", "PATH", "KIND"), help=argparse.SUPPRESS)
@@ -288,7 +307,9 @@ def main(argv: list[str] | None = None) -> int:
     if a.campaign_jobs:
         print(json.dumps(campaign(a.campaign_jobs)))
         return 0
-    print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, {os.uname().sysname} {os.uname().machine}")
+    print(
+        f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, {os.uname().sysname} {os.uname().machine}"
+    )
     with tempfile.TemporaryDirectory(prefix="bench-ros-") as tmp:
         t = time.perf_counter()
         files = {k: v for k, v in generate(Path(tmp), a.size_mb).items() if k in a.only.split(",")}
@@ -303,13 +324,17 @@ def main(argv: list[str] | None = None) -> int:
             for m, r in res.items():
                 s = r["seconds"]
                 ratio = f"{ref / s:8.1f}" if ref else ""
-                print(f"{kind:10} {mb:6.1f} {n_msgs:8d} {m:10} {s:7.3f} {mb / s:7.1f} {n_msgs / s:10.0f} "
-                      f"{r['peak_rss_mb']:7.0f} {ratio}")
+                print(
+                    f"{kind:10} {mb:6.1f} {n_msgs:8d} {m:10} {s:7.3f} {mb / s:7.1f} {n_msgs / s:10.0f} "
+                    f"{r['peak_rss_mb']:7.0f} {ratio}"
+                )
     if not a.no_campaign:
         one_job = _sub(["--campaign-jobs", "1"])
         two_jobs = _sub(["--campaign-jobs", "2"])
-        print(f"sample campaign ({one_job['flights']} flights): jobs=1 {one_job['seconds']:.2f} s, "
-              f"jobs=2 {two_jobs['seconds']:.2f} s, speed-up {one_job['seconds'] / two_jobs['seconds']:.2f}x")
+        print(
+            f"sample campaign ({one_job['flights']} flights): jobs=1 {one_job['seconds']:.2f} s, "
+            f"jobs=2 {two_jobs['seconds']:.2f} s, speed-up {one_job['seconds'] / two_jobs['seconds']:.2f}x"
+        )
     return 0
 
 

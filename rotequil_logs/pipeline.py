@@ -542,7 +542,14 @@ def ingest_logs(
     flights: list[FlightResult] = []
     this = dataclasses.replace(opts, name=flight_name) if flight_name else opts
     work = [
-        (group, vehicle, calibration, params, this, [g[0] for j, g in enumerate(groups) if j != i] if formation else [])
+        (
+            group,
+            vehicle,
+            calibration,
+            params,
+            this,
+            [g[0] for j, g in enumerate(groups) if j != i] if formation else [],
+        )
         for i, group in enumerate(groups)
     ]
     try:
@@ -819,21 +826,25 @@ def _run_dask(
     from .errors import ConfigError
 
     try:
-        from distributed import Client, LocalCluster, as_completed
+        import distributed
     except ImportError as err:
         raise ConfigError(
             "executor 'dask' needs Dask distributed; install it with pip install 'rotequil-logs[dask]'."
         ) from err
+    dist: Any = distributed  # partly typed: used through Any
+    client_type, local_cluster, as_completed = dist.Client, dist.LocalCluster, dist.as_completed
     cluster = None
-    if isinstance(scheduler, Client):
+    if isinstance(scheduler, client_type):
         client, own = scheduler, False
     else:
         try:
             if scheduler is None:
-                cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None)
-                client = Client(cluster)
+                cluster = local_cluster(
+                    n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None
+                )
+                client = client_type(cluster)
             else:
-                client = Client(str(scheduler), timeout="10s")
+                client = client_type(str(scheduler), timeout="10s")
         except (OSError, TimeoutError) as err:
             raise ConfigError(
                 f"cannot reach the Dask scheduler {scheduler!r} ({err}); check the address (tcp://host:8786)."

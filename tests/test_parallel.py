@@ -11,7 +11,7 @@ import pytest
 
 from rotequil_logs.config import load_pipeline
 from rotequil_logs.errors import ConfigError
-from rotequil_logs.pipeline import CampaignResult, FlightResult, ingest_logs, run_campaign
+from rotequil_logs.pipeline import CampaignResult, FlightResult, IngestResult, ingest_logs, run_campaign
 
 ROOT = Path(__file__).resolve().parents[1]
 PIPELINE = ROOT / "pipelines" / "sample_campaign.toml"
@@ -48,7 +48,7 @@ def test_jobs_2_same_as_jobs_1(serial: CampaignResult) -> None:
     seen: list[tuple[str, int, int]] = []
     par = run_campaign(load_pipeline(PIPELINE), jobs=2, progress=lambda s, d, t: seen.append((s, d, t)))
     assert _doc(par) == _doc(serial)
-    assert [d for _s, d, _t in seen] == list(range(1, 9)) + [8]
+    assert [d for _s, d, _t in seen] == [*range(1, 9), 8]
     assert seen[-1][0] == "campaign fits"
 
 
@@ -82,7 +82,10 @@ def test_ingest_jobs_2_same_as_jobs_1(tmp_path: Path) -> None:
     one = ingest_logs(paths, jobs=1)
     two = ingest_logs(paths, jobs=2)
     assert len(one.flights) >= 2 and len(one.errors) == 1
-    dump = lambda r: json.dumps(  # noqa: E731
-        [[f.to_dict() for f in r.flights], [e.to_dict() for e in r.errors]], sort_keys=True, default=str
-    )
+
+    def dump(r: IngestResult) -> str:
+        return json.dumps(
+            [[f.to_dict() for f in r.flights], [e.to_dict() for e in r.errors]], sort_keys=True, default=str
+        )
+
     assert dump(one) == dump(two)

@@ -524,7 +524,12 @@ class RosCollector:
         tp.row_stamp_ns.append(header_stamp_ns(msg))
 
     def add_columns(
-        self, topic: str, msgtype: str, log_ns: np.ndarray, stamp_ns: np.ndarray, columns: dict[str, np.ndarray]
+        self,
+        topic: str,
+        msgtype: str,
+        log_ns: np.ndarray,
+        stamp_ns: np.ndarray,
+        columns: dict[str, np.ndarray],
     ) -> None:
         """Record all messages of a topic at once, decoded in bulk (:mod:`.fast`): flattened columns."""
         tp = self._topic(topic, msgtype)
@@ -707,7 +712,10 @@ class RosCollector:
 
     def _tables(self, with_msgs: list[_Topic], t0: int) -> tuple[list[_Built], dict[str, float]]:
         offsets: dict[str, float] = {}
-        decoded = sorted((t for t in with_msgs if t.rows or t.columns is not None), key=lambda t: (normalise_type(t.type), t.name))
+        decoded = sorted(
+            (t for t in with_msgs if t.rows or t.columns is not None),
+            key=lambda t: (normalise_type(t.type), t.name),
+        )
         per_type: dict[str, int] = {}
         built: list[_Built] = []
         for tp in decoded:
@@ -775,7 +783,9 @@ def _bulk_columns(
     for k, v in columns.items():
         if v.dtype == object:
             codes: dict[str, int] = {}
-            fields[k] = np.array([codes.setdefault(x, len(codes)) for x in v[order].tolist()], dtype=np.float64)
+            fields[k] = np.array(
+                [codes.setdefault(x, len(codes)) for x in v[order].tolist()], dtype=np.float64
+            )
             labels[k] = {c: s for s, c in codes.items()}
         else:
             fields[k] = v[order]

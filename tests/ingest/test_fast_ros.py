@@ -67,12 +67,15 @@ def compare(path: Path, **kw: object) -> FlightLog | None:
     try:
         lib = open_log(path, engine="library", **kw)  # type: ignore[arg-type]
     except RotequilError as err:
-        with pytest.raises(type(err)) as fast_err:
-            open_log(path, engine="fast", **kw)  # type: ignore[arg-type]
-        assert str(fast_err.value) == str(err)
-        return None
-    assert_same(lib, open_log(path, engine="fast", **kw))  # type: ignore[arg-type]
-    return lib
+        refusal = str(err)
+        kind = type(err)
+    else:
+        assert_same(lib, open_log(path, engine="fast", **kw))  # type: ignore[arg-type]
+        return lib
+    with pytest.raises(kind) as fast_err:
+        open_log(path, engine="fast", **kw)  # type: ignore[arg-type]
+    assert str(fast_err.value) == refusal
+    return None
 
 
 @pytest.mark.parametrize("rel", REAL)
@@ -153,7 +156,7 @@ def test_mcap_chunk_compressions_identical(tmp_path: Path, compression: str) -> 
                     channel.topic, channel.message_encoding, schema_ids.get(channel.schema_id, 0)
                 )
             w.add_message(channel_ids[channel.id], message.log_time, message.data, message.publish_time)
-        w.finish()
+        w.finish()  # type: ignore[no-untyped-call]
     lib = compare(dst)
     assert lib is not None and len(lib.streams["battery[0]"]) > 100
     ref = open_log(src, engine="library")
@@ -187,8 +190,17 @@ def _damaged(src: Path, dst_dir: Path, how: str, where: float) -> Path:
 @pytest.mark.parametrize("src", SAMPLE_LOGS[:4], ids=lambda p: p.name)
 @pytest.mark.parametrize(
     ("how", "where"),
-    [("cut", 0.37), ("cut", 0.9), ("cut", 0.999), ("flip", 0.05), ("flip", 0.3), ("flip", 0.55),
-     ("flip", 0.8), ("flip", 0.97), ("flip", 0.995)],
+    [
+        ("cut", 0.37),
+        ("cut", 0.9),
+        ("cut", 0.999),
+        ("flip", 0.05),
+        ("flip", 0.3),
+        ("flip", 0.55),
+        ("flip", 0.8),
+        ("flip", 0.97),
+        ("flip", 0.995),
+    ],
 )
 def test_damaged_copies_identical(tmp_path: Path, src: Path, how: str, where: float) -> None:
     compare(_damaged(src, tmp_path, how, where))

@@ -11,7 +11,7 @@ dtype, per CDR alignment residue (a string before them shifts the padding).
 
 The bulk decoder is only used when it is certain to give what the
 reference decoders give: anything it does not handle raises
-:class:`Unsupported` at compile time (sequences of messages or strings,
+:class:`UnsupportedLayoutError` at compile time (sequences of messages or strings,
 ``wstring``, types the reference decoders spell differently), and
 :func:`decode` returns None when a message is not clean (out of bounds,
 big-endian, a string that is not plain ASCII or lacks its terminator, a
@@ -29,7 +29,7 @@ import numpy as np
 
 from ..ros_common import MAX_FLAT_ARRAY
 
-__all__ = ["Decoded", "Plan", "Unsupported", "Wire", "compile_plan", "decode"]
+__all__ = ["Decoded", "Plan", "UnsupportedLayoutError", "Wire", "compile_plan", "decode"]
 
 #: Wire format: ``cdr`` (ROS 2, XCDR1 little-endian, aligned) or ``ros1`` (packed).
 Wire = Literal["cdr", "ros1"]
@@ -54,7 +54,7 @@ _STAMP_NSEC = "\0stamp.nsec"
 _BATCH = 1 << 16
 
 
-class Unsupported(Exception):
+class UnsupportedLayoutError(Exception):
     """The message layout is one the bulk decoder does not handle (use the library)."""
 
 
@@ -142,15 +142,13 @@ def compile_plan(
 
     Raises
     ------
-    Unsupported
+    UnsupportedLayoutError
         The type (or a nested one) is unknown, or has a part the bulk decoder
         does not handle.
     """
     ops: list[_Op] = []
     _compile(fielddefs, typename, "", 0, ops, top=True, keep=True)
-    ops = [
-        op if not isinstance(op, _String) or op.key in keep_strings else _String() for op in ops
-    ]
+    ops = [op if not isinstance(op, _String) or op.key in keep_strings else _String() for op in ops]
     return Plan(typename=typename, wire=wire, ops=tuple(ops))
 
 
@@ -164,9 +162,9 @@ def _compile(
     try:
         _consts, fields = defs[typename]
     except KeyError:
-        raise Unsupported(f"no definition of {typename}") from None
+        raise UnsupportedLayoutError(f"no definition of {typename}") from None
     if not fields:
-        raise Unsupported(f"{typename} has no fields")
+        raise UnsupportedLayoutError(f"{typename} has no fields")
     for name, desc in fields:
         kind, detail = _split(desc)
         kind = int(kind)
@@ -178,7 +176,9 @@ def _compile(
         if kind == 1:  # BASE
             _base(detail[0], key, depth, ops)
         elif kind == 2:  # NAME: a nested message
-            _compile(defs, detail, (key or "") + ".", depth + 1, ops, top=False, keep=kept and depth < _MAX_DEPTH)
+            _compile(
+                defs, detail, (key or "") + ".", depth + 1, ops, top=False, keep=kept and depth < _MAX_DEPTH
+            )
         elif kind == 3:  # ARRAY (fixed length)
             sub, length = detail
             skind, sdetail = _split(sub)
@@ -186,7 +186,7 @@ def _compile(
             if skind == 1 and sdetail[0] in _PRIM:
                 # rosbags: numpy array (no depth limit); mcap_ros2: a list (depth limit); both agree below it
                 if depth >= _MAX_DEPTH:
-                    raise Unsupported("a primitive array nested too deep")
+                    raise UnsupportedLayoutError("a primitive array nested too deep")
                 arr_key = key if key is not None and length <= MAX_FLAT_ARRAY else None
                 ops.append(_prim(sdetail[0], arr_key, length, array=True))
             elif skind == 1 and sdetail[0] == "string":
@@ -195,23 +195,28 @@ def _compile(
                 flat = key is not None and length <= MAX_FLAT_ARRAY and depth < _MAX_DEPTH
                 for i in range(length):
                     _compile(
-                        defs, sdetail, f"{key}[{i}]." if flat else ".", depth + 2, ops, top=False,
+                        defs,
+                        sdetail,
+                        f"{key}[{i}]." if flat else ".",
+                        depth + 2,
+                        ops,
+                        top=False,
                         keep=flat and depth + 1 < _MAX_DEPTH,
                     )
             else:
-                raise Unsupported(f"array of {sdetail}")
+                raise UnsupportedLayoutError(f"array of {sdetail}")
         elif kind == 4:  # SEQUENCE
             sub, _bound = detail
             skind, sdetail = _split(sub)
             if int(skind) == 1 and sdetail[0] in _PRIM:
                 if depth >= _MAX_DEPTH:
-                    raise Unsupported("a primitive sequence nested too deep")
+                    raise UnsupportedLayoutError("a primitive sequence nested too deep")
                 dt = np.dtype(_PRIM[sdetail[0]])
                 ops.append(_Seq(key=key, dtype=dt, is_bool=sdetail[0] == "bool"))
             else:
-                raise Unsupported(f"sequence of {sdetail}")
+                raise UnsupportedLayoutError(f"sequence of {sdetail}")
         else:
-            raise Unsupported(f"field kind {kind}")
+            raise UnsupportedLayoutError(f"field kind {kind}")
 
 
 def _prim(typ: str, key: str | None, count: int, *, array: bool) -> _Prim:
@@ -224,31 +229,31 @@ def _base(typ: str, key: str | None, depth: int, ops: list[_Op]) -> None:
     elif typ == "string":
         ops.append(_String(key=key))
     else:
-        raise Unsupported(f"primitive type {typ}")
+        raise UnsupportedLayoutError(f"primitive type {typ}")
 
 
 def _compile_header(defs: Mapping[str, Any], typename: str, ops: list[_Op]) -> None:
     """The top-level header: not flattened, but its ``stamp`` is kept for the time base."""
     if not typename:
-        raise Unsupported("a header field that is not a message")
+        raise UnsupportedLayoutError("a header field that is not a message")
     try:
         _consts, fields = defs[typename]
     except KeyError:
-        raise Unsupported(f"no definition of {typename}") from None
+        raise UnsupportedLayoutError(f"no definition of {typename}") from None
     for name, desc in fields:
         kind, detail = _split(desc)
         if name == "stamp" and int(kind) == 2:
             try:
                 _c, tfields = defs[detail]
             except KeyError:
-                raise Unsupported(f"no definition of {detail}") from None
+                raise UnsupportedLayoutError(f"no definition of {detail}") from None
             names = [n for n, _ in tfields]
             if len(tfields) != 2 or names not in (["sec", "nanosec"], ["secs", "nsecs"]):
-                raise Unsupported(f"header stamp of type {detail}")
+                raise UnsupportedLayoutError(f"header stamp of type {detail}")
             for (_n, d), special in zip(tfields, (_STAMP_SEC, _STAMP_NSEC), strict=True):
                 k, det = _split(d)
                 if int(k) != 1 or det[0] not in _PRIM:
-                    raise Unsupported("header stamp fields")
+                    raise UnsupportedLayoutError("header stamp fields")
                 ops.append(_prim(det[0], special, 1, array=False))
         else:
             _compile_field(defs, name, desc, ops)
@@ -263,7 +268,7 @@ def _compile_field(defs: Mapping[str, Any], name: str, desc: Any, ops: list[_Op]
     elif kind == 2:
         _compile(defs, detail, ".", 1, ops, top=False, keep=False)
     else:
-        raise Unsupported(f"header field {name}")
+        raise UnsupportedLayoutError(f"header field {name}")
 
 
 # ----------------------------------------------------------------------------- decoding
@@ -353,9 +358,10 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
             while j < len(ops) and isinstance(ops[j], _Prim):
                 j += 1
             run = [o for o in ops[i:j] if isinstance(o, _Prim)]
-            off = _fixed_run(run, buf, base, end, off, cdr, out, grid)
-            if off is None:
+            moved = _fixed_run(run, buf, base, end, off, cdr, out, grid)
+            if moved is None:
                 return None
+            off = moved
             for o in run:
                 if o.key == _STAMP_SEC:
                     stamp_sec = out.pop(_STAMP_SEC).astype(np.int64)
@@ -369,7 +375,9 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
         if n and bool((base + off + 4 > end).any()):
             return None
         count = (
-            _take(buf, base, off, 4, grid).view("<u4")[:, 0].astype(np.int64) if n else np.zeros(0, dtype=np.int64)
+            _take(buf, base, off, 4, grid).view("<u4")[:, 0].astype(np.int64)
+            if n
+            else np.zeros(0, dtype=np.int64)
         )
         off = off + 4
         if isinstance(op, _String):
@@ -380,11 +388,12 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
             if n and not _ascii_ok(buf, base + off, count, terminated=cdr):
                 return None
             if op.key is not None:
-                raw = buf.tobytes()
+                text = buf.tobytes()
                 cut = 1 if cdr else 0
                 values = np.empty(n, dtype=object)
                 values[:] = [
-                    raw[p : p + c - cut].decode("ascii") for p, c in zip((base + off).tolist(), count.tolist(), strict=True)
+                    text[p : p + c - cut].decode("ascii")
+                    for p, c in zip((base + off).tolist(), count.tolist(), strict=True)
                 ]
                 out[op.key] = values
             off = off + count
@@ -403,8 +412,8 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
                     idx = np.nonzero(has)[0]
                     if idx.size:
                         pos = base[idx] + off[idx] + k * size
-                        raw = np.ascontiguousarray(buf[pos[:, None] + np.arange(size)]).view(op.dtype)[:, 0]
-                        col[idx] = (raw != 0) if op.is_bool else raw
+                        vals = np.ascontiguousarray(buf[pos[:, None] + np.arange(size)]).view(op.dtype)[:, 0]
+                        col[idx] = (vals != 0) if op.is_bool else vals
                     out[f"{op.key}[{k}]"] = col
             off = off + count * size
         i += 1

@@ -7,7 +7,7 @@ import hashlib
 import logging
 import mmap
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,15 +41,13 @@ def mapped_file(path: Path) -> Iterator[np.ndarray]:
             yield arr
             del arr
         finally:
-            try:
+            with suppress(BufferError):  # a view still alive (an exception traceback); the GC closes it
                 mm.close()
-            except BufferError:  # a view still alive (an exception traceback); the GC closes it
-                pass
 
 
 def sha256_of(buf: np.ndarray) -> str:
     """SHA-256 of the bytes already mapped (the same digest as :func:`~..base.file_sha256`)."""
-    return hashlib.sha256(memoryview(buf)).hexdigest()
+    return hashlib.sha256(buf.data).hexdigest()
 
 
 @dataclass(slots=True)
@@ -82,7 +80,7 @@ class Bulk:
         total = int(lengths.sum())
         if total:
             # slicing a memoryview per message and one join beats a byte-wise fancy index
-            mv = memoryview(buf)
+            mv = buf.data
             joined = b"".join([mv[a : a + n] for a, n in zip(starts.tolist(), lengths.tolist(), strict=True)])
             self.parts.append(np.frombuffer(joined, dtype=np.uint8))
         self.lengths.append(lengths.astype(np.int64))
@@ -104,8 +102,11 @@ class Bulk:
         buf, starts, lengths = self.messages()
         dec = decode(self.plan, buf, starts, lengths)
         if dec is None:
-            log.debug("%s (%s): a message is not clean for the bulk decoder; the library decodes it",
-                      self.topic, self.msgtype)
+            log.debug(
+                "%s (%s): a message is not clean for the bulk decoder; the library decodes it",
+                self.topic,
+                self.msgtype,
+            )
             return False
         collector.add_columns(self.topic, self.msgtype, self.times(), dec.stamp_ns, dec.fields)
         return True

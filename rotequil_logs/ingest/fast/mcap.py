@@ -30,7 +30,7 @@ import numpy as np
 
 from ..mcap import MAGIC, McapScan, _add, _json_decoder_factory
 from ..ros_common import RosCollector
-from .cdr import Plan, Unsupported, compile_plan
+from .cdr import Plan, UnsupportedLayoutError, compile_plan
 from .common import Bulk, bulk_decodable, kept_strings, mapped_file, sha256_of
 
 __all__ = ["FastScan", "scan_mcap_fast"]
@@ -44,7 +44,7 @@ _OP_SCHEMA = 0x03
 _OP_CHANNEL = 0x04
 
 
-class _Fallback(Exception):
+class _FallbackError(Exception):
     """The fast path cannot read this file: the reference walk reads it."""
 
 
@@ -87,12 +87,16 @@ def scan_mcap_fast(path: Path, collector: RosCollector) -> FastScan | None:
             return None
         try:
             scan, feed = _read(path, buf, collector)
-        except _Fallback as why:
+        except _FallbackError as why:
             log.debug("%s: fast MCAP path not used (%s); the mcap library reads the file", path, why)
             return None
         except Exception as err:  # the mcap library raises many types on damaged summaries
-            log.debug("%s: fast MCAP path not used (%s: %s); the mcap library reads the file",
-                      path, type(err).__name__, err)
+            log.debug(
+                "%s: fast MCAP path not used (%s: %s); the mcap library reads the file",
+                path,
+                type(err).__name__,
+                err,
+            )
             return None
         feed()
         digest = sha256_of(buf)
@@ -111,7 +115,7 @@ def _plan_for(channel: Any, schema: Any, cache: dict[int, Plan | None]) -> Plan 
         try:
             types = get_types_from_msg(schema.data.decode(), schema.name)
             plan = compile_plan(types, schema.name, "cdr", keep_strings=kept_strings(schema.name))
-        except Unsupported as why:
+        except UnsupportedLayoutError as why:
             log.debug("%s: not bulk-decodable (%s); the library decodes it", schema.name, why)
         except Exception as err:  # rosbags' parser on a schema it cannot read
             log.debug("%s: schema not parsed by rosbags (%s); the library decodes it", schema.name, err)
@@ -123,14 +127,14 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
     from mcap.reader import SeekingReader
 
     size = int(buf.size)
-    fh = io.BytesIO(memoryview(buf))  # no copy: the mapped bytes
-    reader = SeekingReader(fh)
-    header = reader.get_header()
-    summary = reader.get_summary()
+    with path.open("rb") as fh:  # the library seeks to the header and the summary only
+        reader = SeekingReader(fh)
+        header = reader.get_header()
+        summary = reader.get_summary()
     if summary is None or summary.statistics is None:
-        raise _Fallback("no summary or statistics")
+        raise _FallbackError("no summary or statistics")
     if summary.statistics.message_count and not summary.chunk_indexes:
-        raise _Fallback("messages outside chunks")
+        raise _FallbackError("messages outside chunks")
     channels = summary.channels
     schemas = summary.schemas
     wanted: dict[int, tuple[str, str]] = {}
@@ -164,14 +168,14 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
         cids, offsets = cids[order], offsets[order]
         m = int(chunk.size)
         if int(offsets.max()) + 31 > m:
-            raise _Fallback("a message index points past its chunk")
+            raise _FallbackError("a message index points past its chunk")
         if not bool((chunk[offsets] == _OP_MESSAGE).all()):
-            raise _Fallback("a message index does not point at a message")
+            raise _FallbackError("a message index does not point at a message")
         rec_len = _gather(chunk, offsets + 1, "<u8").astype(np.int64)
         if bool((rec_len < 22).any()) or bool((offsets + 9 + rec_len > m).any()):
-            raise _Fallback("a message record length is damaged")
+            raise _FallbackError("a message record length is damaged")
         if not bool((_gather(chunk, offsets + 9, "<u2").astype(np.int64) == cids).all()):
-            raise _Fallback("a message's channel disagrees with its index")
+            raise _FallbackError("a message's channel disagrees with its index")
         _check_tiling(chunk, offsets, rec_len, found)
         log_ns = _gather(chunk, offsets + 15, "<u8").astype(np.int64)
         data_start = offsets + 31
@@ -181,25 +185,34 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
             sel = cids == cid
             if cid not in channels:
                 continue  # the reference walk skips messages of unknown channels
-            key = wanted.get(cid)
-            if key is None:
+            want = wanted.get(cid)
+            if want is None:
                 counted.setdefault(cid, []).append(log_ns[sel])
                 continue
+            key = want
             bulk = bulks[key]
             if bulk is not None:
                 bulk.extend(chunk, data_start[sel], data_len[sel], log_ns[sel])
             else:
                 raw = chunk.tobytes()
-                for o, s, ln, t in zip(offsets[sel].tolist(), data_start[sel].tolist(), data_len[sel].tolist(),
-                                       log_ns[sel].tolist(), strict=True):
+                for o, s, ln, t in zip(
+                    offsets[sel].tolist(),
+                    data_start[sel].tolist(),
+                    data_len[sel].tolist(),
+                    log_ns[sel].tolist(),
+                    strict=True,
+                ):
                     slow[key].append((o, t, raw[s : s + ln]))
                     del o
     _check_definitions(found, summary)
     if n_total != int(summary.statistics.message_count):
-        raise _Fallback(f"{n_total} indexed messages, the statistics count {summary.statistics.message_count}")
+        raise _FallbackError(
+            f"{n_total} indexed messages, the statistics count {summary.statistics.message_count}"
+        )
 
-    scan = McapScan(file_bytes=size, good_bytes=size, complete=True,
-                    profile=header.profile, library=header.library)
+    scan = McapScan(
+        file_bytes=size, good_bytes=size, complete=True, profile=header.profile, library=header.library
+    )
 
     def feed() -> None:
         for cid, parts in counted.items():
@@ -233,21 +246,21 @@ def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
     """The decompressed records of one chunk, checked against its chunk index."""
     start = int(ci.chunk_start_offset)
     if start + 9 + 8 * 3 + 4 + 4 > size or int(buf[start]) != _OP_CHUNK:
-        raise _Fallback("a chunk index does not point at a chunk")
+        raise _FallbackError("a chunk index does not point at a chunk")
     rec_len = _u(buf, start + 1, 8)
     if 9 + rec_len != int(ci.chunk_length) or start + 9 + rec_len > size:
-        raise _Fallback("a chunk's length disagrees with its index")
+        raise _FallbackError("a chunk's length disagrees with its index")
     p = start + 9
     usize = _u(buf, p + 16, 8)
     clen = _u(buf, p + 28, 4)
     if p + 32 + clen + 8 > start + 9 + rec_len:
-        raise _Fallback("a chunk's header is damaged")
+        raise _FallbackError("a chunk's header is damaged")
     compression = buf[p + 32 : p + 32 + clen].tobytes().decode("utf-8", "replace")
     q = p + 32 + clen
     dlen = _u(buf, q, 8)
     if q + 8 + dlen != start + 9 + rec_len or compression != ci.compression:
-        raise _Fallback("a chunk's header disagrees with its index")
-    data = memoryview(buf[q + 8 : q + 8 + dlen])
+        raise _FallbackError("a chunk's header disagrees with its index")
+    data = buf[q + 8 : q + 8 + dlen].data
     try:
         if compression == "zstd":
             import zstandard
@@ -260,14 +273,14 @@ def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
         elif compression == "":
             return buf[q + 8 : q + 8 + dlen]
         else:
-            raise _Fallback(f"chunk compression {compression!r}")
-    except _Fallback:
+            raise _FallbackError(f"chunk compression {compression!r}")
+    except _FallbackError:
         raise
     except Exception as err:  # zstandard / lz4 errors on damaged data
-        raise _Fallback(f"a chunk does not decompress ({err})") from err
+        raise _FallbackError(f"a chunk does not decompress ({err})") from err
     out = np.frombuffer(raw, dtype=np.uint8)
     if out.size != usize:
-        raise _Fallback("a chunk's size disagrees with its header")
+        raise _FallbackError("a chunk's size disagrees with its header")
     return out
 
 
@@ -277,13 +290,13 @@ def _message_index(buf: np.ndarray, ci: Any, size: int) -> tuple[np.ndarray, np.
     for cid, pos in ci.message_index_offsets.items():
         pos = int(pos)
         if pos + 15 > size or int(buf[pos]) != _OP_MESSAGE_INDEX:
-            raise _Fallback("a message index offset is damaged")
+            raise _FallbackError("a message index offset is damaged")
         rec_len = _u(buf, pos + 1, 8)
         if _u(buf, pos + 9, 2) != cid:
-            raise _Fallback("a message index names another channel")
+            raise _FallbackError("a message index names another channel")
         n_bytes = _u(buf, pos + 11, 4)
         if n_bytes % 16 or 6 + n_bytes != rec_len or pos + 15 + n_bytes > size:
-            raise _Fallback("a message index record is damaged")
+            raise _FallbackError("a message index record is damaged")
         pairs = buf[pos + 15 : pos + 15 + n_bytes].view("<u8").reshape(-1, 2)
         offs.append(pairs[:, 1].astype(np.int64))
         cids.append(np.full(len(pairs), cid, dtype=np.int64))
@@ -307,7 +320,7 @@ def _check_definitions(found: list[tuple[str, Any]], summary: Any) -> None:
     for kind, rec in found:
         table = summary.schemas if kind == "schema" else summary.channels
         if table.get(rec.id) != rec:
-            raise _Fallback(f"the summary's {kind} {rec.id} differs from the data section's")
+            raise _FallbackError(f"the summary's {kind} {rec.id} differs from the data section's")
 
 
 def _top_level(buf: np.ndarray, size: int, found: list[tuple[str, Any]]) -> None:
@@ -319,13 +332,13 @@ def _top_level(buf: np.ndarray, size: int, found: list[tuple[str, Any]]) -> None
         if op == 0x0F:  # DataEnd
             return
         if pos + 9 + length > size:
-            raise _Fallback("a data-section record runs past the end of the file")
+            raise _FallbackError("a data-section record runs past the end of the file")
         if op in (_OP_SCHEMA, _OP_CHANNEL):
             found.append(_definition(op, buf[pos + 9 : pos + 9 + length].tobytes()))
         elif op == _OP_MESSAGE:
-            raise _Fallback("a message outside chunks")
+            raise _FallbackError("a message outside chunks")
         pos += 9 + length
-    raise _Fallback("no DataEnd record")
+    raise _FallbackError("no DataEnd record")
 
 
 def _check_tiling(
@@ -341,15 +354,15 @@ def _check_tiling(
         pos = a
         while pos < b:
             if pos + 9 > b:
-                raise _Fallback("a chunk holds a record the index does not describe")
+                raise _FallbackError("a chunk holds a record the index does not describe")
             op = int(chunk[pos])
             length = _u(chunk, pos + 1, 8)
             if op == _OP_MESSAGE:
-                raise _Fallback("a chunk holds a message its index does not list")
+                raise _FallbackError("a chunk holds a message its index does not list")
             if pos + 9 + length > b:
-                raise _Fallback("the records of a chunk overlap")
+                raise _FallbackError("the records of a chunk overlap")
             if op in (_OP_SCHEMA, _OP_CHANNEL):
                 found.append(_definition(op, chunk[pos + 9 : pos + 9 + length].tobytes()))
             pos += 9 + length
         if pos != b:
-            raise _Fallback("the records of a chunk overlap")
+            raise _FallbackError("the records of a chunk overlap")

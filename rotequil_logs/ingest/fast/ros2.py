@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..ros_common import RosCollector
-from .cdr import Plan, Unsupported, compile_plan
+from .cdr import Plan, UnsupportedLayoutError, compile_plan
 from .common import Bulk, bulk_decodable, kept_strings
 
 __all__ = ["read_ros2_sqlite_fast"]
@@ -70,7 +70,9 @@ def read_ros2_sqlite_fast(bag: Path, collector: RosCollector, walk: Any, typesto
             return False
         db = db_path
         try:
-            con = apsw.Connection(f"file:{db}?immutable=1", flags=apsw.SQLITE_OPEN_READONLY | apsw.SQLITE_OPEN_URI)
+            con = apsw.Connection(
+                f"file:{db}?immutable=1", flags=apsw.SQLITE_OPEN_READONLY | apsw.SQLITE_OPEN_URI
+            )
         except apsw.Error as err:
             log.debug("%s: sqlite not opened (%s); rosbags reads it", db, err)
             return False
@@ -109,7 +111,7 @@ def _query(con: Any, reader: Any, collector: RosCollector) -> Any:
                 plan = compile_plan(
                     reader.typestore.fielddefs, conn.msgtype, "cdr", keep_strings=kept_strings(conn.msgtype)
                 )
-            except Unsupported as why:
+            except UnsupportedLayoutError as why:
                 log.debug("%s: not bulk-decodable (%s); rosbags decodes it", conn.msgtype, why)
         work.append((conn, tid, plan, wanted))
     fetched: list[tuple[Any, Plan | None, bool, np.ndarray, list[bytes]]] = []
@@ -140,7 +142,9 @@ def _query(con: Any, reader: Any, collector: RosCollector) -> Any:
                 bulk.extend(buf, np.cumsum(lengths) - lengths, lengths, t)
                 if bulk.finish(collector):
                     continue
-                log.debug("%s (%s): not clean for the bulk decoder; rosbags decodes it", conn.topic, conn.msgtype)
+                log.debug(
+                    "%s (%s): not clean for the bulk decoder; rosbags decodes it", conn.topic, conn.msgtype
+                )
             _library(collector, reader, conn, t, datas)
 
     return feed

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..ros_common import RosCollector
-from .cdr import Plan, Unsupported, compile_plan
+from .cdr import Plan, UnsupportedLayoutError, compile_plan
 from .common import Bulk, bulk_decodable, kept_strings, mapped_file, sha256_of
 
 __all__ = ["FastBag", "read_bag1_fast"]
@@ -36,7 +36,7 @@ log = logging.getLogger(__name__)
 _INDEX_DTYPE = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
 
 
-class _Fallback(Exception):
+class _FallbackError(Exception):
     """The fast path cannot read this bag: the reference reader reads it."""
 
 
@@ -56,13 +56,14 @@ class FastBag:
 def _reader_class() -> Any:
     from rosbags.rosbag1 import Reader
 
-    class _NumpyIndexReader(Reader):  # type: ignore[misc]
+    class _NumpyIndexReader(Reader):
         """rosbags' bag reader whose index data are kept as numpy arrays."""
 
         np_index: list[tuple[int, int, np.ndarray]]
 
         def read_index_data(self, pos: int, indexes: dict[int, list[Any]]) -> None:
             bio = self.bio
+            assert bio is not None
             hlen = int.from_bytes(bio.read(4), "little")
             head = bio.read(hlen)
             fields: dict[str, bytes] = {}
@@ -73,15 +74,15 @@ def _reader_class() -> Any:
                 fields[name.decode("ascii", "replace")] = value
                 i += 4 + n
             if fields.get("op") != b"\x04" or int.from_bytes(fields.get("ver", b""), "little") != 1:
-                raise _Fallback("an index data record is damaged or of another version")
+                raise _FallbackError("an index data record is damaged or of another version")
             conn = int.from_bytes(fields["conn"], "little")
             count = int.from_bytes(fields["count"], "little")
             size = int.from_bytes(bio.read(4), "little")
             if size != 12 * count:
-                raise _Fallback("an index data record's size disagrees with its count")
+                raise _FallbackError("an index data record's size disagrees with its count")
             data = bio.read(size)
             if len(data) != size:
-                raise _Fallback("the bag is cut inside its index")
+                raise _FallbackError("the bag is cut inside its index")
             if not hasattr(self, "np_index"):
                 self.np_index = []
             self.np_index.append((pos, conn, np.frombuffer(data, dtype=_INDEX_DTYPE)))
@@ -103,7 +104,7 @@ def _typestore(connections: list[Any]) -> Any:
     store.register(typs)
     for msgtype, digest in digests.items():
         if store.generate_msgdef(msgtype)[1] != digest:
-            raise _Fallback(f"message type {msgtype} hash mismatch")
+            raise _FallbackError(f"message type {msgtype} hash mismatch")
     return store
 
 
@@ -120,11 +121,13 @@ def read_bag1_fast(path: Path, collector: RosCollector) -> FastBag | None:
         with mapped_file(path) as buf:
             feed = _read(path, buf, collector)
             digest = sha256_of(buf)
-    except _Fallback as why:
+    except _FallbackError as why:
         log.debug("%s: fast ROS 1 path not used (%s); rosbags reads the bag", path, why)
         return None
     except Exception as err:  # rosbags raises several unrelated types for damaged bags
-        log.debug("%s: fast ROS 1 path not used (%s: %s); rosbags reads the bag", path, type(err).__name__, err)
+        log.debug(
+            "%s: fast ROS 1 path not used (%s: %s); rosbags reads the bag", path, type(err).__name__, err
+        )
         return None
     feed()
     return FastBag(sha256=digest)
@@ -140,16 +143,16 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
     finally:
         reader.close()
     if not connections:
-        raise _Fallback("no connections")
+        raise _FallbackError("no connections")
     if any(c.msgdef.data == "" for c in connections):
-        raise _Fallback("a connection without a message definition")
+        raise _FallbackError("a connection without a message definition")
     store = _typestore(connections)
     conn_by_id = {c.id: c for c in connections}
     # index arrays per connection, in chunk order (as rosbags reads them)
     per_conn: dict[int, list[tuple[int, np.ndarray]]] = {}
     for pos, conn, arr in np_index:
         if conn not in conn_by_id:
-            raise _Fallback(f"index data of unknown connection {conn}")
+            raise _FallbackError(f"index data of unknown connection {conn}")
         per_conn.setdefault(conn, []).append((pos, arr))
     plans: dict[tuple[str, str], Plan | None] = {}
     for c in connections:
@@ -160,7 +163,7 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
         if bulk_decodable(c.msgtype):
             try:
                 plan = compile_plan(store.fielddefs, c.msgtype, "ros1", keep_strings=kept_strings(c.msgtype))
-            except Unsupported as why:
+            except UnsupportedLayoutError as why:
                 log.debug("%s: %s not bulk-decodable (%s); rosbags decodes it", path.name, c.msgtype, why)
         plans[key] = plan
     # decompressed chunks, one at a time; messages located and checked
@@ -174,11 +177,11 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
         ch = chunks[pos]
         raw = buf[ch.datapos : ch.datapos + ch.datasize]
         if raw.size != ch.datasize:
-            raise _Fallback("the bag is cut inside a chunk")
+            raise _FallbackError("the bag is cut inside a chunk")
         try:
             data = np.frombuffer(ch.decompressor(raw.tobytes()), dtype=np.uint8)
         except Exception as err:  # bz2 / lz4 errors on damaged data
-            raise _Fallback(f"a chunk does not decompress ({err})") from err
+            raise _FallbackError(f"a chunk does not decompress ({err})") from err
         chunk_cache.clear()
         for conn, arr in by_chunk[pos]:
             times = arr["sec"].astype(np.int64) * 1_000_000_000 + arr["nsec"].astype(np.int64)
@@ -188,8 +191,14 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
             if plans.get(key) is not None or key in plans:
                 part = Bulk(topic=key[0], msgtype=key[1], plan=plans[key] or _EMPTY)
                 part.extend(data, starts, lengths, times)
-                located.setdefault(conn, []).append((part.parts[0] if part.parts else np.zeros(0, np.uint8),
-                                                     part.lengths[0], times, np.zeros(0)))
+                located.setdefault(conn, []).append(
+                    (
+                        part.parts[0] if part.parts else np.zeros(0, np.uint8),
+                        part.lengths[0],
+                        times,
+                        np.zeros(0),
+                    )
+                )
             else:
                 located.setdefault(conn, []).append((np.zeros(0, np.uint8), lengths, times, np.zeros(0)))
 
@@ -203,7 +212,7 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
             if not pieces:
                 continue
             # per connection: stable sort by time (rosbags sorts each connection's index); then merge
-            bufs, lens, times = [], [], []
+            bufs, times = [], []
             for cid in ids:
                 cp = located.get(cid, [])
                 if not cp:
@@ -269,14 +278,14 @@ def _locate(data: np.ndarray, offs: np.ndarray, conn: int, arr: np.ndarray) -> t
     if offs.size == 0:
         return offs, offs
     if int(offs.max()) + 4 > m:
-        raise _Fallback("an index offset points past its chunk")
+        raise _FallbackError("an index offset points past its chunk")
     hlen = _u32(data, offs)
     if bool((offs + 4 + hlen + 4 > m).any()):
-        raise _Fallback("a message header runs past its chunk")
+        raise _FallbackError("a message header runs past its chunk")
     first = int(offs[0])
     h0 = int(hlen[0])
     if not bool((hlen == h0).all()):
-        raise _Fallback("message headers of one connection differ in layout")
+        raise _FallbackError("message headers of one connection differ in layout")
     head = data[first + 4 : first + 4 + h0].tobytes()
     layout: dict[str, tuple[int, int]] = {}
     const = np.zeros(h0, dtype=bool)
@@ -285,30 +294,30 @@ def _locate(data: np.ndarray, offs: np.ndarray, conn: int, arr: np.ndarray) -> t
         n = int.from_bytes(head[i : i + 4], "little")
         name, eq, _ = head[i + 4 : i + 4 + n].partition(b"=")
         if not eq or i + 4 + n > h0:
-            raise _Fallback("a message header is damaged")
+            raise _FallbackError("a message header is damaged")
         const[i : i + 4 + len(name) + 1] = True
         layout[name.decode("ascii", "replace")] = (i + 4 + len(name) + 1, n - len(name) - 1)
         i += 4 + n
     if i != h0 or set(layout) - {"op", "conn", "time"} or layout.get("op", (0, 0))[1] != 1:
-        raise _Fallback("a message header has an unexpected layout")
+        raise _FallbackError("a message header has an unexpected layout")
     if layout.get("conn", (0, 0))[1] != 4 or layout.get("time", (0, 0))[1] != 8:
-        raise _Fallback("a message header has an unexpected layout")
+        raise _FallbackError("a message header has an unexpected layout")
     hdr = data[(offs + 4)[:, None] + np.arange(h0)]
     if not bool((hdr[:, const] == np.frombuffer(head, np.uint8)[const]).all()):
-        raise _Fallback("a message header differs from the others")
+        raise _FallbackError("a message header differs from the others")
     op = hdr[:, layout["op"][0]]
     c_at = layout["conn"][0]
     t_at = layout["time"][0]
     conns = np.ascontiguousarray(hdr[:, c_at : c_at + 4]).view("<u4")[:, 0]
     tt = np.ascontiguousarray(hdr[:, t_at : t_at + 8]).view("<u4")
     if not (bool((op == 2).all()) and bool((conns == conn).all())):
-        raise _Fallback("an index entry does not point at a message of its connection")
+        raise _FallbackError("an index entry does not point at a message of its connection")
     if not (bool((tt[:, 0] == arr["sec"]).all()) and bool((tt[:, 1] == arr["nsec"]).all())):
-        raise _Fallback("a message's time disagrees with the index")
+        raise _FallbackError("a message's time disagrees with the index")
     dlen = _u32(data, offs + 4 + hlen)
     starts = offs + 8 + hlen
     if bool((starts + dlen > m).any()):
-        raise _Fallback("a message runs past its chunk")
+        raise _FallbackError("a message runs past its chunk")
     return starts, dlen
 
 
