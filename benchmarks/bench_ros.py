@@ -16,7 +16,8 @@ Run: ``python benchmarks/bench_ros.py [--size-mb 100] [--only mcap,mcap-zstd,ros
    ``open_log(engine="fast")``. Printed: seconds, MB/s, messages/s (all
    messages of the file), peak RSS and the ratio reference / fast.
 3. ``run_campaign(jobs=2)`` against ``jobs=1`` on ``pipelines/sample_campaign.toml``
-   (each in a fresh process, after imports).
+   (each in a fresh process, after one untimed warm-up run of the campaign in it,
+   so imports are paid before timing; forked workers inherit them).
 
 Not a test: nothing asserts on time.
 """
@@ -283,6 +284,7 @@ def campaign(jobs: int) -> dict[str, Any]:
     import rotequil_logs.ingest.rosbag
     import rotequil_logs.ingest.ulog  # noqa: F401
 
+    run_campaign(cfg)  # warm: every stage's imports and caches, inherited by forked workers
     t = time.perf_counter()
     res = run_campaign(cfg, jobs=jobs)
     return {"seconds": time.perf_counter() - t, "flights": len(res.flights), "peak_rss_mb": _peak_rss_mb()}

@@ -78,7 +78,14 @@ class Bulk:
     def extend(self, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, log_ns: np.ndarray) -> None:
         """Copy the messages at ``starts`` (of ``lengths`` bytes) out of ``buf``."""
         total = int(lengths.sum())
-        if total:
+        if total and int(lengths.min()) == int(lengths.max()):
+            # one length: a 2-D gather, in batches that bound the index arrays
+            width = np.arange(int(lengths[0]), dtype=np.int64)
+            step = max(1, (1 << 22) // max(1, width.size))
+            self.parts.extend(
+                buf[starts[i : i + step, None] + width].ravel() for i in range(0, starts.size, step)
+            )
+        elif total:
             # slicing a memoryview per message and one join beats a byte-wise fancy index
             mv = buf.data
             joined = b"".join([mv[a : a + n] for a, n in zip(starts.tolist(), lengths.tolist(), strict=True)])

@@ -222,14 +222,24 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
                 t = np.concatenate([p[2] for p in cp])
                 order = np.argsort(t, kind="stable")
                 st = np.cumsum(ln) - ln
-                bufs.append((b, st[order], ln[order]))
+                bufs.append((b, st[order], ln[order], bool((order == np.arange(order.size)).all())))
                 times.append(t[order])
             t_all = np.concatenate(times)
             if key not in plans:
                 collector.add_counted(key[0], key[1], t_all)
                 continue
+            if len(bufs) == 1 and bufs[0][3]:
+                # one connection, already in time order: its bytes as they are
+                b, _st, ln, _same = bufs[0]
+                final = Bulk(topic=key[0], msgtype=key[1], plan=plans[key] or _EMPTY)
+                final.parts, final.lengths, final.log_ns = [b], [ln], [t_all]
+                if plans[key] is not None and final.finish(collector):
+                    continue
+                log.debug("%s: %s (%s) is decoded by rosbags", path.name, key[0], key[1])
+                _library(collector, store, key, final)
+                continue
             merged = Bulk(topic=key[0], msgtype=key[1], plan=plans[key] or _EMPTY)
-            for (b, st, ln), t in zip(bufs, times, strict=True):
+            for (b, st, ln, _same), t in zip(bufs, times, strict=True):
                 merged.extend(b, st, ln, t)
             order = np.argsort(t_all, kind="stable")
             mbuf, mst, mln = merged.messages()
