@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from ..ros_common import _LOG_TYPES, _STRING_FIELDS, RosCollector, normalise_type
-from .cdr import Plan, decode
+from .cdr import Decoded, Plan, decode
 
-__all__ = ["Bulk", "bulk_decodable", "kept_strings", "mapped_file", "sha256_of"]
+__all__ = ["Bulk", "bulk_decodable", "concat_decoded", "kept_strings", "mapped_file", "sha256_of"]
 
 log = logging.getLogger(__name__)
 
@@ -48,6 +48,19 @@ def mapped_file(path: Path) -> Iterator[np.ndarray]:
 def sha256_of(buf: np.ndarray) -> str:
     """SHA-256 of the bytes already mapped (the same digest as :func:`~..base.file_sha256`)."""
     return hashlib.sha256(buf.data).hexdigest()
+
+
+def concat_decoded(parts: list[Decoded]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Stamps and fields of consecutive decoded pieces of one topic (a key missing from a piece is NaN)."""
+    stamps = np.concatenate([p.stamp_ns for p in parts])
+    keys: dict[str, None] = {}
+    for p in parts:
+        keys.update(dict.fromkeys(p.fields))
+    fields: dict[str, np.ndarray] = {}
+    for k in keys:
+        cols = [p.fields[k] if k in p.fields else np.full(p.stamp_ns.size, np.nan) for p in parts]
+        fields[k] = cols[0] if len(cols) == 1 else np.concatenate(cols)
+    return stamps, fields
 
 
 @dataclass(slots=True)

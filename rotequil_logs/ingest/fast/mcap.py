@@ -6,13 +6,15 @@ its own (``zstandard`` / ``lz4`` as the library does); its message index
 records give every message's offset, and the message records are read there
 with numpy (opcode, channel, log time, data), checked to tile the chunk with
 the chunk's other records the way a sequential reader walks it. Messages of
-the channels the mapping wants are copied out per topic and decoded with
-:mod:`.cdr` at the end; the others are only counted.
+the channels the mapping wants are decoded with :mod:`.cdr` where they lie in
+the chunk (only the wanted fields' bytes are read); the others are only counted.
 
 The whole file falls back to the reference walk (:func:`..mcap.scan_mcap`)
 when it has no summary, statistics or message indexes (a cut or streamed
 recording), when a chunk does not match its index or does not decompress,
-or when the messages found do not add up to the statistics. A topic whose
+when the messages found do not add up to the statistics, or when a message
+of a bulk-decoded topic is not clean (the library then reports that message
+exactly as it does). A topic whose
 schema the bulk decoder does not handle (``ros1``/``json`` encodings, nested
 sequences...) or whose messages are not clean is decoded with the library's
 decoders message by message. Each fallback is logged at debug level.
@@ -30,8 +32,8 @@ import numpy as np
 
 from ..mcap import MAGIC, McapScan, _add, _json_decoder_factory
 from ..ros_common import RosCollector
-from .cdr import Plan, UnsupportedLayoutError, compile_plan
-from .common import Bulk, bulk_decodable, kept_strings, mapped_file, sha256_of
+from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode
+from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of
 
 __all__ = ["FastScan", "scan_mcap_fast"]
 
@@ -156,6 +158,7 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
         bulks[key] = Bulk(topic=key[0], msgtype=key[1], plan=plan) if plan is not None else None
     slow: dict[tuple[str, str], list[tuple[int, int, bytes]]] = {k: [] for k, b in bulks.items() if b is None}
     counted: dict[int, list[np.ndarray]] = {}
+    decoded: dict[tuple[str, str], list[tuple[Decoded, np.ndarray]]] = {}
     found: list[tuple[str, Any]] = []
     _top_level(buf, size, found)
     n_total = 0
@@ -192,7 +195,11 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
             key = want
             bulk = bulks[key]
             if bulk is not None:
-                bulk.extend(chunk, data_start[sel], data_len[sel], log_ns[sel])
+                # decoded where the chunk lies: only the wanted fields' bytes are touched
+                dec = decode(bulk.plan, chunk, data_start[sel], data_len[sel])
+                if dec is None:
+                    raise _FallbackError(f"a message of {key[0]} is not clean for the bulk decoder")
+                decoded.setdefault(key, []).append((dec, log_ns[sel]))
             else:
                 raw = chunk.tobytes()
                 for o, s, ln, t in zip(
@@ -224,13 +231,17 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
         decoders: dict[int, Any] = {}
         key_channel = {key: cid for cid, key in wanted.items()}
         for key, bulk in bulks.items():
-            if bulk is not None and bulk.finish(collector):
+            if bulk is not None:
+                pieces = decoded.get(key, [])
+                if pieces:
+                    stamps, fields = concat_decoded([d for d, _t in pieces])
+                    collector.add_columns(
+                        key[0], key[1], np.concatenate([t for _d, t in pieces]), stamps, fields
+                    )
                 continue
             ch = channels[key_channel[key]]
-            items = [(t, d) for _o, t, d in slow.get(key, [])] if bulk is None else list(bulk.raw())
-            if bulk is None:
-                log.debug("%s: %s (%s) is decoded by the library", path.name, key[0], key[1])
-            for t, data in items:
+            log.debug("%s: %s (%s) is decoded by the library", path.name, key[0], key[1])
+            for _o, t, data in slow.get(key, []):
                 _add(collector, scan, ch, schemas.get(ch.schema_id), _Msg(t, data), factories, decoders)
 
     return scan, feed
