@@ -53,19 +53,55 @@ def warn(message: str) -> None:
     err_console.print(f"[yellow]warning:[/yellow] {message}", markup=True)
 
 
+EXIT_INTERNAL_ERROR = 1
+
+
+#: Environment variable the global ``--debug`` option sets (also settable by hand).
+DEBUG_ENV = "ROTEQUIL_DEBUG"
+
+
+def debug_enabled() -> bool:
+    """True when the global ``--debug`` option was given (or ``ROTEQUIL_DEBUG=1``): tracebacks are shown."""
+    return os.environ.get(DEBUG_ENV, "") not in ("", "0")
+
+
+def sentence(text: object) -> str:
+    """An error message as one line of printable text (newlines folded, control bytes escaped)."""
+    s = " ".join(part.strip() for part in str(text).splitlines() if part.strip())
+    return "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in s)
+
+
 def user_errors(func: Callable[P, R]) -> Callable[P, R]:
-    """Turn a :class:`RotequilError` into one sentence on stderr and exit code 2."""
+    """Turn a :class:`RotequilError` into one sentence on stderr and exit code 2.
+
+    Any other exception is a bug of rotequil-logs: one sentence saying so and
+    exit code 1. With the global ``--debug`` option both propagate with their
+    traceback instead.
+    """
 
     @functools.wraps(func)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
         try:
             return func(*args, **kwargs)
         except RotequilError as err:
-            err_console.print(f"error: {err}", markup=False)
+            if debug_enabled():
+                raise
+            err_console.print(f"error: {sentence(err)}", markup=False)
             raise typer.Exit(EXIT_USER_ERROR) from None
         except KeyboardInterrupt:
             err_console.print("interrupted", markup=False)
             raise typer.Exit(130) from None
+        except (typer.Exit, typer.Abort, SystemExit):
+            raise
+        except Exception as err:
+            if debug_enabled():
+                raise
+            err_console.print(
+                f"internal error ({type(err).__name__}: {sentence(err)[:200]}); this is a bug in "
+                "rotequil-logs: rerun with --debug for the traceback and report it.",
+                markup=False,
+            )
+            raise typer.Exit(EXIT_INTERNAL_ERROR) from None
 
     return wrapper
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..errors import ConfigError, InputFileError, UnknownFormatError
 from ..streams import FlightLog
-from .base import HEAD_BYTES, Reader, file_sha256
+from .base import HEAD_BYTES, Reader, check_regular_file, file_sha256
 
 __all__ = ["READERS", "Reader", "file_sha256", "get_reader", "guess_format", "open_log"]
 
@@ -72,6 +72,7 @@ def get_reader(name: str, *, mapping: str | PathLike[str] | None = None) -> Read
 def _check_path(path: Path) -> None:
     if not path.exists():
         raise InputFileError(f"{path}: no such file or directory; check the path.")
+    check_regular_file(path)
     if path.is_file():
         try:
             size = path.stat().st_size

@@ -15,7 +15,15 @@ from typing import ClassVar, Protocol, runtime_checkable
 
 from ..streams import FlightLog
 
-__all__ = ["HEAD_BYTES", "Reader", "file_sha256"]
+__all__ = [
+    "HEAD_BYTES",
+    "Reader",
+    "check_regular_file",
+    "describe_error",
+    "file_sha256",
+    "late_outliers",
+    "one_line",
+]
 
 #: How many leading bytes ``sniff`` sees.
 HEAD_BYTES = 64
@@ -80,3 +88,112 @@ def file_sha256(path: Path) -> str:
             for chunk in iter(lambda: fh.read(1 << 20), b""):
                 h.update(chunk)
     return h.hexdigest()
+
+
+#: Longest detail quoted from a library's error message in one of ours.
+DETAIL_CHARS = 160
+
+
+def one_line(text: object, *, limit: int = DETAIL_CHARS) -> str:
+    """A library's message (or any text from a file) made safe to quote inside one sentence.
+
+    Only the first non-empty line is kept, control characters become ``\\xNN``
+    escapes and the result is cut to ``limit`` characters, so a message never
+    spans several lines (YAML parser context, a whole message definition) nor
+    echoes raw bytes of a damaged file.
+
+    Examples
+    --------
+    >>> one_line("while parsing a mapping\\n  in '<unicode string>', line 1")
+    'while parsing a mapping'
+    >>> one_line("bad \\x07 byte")
+    'bad \\\\x07 byte'
+    """
+    s = str(text)
+    lines = [ln.strip() for ln in s.splitlines() if ln.strip()]
+    first = lines[0] if lines else s.strip()
+    clean = "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in first)
+    if len(clean) > limit:
+        clean = clean[: limit - 1].rstrip() + "…"
+    return clean
+
+
+def describe_error(err: BaseException) -> str:
+    """``TypeName: first line of the message`` of a library exception, for quoting (see :func:`one_line`)."""
+    detail = one_line(err)
+    return f"{type(err).__name__}: {detail}" if detail else type(err).__name__
+
+
+def check_regular_file(path: Path, what: str = "log") -> None:
+    """Refuse a path that exists but is not a regular file or directory (a FIFO, socket or device).
+
+    Opening a FIFO blocks until a writer appears and a device can be endless,
+    so these are refused before anything calls ``open()`` on them.
+
+    Raises
+    ------
+    InputFileError
+        The path is a FIFO, socket, character or block device.
+    """
+    import stat
+
+    from ..errors import InputFileError
+
+    try:
+        mode = path.stat().st_mode
+    except OSError:
+        return  # missing or unreadable: the caller's own check says so
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+        return
+    kind = (
+        "a FIFO (named pipe)"
+        if stat.S_ISFIFO(mode)
+        else "a socket"
+        if stat.S_ISSOCK(mode)
+        else "a device"
+        if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+        else "not a regular file"
+    )
+    raise InputFileError(f"{path}: is {kind}, not a {what} file; copy the {what} to a regular file first.")
+
+
+def late_outliers(times: object, *, gap: float, max_fraction: float = 0.001) -> float | None:
+    """Threshold above which a few isolated, far-too-late time stamps sit, or None.
+
+    A damaged record can carry a time far beyond the rest of the log (a
+    corrupt counter at the end of a file). The latest values are examined: if
+    at most ``max(1, max_fraction * n)`` of them sit more than ``gap`` above
+    everything before them, they are outliers and the returned value is the
+    largest time that is not one (drop samples ``> threshold``).
+
+    Parameters
+    ----------
+    times : array_like
+        All time stamps of the log (any unit, ``gap`` in the same unit).
+    gap : float
+        How far beyond the rest a stamp must be to count as isolated.
+    max_fraction : float
+        Most of the samples that may be called outliers.
+
+    Examples
+    --------
+    >>> late_outliers([0.0, 1.0, 2.0, 3.0, 1e9], gap=60.0)
+    3.0
+    >>> late_outliers([0.0, 1.0, 2.0, 3.0], gap=60.0) is None
+    True
+    """
+    import numpy as np
+
+    t = np.asarray(times, dtype=np.float64)
+    t = t[np.isfinite(t)]
+    n = int(t.size)
+    if n < 2:
+        return None
+    k = max(1, int(max_fraction * n))
+    k = min(k, n - 1)
+    top = np.partition(t, n - k - 1)[n - k - 1 :]  # the k + 1 largest values
+    top.sort()
+    jumps = np.flatnonzero(np.diff(top) > gap)
+    if not jumps.size:
+        return None
+    return float(top[int(jumps[0])])

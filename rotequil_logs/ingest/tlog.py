@@ -50,7 +50,7 @@ import numpy as np
 
 from ..errors import CorruptLogError, MissingSignalError
 from ..streams import FlightLog, LogMessage, TopicInfo
-from .base import file_sha256
+from .base import describe_error, file_sha256, late_outliers
 from .dataflash import derive_tables, empty_battery_warnings
 from .mapping import TopicTable, apply_mapping, load_mapping
 
@@ -140,7 +140,7 @@ class TlogReader:
         size = path.stat().st_size
         with path.open("rb") as fh:
             head = fh.read(9)
-        if not self.sniff(path, head):
+        if len(head) < 9 or head[8] not in _MARKERS:
             raise CorruptLogError(
                 f"{path}: not a MAVLink telemetry log (a .tlog record is an 8-byte big-endian microsecond "
                 f"time stamp followed by a MAVLink packet starting fe or fd; this file starts with "
@@ -148,24 +148,25 @@ class TlogReader:
                 "DataFlash .bin or a text export."
             )
         captured = io.StringIO()
-        try:
-            with (
-                contextlib.redirect_stdout(captured),
-                contextlib.redirect_stderr(captured),
-                _mavlink2_parser() as mavutil,
-            ):
-                conn = mavutil.mavmmaplog(str(path))
-                try:
-                    records, consumed, n_bad, bad_bytes = _read_all(conn)
-                finally:
-                    conn.close()
-                return self._build(path, size, records, consumed, n_bad, bad_bytes, streams, vehicle, mavutil)
-        except (CorruptLogError, MissingSignalError):
-            raise
-        except (struct.error, ValueError, IndexError, KeyError, OSError) as err:
-            raise CorruptLogError(
-                f"{path}: pymavlink cannot read this tlog ({type(err).__name__}: {err}); the file is damaged."
-            ) from err
+        with (
+            contextlib.redirect_stdout(captured),
+            contextlib.redirect_stderr(captured),
+            _mavlink2_parser() as mavutil,
+        ):
+            try:
+                # the sequential reader: mavmmaplog's index pass decodes ahead and fails on cut files
+                conn = mavutil.mavlogfile(str(path))
+            except Exception as err:  # pymavlink raises many types on damaged files
+                raise CorruptLogError(
+                    f"{path}: pymavlink cannot open this tlog ({describe_error(err)}); the file is damaged."
+                ) from err
+            try:
+                records, consumed, n_bad, bad_bytes, n_absurd = _read_all(path, conn)
+            finally:
+                conn.close()
+            return self._build(
+                path, size, records, consumed, n_bad, bad_bytes, n_absurd, streams, vehicle, mavutil
+            )
 
     def _build(
         self,
@@ -175,6 +176,7 @@ class TlogReader:
         consumed: int,
         n_bad: int,
         bad_bytes: int,
+        n_absurd: int,
         streams: Collection[str] | None,
         vehicle: str | None,
         mavutil: Any,
@@ -197,10 +199,29 @@ class TlogReader:
                 f"{path.name}: {n_bad:,} records ({bad_bytes:,} bytes) could not be decoded (bad CRC, "
                 "unknown message id or corruption) and were skipped."
             )
+        if n_absurd:
+            warnings.append(
+                f"{path.name}: {n_absurd:,} records carry an arrival time stamp after the year 2100 "
+                "(a damaged record header) and were left out."
+            )
+        stamps = np.fromiter((r.t_us for r in records), dtype=np.float64, count=len(records))
+        cut = late_outliers(stamps, gap=3_600e6)
+        if cut is not None:
+            n_late = int((stamps > cut).sum())
+            records = [r for r in records if r.t_us <= cut]
+            warnings.append(
+                f"{path.name}: {n_late:,} records carry arrival stamps more than an hour after all the "
+                "others (damaged record headers) and were left out."
+            )
 
         t_all = np.fromiter((r.t_us for r in records), dtype=np.int64, count=len(records))
         t0_us = int(t_all.min())
         t1_us = int(t_all.max())
+        if t0_us < _MIN_STAMP_US:
+            warnings.append(
+                f"{path.name}: the arrival time stamps start at {t0_us / 1e6:,.3f} s, before the year 2000, "
+                "so they are not Unix time; the log has no absolute start time (times are relative)."
+            )
 
         by_system: dict[int, list[_Record]] = defaultdict(list)
         for r in records:
@@ -255,7 +276,11 @@ class TlogReader:
             format=self.name,
             sha256=sha,
             duration_s=(t1_us - t0_us) / 1e6,
-            start_utc=datetime(1970, 1, 1, tzinfo=UTC) + timedelta(microseconds=t0_us),
+            start_utc=(
+                datetime(1970, 1, 1, tzinfo=UTC) + timedelta(microseconds=t0_us)
+                if t0_us >= _MIN_STAMP_US
+                else None
+            ),
             topics=tuple(topics),
             streams=canon,
             parameters=params,
@@ -266,16 +291,30 @@ class TlogReader:
         )
 
 
-def _read_all(conn: Any) -> tuple[list[_Record], int, int, int]:
-    """Every decodable message in file order; the offset after the last record; BAD_DATA count and bytes."""
+def _read_all(path: Path, conn: Any) -> tuple[list[_Record], int, int, int, int]:
+    """Every decodable message in file order.
+
+    Returns
+    -------
+    (records, consumed, n_bad, bad_bytes, n_absurd)
+        The records; the offset after the last record; BAD_DATA count and
+        bytes; records left out for an arrival stamp after the year 2100.
+    """
     records: list[_Record] = []
     consumed = 0
     n_bad = 0
     bad_bytes = 0
+    n_absurd = 0
     recv = conn.recv_msg
     fh = conn.f
     while True:
-        m = recv()
+        try:
+            m = recv()
+        except Exception as err:  # pymavlink raises many types on damaged packets
+            raise CorruptLogError(
+                f"{path}: pymavlink cannot read this tlog after byte {consumed:,} ({describe_error(err)}); "
+                "the file is damaged."
+            ) from err
         if m is None:
             break
         consumed = fh.tell()
@@ -284,16 +323,20 @@ def _read_all(conn: Any) -> tuple[list[_Record], int, int, int]:
             n_bad += 1
             bad_bytes += len(m.get_msgbuf() or b"")
             continue
+        stamp = float(getattr(m, "_timestamp", 0.0) or 0.0)
+        if not 0.0 <= stamp * 1e6 < _MAX_STAMP_US:
+            n_absurd += 1
+            continue
         records.append(
             _Record(
-                t_us=round(m._timestamp * 1e6),
+                t_us=round(stamp * 1e6),
                 system=int(m.get_srcSystem()),
                 component=int(m.get_srcComponent()),
                 type=mtype,
                 msg=m,
             )
         )
-    return records, consumed, n_bad, bad_bytes
+    return records, consumed, n_bad, bad_bytes, n_absurd
 
 
 def _topics(by_system: Mapping[int, list[_Record]], n_bad: int) -> list[TopicInfo]:
