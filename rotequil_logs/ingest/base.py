@@ -21,7 +21,6 @@ __all__ = [
     "check_regular_file",
     "describe_error",
     "file_sha256",
-    "late_outliers",
     "one_line",
 ]
 
@@ -155,45 +154,3 @@ def check_regular_file(path: Path, what: str = "log") -> None:
         else "not a regular file"
     )
     raise InputFileError(f"{path}: is {kind}, not a {what} file; copy the {what} to a regular file first.")
-
-
-def late_outliers(times: object, *, gap: float, max_fraction: float = 0.001) -> float | None:
-    """Threshold above which a few isolated, far-too-late time stamps sit, or None.
-
-    A damaged record can carry a time far beyond the rest of the log (a
-    corrupt counter at the end of a file). The latest values are examined: if
-    at most ``max(1, max_fraction * n)`` of them sit more than ``gap`` above
-    everything before them, they are outliers and the returned value is the
-    largest time that is not one (drop samples ``> threshold``).
-
-    Parameters
-    ----------
-    times : array_like
-        All time stamps of the log (any unit, ``gap`` in the same unit).
-    gap : float
-        How far beyond the rest a stamp must be to count as isolated.
-    max_fraction : float
-        Most of the samples that may be called outliers.
-
-    Examples
-    --------
-    >>> late_outliers([0.0, 1.0, 2.0, 3.0, 1e9], gap=60.0)
-    3.0
-    >>> late_outliers([0.0, 1.0, 2.0, 3.0], gap=60.0) is None
-    True
-    """
-    import numpy as np
-
-    t = np.asarray(times, dtype=np.float64)
-    t = t[np.isfinite(t)]
-    n = int(t.size)
-    if n < 2:
-        return None
-    k = max(1, int(max_fraction * n))
-    k = min(k, n - 1)
-    top = np.partition(t, n - k - 1)[n - k - 1 :]  # the k + 1 largest values
-    top.sort()
-    jumps = np.flatnonzero(np.diff(top) > gap)
-    if not jumps.size:
-        return None
-    return float(top[int(jumps[0])])

@@ -50,7 +50,7 @@ import numpy as np
 
 from ..errors import CorruptLogError, MissingSignalError
 from ..streams import FlightLog, LogMessage, TopicInfo
-from .base import describe_error, file_sha256, late_outliers
+from .base import describe_error, file_sha256
 from .dataflash import derive_tables, empty_battery_warnings
 from .mapping import TopicTable, apply_mapping, load_mapping
 
@@ -204,16 +204,6 @@ class TlogReader:
                 f"{path.name}: {n_absurd:,} records carry an arrival time stamp after the year 2100 "
                 "(a damaged record header) and were left out."
             )
-        stamps = np.fromiter((r.t_us for r in records), dtype=np.float64, count=len(records))
-        cut = late_outliers(stamps, gap=3_600e6)
-        if cut is not None:
-            n_late = int((stamps > cut).sum())
-            records = [r for r in records if r.t_us <= cut]
-            warnings.append(
-                f"{path.name}: {n_late:,} records carry arrival stamps more than an hour after all the "
-                "others (damaged record headers) and were left out."
-            )
-
         t_all = np.fromiter((r.t_us for r in records), dtype=np.int64, count=len(records))
         t0_us = int(t_all.min())
         t1_us = int(t_all.max())

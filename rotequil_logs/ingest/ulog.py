@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import CorruptLogError
 from ..streams import FlightLog, LogMessage, TopicInfo
-from .base import file_sha256
+from .base import describe_error, file_sha256, one_line
 from .mapping import TopicTable, apply_mapping, load_mapping
 
 __all__ = ["Framing", "ULogReader", "scan_framing"]
@@ -69,9 +69,10 @@ class Framing:
     cut: bool
 
 
-def scan_framing(path: Path) -> Framing:
+def scan_framing(path: Path, data: bytes | None = None) -> Framing:
     """Walk the ULog message framing (sizes and types only), without decoding messages."""
-    data = path.read_bytes()
+    if data is None:
+        data = path.read_bytes()
     n = len(data)
     pos = _HEADER_LEN
     largest = 0
@@ -87,6 +88,147 @@ def scan_framing(path: Path) -> Framing:
         largest = max(largest, size)
         pos = end
     return Framing(pos, n, None if pos == n else pos, cut=pos != n)
+
+
+# types a ULog field may have besides nested formats, with their sizes in bytes
+_BASIC_SIZES = {
+    "int8_t": 1, "uint8_t": 1, "int16_t": 2, "uint16_t": 2, "int32_t": 4, "uint32_t": 4,
+    "int64_t": 8, "uint64_t": 8, "float": 4, "double": 8, "bool": 1, "char": 1,
+}  # fmt: skip
+#: A data message is at most 65535 bytes (uint16 size), so no real format is larger.
+_MAX_FORMAT_BYTES = 0xFFFF
+# boot-time microseconds beyond this (about 100 years) are damage, not time
+_MAX_BOOT_US = 100 * 365 * 86_400 * 10**6
+_NOT_A_FORMAT = b"\x7f"  # a name byte no PX4 topic uses: renamed formats match nothing
+
+
+@dataclass(frozen=True, slots=True)
+class _Definitions:
+    """Format (``F``) messages whose flattening would recurse or explode, and where they are."""
+
+    bad: dict[str, str]  # name -> why
+    offsets: dict[str, list[tuple[int, int]]]  # name -> (offset of the name, its length) per F message
+
+
+def _check_definitions(data: bytes) -> _Definitions:
+    """Find formats pyulog could not flatten in bounded time and memory.
+
+    pyulog flattens a subscribed format recursively, element by element; a
+    format that contains itself (directly or through others) recurses without
+    end and nested arrays (``b[65535]`` of ``c[65535]``) make billions of
+    fields. A format is bad when it is cyclic, names an undefined type, or
+    flattens to more bytes than any ULog message can hold.
+    """
+    n = len(data)
+    pos = _HEADER_LEN
+    fields: dict[str, list[tuple[str, int]]] = {}
+    offsets: dict[str, list[tuple[int, int]]] = {}
+    unpack = struct.Struct("<HB").unpack_from
+    while pos + 3 <= n:
+        size, mtype = unpack(data, pos)
+        body = data[pos + 3 : pos + 3 + size]
+        if mtype == ord("F") and len(body) == size:
+            text = body.decode("utf-8", errors="replace")
+            name, sep, rest = text.partition(":")
+            if sep:
+                parsed: list[tuple[str, int]] = []
+                for item in rest.split(";"):
+                    typ = item.strip().split(" ", 1)[0]
+                    if not typ:
+                        continue
+                    base, br, tail = typ.partition("[")
+                    count = 1
+                    if br:
+                        digits = tail.split("]", 1)[0]
+                        count = int(digits) if digits.isdigit() else 1
+                    parsed.append((base, max(count, 1)))
+                fields[name] = parsed
+                offsets.setdefault(name, []).append((pos + 3, len(name.encode("utf-8", errors="replace"))))
+        elif mtype not in _KNOWN_TYPES:
+            break
+        pos += 3 + size
+    sizes: dict[str, int] = {}
+    bad: dict[str, str] = {}
+    for root in fields:
+        # iterative depth-first walk with an explicit stack: no recursion of our own
+        stack: list[tuple[str, int]] = [(root, 0)]
+        on_path: list[str] = [root]
+        partial: dict[str, int] = {root: 0}
+        while stack:
+            name, i = stack[-1]
+            if name in bad or name in sizes:
+                stack.pop()
+                on_path.pop()
+                continue
+            items = fields.get(name, [])
+            if i == len(items):
+                sizes[name] = partial.pop(name, 0)  # the parent adds it when it revisits the field
+                stack.pop()
+                on_path.pop()
+                continue
+            stack[-1] = (name, i + 1)
+            typ, count = items[i]
+            if typ in _BASIC_SIZES:
+                partial[name] = partial.get(name, 0) + _BASIC_SIZES[typ] * count
+                if partial[name] > _MAX_FORMAT_BYTES:
+                    bad[name] = f"it flattens to more than {_MAX_FORMAT_BYTES:,} bytes"
+                continue
+            if typ in on_path:
+                bad[name] = f"it contains itself through {typ!r}"
+                continue
+            if typ in bad or typ not in fields:
+                bad[name] = f"its field type {typ!r} is " + ("damaged" if typ in bad else "not defined")
+                continue
+            if typ in sizes:
+                partial[name] = partial.get(name, 0) + sizes[typ] * count
+                if partial[name] > _MAX_FORMAT_BYTES:
+                    bad[name] = f"it flattens to more than {_MAX_FORMAT_BYTES:,} bytes"
+                continue
+            stack[-1] = (name, i)  # revisit this field once the nested type is sized
+            stack.append((typ, 0))
+            on_path.append(typ)
+            partial[typ] = 0
+        # formats left unsized on a bad path are bad too
+        for name in list(partial):
+            if name not in sizes:
+                bad.setdefault(name, "it depends on a damaged format")
+    # anything that uses a bad format is bad
+    changed = True
+    while changed:
+        changed = False
+        for name, items in fields.items():
+            if name not in bad and any(t in bad for t, _ in items):
+                bad[name] = "it uses a damaged format"
+                changed = True
+    return _Definitions(bad=bad, offsets={k: v for k, v in offsets.items() if k in bad})
+
+
+def _neutralise(data: bytes, defs: _Definitions) -> bytes:
+    """A copy of ``data`` in which the bad formats are renamed so that no subscription matches them."""
+    buf = bytearray(data)
+    for spans in defs.offsets.values():
+        for start, length in spans:
+            buf[start : start + length] = _NOT_A_FORMAT * length
+    return bytes(buf)
+
+
+class _ReadBudgetExceeded(Exception):
+    """pyulog read far more bytes than the file holds (it is looping over damaged headers)."""
+
+
+class _BudgetedFile(io.BytesIO):
+    """An in-memory copy of the log that stops pyulog once it has read ``budget`` bytes."""
+
+    def __init__(self, data: bytes, budget: int) -> None:
+        super().__init__(data)
+        self._left = budget
+
+    def read(self, size: int | None = -1, /) -> bytes:
+        out = super().read(size)
+        self._left -= len(out) + 1
+        if self._left < 0:
+            raise _ReadBudgetExceeded
+        return out
 
 
 class ULogReader:
@@ -118,32 +260,55 @@ class ULogReader:
         from pyulog.core import ULogException
 
         warnings: list[str] = []
-        with path.open("rb") as fh:
-            head = fh.read(len(MAGIC))
+        data = path.read_bytes()
+        head = data[: len(MAGIC)]
         if head != MAGIC:
             raise CorruptLogError(
                 f"{path}: not a PX4 ULog (its first bytes are {head!r}, a ULog starts with {MAGIC!r}); "
                 "check that this is the .ulg file from the vehicle's SD card."
             )
+        defs = _check_definitions(data)
+        if defs.bad:
+            listed = "; ".join(f"{k!r} ({why})" for k, why in sorted(defs.bad.items())[:3])
+            more = f" and {len(defs.bad) - 3} more" if len(defs.bad) > 3 else ""
+            warnings.append(
+                f"{path.name}: {len(defs.bad)} message format definitions are damaged: {one_line(listed)}{more}; "
+                "their topics were not read."
+            )
         captured = io.StringIO()
+        budget = 8 * len(data) + (64 << 20)
         try:
-            with contextlib.redirect_stdout(captured), path.open("rb") as fh:
-                ulog = ULog(fh)
-        except (ULogException, struct.error, ValueError, IndexError, KeyError, UnicodeDecodeError) as err:
+            with contextlib.redirect_stdout(captured):
+                ulog = ULog(_BudgetedFile(_neutralise(data, defs) if defs.bad else data, budget))
+        except _ReadBudgetExceeded as err:
             raise CorruptLogError(
-                f"{path}: pyulog cannot parse this ULog ({err}); the file is damaged before its data section."
+                f"{path}: pyulog went over the same bytes again and again (more than {budget:,} bytes read "
+                "from a smaller file); the message headers are damaged and the log cannot be read."
+            ) from err
+        except (
+            ULogException,
+            struct.error,
+            ValueError,
+            IndexError,
+            KeyError,
+            OSError,
+            OverflowError,
+            RecursionError,
+            UnicodeDecodeError,
+        ) as err:
+            raise CorruptLogError(
+                f"{path}: pyulog cannot parse this ULog ({describe_error(err)}); "
+                "the file is damaged before its data section."
             ) from err
 
-        framing = scan_framing(path)
+        framing = scan_framing(path, data)
         size, bad = framing.file_bytes, framing.bad_offset
         if bad is not None and not ulog.has_data_appended:
             lost = size - framing.parsed_bytes
             if framing.cut:
-                last_us = max((int(d.data["timestamp"].max()) for d in ulog.data_list), default=0)
                 warnings.append(
                     f"{path.name}: the log is cut: it ends inside a message at byte {bad:,}, so the last "
-                    f"{lost:,} bytes of {size:,} were not read; data stops at "
-                    f"{max(0, last_us - int(ulog.start_timestamp)) / 1e6:.3f} s."
+                    f"{lost:,} bytes of {size:,} were not read."
                 )
             else:
                 warnings.append(
@@ -161,7 +326,7 @@ class ULogReader:
             )
         for line in captured.getvalue().splitlines():
             if line.strip() and ("orrupt" in line or "Warning" in line or "Error" in line):
-                warnings.append(f"{path.name}: pyulog: {line.strip()}")
+                warnings.append(f"{path.name}: pyulog: {one_line(line)}")
         if ulog.dropouts:
             total_ms = sum(d.duration for d in ulog.dropouts)
             warnings.append(
@@ -174,24 +339,57 @@ class ULogReader:
                 "the log was stopped before it recorded anything or is cut in its header."
             )
 
-        t0 = int(ulog.start_timestamp)
+        datasets = []
+        no_time = []
+        for d in ulog.data_list:
+            if "timestamp" not in d.data:
+                no_time.append(f"{d.name}[{d.multi_id}]")
+                continue
+            ts_raw = np.asarray(d.data["timestamp"]).astype(np.float64)
+            datasets.append((d, ts_raw))
+        if no_time:
+            warnings.append(
+                f"{path.name}: {len(no_time)} topics have no timestamp field ({one_line(', '.join(no_time[:5]))}); "
+                "they cannot be put on the timeline and were left out."
+            )
+        n_absurd = 0
+        for _, ts_raw in datasets:
+            n_absurd += int((ts_raw > _MAX_BOOT_US).sum())
+        good = [ts[(ts != _UNSET_TIMESTAMP) & (ts <= _MAX_BOOT_US)] for _, ts in datasets]
+        every = np.concatenate(good) if good else np.zeros(0)
+        limit = float(_MAX_BOOT_US)
+        if n_absurd:
+            warnings.append(
+                f"{path.name}: {n_absurd} samples carry timestamps beyond 100 years of boot time "
+                "(damaged messages) and were left out."
+            )
+        start_raw = float(ulog.start_timestamp)
+        kept_min = float(every[every <= limit].min()) if (every <= limit).any() else 0.0
+        if start_raw > limit:
+            warnings.append(
+                f"{path.name}: the header start timestamp ({start_raw:.0f} us) is impossible (later than "
+                "every sample); times count from the first sample instead."
+            )
+            t0 = int(kept_min)
+        else:
+            t0 = int(start_raw)
         tables: list[TopicTable] = []
         topics: list[TopicInfo] = []
         n_dropped = 0
         last_us = t0
-        for d in ulog.data_list:
-            ts = np.asarray(d.data["timestamp"], dtype=np.int64)
-            n = int(ts.size)
-            span = (float(ts.max()) - float(ts.min())) / 1e6 if n > 1 else 0.0
+        for d, ts_raw in datasets:
+            n = int(ts_raw.size)
+            sane = (ts_raw != _UNSET_TIMESTAMP) & (ts_raw <= limit)  # 0: published before the clock ran
+            ts = np.where(sane, ts_raw, 0.0).astype(np.int64)
+            span = (float(ts[sane].max()) - float(ts[sane].min())) / 1e6 if sane.sum() > 1 else 0.0
             topics.append(
                 TopicInfo(
                     name=f"{d.name}[{d.multi_id}]", count=n, rate_hz=(n - 1) / span if span > 0 else 0.0
                 )
             )
-            unset = ts == _UNSET_TIMESTAMP  # published before the clock ran: not a time, left out
-            ordered = _monotonic(ts[~unset])
-            keep = ~unset
-            keep[np.flatnonzero(~unset)[~ordered]] = False
+            ordered = _monotonic(ts[sane])
+            keep = sane.copy()
+            keep[np.flatnonzero(sane)[~ordered]] = False
             n_dropped += int((~ordered).sum())
             fields: dict[str, Any] = {k: v[keep] for k, v in d.data.items() if k != "timestamp"}
             if keep.any():
@@ -202,8 +400,12 @@ class ULogReader:
         topics.sort(key=lambda t: t.name)
         if n_dropped:
             warnings.append(
-                f"{path.name}: {n_dropped} samples with out-of-order timestamps (damaged messages) were "
+                f"{path.name}: {n_dropped} samples whose timestamps go backwards (damaged messages) were "
                 "left out of the canonical streams."
+            )
+        if not tables:
+            raise CorruptLogError(
+                f"{path}: no topic of this ULog has a usable timestamp field; the log cannot be put on a timeline."
             )
 
         sha = file_sha256(path)
@@ -216,40 +418,32 @@ class ULogReader:
         )
 
         params: dict[str, float | int | str] = dict(ulog.initial_parameters)
-        changes = tuple(((int(t) - t0) / 1e6, str(k), v) for t, k, v in ulog.changed_parameters)
+        changes = tuple(
+            ((float(t) - t0) / 1e6, str(k), v) for t, k, v in ulog.changed_parameters if float(t) <= limit
+        )
         messages = [
             LogMessage(
-                t_s=(int(m.timestamp) - t0) / 1e6,
+                t_s=(float(m.timestamp) - t0) / 1e6,
                 level=_LEVELS.get(m.log_level_str(), m.log_level_str().lower()),
                 text=m.message.strip(),
             )
             for m in ulog.logged_messages
+            if float(m.timestamp) <= limit
         ]
         for tagged in ulog.logged_messages_tagged.values():
             messages.extend(
                 LogMessage(
-                    t_s=(int(m.timestamp) - t0) / 1e6,
+                    t_s=(float(m.timestamp) - t0) / 1e6,
                     level=_LEVELS.get(m.log_level_str(), m.log_level_str().lower()),
                     text=m.message.strip(),
                 )
                 for m in tagged
+                if float(m.timestamp) <= limit
             )
         messages.sort(key=lambda m: m.t_s)
 
-        info = ulog.msg_info_dict
-        metadata = {
-            k: str(info[src])
-            for k, src in (
-                ("autopilot", "sys_name"),
-                ("hardware", "ver_hw"),
-                ("software", "ver_sw"),
-                ("vehicle_uuid", "sys_uuid"),
-            )
-            if src in info
-        }
-        release = ulog.get_version_info_str()
-        if release:
-            metadata["software_release"] = str(release)
+        metadata, notes = _metadata(ulog.msg_info_dict)
+        warnings.extend(f"{path.name}: {note}" for note in notes)
         if ulog.has_data_appended:
             metadata["data_appended"] = "true"
 
@@ -272,8 +466,10 @@ class ULogReader:
 def _monotonic(ts: np.ndarray) -> np.ndarray:
     """Samples that keep a topic's timestamps non-decreasing (drops spikes from corrupt messages).
 
-    A sample is kept when it is not later than every sample after it; the last
-    sample is kept unless it jumps past its predecessor by more than a minute.
+    A sample is kept when it is not later than every sample after it. Only a
+    timestamp that goes backwards is damage: a topic logged on change (a
+    disarm) may jump far ahead of its previous sample. Impossible timestamps
+    (beyond 100 years of boot time) are removed before.
     """
     n = ts.size
     if n < 2:
@@ -281,10 +477,44 @@ def _monotonic(ts: np.ndarray) -> np.ndarray:
     suffix_min = np.minimum.accumulate(ts[::-1])[::-1]
     keep = np.ones(n, dtype=bool)
     keep[:-1] = ts[:-1] <= suffix_min[1:]
-    prev = ts[:-1][keep[:-1]]
-    if prev.size and ts[-1] - prev.max() > 60_000_000:
-        keep[-1] = False
     return keep
+
+
+#: ULog info keys that become metadata, and the metadata names.
+_INFO_KEYS = (
+    ("autopilot", "sys_name"),
+    ("hardware", "ver_hw"),
+    ("software", "ver_sw"),
+    ("vehicle_uuid", "sys_uuid"),
+)
+
+
+def _info_text(value: Any) -> str:
+    if isinstance(value, bytes | bytearray):
+        value = bytes(value).split(b"\0", 1)[0].decode("utf-8", errors="replace")
+    return one_line(value, limit=120)
+
+
+def _metadata(info: dict[str, Any]) -> tuple[dict[str, str], list[str]]:
+    """Metadata from the info messages, whatever type each field was written as; and notes on odd ones."""
+    metadata = {k: _info_text(info[src]) for k, src in _INFO_KEYS if src in info}
+    notes: list[str] = []
+    if "ver_sw_release" in info:
+        val = info["ver_sw_release"]
+        if isinstance(val, int) and not isinstance(val, bool):
+            kind = val & 0xFF
+            if kind >= 64:  # pyulog's rule: below 64 is a development build, no release name
+                suffix = " (alpha)" if kind < 128 else " (beta)" if kind < 192 else " (RC)" if kind < 255 else ""
+                metadata["software_release"] = f"v{(val >> 24) & 0xFF}.{(val >> 16) & 0xFF}.{(val >> 8) & 0xFF}{suffix}"
+        else:
+            text = _info_text(val)
+            if text:
+                metadata["software_release"] = text
+            notes.append(
+                f"the info field ver_sw_release is {type(val).__name__} {text!r}, not the uint32_t PX4 "
+                "writes; it is kept as text."
+            )
+    return metadata, notes
 
 
 def _start_utc(tables: list[TopicTable]) -> datetime | None:
@@ -293,8 +523,9 @@ def _start_utc(tables: list[TopicTable]) -> datetime | None:
         for tb in tables:
             if tb.name != name or "time_utc_usec" not in tb.fields:
                 continue
-            utc = np.asarray(tb.fields["time_utc_usec"], dtype=np.float64)
-            ok = utc > 1e15  # after 2001: a real UTC time, not "no fix yet"
+            utc = np.asarray(tb.fields["time_utc_usec"]).astype(np.float64)
+            # after 2001 and before 2100: a real UTC time, not "no fix yet" nor damage
+            ok = (utc > 1e15) & (utc < 4.1e15) & np.isfinite(tb.t_s)
             if ok.any():
                 i = int(np.argmax(ok))
                 start_us = utc[i] - tb.t_s[i] * 1e6
