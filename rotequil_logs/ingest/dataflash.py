@@ -32,6 +32,8 @@ import dataclasses
 import io
 import math
 import re
+import struct
+import tempfile
 from collections.abc import Collection, Iterable, Mapping, Sequence
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -42,7 +44,7 @@ import numpy as np
 from ..errors import ConfigError, CorruptLogError
 from ..frames import euler_zyx_to_quat
 from ..streams import FlightLog, LogMessage, Stream, TopicInfo
-from .base import file_sha256
+from .base import describe_error, file_sha256, one_line
 from .mapping import TopicTable, apply_mapping, load_mapping
 
 __all__ = ["DataFlashReader", "derive_tables", "empty_battery_warnings", "gps_to_utc"]
@@ -72,17 +74,32 @@ _VEHICLE_TYPES = (
 # pymavlink's own reports of records it could not decode (framing damage is measured separately)
 _PYMAVLINK_ERROR = re.compile(r"Failed to parse|bad msg|Unsupported format|Failed to transform")
 _FIRMWARE_RE = re.compile(r"^(APM:\w+|Ardu\w+|Blimp)\s+V\d")
+_MAX_GPS_WEEK = 10_000.0  # the year 2171
+_MS_PER_WEEK = 604_800_000.0
+# boot-time microseconds beyond this (about 100 years) are damage, not time
+_MAX_BOOT_US = 100 * 365 * 86_400 * 1e6
+_FMT_TYPE = 0x80
+_FMT_HEADER = b"\xa3\x95\x80"
+_FMT_LEN = 89
 
 
 def gps_to_utc(week: float, ms_of_week: float) -> datetime:
     """UTC time of a GPS week number and milliseconds of week, with the leap seconds of that date.
+
+    Raises
+    ------
+    ValueError
+        The week is outside 0..10000 or the milliseconds outside two weeks (damage, not a time).
 
     Examples
     --------
     >>> gps_to_utc(2000, 0.0).isoformat()
     '2018-05-05T23:59:42+00:00'
     """
-    gps = _GPS_EPOCH + timedelta(weeks=float(week), milliseconds=float(ms_of_week))
+    week, ms_of_week = float(week), float(ms_of_week)
+    if not (0.0 <= week <= _MAX_GPS_WEEK and 0.0 <= ms_of_week <= 2 * _MS_PER_WEEK):
+        raise ValueError(f"GPS week {week!r} / ms of week {ms_of_week!r} is not a GPS time")
+    gps = _GPS_EPOCH + timedelta(weeks=week, milliseconds=ms_of_week)
     leap = 0
     for start, offset in _LEAP_SECONDS:
         if gps - timedelta(seconds=offset) >= start:
@@ -159,27 +176,42 @@ class DataFlashReader:
                 "controller's SD card (a .tlog is a telemetry log, a .log a text log)."
             )
 
+        warnings: list[str] = []
+        data = path.read_bytes()
+        repaired, notes = _repair_formats(data)
+        warnings.extend(f"{path.name}: {n}" for n in notes)
         captured = io.StringIO()
-        try:
-            with contextlib.redirect_stdout(captured), contextlib.redirect_stderr(captured):
-                reader = DFReader.DFReader_binary(str(path), zero_time_base=True)
-                try:
-                    types, consumed, skipped, n_records = _read_all(reader)
-                finally:
-                    reader.close()
-        except Exception as err:  # pymavlink raises bare Exception for bad FMT records
-            raise CorruptLogError(
-                f"{path}: pymavlink cannot parse this DataFlash log ({type(err).__name__}: {err}); "
-                "the file is damaged in its format (FMT) records."
-            ) from err
+        with contextlib.ExitStack() as stack:
+            source = str(path)
+            if repaired is not None:
+                tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="rotequil-")))
+                (tmp / "repaired.bin").write_bytes(repaired)
+                source = str(tmp / "repaired.bin")
+            stack.enter_context(contextlib.redirect_stdout(captured))
+            stack.enter_context(contextlib.redirect_stderr(captured))
+            try:
+                reader = DFReader.DFReader_binary(source, zero_time_base=True)
+            except Exception as err:  # pymavlink raises bare Exception for bad FMT records
+                raise CorruptLogError(
+                    f"{path}: pymavlink cannot parse this DataFlash log ({describe_error(err)}); "
+                    "the file is damaged in its format (FMT) records."
+                ) from err
+            try:
+                types, consumed, skipped, n_records, n_absurd = _read_all(path, reader)
+            finally:
+                reader.close()
         if n_records == 0 or not any(t.name != "FMT" for t in types.values()):
             raise CorruptLogError(
                 f"{path}: the DataFlash log holds no data records ({n_records} FMT records only); "
                 "the logger stopped before it wrote anything, or the file is cut in its header."
             )
 
-        warnings: list[str] = []
         lost = size - consumed
+        if n_absurd:
+            warnings.append(
+                f"{path.name}: {n_absurd:,} records carry an impossible boot time (not finite or beyond 100 "
+                "years: damaged records); they were kept without a time of their own."
+            )
         if lost > 0:
             warnings.append(
                 f"{path.name}: the log ends inside a record: the last {lost:,} bytes (after byte "
@@ -192,7 +224,7 @@ class DataFlashReader:
                 "and were skipped (corruption inside the file)."
             )
         noted = sorted({ln.strip() for ln in captured.getvalue().splitlines() if _PYMAVLINK_ERROR.search(ln)})
-        warnings.extend(f"{path.name}: pymavlink: {ln}" for ln in noted[:5])
+        warnings.extend(f"{path.name}: pymavlink: {one_line(ln)}" for ln in noted[:5])
         if len(noted) > 5:
             warnings.append(
                 f"{path.name}: pymavlink reported {len(noted) - 5} more parse problems like these."
@@ -235,7 +267,12 @@ class DataFlashReader:
             )
         warnings.extend(empty_battery_warnings(path, canon))
 
-        params, changes = _parameters(types, t0_us)
+        params, changes, n_bad_params = _parameters(types, t0_us)
+        if n_bad_params:
+            warnings.append(
+                f"{path.name}: {n_bad_params:,} PARM records have a value that is not a number "
+                "(a damaged FMT for PARM); those parameters were left out."
+            )
         metadata: dict[str, str] = {"autopilot": "ArduPilot", "vehicle_type": vehicle_type}
         firmware = next((m.text for m in texts if _FIRMWARE_RE.match(m.text)), None)
         if firmware:
@@ -266,14 +303,15 @@ class DataFlashReader:
         )
 
 
-def _read_all(reader: Any) -> tuple[dict[str, _TypeData], int, int, int]:
+def _read_all(path: Path, reader: Any) -> tuple[dict[str, _TypeData], int, int, int, int]:
     """Every record of the file, in file order, grouped by message type.
 
     Returns
     -------
-    (types, consumed, skipped, n_records)
+    (types, consumed, skipped, n_records, n_absurd)
         Per-type raw rows; the offset just after the last complete record;
-        bytes skipped between records; number of records.
+        bytes skipped between records; number of records; records whose boot
+        time is impossible (they inherit the time before them).
     """
     types: dict[str, _TypeData] = {}
     by_fmt: dict[int, _TypeData] = {}
@@ -281,9 +319,16 @@ def _read_all(reader: Any) -> tuple[dict[str, _TypeData], int, int, int]:
     consumed = 0
     skipped = 0
     n = 0
+    n_absurd = 0
     recv = reader.recv_msg
     while True:
-        m = recv()
+        try:
+            m = recv()
+        except Exception as err:  # pymavlink raises bare Exception on damaged records
+            raise CorruptLogError(
+                f"{path}: pymavlink cannot read this DataFlash log after byte {consumed:,} "
+                f"({describe_error(err)}); the file is damaged there."
+            ) from err
         if m is None:
             break
         fmt = m.fmt
@@ -302,14 +347,72 @@ def _read_all(reader: Any) -> tuple[dict[str, _TypeData], int, int, int]:
                 types[fmt.name] = td
             by_fmt[id(fmt)] = td
         elements = m._elements
+        own = False
         if td.time_col is not None and len(elements) == len(td.fmt.columns):
-            last_t = float(elements[td.time_col]) * td.time_scale
-            td.own_time.append(True)
-        else:
-            td.own_time.append(False)
+            t = _as_float(elements[td.time_col]) * td.time_scale
+            if 0.0 <= t <= _MAX_BOOT_US:
+                last_t = t
+                own = True
+            else:
+                n_absurd += 1
+        td.own_time.append(own)
         td.rows.append(elements)
         td.t_us.append(last_t)
-    return types, consumed, skipped, n
+    return types, consumed, skipped, n, n_absurd
+
+
+def _as_float(value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError, OverflowError):
+        return math.nan
+
+
+def _repair_formats(data: bytes) -> tuple[bytes | None, list[str]]:
+    """Fix FMT records whose Length cannot be a record's (below 3 bytes), in a copy of ``data``.
+
+    pymavlink steps from record to record by the Length of each type's FMT; a
+    Length of 0 makes its indexer loop forever on the same offset. Where the
+    format string is known the Length is recomputed from it; otherwise the
+    record's type is marked unknown so pymavlink skips its records.
+
+    Returns
+    -------
+    (repaired, notes)
+        The repaired bytes (None when nothing needed repair) and one note per repair.
+    """
+    from pymavlink.DFReader import FORMAT_TO_STRUCT
+
+    buf: bytearray | None = None
+    notes: list[str] = []
+    pos = data.find(_FMT_HEADER)
+    while pos >= 0 and pos + _FMT_LEN <= len(data):
+        length = data[pos + 4]
+        if length < 3:
+            fmt = data[pos + 9 : pos + 25].split(b"\0", 1)[0].decode("ascii", errors="replace")
+            name = one_line(data[pos + 5 : pos + 9].split(b"\0", 1)[0].decode("ascii", errors="replace"))
+            try:
+                want = 3 + struct.calcsize("<" + "".join(FORMAT_TO_STRUCT[c][0] for c in fmt))
+            except (KeyError, struct.error):
+                want = 0
+            if buf is None:
+                buf = bytearray(data)
+            if 3 <= want <= 255:
+                buf[pos + 4] = want
+                notes.append(
+                    f"the FMT record at byte {pos:,} gives type {data[pos + 3]} ({name!r}) a Length of {length} "
+                    f"bytes; its format string needs {want}, which was used."
+                )
+            else:
+                buf[pos + 4] = _FMT_LEN
+                notes.append(
+                    f"the FMT record at byte {pos:,} gives type {data[pos + 3]} ({name!r}) a Length of {length} "
+                    "bytes and an unreadable format; its records cannot be read."
+                )
+        pos = data.find(_FMT_HEADER, pos + 1)
+    return (None if buf is None else bytes(buf)), notes[:5] + (
+        [f"{len(notes) - 5} more FMT records were repaired the same way."] if len(notes) > 5 else []
+    )
 
 
 def _instance_column(td: _TypeData, cfg: Mapping[str, Any]) -> int | None:
@@ -528,33 +631,37 @@ def _messages(types: Mapping[str, _TypeData], t0_us: float) -> list[LogMessage]:
     for row, t in zip(td.rows, td.t_us, strict=True):
         if len(row) > i:
             t_s = (t - t0_us) / 1e6 if math.isfinite(t) else 0.0
-            out.append(LogMessage(t_s=max(t_s, 0.0), level="info", text=_text(row[i])))
+            out.append(LogMessage(t_s=max(t_s, 0.0), level="info", text=one_line(_text(row[i]), limit=500)))
     return out
 
 
 def _parameters(
     types: Mapping[str, _TypeData], t0_us: float
-) -> tuple[dict[str, float | int | str], tuple[tuple[float, str, float | int | str], ...]]:
+) -> tuple[dict[str, float | int | str], tuple[tuple[float, str, float | int | str], ...], int]:
     td = types.get("PARM")
     params: dict[str, float | int | str] = {}
     current: dict[str, float] = {}
     changes: list[tuple[float, str, float | int | str]] = []
+    n_bad = 0
     if td is None or "Name" not in td.fmt.columns or "Value" not in td.fmt.columns:
-        return params, ()
+        return params, (), 0
     i_name = list(td.fmt.columns).index("Name")
     i_value = list(td.fmt.columns).index("Value")
     for row, t in zip(td.rows, td.t_us, strict=True):
         if len(row) <= max(i_name, i_value):
             continue
-        name = _text(row[i_name])
-        value = float(row[i_value])
+        name = one_line(_text(row[i_name]), limit=64)
+        value = _as_float(row[i_value]) if not isinstance(row[i_value], str | bytes) else math.nan
+        if not math.isfinite(value) and not isinstance(row[i_value], float):
+            n_bad += 1
+            continue
         if name not in params:
             params[name] = value
         elif current[name] != value:
             t_s = (t - t0_us) / 1e6 if math.isfinite(t) else 0.0
             changes.append((max(t_s, 0.0), name, value))
         current[name] = value
-    return params, tuple(changes)
+    return params, tuple(changes), n_bad
 
 
 def _vehicle_type(texts: Sequence[str]) -> tuple[str, int]:
@@ -597,9 +704,14 @@ def _start_utc(tables: Sequence[TopicTable]) -> datetime | None:
         if week not in f or ms not in f or not len(tb.t_s):
             continue
         status = np.asarray(f.get("Status", np.full(len(tb.t_s), 3.0)), dtype=np.float64)
-        ok = (np.asarray(f[week]) > 0) & (status >= 3)
+        wk = np.asarray(f[week], dtype=np.float64)
+        gms = np.asarray(f[ms], dtype=np.float64)
+        ok = (
+            (wk > 0) & (wk <= _MAX_GPS_WEEK) & (gms >= 0) & (gms <= 2 * _MS_PER_WEEK) & (status >= 3)
+            & np.isfinite(tb.t_s)
+        )  # fmt: skip
         if ok.any():
             i = int(np.argmax(ok))
-            utc = gps_to_utc(float(f[week][i]), float(f[ms][i]))
+            utc = gps_to_utc(float(wk[i]), float(gms[i]))
             return utc - timedelta(seconds=float(tb.t_s[i]))
     return None
