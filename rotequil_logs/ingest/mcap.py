@@ -12,6 +12,7 @@ mapping needs are decoded (``cdr`` + ``ros2msg``, ``ros1`` + ``ros1msg``,
 from __future__ import annotations
 
 import json
+import zlib
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +20,7 @@ from typing import Any, ClassVar
 
 from ..errors import CorruptLogError
 from ..streams import FlightLog
-from .base import file_sha256
+from .base import check_regular_file, describe_error, file_sha256, one_line
 from .ros_common import RosCollector, load_ros_mapping
 
 __all__ = ["MAGIC", "McapReader", "McapScan", "scan_mcap"]
@@ -48,6 +49,8 @@ class McapScan:
         Why the walk stopped early ("" when complete).
     undecodable : dict of str to str
         Topic -> why its messages could not be decoded (no decoder for its encoding).
+    damage : list of str
+        Integrity problems found on the way (wrong CRCs, chunks skipped).
     """
 
     profile: str = ""
@@ -57,6 +60,13 @@ class McapScan:
     complete: bool = False
     error: str = ""
     undecodable: dict[str, str] = field(default_factory=dict)
+    damage: list[str] = field(default_factory=list)
+
+
+#: Chunk compressions the mcap library can decompress ("" is uncompressed).
+COMPRESSIONS = frozenset({"", "zstd", "lz4"})
+#: A chunk claiming to decompress to more than this is skipped (its size field is damaged).
+MAX_CHUNK_BYTES = 512 << 20
 
 
 def _json_decoder_factory() -> Any:
@@ -93,8 +103,8 @@ def scan_mcap(path: Path, collector: RosCollector) -> McapScan:
     CorruptLogError
         The file does not start with the MCAP magic.
     """
-    from mcap.records import Channel, Footer, Header, Message, Schema
-    from mcap.stream_reader import StreamReader
+    from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Schema
+    from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
     from mcap_ros1.decoder import DecoderFactory as Ros1DecoderFactory
     from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
@@ -103,6 +113,24 @@ def scan_mcap(path: Path, collector: RosCollector) -> McapScan:
     schemas: dict[int, Any] = {}
     channels: dict[int, Any] = {}
     decoders: dict[int, Callable[[bytes], Any] | None] = {}
+    bad_crc: list[int] = []
+    skipped: dict[str, list[int]] = {}
+
+    def records_of(record: Any, offset: int) -> list[Any]:
+        if not isinstance(record, Chunk):
+            return [record]
+        if record.compression not in COMPRESSIONS:
+            skipped.setdefault(f"unknown compression {one_line(record.compression, limit=40)!r}", []).append(offset)
+            return []
+        if record.uncompressed_size > MAX_CHUNK_BYTES:
+            skipped.setdefault(f"claimed size {record.uncompressed_size:,} bytes", []).append(offset)
+            return []
+        try:
+            return list(breakup_chunk(record, validate_crc=True))
+        except CRCValidationError:
+            bad_crc.append(offset)
+            return list(breakup_chunk(record, validate_crc=False))
+
     with path.open("rb") as fh:
         head = fh.read(len(MAGIC))
         if head != MAGIC:
@@ -112,28 +140,60 @@ def scan_mcap(path: Path, collector: RosCollector) -> McapScan:
             )
         fh.seek(0)
         scan.good_bytes = len(MAGIC)
-        reader = StreamReader(fh, record_size_limit=scan.file_bytes + 1)
+        reader = StreamReader(fh, record_size_limit=scan.file_bytes + 1, emit_chunks=True)
+        data_crc: tuple[int, int] | None = None
         try:
-            for record in reader.records:
-                if isinstance(record, Message):
-                    ch = channels.get(record.channel_id)
-                    if ch is None:
-                        continue
-                    _add(collector, scan, ch, schemas.get(ch.schema_id), record, factories, decoders)
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Header):
-                    scan.profile, scan.library = record.profile, record.library
-                elif isinstance(record, Footer):
-                    scan.complete = True
+            for chunk_or_record in reader.records:
+                for record in records_of(chunk_or_record, scan.good_bytes):
+                    if isinstance(record, Message):
+                        ch = channels.get(record.channel_id)
+                        if ch is None:
+                            continue
+                        _add(collector, scan, ch, schemas.get(ch.schema_id), record, factories, decoders)
+                    elif isinstance(record, Channel):
+                        channels[record.id] = record
+                    elif isinstance(record, Schema):
+                        schemas[record.id] = record
+                    elif isinstance(record, Header):
+                        scan.profile, scan.library = one_line(record.profile), one_line(record.library)
+                    elif isinstance(record, DataEnd):
+                        data_crc = (int(record.data_section_crc), fh.tell() - 13)  # 1 + 8 + 4 bytes
+                    elif isinstance(record, Footer):
+                        scan.complete = True
                 scan.good_bytes = fh.tell()
-        except Exception as err:  # the mcap library raises many types on damaged data
-            scan.error = str(err) or type(err).__name__
+        except Exception as err:  # mcap and the decompressors raise many types on damaged data
+            scan.error = describe_error(err)
         if scan.complete:
             scan.good_bytes = scan.file_bytes
+        if data_crc is not None and data_crc[0] != 0 and _crc32(fh, data_crc[1]) != data_crc[0]:
+            scan.damage.append(
+                "the data-section CRC in its DataEnd record does not match the bytes before it "
+                "(the file was changed or damaged after it was written)"
+            )
+    if bad_crc:
+        scan.damage.append(
+            f"{len(bad_crc)} chunks have a wrong CRC (first at byte {bad_crc[0]:,}); their messages were read "
+            "but may be damaged"
+        )
+    for why, offsets in skipped.items():
+        scan.damage.append(
+            f"{len(offsets)} chunks (first at byte {offsets[0]:,}) were skipped: {why}; their messages are missing"
+        )
     return scan
+
+
+def _crc32(fh: Any, end: int) -> int:
+    """CRC-32 of the first ``end`` bytes of an open file."""
+    fh.seek(0)
+    crc = 0
+    left = end
+    while left > 0:
+        block = fh.read(min(left, 1 << 20))
+        if not block:
+            break
+        crc = zlib.crc32(block, crc)
+        left -= len(block)
+    return crc
 
 
 def _add(
@@ -158,7 +218,7 @@ def _add(
                 if decoder is not None:
                     break
         except Exception as err:  # a schema the decoder cannot parse
-            scan.undecodable[topic] = f"its schema cannot be parsed: {err}"
+            scan.undecodable[topic] = f"its schema cannot be parsed: {describe_error(err)}"
             decoder = None
         if decoder is None and topic not in scan.undecodable:
             scan.undecodable[topic] = f"no decoder for message encoding {channel.message_encoding!r}"
@@ -177,7 +237,7 @@ def _add(
 
 def mcap_warnings(path: Path, scan: McapScan, n_messages: int) -> list[str]:
     """Warnings for an MCAP walk that stopped early or could not decode a mapped topic."""
-    out = []
+    out = [f"{path.name}: {d}." for d in scan.damage]
     if not scan.complete:
         lost = scan.file_bytes - scan.good_bytes
         out.append(
@@ -186,7 +246,7 @@ def mcap_warnings(path: Path, scan: McapScan, n_messages: int) -> list[str]:
             f"{lost:,} bytes ({100.0 * lost / max(scan.file_bytes, 1):.1f} %) after it could not be read."
         )
     for topic, why in sorted(scan.undecodable.items()):
-        out.append(f"{path.name}: {topic} is not decoded: {why}; its messages are only counted.")
+        out.append(f"{path.name}: {one_line(topic, limit=80)} is not decoded: {why}; its messages are only counted.")
     return out
 
 
@@ -230,6 +290,11 @@ class McapReader:
         _check_file(path)
         collector = RosCollector(load_ros_mapping(self._mapping_override), kinds=streams)
         scan = scan_mcap(path, collector)
+        if collector.n_messages == 0 and scan.damage:
+            raise CorruptLogError(
+                f"{path}: no message of this MCAP file can be read: {scan.damage[0]}; "
+                "re-copy it from the recorder, or recover it with `mcap recover`."
+            )
         if collector.n_messages == 0 and not scan.complete:
             raise CorruptLogError(
                 f"{path}: the MCAP file is damaged or cut before its first complete message "
@@ -249,6 +314,7 @@ class McapReader:
 
 
 def _check_file(path: Path) -> None:
+    check_regular_file(path, "recording")
     try:
         size = path.stat().st_size
         with path.open("rb"):

@@ -55,6 +55,7 @@ import numpy as np
 from ..errors import ConfigError, CorruptLogError, MissingSignalError
 from ..frames import rotate
 from ..streams import FlightLog, FloatArray, LogMessage, Stream, TopicInfo
+from .base import describe_error, one_line
 from .mapping import TopicTable, apply_mapping, load_mapping, matching_kinds
 
 __all__ = [
@@ -74,6 +75,8 @@ HEADER_STAMP_MAX_OFFSET_S = 60.0
 #: Numeric arrays longer than this (covariances, images, scans) are not flattened.
 MAX_FLAT_ARRAY = 16
 _MAX_DEPTH = 6
+#: Log and header times at or beyond this (2100-01-01 in ns since 1970) are damage, not time.
+MAX_TIME_NS = 4_102_444_800 * 10**9
 # 2000-01-01T00:00:00Z in ns: earlier "ROS times" are simulation clocks, not dates
 _EPOCH_2000_NS = 946_684_800 * 10**9
 
@@ -249,9 +252,10 @@ def header_stamp_ns(msg: Any) -> int:
     if nsec is None:
         nsec = _attr(stamp, "nsecs")
     try:
-        return int(sec or 0) * 1_000_000_000 + int(nsec or 0)
-    except (TypeError, ValueError):
+        ns = int(sec or 0) * 1_000_000_000 + int(nsec or 0)
+    except (TypeError, ValueError, OverflowError):
         return 0
+    return ns if 0 < ns < MAX_TIME_NS else 0
 
 
 def _field_names(obj: Any, cache: dict[type, tuple[str, ...]]) -> Iterable[str]:
@@ -481,6 +485,7 @@ class RosCollector:
         self._topics: dict[tuple[str, str], _Topic] = {}
         self._cache: dict[type, tuple[str, ...]] = {}
         self._log: list[tuple[int, str, str]] = []
+        self.n_bad_time = 0
 
     # -- feeding ---------------------------------------------------------
     def _topic(self, topic: str, msgtype: str) -> _Topic:
@@ -499,8 +504,26 @@ class RosCollector:
         """True when messages of this topic and type should be decoded and passed to :meth:`add`."""
         return self._topic(topic, msgtype).decode
 
+    def _sane(self, log_ns: Any) -> int | None:
+        try:
+            t = int(log_ns)
+        except (TypeError, ValueError, OverflowError):
+            t = -1
+        if 0 <= t < MAX_TIME_NS:
+            return t
+        self.n_bad_time += 1
+        return None
+
     def add(self, topic: str, msgtype: str, log_ns: int, msg: Any = None) -> None:
-        """Record one message (``msg`` None: counted only, not decoded)."""
+        """Record one message (``msg`` None: counted only, not decoded).
+
+        A log time before 1970 or after 2100 is damage: the message is left
+        out (and counted in a warning).
+        """
+        t = self._sane(log_ns)
+        if t is None:
+            return
+        log_ns = t
         tp = self._topic(topic, msgtype)
         tp.log_ns.append(int(log_ns))
         if msg is None or not tp.decode:
@@ -516,7 +539,7 @@ class RosCollector:
                 lvl = "info"
             name = _attr(msg, "name")
             stamp = header_stamp_ns(msg) or _stamp_ns(_attr(msg, "stamp")) or int(log_ns)
-            self._log.append((stamp, lvl, f"[{name}] {text}" if name else str(text)))
+            self._log.append((stamp, lvl, f"[{one_line(name, limit=80)}] {text}" if name else str(text)))
             return
         tp.rows.append(flatten_message(msg, keep_strings=_STRING_FIELDS.get(norm, ()), cache=self._cache))
         tp.row_log_ns.append(int(log_ns))
@@ -524,11 +547,17 @@ class RosCollector:
 
     def failed(self, topic: str, msgtype: str, log_ns: int, error: BaseException | str) -> None:
         """Record a message that could not be decoded (it still counts)."""
+        t = self._sane(log_ns)
+        if t is None:
+            return
+        log_ns = t
         tp = self._topic(topic, msgtype)
         tp.log_ns.append(int(log_ns))
         tp.failures += 1
         if not tp.first_error:
-            tp.first_error = str(error) or type(error).__name__
+            tp.first_error = (
+                describe_error(error) if isinstance(error, BaseException) else one_line(error)
+            ) or "error"
 
     def stop_decoding(self, topic: str, msgtype: str) -> None:
         """Count but no longer decode this topic (its type cannot be decoded)."""
@@ -589,8 +618,14 @@ class RosCollector:
         name = path.name
         with_msgs = [t for t in self._topics.values() if t.log_ns]
         if not with_msgs:
+            bad = f" ({self.n_bad_time:,} messages with impossible log times)" if self.n_bad_time else ""
             raise CorruptLogError(
-                f"{path}: the {what} holds no messages; it was recorded empty or its data is missing."
+                f"{path}: the {what} holds no messages{bad}; it was recorded empty or its data is missing."
+            )
+        if self.n_bad_time:
+            warn.append(
+                f"{name}: {self.n_bad_time:,} messages have a log time before 1970 or after 2100 "
+                "(damaged records) and were left out."
             )
         t0 = min(min(t.log_ns) for t in with_msgs)
         t_end = max(max(t.log_ns) for t in with_msgs)
@@ -599,8 +634,9 @@ class RosCollector:
         for tp in with_msgs:
             if tp.failures:
                 warn.append(
-                    f"{name}: {tp.failures} of {len(tp.log_ns)} messages of {tp.name} ({tp.type}) could not be "
-                    f"decoded ({tp.first_error}); they are counted but their values are missing."
+                    f"{name}: {tp.failures} of {len(tp.log_ns)} messages of {one_line(tp.name, limit=80)} "
+                    f"({one_line(tp.type, limit=80)}) could not be decoded ({one_line(tp.first_error)}); "
+                    "they are counted but their values are missing."
                 )
 
         built, offsets = self._tables(with_msgs, t0)

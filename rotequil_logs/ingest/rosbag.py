@@ -25,6 +25,7 @@ ROS 2 bags are read as a directory (``metadata.yaml`` plus ``.db3`` or
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import sqlite3
 import tempfile
@@ -35,7 +36,7 @@ from typing import Any, ClassVar
 
 from ..errors import CorruptLogError
 from ..streams import FlightLog
-from .base import file_sha256
+from .base import check_regular_file, describe_error, file_sha256, one_line
 from .mcap import MAGIC as MCAP_MAGIC
 from .mcap import mcap_warnings, scan_mcap
 from .ros_common import EXTRA_MSG_DEFINITIONS, RosCollector, load_ros_mapping
@@ -50,6 +51,7 @@ _URI_UNSAFE = frozenset("?#%")
 
 
 def _check_file(path: Path) -> None:
+    check_regular_file(path, "recording")
     try:
         size = path.stat().st_size
         with path.open("rb"):
@@ -130,7 +132,7 @@ def _walk(bag: Path, collector: RosCollector, *, source: Path, what: str) -> _Wa
         for r in reader.readers:
             distro = getattr(getattr(r, "metadata", None), "ros_distro", None)
             if distro:
-                walk.metadata["ros_distro"] = str(distro)
+                walk.metadata["ros_distro"] = one_line(distro, limit=40)
         try:
             for conn, t, raw in reader.messages():
                 key = (conn.topic, conn.msgtype)
@@ -145,14 +147,14 @@ def _walk(bag: Path, collector: RosCollector, *, source: Path, what: str) -> _Wa
                 except Exception as err:  # unknown type or damaged message
                     collector.failed(conn.topic, conn.msgtype, t, err)
                     if not ok.get(key):
-                        broken[key] = str(err) or type(err).__name__
+                        broken[key] = describe_error(err)
                     continue
                 ok[key] = ok.get(key, 0) + 1
                 collector.add(conn.topic, conn.msgtype, t, msg)
         except Exception as err:  # damage found while iterating
             if collector.n_messages == 0:
                 raise CorruptLogError(_open_error(source, what, err)) from err
-            walk.error = str(err) or type(err).__name__
+            walk.error = describe_error(err)
     finally:
         with suppress(Exception):  # closing a half-open reader may fail; nothing to recover
             reader.close()
@@ -166,7 +168,7 @@ def _open_error(path: Path, what: str, err: BaseException) -> str:
         if what == "ROS 1 bag"
         else "it is probably cut, damaged or not a ROS 2 bag; re-copy it from the recorder"
     )
-    return f"{path}: the {what} cannot be read ({err}); {hint}."
+    return f"{path}: the {what} cannot be read ({describe_error(err)}); {hint}."
 
 
 class Ros1BagReader:
@@ -211,7 +213,7 @@ class Ros1BagReader:
             if head.startswith(b"#ROSBAG V"):
                 version = head[len(b"#ROSBAG V") :].split(b"\n", 1)[0].decode("ascii", "replace")
                 raise CorruptLogError(
-                    f"{path}: ROS 1 bag format {version} is not supported (only 2.0 is); "
+                    f"{path}: ROS 1 bag format {one_line(version, limit=20)} is not supported (only 2.0 is); "
                     "convert it with `rosbag fix` in a ROS 1 installation."
                 )
             raise CorruptLogError(
@@ -357,17 +359,40 @@ def _bag_files(bag: Path) -> tuple[str, list[Path]]:
     from ruamel.yaml.error import YAMLError
 
     try:
-        doc = YAML(typ="safe").load(yml.read_text(encoding="utf-8"))
+        raw = yml.read_bytes()
+        if len(raw) > MAX_METADATA_BYTES:
+            raise CorruptLogError(
+                f"{yml}: is {len(raw):,} bytes; a rosbag2 metadata file is a few kilobytes, so this one is "
+                "not one (or is damaged)."
+            )
+        text = raw.decode("utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise CorruptLogError(
+            f"{yml}: cannot be read as a rosbag2 metadata file ({describe_error(err)}); re-copy the bag."
+        ) from err
+    problem = _yaml_hazard(text)
+    if problem:
+        raise CorruptLogError(f"{yml}: not a valid rosbag2 metadata file: {problem}; re-copy the bag.")
+    try:
+        doc = YAML(typ="safe").load(text)
+    except (YAMLError, RecursionError, ValueError) as err:
+        raise CorruptLogError(
+            f"{yml}: not a valid rosbag2 metadata file (its YAML does not parse: {describe_error(err)}); "
+            "re-copy the bag's metadata.yaml."
+        ) from err
+    try:
         info = doc["rosbag2_bagfile_information"]
         storage = str(info["storage_identifier"])
         listed = [str(x) for x in info["relative_file_paths"]]
-    except (OSError, UnicodeDecodeError, YAMLError, KeyError, TypeError) as err:
+    except (KeyError, TypeError, IndexError) as err:
         raise CorruptLogError(
-            f"{yml}: not a valid rosbag2 metadata file ({type(err).__name__}: {err}); "
+            f"{yml}: not a valid rosbag2 metadata file ({describe_error(err)}); "
             "it needs rosbag2_bagfile_information with storage_identifier and relative_file_paths."
         ) from err
     if storage not in ("sqlite3", "mcap"):
-        raise CorruptLogError(f"{yml}: storage {storage!r} is not supported (sqlite3 and mcap are).")
+        raise CorruptLogError(
+            f"{yml}: storage {one_line(storage, limit=40)!r} is not supported (sqlite3 and mcap are)."
+        )
     files = []
     for rel in listed:
         # rosbags (like rosbag2) resolves by file name: old bags list "bagname/bagname_0.db3"
@@ -383,6 +408,44 @@ def _bag_files(bag: Path) -> tuple[str, list[Path]]:
     if not files:
         raise CorruptLogError(f"{yml}: lists no storage files (relative_file_paths is empty).")
     return storage, files
+
+
+#: A metadata.yaml larger than this is not one (rosbag2 writes a few kB).
+MAX_METADATA_BYTES = 4 << 20
+#: Deepest nesting of YAML collections accepted in a metadata.yaml (rosbag2 writes about 5).
+MAX_YAML_DEPTH = 64
+_YAML_ALIAS = re.compile(r"(?:^|[\s\[{,:-])\*[^\s\]},]+")
+
+
+def _yaml_hazard(text: str) -> str:
+    """Why ``text`` must not reach a YAML parser (deep nesting, aliases), or "".
+
+    A YAML composer recurses once per nesting level and expands aliases
+    without limit ("billion laughs"); rosbag2 never writes either, so a cheap
+    scan of the text refuses them before any parser sees it.
+    """
+    depth = 0
+    deepest = 0
+    quote = ""
+    for c in text:
+        if quote:
+            if c == quote:
+                quote = ""
+            continue
+        if c in "\"'":
+            quote = c
+        elif c in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif c in "]}":
+            depth = max(0, depth - 1)
+    indents = [len(ln) - len(ln.lstrip(" -")) for ln in text.splitlines() if ln.strip()]
+    if deepest > MAX_YAML_DEPTH or (indents and max(indents) > 4 * MAX_YAML_DEPTH):
+        return f"its collections are nested deeper than {MAX_YAML_DEPTH} levels"
+    unquoted = re.sub(r"\"[^\"\n]*\"|'[^'\n]*'", "", text)
+    if _YAML_ALIAS.search(unquoted):
+        return "it uses YAML aliases (*name), which rosbag2 never writes"
+    return ""
 
 
 @contextmanager
@@ -415,12 +478,24 @@ def _readable(bag: Path, files: list[Path], storage: str, warnings: list[str]) -
             side = Path(f"{f}-wal")
             if side.exists():
                 shutil.copyfile(side, dst / f"{name}-wal")
-            con = sqlite3.connect(dst / name)
+            with (dst / name).open("rb") as fh:
+                if not fh.read(len(SQLITE_MAGIC)).startswith(SQLITE_MAGIC):
+                    raise CorruptLogError(
+                        f"{f}: not an SQLite database (it does not start with {SQLITE_MAGIC!r}), so its "
+                        "write-ahead log cannot be merged; name a ROS 2 bag whose .db3 files are intact."
+                    )
             try:
-                con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
-                con.execute("PRAGMA journal_mode=DELETE")
-            finally:
-                con.close()
+                con = sqlite3.connect(dst / name)
+                try:
+                    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+                    con.execute("PRAGMA journal_mode=DELETE")
+                finally:
+                    con.close()
+            except sqlite3.Error as err:
+                raise CorruptLogError(
+                    f"{f}: SQLite cannot merge its write-ahead log ({describe_error(err)}); the database or "
+                    "its -wal file is damaged: re-copy the bag."
+                ) from err
         sizes = ", ".join(f"{f.name}-wal ({os.path.getsize(f'{f}-wal'):,} bytes)" for f in wal)
         warnings.append(
             f"{bag.name}: {sizes} holds data not yet merged into the database (the recorder did not shut down "
