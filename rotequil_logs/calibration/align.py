@@ -82,9 +82,23 @@ def _median_dt(t: FloatArray) -> float:
     return float(np.median(d)) if d.size else 1.0
 
 
+#: Most points of the resampling grid of one signal (2e6 at 0.02 s is 11 hours).
+MAX_GRID_POINTS = 2_000_000
+
+
 def _grid(t: FloatArray, y: FloatArray, dt: float) -> FloatArray:
     g = np.arange(t[0], t[-1] + 0.5 * dt, dt)
     return np.interp(g, t, y)
+
+
+def _check_span(name: str, t: FloatArray, dt: float) -> None:
+    span = float(t[-1] - t[0])
+    if not np.isfinite(span) or span / dt > MAX_GRID_POINTS:
+        raise CalibrationError(
+            f"the {name} spans {span:,.0f} s, too long to align at {dt:g} s steps (at most "
+            f"{MAX_GRID_POINTS * dt:,.0f} s); a time stamp is probably damaged, or trim the recording "
+            "to the bench test, or pass --clock-offset."
+        )
 
 
 def _pearson_by_lag(
@@ -209,6 +223,8 @@ def estimate_clock_offset(
             )
     dt_log, dt_psu = _median_dt(lt), _median_dt(pt)
     dt = grid_dt_s if grid_dt_s is not None else float(np.clip(min(dt_log, dt_psu), 0.02, 0.1))
+    _check_span("bench log", lt, dt)
+    _check_span("supply", pt, dt)
     gx = _grid(lt, ly, dt)
     gy = _grid(pt, py, dt)
     gx = (gx - gx.mean()) / gx.std()

@@ -60,6 +60,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputFileError
+from ..ingest.base import check_regular_file
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -340,7 +341,11 @@ def _is_number(text: str, decimal_comma: bool) -> bool:
 def _split(line: str, delimiter: str | None) -> list[str]:
     if delimiter is None:
         return line.split()
-    return [f.strip() for f in next(csv.reader([line], delimiter=delimiter, skipinitialspace=True), [])]
+    try:
+        fields = next(csv.reader([line], delimiter=delimiter, skipinitialspace=True), [])
+    except csv.Error:  # a field beyond the csv module's size limit (no real supply writes one)
+        fields = line.split(delimiter)
+    return [f.strip() for f in fields]
 
 
 def _numeric_count(fields: Sequence[str], decimal_comma: bool) -> int:
@@ -388,8 +393,19 @@ class _Table:
     skipped: int
 
 
+#: Most fields a supply CSV row may have (real exports have a few dozen at most).
+MAX_COLUMNS = 1024
+#: Longest line considered (longer ones are not supply data rows and are skipped).
+MAX_LINE_CHARS = 64 * 1024
+#: Absolute times (s since 1970) beyond this (2100-01-01) are not times.
+MAX_EPOCH_S = 4_102_444_800.0
+
+
 def _split_table(text: str, path: Path) -> _Table:
     lines = text.splitlines()
+    n_long = sum(1 for ln in lines if len(ln) > MAX_LINE_CHARS)
+    if n_long:
+        lines = ["" if len(ln) > MAX_LINE_CHARS else ln for ln in lines]
     body = [(i, ln) for i, ln in enumerate(lines) if ln.strip() and not ln.lstrip().startswith("#")]
     if not body:
         raise InputFileError(
@@ -406,6 +422,11 @@ def _split_table(text: str, path: Path) -> _Table:
             "voltage and current)."
         )
     width = Counter(len(split[i]) for i in data_idx).most_common(1)[0][0]
+    if width > MAX_COLUMNS:
+        raise InputFileError(
+            f"{path}: its data rows have {width:,} fields; a supply log has a few columns (time, voltage, "
+            f"current), at most {MAX_COLUMNS:,}: check the delimiter or export the log again."
+        )
     first = next(i for i in data_idx if len(split[i]) == width)
     # header: nearest line above the first data row (comments included) that names quantities best
     best: tuple[int, int, list[str]] | None = None
@@ -442,7 +463,7 @@ def _split_table(text: str, path: Path) -> _Table:
     rows = [(r + [""] * (n - len(r)))[:n] for r in rows]
     preamble = [ln.strip().lstrip("#").strip() for ln in lines[: max(header_line, 0)]]
     preamble += [ln.strip().lstrip("#").strip() for ln in lines if ln.lstrip().startswith("#")]
-    return _Table(names, rows, preamble, decimal_comma, delim, skipped)
+    return _Table(names, rows, preamble, decimal_comma, delim, skipped + n_long)
 
 
 # --------------------------------------------------------------------------- values
@@ -571,6 +592,11 @@ def _numeric_time(name: str, values: FloatArray) -> tuple[FloatArray, datetime |
     seconds = values * scale
     finite = seconds[np.isfinite(seconds)]
     t0 = float(finite[0]) if finite.size else 0.0
+    if not abs(t0) <= MAX_EPOCH_S:
+        raise InputFileError(
+            f"time column {name!r} starts at {t0:g} s, which is neither a time since the start nor a date "
+            "before 2100; pick the time column with --time-col."
+        )
     if t0 > 1e8:  # seconds since 1970: an absolute time
         return seconds - t0, datetime.fromtimestamp(t0, tz=UTC), f"Unix epoch, {unit}"
     return seconds - t0, None, f"{unit}, relative"
@@ -744,6 +770,7 @@ def read_psu_csv(
     p = Path(path)
     if not p.exists():
         raise InputFileError(f"{p}: no such file; check the path to the supply's CSV.")
+    check_regular_file(p, "supply CSV")
     if p.is_dir():
         raise InputFileError(f"{p}: is a directory, not a supply CSV.")
     try:
@@ -807,9 +834,23 @@ def read_psu_csv(
         warnings.append(f"{p}: {int((~ok_t).sum())} rows without a readable time were dropped.")
         t, current, voltage = t[ok_t], current[ok_t], voltage[ok_t]
     if t.size and np.any(np.diff(t) < 0):
-        order = np.argsort(t, kind="stable")
-        t, current, voltage = t[order], current[order], voltage[order]
-        warnings.append(f"{p}: time goes backwards in places; the rows were sorted by time.")
+        # a row or two out of place is damage (a time that lost digits); many are an unsorted export
+        later_min = np.minimum.accumulate(t[::-1])[::-1]
+        keep = np.ones(t.size, dtype=bool)
+        keep[:-1] = t[:-1] <= later_min[1:]
+        if keep[-1] and t.size > 1:
+            keep[-1] = t[-1] >= t[:-1][keep[:-1]].max(initial=-np.inf)
+        n_bad = int((~keep).sum())
+        if n_bad <= max(2, t.size // 100) and keep.sum() >= 2:
+            t, current, voltage = t[keep], current[keep], voltage[keep]
+            warnings.append(
+                f"{p}: {n_bad} rows have a time out of order with the rows around them (damaged time stamps) "
+                "and were dropped."
+            )
+        else:
+            order = np.argsort(t, kind="stable")
+            t, current, voltage = t[order], current[order], voltage[order]
+            warnings.append(f"{p}: time goes backwards in places; the rows were sorted by time.")
     if t.size:
         t = t - t[0]
     n_missing = int((~np.isfinite(current)).sum())

@@ -30,11 +30,15 @@ from typing import Any
 
 from ..atomic import write_text_atomic
 from ..errors import CalibrationError, InputFileError
+from ..ingest.base import check_regular_file
 
 __all__ = ["SCHEMA_VERSION", "Calibration", "PlateauRecord", "SourceFile"]
 
 #: Version of the JSON layout written by :meth:`Calibration.to_dict`.
 SCHEMA_VERSION = 1
+
+#: A calibration record larger than this is not one (they are a few kB).
+MAX_RECORD_BYTES = 16 << 20
 
 
 @dataclass(frozen=True, slots=True)
@@ -365,7 +369,13 @@ class Calibration:
             It is not valid JSON or not a calibration record of a known schema.
         """
         p = Path(path)
+        check_regular_file(p, "calibration record")
         try:
+            if p.stat().st_size > MAX_RECORD_BYTES:
+                raise InputFileError(
+                    f"{p}: is {p.stat().st_size:,} bytes; a calibration record is a few kilobytes, so this "
+                    "is not one: re-run rotequil-logs calibrate."
+                )
             text = p.read_text(encoding="utf-8")
         except FileNotFoundError:
             raise InputFileError(
@@ -375,6 +385,11 @@ class Calibration:
             raise InputFileError(f"{p}: cannot be read as a calibration record ({err}).") from err
         try:
             data = json.loads(text)
+        except RecursionError as err:
+            raise CalibrationError(
+                f"{p}: not a calibration record (its JSON is nested too deeply to read); "
+                "re-run rotequil-logs calibrate."
+            ) from err
         except json.JSONDecodeError as err:
             raise CalibrationError(
                 f"{p}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg}); "
