@@ -60,7 +60,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputFileError
-from ..ingest.base import check_regular_file
+from ..ingest.base import check_regular_file, ordered_mask
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -835,11 +835,7 @@ def read_psu_csv(
         t, current, voltage = t[ok_t], current[ok_t], voltage[ok_t]
     if t.size and np.any(np.diff(t) < 0):
         # a row or two out of place is damage (a time that lost digits); many are an unsorted export
-        later_min = np.minimum.accumulate(t[::-1])[::-1]
-        keep = np.ones(t.size, dtype=bool)
-        keep[:-1] = t[:-1] <= later_min[1:]
-        if keep[-1] and t.size > 1:
-            keep[-1] = t[-1] >= t[:-1][keep[:-1]].max(initial=-np.inf)
+        keep = ordered_mask(t)
         n_bad = int((~keep).sum())
         if n_bad <= max(2, t.size // 100) and keep.sum() >= 2:
             t, current, voltage = t[keep], current[keep], voltage[keep]

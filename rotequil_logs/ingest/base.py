@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Collection
 from pathlib import Path
-from typing import ClassVar, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 from ..streams import FlightLog
 
@@ -22,6 +22,7 @@ __all__ = [
     "describe_error",
     "file_sha256",
     "one_line",
+    "ordered_mask",
 ]
 
 #: How many leading bytes ``sniff`` sees.
@@ -154,3 +155,33 @@ def check_regular_file(path: Path, what: str = "log") -> None:
         else "not a regular file"
     )
     raise InputFileError(f"{path}: is {kind}, not a {what} file; copy the {what} to a regular file first.")
+
+
+def ordered_mask(t: object) -> Any:
+    """Samples to keep so that ``t`` never decreases, dropping as few as the two simple rules allow.
+
+    A damaged time stamp is either too late (kept samples must not be later
+    than any sample after them) or too early (kept samples must not be
+    earlier than any sample before them); whichever rule drops fewer samples
+    wins, so one bad stamp costs one sample, not everything on one side of it.
+
+    Examples
+    --------
+    >>> ordered_mask([1, 2, 99, 4, 5]).tolist()
+    [True, True, False, True, True]
+    >>> ordered_mask([10, 11, 0, 13, 14]).tolist()
+    [True, True, False, True, True]
+    """
+    import numpy as np
+
+    a = np.asarray(t)
+    n = a.size
+    if n < 2:
+        return np.ones(n, dtype=bool)
+    later_min = np.minimum.accumulate(a[::-1])[::-1]
+    too_late = np.ones(n, dtype=bool)
+    too_late[:-1] = a[:-1] <= later_min[1:]
+    earlier_max = np.maximum.accumulate(a)
+    too_early = np.ones(n, dtype=bool)
+    too_early[1:] = a[1:] >= earlier_max[:-1]
+    return too_late if too_late.sum() >= too_early.sum() else too_early

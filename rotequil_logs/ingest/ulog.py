@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import CorruptLogError
 from ..streams import FlightLog, LogMessage, TopicInfo
-from .base import describe_error, file_sha256, one_line
+from .base import describe_error, file_sha256, one_line, ordered_mask
 from .mapping import TopicTable, apply_mapping, load_mapping
 
 __all__ = ["Framing", "ULogReader", "scan_framing"]
@@ -466,17 +466,12 @@ class ULogReader:
 def _monotonic(ts: np.ndarray) -> np.ndarray:
     """Samples that keep a topic's timestamps non-decreasing (drops spikes from corrupt messages).
 
-    A sample is kept when it is not later than every sample after it. Only a
-    timestamp that goes backwards is damage: a topic logged on change (a
-    disarm) may jump far ahead of its previous sample. Impossible timestamps
-    (beyond 100 years of boot time) are removed before.
+    Only a timestamp out of order with its neighbours is damage
+    (:func:`~.base.ordered_mask`): a topic logged on change (a disarm) may
+    jump far ahead of its previous sample. Impossible timestamps (beyond 100
+    years of boot time) are removed before.
     """
-    n = ts.size
-    if n < 2:
-        return np.ones(n, dtype=bool)
-    suffix_min = np.minimum.accumulate(ts[::-1])[::-1]
-    keep = np.ones(n, dtype=bool)
-    keep[:-1] = ts[:-1] <= suffix_min[1:]
+    keep: np.ndarray = ordered_mask(ts)
     return keep
 
 
