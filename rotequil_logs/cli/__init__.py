@@ -32,7 +32,9 @@ def _root(
     version: bool = typer.Option(
         False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
     ),
-    debug: bool = typer.Option(False, "--debug", help="Show the traceback of an error instead of one sentence."),
+    debug: bool = typer.Option(
+        False, "--debug", help="Show the traceback of an error instead of one sentence."
+    ),
 ) -> None:
     """Flight logs to honest power numbers for multirotor energy experiments."""
     if debug:

@@ -44,7 +44,7 @@ import numpy as np
 from ..errors import ConfigError, CorruptLogError
 from ..frames import euler_zyx_to_quat
 from ..streams import FlightLog, LogMessage, Stream, TopicInfo
-from .base import describe_error, file_sha256, one_line
+from .base import describe_error, file_sha256, one_line, ordered_mask
 from .mapping import TopicTable, apply_mapping, load_mapping
 
 __all__ = ["DataFlashReader", "derive_tables", "empty_battery_warnings", "gps_to_utc"]
@@ -251,7 +251,13 @@ class DataFlashReader:
             topics.append(TopicInfo(name=td.name, count=len(td.rows), rate_hz=rate, type=td.name))
         topics.sort(key=lambda t: t.name)
 
-        tables, scaled = _tables(types.values(), t0_us, cfg)
+        tables, scaled, backwards = _tables(types.values(), t0_us, cfg)
+        if backwards:
+            listed = ", ".join(f"{n} {one_line(k, limit=8)}" for k, n in sorted(backwards.items())[:6])
+            warnings.append(
+                f"{path.name}: {sum(backwards.values()):,} records have a boot time earlier than the record "
+                f"before them ({listed}): damaged records, left out."
+            )
         tables = derive_tables(tables, mapping.get("derive", []))
         sha = file_sha256(path)
         canon = apply_mapping(
@@ -427,12 +433,14 @@ def _instance_column(td: _TypeData, cfg: Mapping[str, Any]) -> int | None:
 
 def _tables(
     types: Iterable[_TypeData], t0_us: float, cfg: Mapping[str, Any]
-) -> tuple[list[TopicTable], dict[str, float]]:
-    """Numeric columns of every type, one table per instance; and the legacy scalings applied."""
+) -> tuple[list[TopicTable], dict[str, float], dict[str, int]]:
+    """Numeric columns of every type, one table per instance; the legacy scalings applied; and
+    per type, how many records were left out because their boot time goes backwards."""
     legacy: Mapping[str, float] = cfg.get("legacy_integer_scale", {})
     numbered = tuple(cfg.get("numbered_instances", ()))
     scaled: dict[str, float] = {}
     tables: list[TopicTable] = []
+    backwards: dict[str, int] = {}
     for td in types:
         ncols = len(td.fmt.columns)
         rows = [r for r in td.rows if len(r) == ncols]
@@ -440,6 +448,10 @@ def _tables(
             continue
         t_us = np.asarray([t for r, t in zip(td.rows, td.t_us, strict=True) if len(r) == ncols])
         keep = np.isfinite(t_us)
+        ordered = ordered_mask(t_us[keep])
+        if not ordered.all():  # a boot time that goes backwards within a type: a damaged record
+            backwards[td.name] = int((~ordered).sum())
+            keep[np.flatnonzero(keep)[~ordered]] = False
         fields: dict[str, np.ndarray] = {}
         columns = list(zip(*rows, strict=True))
         for i, (col, ch) in enumerate(zip(td.fmt.columns, td.fmt.format, strict=False)):
@@ -477,7 +489,7 @@ def _tables(
         if m and m.group(1) in numbered:
             instance = int(m.group(2)) - 1
         tables.append(TopicTable(name=name, instance=instance, t_s=t_s, fields=fields, type=td.name))
-    return tables, scaled
+    return tables, scaled, backwards
 
 
 def derive_tables(tables: Sequence[TopicTable], specs: Sequence[Mapping[str, Any]]) -> list[TopicTable]:

@@ -120,7 +120,9 @@ def scan_mcap(path: Path, collector: RosCollector) -> McapScan:
         if not isinstance(record, Chunk):
             return [record]
         if record.compression not in COMPRESSIONS:
-            skipped.setdefault(f"unknown compression {one_line(record.compression, limit=40)!r}", []).append(offset)
+            skipped.setdefault(f"unknown compression {one_line(record.compression, limit=40)!r}", []).append(
+                offset
+            )
             return []
         if record.uncompressed_size > MAX_CHUNK_BYTES:
             skipped.setdefault(f"claimed size {record.uncompressed_size:,} bytes", []).append(offset)
@@ -246,7 +248,9 @@ def mcap_warnings(path: Path, scan: McapScan, n_messages: int) -> list[str]:
             f"{lost:,} bytes ({100.0 * lost / max(scan.file_bytes, 1):.1f} %) after it could not be read."
         )
     for topic, why in sorted(scan.undecodable.items()):
-        out.append(f"{path.name}: {one_line(topic, limit=80)} is not decoded: {why}; its messages are only counted.")
+        out.append(
+            f"{path.name}: {one_line(topic, limit=80)} is not decoded: {why}; its messages are only counted."
+        )
     return out
 
 

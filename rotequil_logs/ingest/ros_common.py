@@ -55,7 +55,7 @@ import numpy as np
 from ..errors import ConfigError, CorruptLogError, MissingSignalError
 from ..frames import rotate
 from ..streams import FlightLog, FloatArray, LogMessage, Stream, TopicInfo
-from .base import describe_error, one_line
+from .base import describe_error, one_line, ordered_mask
 from .mapping import TopicTable, apply_mapping, load_mapping, matching_kinds
 
 __all__ = [
@@ -627,6 +627,27 @@ class RosCollector:
                 f"{name}: {self.n_bad_time:,} messages have a log time before 1970 or after 2100 "
                 "(damaged records) and were left out."
             )
+        every = np.concatenate([np.asarray(t.log_ns, dtype=np.int64) for t in with_msgs])
+        if np.median(every) > _EPOCH_2000_NS and (every < _EPOCH_2000_NS).any():
+            # a few times near zero in a recording of dates: unset or damaged stamps, not times
+            n_early = int((every < _EPOCH_2000_NS).sum())
+            for tp in with_msgs:
+                _drop_before(tp, _EPOCH_2000_NS)
+            with_msgs = [t for t in with_msgs if t.log_ns]
+            warn.append(
+                f"{name}: {n_early:,} messages have a log time before the year 2000 in a recording made in "
+                f"{datetime.fromtimestamp(float(np.median(every)) / 1e9, tz=UTC).year} (unset or damaged "
+                "stamps); they were left out."
+            )
+        unordered = 0
+        for tp in with_msgs:
+            arrival = np.asarray(tp.log_ns, dtype=np.int64)
+            unordered += int((~ordered_mask(arrival)).sum()) + int(arrival.size - np.unique(arrival).size)
+        if unordered:
+            warn.append(
+                f"{name}: {unordered:,} messages arrive out of time order or repeat the log time of another "
+                "message of their topic; each topic was sorted by time."
+            )
         t0 = min(min(t.log_ns) for t in with_msgs)
         t_end = max(max(t.log_ns) for t in with_msgs)
 
@@ -776,6 +797,16 @@ class RosCollector:
                 s = replace(s, name="pose[payload]")
             out[s.name] = s
         return out
+
+
+def _drop_before(tp: _Topic, limit_ns: int) -> None:
+    """Remove a topic's messages logged before ``limit_ns`` (counts and decoded rows alike)."""
+    tp.log_ns = [t for t in tp.log_ns if t >= limit_ns]
+    keep = [k for k, t in enumerate(tp.row_log_ns) if t >= limit_ns]
+    if len(keep) != len(tp.row_log_ns):
+        tp.rows = [tp.rows[k] for k in keep]
+        tp.row_stamp_ns = [tp.row_stamp_ns[k] for k in keep]
+        tp.row_log_ns = [tp.row_log_ns[k] for k in keep]
 
 
 def _stamp_ns(stamp: Any) -> int:

@@ -111,6 +111,7 @@ class _Walk:
         self.announced: dict[str, int] = {}
         self.error = ""
         self.metadata: dict[str, str] = {}
+        self.notes: list[str] = []
 
 
 def _walk(bag: Path, collector: RosCollector, *, source: Path, what: str) -> _Walk:
@@ -126,9 +127,18 @@ def _walk(bag: Path, collector: RosCollector, *, source: Path, what: str) -> _Wa
     except Exception as err:  # rosbags raises several unrelated types for damaged bags
         raise CorruptLogError(_open_error(source, what, err)) from err
     try:
-        walk.announced_total = int(reader.message_count)
-        for topic, info in reader.topics.items():
-            walk.announced[topic] = walk.announced.get(topic, 0) + int(info.msgcount or 0)
+        try:
+            topics = dict(reader.topics)
+        except (TypeError, ValueError, KeyError, AttributeError) as err:  # counts missing from metadata.yaml
+            topics = {}
+            walk.notes.append(
+                f"the bag's metadata does not give its message counts ({describe_error(err)}); "
+                "the messages were read without them"
+            )
+        for topic, info in topics.items():
+            count = info.msgcount if isinstance(info.msgcount, int) else 0
+            walk.announced[topic] = walk.announced.get(topic, 0) + count
+        walk.announced_total = sum(walk.announced.values())
         for r in reader.readers:
             distro = getattr(getattr(r, "metadata", None), "ros_distro", None)
             if distro:
@@ -223,7 +233,7 @@ class Ros1BagReader:
         collector = RosCollector(load_ros_mapping(self._mapping_override), kinds=streams)
         with _staged(path, "log.bag") as staged:
             walk = _walk(staged, collector, source=path, what="ROS 1 bag")
-        warnings = []
+        warnings = [f"{path.name}: {n}." for n in walk.notes]
         if walk.error:
             warnings.append(
                 f"{path.name}: reading stopped early ({walk.error}); {collector.n_messages:,} of "
@@ -309,6 +319,7 @@ class Ros2BagReader:
         with _readable(bag, files, storage, warnings) as readable:
             walk = _walk(readable, collector, source=source, what="ROS 2 bag")
         meta.update(walk.metadata)
+        warnings.extend(f"{source.name}: {n}." for n in walk.notes)
         got = collector.counts()
         silent = sorted(t for t, n in walk.announced.items() if n > 0 and got.get(t, 0) == 0)
         if silent and storage == "mcap":

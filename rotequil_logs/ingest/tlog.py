@@ -50,7 +50,7 @@ import numpy as np
 
 from ..errors import CorruptLogError, MissingSignalError
 from ..streams import FlightLog, LogMessage, TopicInfo
-from .base import describe_error, file_sha256
+from .base import describe_error, file_sha256, ordered_mask
 from .dataflash import derive_tables, empty_battery_warnings
 from .mapping import TopicTable, apply_mapping, load_mapping
 
@@ -229,6 +229,17 @@ class TlogReader:
             warnings.append(
                 f"{path.name}: sysid{sysid} {mtype} also comes from component(s) "
                 f"{', '.join(f'{c} ({n} messages)' for c, n in others)}; component {kept_comp}'s is used."
+            )
+        n_back = 0
+        for mtype, recs in list(chosen.items()):
+            ordered = ordered_mask(np.fromiter((r.t_us for r in recs), dtype=np.int64, count=len(recs)))
+            if not ordered.all():
+                n_back += int((~ordered).sum())
+                chosen[mtype] = [r for r, ok in zip(recs, ordered, strict=True) if ok]
+        if n_back:
+            warnings.append(
+                f"{path.name}: {n_back:,} messages carry an arrival stamp earlier than the message of their "
+                "type before them (a clock step or damaged records) and were left out."
             )
         tables = _tables(chosen, t0_us, mapping.get("tlog", {}))
         tables = derive_tables(tables, mapping.get("derive", []))

@@ -212,7 +212,7 @@ def _neutralise(data: bytes, defs: _Definitions) -> bytes:
     return bytes(buf)
 
 
-class _ReadBudgetExceeded(Exception):
+class _ReadBudgetExceededError(Exception):
     """pyulog read far more bytes than the file holds (it is looping over damaged headers)."""
 
 
@@ -227,7 +227,7 @@ class _BudgetedFile(io.BytesIO):
         out = super().read(size)
         self._left -= len(out) + 1
         if self._left < 0:
-            raise _ReadBudgetExceeded
+            raise _ReadBudgetExceededError
         return out
 
 
@@ -280,7 +280,7 @@ class ULogReader:
         try:
             with contextlib.redirect_stdout(captured):
                 ulog = ULog(_BudgetedFile(_neutralise(data, defs) if defs.bad else data, budget))
-        except _ReadBudgetExceeded as err:
+        except _ReadBudgetExceededError as err:
             raise CorruptLogError(
                 f"{path}: pyulog went over the same bytes again and again (more than {budget:,} bytes read "
                 "from a smaller file); the message headers are damaged and the log cannot be read."
@@ -499,8 +499,12 @@ def _metadata(info: dict[str, Any]) -> tuple[dict[str, str], list[str]]:
         if isinstance(val, int) and not isinstance(val, bool):
             kind = val & 0xFF
             if kind >= 64:  # pyulog's rule: below 64 is a development build, no release name
-                suffix = " (alpha)" if kind < 128 else " (beta)" if kind < 192 else " (RC)" if kind < 255 else ""
-                metadata["software_release"] = f"v{(val >> 24) & 0xFF}.{(val >> 16) & 0xFF}.{(val >> 8) & 0xFF}{suffix}"
+                suffix = (
+                    " (alpha)" if kind < 128 else " (beta)" if kind < 192 else " (RC)" if kind < 255 else ""
+                )
+                metadata["software_release"] = (
+                    f"v{(val >> 24) & 0xFF}.{(val >> 16) & 0xFF}.{(val >> 8) & 0xFF}{suffix}"
+                )
         else:
             text = _info_text(val)
             if text:

@@ -9,12 +9,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from rotequil_logs.cli import app
 from rotequil_logs.store import Store
 
+from ..ingest.known_flight import KNOWN
 from ..ingest.test_ulog_contract import write_known_ulog
 
 runner = CliRunner()
@@ -32,8 +34,9 @@ def test_info_json_contract(known: Path) -> None:
     assert doc["format"] == "ulog"
     assert doc["duration_s"] == pytest.approx(20.0)
     names = {t["name"]: t for t in doc["topics"]}
-    assert names["battery_status[0]"]["count"] == 101
-    assert names["battery_status[0]"]["rate_hz"] == pytest.approx(5.0)
+    n = len(KNOWN.t_battery_s)
+    assert names["battery_status[0]"]["count"] == n
+    assert names["battery_status[0]"]["rate_hz"] == pytest.approx((n - 1) / 20.0)
     assert "battery[0].current_a" in doc["signals"]
     assert "attitude.qw" in doc["signals"]
     assert "topic" in res.stderr  # the human table goes to stderr
@@ -52,14 +55,17 @@ def test_ingest_json_contract_and_store(known: Path, tmp_path: Path) -> None:
     assert f["format"] == "ulog"
     assert f["vehicle"] == "quad1"
     assert f["duration_s"] == pytest.approx(20.0)
-    # time-weighted: 0.5 A for 10 s, 12 A for 10 s (samples at 5 Hz, linear between them)
-    assert f["battery"]["current_mean_a"] == pytest.approx((0.5 * 10 + 12 * 10) / 20, abs=0.6)
+    # time-weighted (trapezoid between the samples, denser in the hover), not the plain sample mean
+    t = KNOWN.t_battery_s
+    truth_tw = float(np.trapezoid(KNOWN.current_a(t), t) / 20.0)
+    assert abs(KNOWN.current_a(t).mean() / truth_tw - 1.0) > 0.1
+    assert f["battery"]["current_mean_a"] == pytest.approx(truth_tw, rel=1e-3)
     assert f["battery"]["voltage_mean_v"] == pytest.approx(16.4 - 0.02 * 10, abs=1e-4)
     rows = Store(store).flights()
     assert len(rows) == 1
     assert rows[0]["vehicle"] == "quad1" and json.loads(rows[0]["tags"]) == {"pilot": "anna"}
     stored = Store(store).load_stream(rows[0]["flight_id"], "battery[0]")
-    assert len(stored) == 101 and stored.provenance.topic == "battery_status[0]"
+    assert len(stored) == len(KNOWN.t_battery_s) and stored.provenance.topic == "battery_status[0]"
 
 
 def test_reingest_replaces_entry(known: Path, tmp_path: Path) -> None:
@@ -167,4 +173,4 @@ def test_damaged_ulog_reads_up_to_the_damage_with_warning(known: Path, tmp_path:
     (w,) = [w for w in doc["warnings"] if "damaged at byte" in w]
     assert "lost" in w
     assert 0 < doc["duration_s"] < 20.0
-    assert doc["streams"]["battery[0]"]["samples"] < 101
+    assert doc["streams"]["battery[0]"]["samples"] < len(KNOWN.t_battery_s)

@@ -27,11 +27,24 @@ def _run_group(cases: Sequence[dict[str, Any]], timeout_s: float, mem_mb: int) -
         cases_file = Path(tmp) / "cases.json"
         cases_file.write_text(json.dumps(list(cases)))
         start = 0
-        env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        # ROTEQUIL_FUZZ_PACKAGE_DIR: a directory holding another rotequil_logs (e.g. an old release)
+        # to fuzz instead of this checkout's, e.g. to minimise crashes it had
+        other = os.environ.get("ROTEQUIL_FUZZ_PACKAGE_DIR", "")
+        cwd = Path(other) if other else REPO
+        paths = [str(cwd), str(REPO), os.environ.get("PYTHONPATH", "")]
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in paths if p))
         while start < len(cases):
             proc = subprocess.Popen(
-                [sys.executable, "-m", "tests.fuzz.worker", str(cases_file), str(start), str(timeout_s), str(mem_mb)],
-                cwd=REPO,
+                [
+                    sys.executable,
+                    "-m",
+                    "tests.fuzz.worker",
+                    str(cases_file),
+                    str(start),
+                    str(timeout_s),
+                    str(mem_mb),
+                ],
+                cwd=cwd,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.DEVNULL,
                 env=env,

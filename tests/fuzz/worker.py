@@ -73,7 +73,12 @@ def run_case(case: dict[str, Any]) -> dict[str, Any]:
             out["warnings"] = [w[:300] for w in warnings[:20]]
             bad = [w for w in warnings if not _message_ok(w)]
             if bad:
-                return out | {"outcome": "crash", "type": "BadWarning", "where": "warning", "message": bad[0][:300]}
+                return out | {
+                    "outcome": "crash",
+                    "type": "BadWarning",
+                    "where": "warning",
+                    "message": bad[0][:300],
+                }
             d = float(log.duration_s)
             if not math.isfinite(d) or d < 0 or (d > MAX_DURATION_S and not warnings):
                 return out | {
@@ -100,7 +105,12 @@ def run_case(case: dict[str, Any]) -> dict[str, Any]:
     except RotequilError as err:
         text = str(err)
         if not _message_ok(text):
-            return out | {"outcome": "crash", "type": "BadMessage", "where": _where(err), "message": text[:300]}
+            return out | {
+                "outcome": "crash",
+                "type": "BadMessage",
+                "where": _where(err),
+                "message": text[:300],
+            }
         return out | {"outcome": "error", "type": type(err).__name__, "message": text[:300]}
     except CaseTimeout:
         return out | {"outcome": "crash", "type": "Timeout", "where": "time limit", "message": ""}
@@ -138,6 +148,9 @@ def main(argv: list[str]) -> int:
     import rotequil_logs.calibration.record
     import rotequil_logs.ingest as ingest
 
+    assert rotequil_logs.calibration.align and rotequil_logs.calibration.psu_csv
+    assert rotequil_logs.calibration.record
+
     for name in ingest.READERS:
         ingest.get_reader(name)
     limit = _vm_bytes() + mem_mb * (1 << 20)
@@ -150,7 +163,13 @@ def main(argv: list[str]) -> int:
         try:
             res = run_case(case)
         except CaseTimeout:
-            res = {"id": case["id"], "outcome": "crash", "type": "Timeout", "where": "time limit", "message": ""}
+            res = {
+                "id": case["id"],
+                "outcome": "crash",
+                "type": "Timeout",
+                "where": "time limit",
+                "message": "",
+            }
         finally:
             signal.setitimer(signal.ITIMER_REAL, 0)
         res["seconds"] = round(time.monotonic() - t0, 3)

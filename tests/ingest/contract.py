@@ -68,10 +68,19 @@ class ReaderContract:
         assert len(bat) == len(t)
         assert np.nanmean(bat["voltage_v"]) == pytest.approx(KNOWN.voltage_v(t).mean(), rel=self.value_rtol)
         assert np.nanmean(bat["current_a"]) == pytest.approx(KNOWN.current_a(t).mean(), rel=self.value_rtol)
-        # positive on discharge, and time-weighted like the truth
+        # positive on discharge, and time-weighted like the truth: the battery is sampled 5x faster
+        # in the hover, so a reader that lost or shifted the times fails, and the tolerance below
+        # is far tighter than the gap between the plain and the time-weighted mean
         assert np.nanmin(bat["current_a"]) > 0
-        truth_tw = time_weighted_mean(t, KNOWN.current_a(t))
-        assert time_weighted_mean(bat.t_s, bat["current_a"]) == pytest.approx(truth_tw, rel=1e-3)
+        truth = KNOWN.current_a(t)
+        truth_tw = float(np.trapezoid(truth, t) / (t[-1] - t[0]))  # an independent formula
+        plain = float(truth.mean())
+        rtol = 1e-3
+        assert abs(plain / truth_tw - 1.0) > 100 * rtol
+        ok = np.isfinite(bat["current_a"])
+        got_t, got_i = bat.t_s[ok], bat["current_a"][ok]
+        assert float(np.trapezoid(got_i, got_t) / (got_t[-1] - got_t[0])) == pytest.approx(truth_tw, rel=rtol)
+        assert time_weighted_mean(bat.t_s, bat["current_a"]) == pytest.approx(truth_tw, rel=rtol)
 
     def test_battery_times_start_at_zero(self, known_log: FlightLog) -> None:
         bat = known_log.streams_of("battery")[0]
@@ -99,8 +108,18 @@ class ReaderContract:
         t = att.t_s - att.t_s[0]
         np.testing.assert_allclose(yaw_deg(q), KNOWN.yaw_enu_deg(t), atol=0.05)
         np.testing.assert_allclose(tilt_deg(q), KNOWN.tilt_deg(t), atol=0.05)
-        # roll right-wing-down (FRD +x) is a negative rotation about FLU... no: the same axis x
         np.testing.assert_allclose(np.linalg.norm(q, axis=-1), 1.0, atol=1e-6)
+        # the whole rotation, against quaternions built from rotation matrices (not the package's
+        # frame constants): roll, pitch and yaw are all non-zero and asymmetric, so a swapped axis,
+        # a sign or a conjugate fails here even where yaw and tilt agree
+        want = KNOWN.q_enu_flu(t)
+        got = np.where(q[:, :1] < 0, -q, q)
+        np.testing.assert_allclose(got, want, atol=2e-3)
+        # body left axis rises when the right wing goes down
+        left_up = 2.0 * (got[:, 2] * got[:, 3] + got[:, 0] * got[:, 1])  # R[2, 1]
+        roll = KNOWN.roll_deg(t)
+        big = np.abs(roll) > 2.0
+        assert np.all(np.sign(left_up[big]) == np.sign(roll[big]))
 
     def test_provenance(self, known_path: Path, known_log: FlightLog) -> None:
         bat = known_log.streams_of("battery")[0]

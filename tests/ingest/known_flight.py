@@ -12,12 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rotequil_logs.frames import Q_FLU_TO_FRD, Q_NED_TO_ENU, quat_multiply
-
 
 @dataclass(frozen=True)
 class KnownFlight:
-    """A 20 s flight sampled at 10 Hz (battery 5 Hz) starting at boot time ``t0_us``."""
+    """A 20 s flight sampled at 10 Hz (battery at 2 or 10 Hz, see :attr:`t_battery_s`) starting at boot time ``t0_us``."""
 
     t0_us: int = 5_000_000
     duration_s: float = 20.0
@@ -30,7 +28,12 @@ class KnownFlight:
 
     @property
     def t_battery_s(self) -> np.ndarray:
-        return np.arange(0.0, self.duration_s + 1e-9, 1.0 / self.battery_rate_hz)
+        """Battery times: 10 Hz during the 12 A hover (5-15 s), 2 Hz otherwise, so the plain mean of
+        the samples (~10 A) is far from the time-weighted mean (~6.4 A) a reader must preserve."""
+        slow_a = np.arange(0.0, 5.0, 0.5)
+        fast = np.arange(5.0, 15.0, 0.1)
+        slow_b = np.arange(15.0, self.duration_s + 1e-9, 0.5)
+        return np.round(np.concatenate([slow_a, fast, slow_b]), 9)
 
     # battery -----------------------------------------------------------
     def voltage_v(self, t: np.ndarray) -> np.ndarray:
@@ -55,24 +58,46 @@ class KnownFlight:
         return np.stack([ve, vn, vu], axis=-1)
 
     def yaw_enu_deg(self, t: np.ndarray) -> np.ndarray:
-        """Heading counter-clockwise from east: 60 deg (i.e. 30 deg east of north)."""
-        return np.full_like(t, 60.0)
+        """Heading counter-clockwise from east: around 60 deg (30 deg east of north), swinging
+        25 deg one way and 10 deg the other, so no sign or axis error averages out."""
+        return 60.0 + np.where(np.sin(0.2 * t) > 0, 25.0, 10.0) * np.sin(0.2 * t)
 
     def roll_deg(self, t: np.ndarray) -> np.ndarray:
-        """Right-wing-down roll about body x (FRD convention), so the FLU tilt is its magnitude."""
-        return 8.0 * np.sin(0.5 * t)
+        """Right wing down positive (FRD +x, the same physical axis as FLU +x): 3 deg bias plus 8 deg swing."""
+        return 3.0 + 8.0 * np.sin(0.5 * t)
+
+    def pitch_deg(self, t: np.ndarray) -> np.ndarray:
+        """Nose up positive: 5 deg bias plus a 4 deg swing at another rate than roll."""
+        return 5.0 + 4.0 * np.sin(0.35 * t + 0.7)
+
+    def r_enu_flu(self, t: np.ndarray) -> np.ndarray:
+        """Body (FLU) -> world (ENU) rotation matrices, (n, 3, 3), built from the angles alone.
+
+        Heading ψ about world up, then pitch about the body's left axis (nose up
+        turns the forward axis towards up: a negative rotation about FLU +y),
+        then roll about the forward axis (right wing down: positive about +x).
+        """
+        psi = np.radians(self.yaw_enu_deg(t))
+        theta = np.radians(self.pitch_deg(t))
+        phi = np.radians(self.roll_deg(t))
+        c, s = np.cos, np.sin
+        one, zero = np.ones_like(psi), np.zeros_like(psi)
+        rz = np.stack([np.stack([c(psi), -s(psi), zero], -1), np.stack([s(psi), c(psi), zero], -1),
+                       np.stack([zero, zero, one], -1)], -2)  # fmt: skip
+        ry = np.stack([np.stack([c(-theta), zero, s(-theta)], -1), np.stack([zero, one, zero], -1),
+                       np.stack([-s(-theta), zero, c(-theta)], -1)], -2)  # fmt: skip
+        rx = np.stack([np.stack([one, zero, zero], -1), np.stack([zero, c(phi), -s(phi)], -1),
+                       np.stack([zero, s(phi), c(phi)], -1)], -2)  # fmt: skip
+        return np.asarray(rz @ ry @ rx)
 
     def q_enu_flu(self, t: np.ndarray) -> np.ndarray:
-        """Attitude FLU->ENU: yaw about z then roll about body x (FLU roll = -FRD roll is not used:
-        both rotate about x by the same physical angle)."""
-        yaw = np.radians(self.yaw_enu_deg(t))
-        roll = np.radians(self.roll_deg(t))
-        qz = np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], axis=-1)
-        qx = np.stack([np.cos(roll / 2), np.sin(roll / 2), 0 * roll, 0 * roll], axis=-1)
-        return quat_multiply(qz, qx)
+        """Attitude FLU -> ENU as (w, x, y, z) with w >= 0, from :meth:`r_enu_flu`."""
+        return _quat_from_matrix(self.r_enu_flu(t))
 
     def tilt_deg(self, t: np.ndarray) -> np.ndarray:
-        return np.asarray(np.abs(self.roll_deg(t)))
+        """Angle between body up and world up: arccos(cos(roll) cos(pitch))."""
+        cos_tilt = np.cos(np.radians(self.roll_deg(t))) * np.cos(np.radians(self.pitch_deg(t)))
+        return np.asarray(np.degrees(np.arccos(cos_tilt)))
 
     # helpers for writers ---------------------------------------------
     def position_ned_m(self, t: np.ndarray) -> np.ndarray:
@@ -84,11 +109,38 @@ class KnownFlight:
         return np.stack([n, e, -u], axis=-1)
 
     def q_ned_frd(self, t: np.ndarray) -> np.ndarray:
-        """The same attitude as PX4/MAVLink log it (FRD body -> NED world)."""
-        q_enu_ned = np.array([0.0, -Q_NED_TO_ENU[1], -Q_NED_TO_ENU[2], 0.0])  # inverse
-        q_frd_flu = np.array([0.0, -Q_FLU_TO_FRD[1], 0.0, 0.0])
-        q = quat_multiply(quat_multiply(q_enu_ned, self.q_enu_flu(t)), q_frd_flu)
-        return np.where(q[..., :1] < 0, -q, q)
+        """The same attitude as PX4/MAVLink log it (FRD body -> NED world), with w >= 0.
+
+        Built by swapping axes of the rotation matrix (ENU -> NED swaps x and y
+        and negates z; FRD -> FLU negates y and z), not from the package's frame constants.
+        """
+        ned_from_enu = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+        flu_from_frd = np.diag([1.0, -1.0, -1.0])
+        return _quat_from_matrix(ned_from_enu @ self.r_enu_flu(t) @ flu_from_frd)
+
+    def euler_ned_frd_deg(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(roll, pitch, yaw) as ArduPilot and MAVLink ATTITUDE log them: ZYX Euler angles of
+        FRD -> NED, yaw clockwise from north, in degrees."""
+        return self.roll_deg(t), self.pitch_deg(t), np.mod(90.0 - self.yaw_enu_deg(t), 360.0)
+
+
+def _quat_from_matrix(r: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w, x, y, z), w >= 0, of rotation matrices (..., 3, 3) (Shepperd's method)."""
+    r = np.asarray(r, dtype=np.float64)
+    tr = r[..., 0, 0] + r[..., 1, 1] + r[..., 2, 2]
+    cands = np.stack(
+        [
+            np.stack([1 + tr, r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1),
+            np.stack([r[..., 2, 1] - r[..., 1, 2], 1 + 2 * r[..., 0, 0] - tr, r[..., 0, 1] + r[..., 1, 0], r[..., 0, 2] + r[..., 2, 0]], -1),
+            np.stack([r[..., 0, 2] - r[..., 2, 0], r[..., 0, 1] + r[..., 1, 0], 1 + 2 * r[..., 1, 1] - tr, r[..., 1, 2] + r[..., 2, 1]], -1),
+            np.stack([r[..., 1, 0] - r[..., 0, 1], r[..., 0, 2] + r[..., 2, 0], r[..., 1, 2] + r[..., 2, 1], 1 + 2 * r[..., 2, 2] - tr], -1),
+        ],
+        -2,
+    )  # fmt: skip
+    pick = np.argmax(np.stack([tr, r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]], -1), axis=-1)
+    q = np.take_along_axis(cands, pick[..., None, None], axis=-2)[..., 0, :]
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.asarray(np.where(q[..., :1] < 0, -q, q))
 
 
 KNOWN = KnownFlight()

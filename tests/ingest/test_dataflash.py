@@ -92,7 +92,7 @@ def write_known_dataflash(path: Path, *, second_battery: bool = False) -> Path:
     us_b = KNOWN.t0_us + np.round(tb * 1e6).astype(np.int64)
     ned = KNOWN.position_ned_m(t)
     vned = KNOWN.velocity_ned_m_s(t)
-    yaw_ned = np.mod(90.0 - KNOWN.yaw_enu_deg(t), 360.0)
+    roll, pitch, yaw_ned = KNOWN.euler_ned_frd_deg(t)
     n = len(t)
     tables: dict[str, dict[str, Any]] = {
         "PARM": {
@@ -111,7 +111,7 @@ def write_known_dataflash(path: Path, *, second_battery: bool = False) -> Path:
             "EnrgTot": np.zeros(len(tb)),
             "RemPct": np.full(len(tb), 90),
         },
-        "ATT": {"TimeUS": us, "Roll": KNOWN.roll_deg(t), "Pitch": np.zeros(n), "Yaw": yaw_ned},
+        "ATT": {"TimeUS": us, "Roll": roll, "Pitch": pitch, "Yaw": yaw_ned},
         "XKF1@0": {
             "TimeUS": us,
             "C": np.zeros(n, int),
@@ -350,8 +350,8 @@ def test_attitude_roll_sign_is_physical(known: Path) -> None:
     roll = KNOWN.roll_deg(t)
     big = np.abs(roll) > 2
     assert np.all(np.sign(left[big, 2]) == np.sign(roll[big]))
-    np.testing.assert_allclose(tilt_deg(q), np.abs(roll), atol=0.05)
-    np.testing.assert_allclose(yaw_deg(q), 60.0, atol=0.05)
+    np.testing.assert_allclose(tilt_deg(q), KNOWN.tilt_deg(t), atol=0.05)
+    np.testing.assert_allclose(yaw_deg(q), KNOWN.yaw_enu_deg(t), atol=0.05)
 
 
 def test_legacy_curr_centi_units_and_timems(tmp_path: Path) -> None:

@@ -348,7 +348,7 @@ def test_px4_odometry_body_frame_velocity_is_rotated_to_enu(tmp_path: Path) -> N
     )
     att = log.stream("attitude")
     np.testing.assert_allclose(
-        yaw_deg(np.stack([att[c] for c in ("qw", "qx", "qy", "qz")], -1)), 60.0, atol=1e-3
+        yaw_deg(np.stack([att[c] for c in ("qw", "qx", "qy", "qz")], -1)), KNOWN.yaw_enu_deg(t), atol=1e-3
     )
 
 

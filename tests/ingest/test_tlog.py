@@ -85,9 +85,9 @@ def write_known_tlog(
                 float(ts),
                 "ATTITUDE",
                 time_boot_ms=round(5000 + ts * 1000),
-                roll=math.radians(float(KNOWN.roll_deg(ts))),
-                pitch=0.0,
-                yaw=math.radians(90.0 - float(KNOWN.yaw_enu_deg(ts))),
+                roll=math.radians(float(KNOWN.euler_ned_frd_deg(np.array([ts]))[0][0])),
+                pitch=math.radians(float(KNOWN.euler_ned_frd_deg(np.array([ts]))[1][0])),
+                yaw=math.radians(float(KNOWN.euler_ned_frd_deg(np.array([ts]))[2][0])),
             )
             add(
                 float(ts),
@@ -385,8 +385,8 @@ def test_attitude_quaternion_preferred_and_gimbal_heartbeat_ignored(tmp_path: Pa
     att = log.stream("attitude")
     assert att.provenance.topic == "ATTITUDE_QUATERNION[0]"
     qq = np.stack([att["qw"], att["qx"], att["qy"], att["qz"]], axis=-1)
-    np.testing.assert_allclose(yaw_deg(qq), 60.0, atol=1e-4)
-    np.testing.assert_allclose(tilt_deg(qq), abs(KNOWN.roll_deg(np.array([1.0]))[0]), atol=1e-4)
+    np.testing.assert_allclose(yaw_deg(qq), KNOWN.yaw_enu_deg(np.array([1.0]))[0], atol=1e-4)
+    np.testing.assert_allclose(tilt_deg(qq), KNOWN.tilt_deg(np.array([1.0]))[0], atol=1e-4)
     assert (log.stream("armed")["armed"] == 0).all()
     assert len(log.stream("flight_mode")) == 10
     assert log.metadata["component_id"] == "1"

@@ -88,6 +88,26 @@ def mavlink2_battery_status(seq: int = 0, *, current_ca: int = 1200) -> bytes:
             os.environ["MAVLINK20"] = prev
 
 
+def mavlink2_attitude(seq: int, roll: float, pitch: float) -> bytes:
+    """A MAVLink 2 ATTITUDE packet (floats, so NaN and Inf can be planted)."""
+    import os
+
+    prev = os.environ.get("MAVLINK20")
+    os.environ["MAVLINK20"] = "1"
+    try:
+        from pymavlink.dialects.v20 import ardupilotmega as mav
+
+        link = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+        link.seq = seq
+        packet: bytes = mav.MAVLink_attitude_message(1000, roll, pitch, 0.0, 0.0, 0.0, 0.0).pack(link)
+        return packet
+    finally:
+        if prev is None:
+            os.environ.pop("MAVLINK20", None)
+        else:
+            os.environ["MAVLINK20"] = prev
+
+
 def df_fmt(type_id: int, length: int, name: str, fmt: str, columns: str) -> bytes:
     """A DataFlash FMT record (89 bytes) defining ``type_id`` (``length`` may lie)."""
     return (

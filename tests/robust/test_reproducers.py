@@ -60,7 +60,7 @@ def _ulog_cases() -> dict[str, bytes]:
             + b.ulog_format("big:uint64_t timestamp;b[65535] y;"),
         )
         + b.ulog_subscribe("big", 1),
-        "ulog_last_timestamp_max.ulg": b.battery_ulog(T_US[:49] + [2**64 - 1]),
+        "ulog_last_timestamp_max.ulg": b.battery_ulog([*T_US[:49], 2**64 - 1]),
         # an unknown message type with a size past the end of the file, in the definitions section:
         # pyulog seeks back further than it read and loops over the same info messages forever
         "ulog_definitions_loop.ulg": b.ulog_header()
@@ -88,7 +88,7 @@ def _dataflash_cases() -> dict[str, bytes]:
         + b.df_fmt(133, 0, "ZERO", "Q", "TimeUS")
         + base[89:]
         + b.df_record(133, struct.pack("<Q", 2_000_000)),
-        "df_timeus_max.bin": b.dataflash_log(T_US + [2**64 - 1]),
+        "df_timeus_max.bin": b.dataflash_log([*T_US, 2**64 - 1]),
         "df_control_byte_in_fmt.bin": base[:89] + b.df_fmt(133, 0, "ZERO", "Q\x07", "TimeUS") + base[89:],
     }
 
@@ -101,12 +101,11 @@ def _tlog_cases() -> dict[str, bytes]:
     return {
         "tlog_70_bytes.tlog": seventy,
         "tlog_70_bytes_relative_stamp.tlog": early + b"\x00" * (70 - len(early)),
-        "tlog_stamp_2_63.tlog": real + later + b.tlog_record(1_500_000_000_100_000, b.mavlink2_battery_status(2)),
+        "tlog_stamp_2_63.tlog": real
+        + later
+        + b.tlog_record(1_500_000_000_100_000, b.mavlink2_battery_status(2)),
         "tlog_random_after_header.tlog": real[:9] + np.random.default_rng(7).bytes(4000),
-        **{
-            f"tlog_cut_{n}.tlog": (real * 3)[:n]
-            for n in (20, 40, 60, 100)
-        },
+        **{f"tlog_cut_{n}.tlog": (real * 3)[:n] for n in (20, 40, 60, 100)},
     }
 
 
@@ -131,11 +130,22 @@ def _csv_cases() -> dict[str, bytes]:
     lost = epoch.splitlines()
     lost[100] = "0000123.5,16.0,2.00"  # a time that lost its leading digits
     return {
-        "csv_huge_field.csv": ("Time (s),Voltage (V),Current (A)\n" + rows + "\n" + "x" * 200_000 + ",1,2\n").encode(),
-        "csv_20000_columns.csv": (",".join(f"c{k}" for k in range(20_000)) + "\n" + ",".join(["1"] * 20_000) * 1
-                                  + "\n" + ",".join(["2"] * 20_000) + "\n").encode(),
-        "csv_times_1e300.csv": ("Time (s),Voltage (V),Current (A)\n" + "\n".join(
-            f"{1e300 * (k + 1)},16.0,{1.0 + k % 3}" for k in range(50)) + "\n").encode(),
+        "csv_huge_field.csv": (
+            "Time (s),Voltage (V),Current (A)\n" + rows + "\n" + "x" * 200_000 + ",1,2\n"
+        ).encode(),
+        "csv_20000_columns.csv": (
+            ",".join(f"c{k}" for k in range(20_000))
+            + "\n"
+            + ",".join(["1"] * 20_000) * 1
+            + "\n"
+            + ",".join(["2"] * 20_000)
+            + "\n"
+        ).encode(),
+        "csv_times_1e300.csv": (
+            "Time (s),Voltage (V),Current (A)\n"
+            + "\n".join(f"{1e300 * (k + 1)},16.0,{1.0 + k % 3}" for k in range(50))
+            + "\n"
+        ).encode(),
         "csv_time_lost_digits.csv": ("Time (s),Voltage (V),Current (A)\n" + "\n".join(lost) + "\n").encode(),
     }
 
@@ -167,10 +177,18 @@ def _ros2_cases(root: Path) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Path], dict[str, dict[str, Any]], dict[str, str]]:
+def built(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> tuple[dict[str, Path], dict[str, dict[str, Any]], dict[str, str]]:
     root = tmp_path_factory.mktemp("reproducers")
     paths: dict[str, Path] = {}
-    for name, data in {**_ulog_cases(), **_dataflash_cases(), **_tlog_cases(), **_mcap_cases(), **_csv_cases()}.items():
+    for name, data in {
+        **_ulog_cases(),
+        **_dataflash_cases(),
+        **_tlog_cases(),
+        **_mcap_cases(),
+        **_csv_cases(),
+    }.items():
         (root / name).write_bytes(data)
         paths[name] = root / name
     paths.update(_ros2_cases(root))
@@ -202,10 +220,21 @@ def _digest(p: Path) -> str:
 
 
 ALL = sorted(
-    [*_ulog_cases(), *_dataflash_cases(), *_tlog_cases(), *_csv_cases()]
-    + ["mcap_compression_foo.mcap", "mcap_chunk_crc.mcap", "mcap_data_crc.mcap"]
-    + ["ros2_yaml_3000_deep", "ros2_yaml_billion_laughs", "ros2_not_sqlite_with_wal", "ros2_yaml_multiline_error"]
-    + ["calibration_nested.json", "fifo.ulg"]
+    [
+        *_ulog_cases(),
+        *_dataflash_cases(),
+        *_tlog_cases(),
+        *_csv_cases(),
+        "mcap_compression_foo.mcap",
+        "mcap_chunk_crc.mcap",
+        "mcap_data_crc.mcap",
+        "ros2_yaml_3000_deep",
+        "ros2_yaml_billion_laughs",
+        "ros2_not_sqlite_with_wal",
+        "ros2_yaml_multiline_error",
+        "calibration_nested.json",
+        "fifo.ulg",
+    ]
 )
 
 
@@ -229,7 +258,9 @@ def test_ver_sw_release_as_text_keeps_the_data(built: Any) -> None:
     assert any("ver_sw_release" in w for w in log.warnings)
 
 
-@pytest.mark.parametrize("name", ["ulog_self_containing.ulg", "ulog_mutual_recursion.ulg", "ulog_nested_arrays.ulg"])
+@pytest.mark.parametrize(
+    "name", ["ulog_self_containing.ulg", "ulog_mutual_recursion.ulg", "ulog_nested_arrays.ulg"]
+)
 def test_damaged_ulog_definitions_are_skipped_with_a_warning(name: str, built: Any) -> None:
     log = _log(built, name)
     assert len(log.streams["battery[0]"]) == len(T_US)

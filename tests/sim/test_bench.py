@@ -104,9 +104,9 @@ def test_offset_can_be_fixed_and_limits_are_checked() -> None:
 
 
 def test_calibration_package_aligns_the_pair(bench: tuple[BenchSim, BenchResult]) -> None:
-    """Where the calibration package is present: its reader takes the CSV and its aligner finds the offset."""
-    psu_csv = pytest.importorskip("rotequil_logs.calibration.psu_csv")
-    align = pytest.importorskip("rotequil_logs.calibration.align")
+    """The calibration package's reader takes the CSV and its aligner finds the offset."""
+    from rotequil_logs.calibration import align, psu_csv
+
     sim, files = bench
     trace = psu_csv.read_psu_csv(files.csv_path)
     bat = open_log(files.log_path, format="ulog").stream("battery[0]")
