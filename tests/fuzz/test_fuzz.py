@@ -1,6 +1,6 @@
 """The fuzz harness in the normal test run: a bounded number of mutants per format, zero crashes.
 
-``ROTEQUIL_FUZZ_CASES`` (default 24 per format) and ``ROTEQUIL_FUZZ_SEED``
+``ROTEQUIL_FUZZ_CASES`` (default 40 per format) and ``ROTEQUIL_FUZZ_SEED``
 (default fixed, so CI is reproducible) set the size; ``python -m tests.fuzz``
 runs longer campaigns.
 """
@@ -18,7 +18,7 @@ from tests.fuzz.harness import crashes, run_cases
 from tests.fuzz.mutate import mutate, records
 from tests.fuzz.seeds import QUICK_MAX_BYTES, csv_seeds, log_seeds
 
-CASES = int(os.environ.get("ROTEQUIL_FUZZ_CASES", "24"))
+CASES = int(os.environ.get("ROTEQUIL_FUZZ_CASES", "40"))
 SEED = int(os.environ.get("ROTEQUIL_FUZZ_SEED", "20261217"))
 
 

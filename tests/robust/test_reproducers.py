@@ -37,7 +37,8 @@ def _ulog_cases() -> dict[str, bytes]:
         "ulog_ver_sw_release_text.ulg": b.battery_ulog(
             T_US, info=b.ulog_info("char[7] ver_sw_release", b"v1.15.0")
         ),
-        "ulog_19_bytes.ulg": b.ulog_header() + struct.pack("<HB", 5, ord("A")),
+        # a subscription header claiming 200 bytes at the end of the file: pyulog seeks before the start
+        "ulog_19_bytes.ulg": b.ulog_header() + struct.pack("<HB", 200, ord("A")),
         "ulog_self_containing.ulg": b.battery_ulog(
             T_US, extra_definitions=b.ulog_format("loop:uint64_t timestamp;loop inner;")
         )
@@ -322,6 +323,17 @@ def test_dataflash_fmt_length_0_is_repaired(built: Any) -> None:
     log = _log(built, "df_fmt_length_0.bin")
     assert len(log.streams["battery[0]"]) == len(T_US)
     assert any("Length of 0" in w for w in log.warnings)
+
+
+def test_dataflash_fmt_length_0_with_pymavlinks_own_indexer(
+    built: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """pymavlink's pure-Python indexer (no Cython dfindexer) steps by Length: 0 never advanced."""
+    monkeypatch.setenv("PYMAVLINK_FAST_INDEX", "0")
+    path = built[0]["df_fmt_length_0.bin"]
+    (r,) = run_cases([{"id": "fmt0", "kind": "log", "path": str(path)}], timeout_s=20.0, workers=1)
+    assert r["outcome"] == "ok", r
+    assert any("Length of 0" in w for w in r["warnings"])
 
 
 def test_dataflash_bad_parm_and_gps(built: Any) -> None:
