@@ -235,7 +235,8 @@ class DataFlashReader:
         own = [
             np.asarray(t.t_us, dtype=np.float64)[np.asarray(t.own_time, dtype=bool)] for t in types.values()
         ]
-        timed = [a for a in own if a.size]
+        # duration over the times that keep each type in order (a lone damaged TimeUS is not the end)
+        timed = [a[ordered_mask(a)] for a in own if a.size]
         if not timed:
             raise CorruptLogError(
                 f"{path}: no DataFlash record carries a boot time (TimeUS or TimeMS); "

@@ -204,6 +204,12 @@ class TlogReader:
                 f"{path.name}: {n_absurd:,} records carry an arrival time stamp after the year 2100 "
                 "(a damaged record header) and were left out."
             )
+        records, n_back = _in_order(records)
+        if n_back:
+            warnings.append(
+                f"{path.name}: {n_back:,} messages carry an arrival stamp earlier than the message of their "
+                "type before them (a clock step or damaged records) and were left out."
+            )
         t_all = np.fromiter((r.t_us for r in records), dtype=np.int64, count=len(records))
         t0_us = int(t_all.min())
         t1_us = int(t_all.max())
@@ -229,17 +235,6 @@ class TlogReader:
             warnings.append(
                 f"{path.name}: sysid{sysid} {mtype} also comes from component(s) "
                 f"{', '.join(f'{c} ({n} messages)' for c, n in others)}; component {kept_comp}'s is used."
-            )
-        n_back = 0
-        for mtype, recs in list(chosen.items()):
-            ordered = ordered_mask(np.fromiter((r.t_us for r in recs), dtype=np.int64, count=len(recs)))
-            if not ordered.all():
-                n_back += int((~ordered).sum())
-                chosen[mtype] = [r for r, ok in zip(recs, ordered, strict=True) if ok]
-        if n_back:
-            warnings.append(
-                f"{path.name}: {n_back:,} messages carry an arrival stamp earlier than the message of their "
-                "type before them (a clock step or damaged records) and were left out."
             )
         tables = _tables(chosen, t0_us, mapping.get("tlog", {}))
         tables = derive_tables(tables, mapping.get("derive", []))
@@ -338,6 +333,21 @@ def _read_all(path: Path, conn: Any) -> tuple[list[_Record], int, int, int, int]
             )
         )
     return records, consumed, n_bad, bad_bytes, n_absurd
+
+
+def _in_order(records: list[_Record]) -> tuple[list[_Record], int]:
+    """The records without those whose stamp breaks the time order of their (system, component, type)."""
+    groups: dict[tuple[int, int, str], list[int]] = defaultdict(list)
+    for k, r in enumerate(records):
+        groups[(r.system, r.component, r.type)].append(k)
+    drop: set[int] = set()
+    for idx in groups.values():
+        stamps = np.fromiter((records[k].t_us for k in idx), dtype=np.int64, count=len(idx))
+        ok = ordered_mask(stamps)
+        drop.update(k for k, good in zip(idx, ok, strict=True) if not good)
+    if not drop:
+        return records, 0
+    return [r for k, r in enumerate(records) if k not in drop], len(drop)
 
 
 def _topics(by_system: Mapping[int, list[_Record]], n_bad: int) -> list[TopicInfo]:
