@@ -217,16 +217,24 @@ class _ReadBudgetExceededError(Exception):
 
 
 class _BudgetedFile(io.BytesIO):
-    """An in-memory copy of the log that stops pyulog once it has read ``budget`` bytes."""
+    """An in-memory copy of the log that stops pyulog once it has read ``budget`` bytes or made
+    ``calls`` reads.
 
-    def __init__(self, data: bytes, budget: int) -> None:
+    A well-formed log needs at most two reads per message of at least three
+    bytes, so fewer reads than bytes; a reader looping over the same messages
+    exceeds that quickly even when each read is small.
+    """
+
+    def __init__(self, data: bytes, budget: int, calls: int) -> None:
         super().__init__(data)
         self._left = budget
+        self._calls = calls
 
     def read(self, size: int | None = -1, /) -> bytes:
         out = super().read(size)
-        self._left -= len(out) + 1
-        if self._left < 0:
+        self._left -= len(out)
+        self._calls -= 1
+        if self._left < 0 or self._calls < 0:
             raise _ReadBudgetExceededError
         return out
 
@@ -277,13 +285,14 @@ class ULogReader:
             )
         captured = io.StringIO()
         budget = 8 * len(data) + (64 << 20)
+        calls = len(data) + 10_000
         try:
             with contextlib.redirect_stdout(captured):
-                ulog = ULog(_BudgetedFile(_neutralise(data, defs) if defs.bad else data, budget))
+                ulog = ULog(_BudgetedFile(_neutralise(data, defs) if defs.bad else data, budget, calls))
         except _ReadBudgetExceededError as err:
             raise CorruptLogError(
-                f"{path}: pyulog went over the same bytes again and again (more than {budget:,} bytes read "
-                "from a smaller file); the message headers are damaged and the log cannot be read."
+                f"{path}: pyulog went over the same messages again and again (more reads than the file has "
+                "bytes); its message headers are damaged and the log cannot be read."
             ) from err
         except (
             ULogException,
@@ -364,7 +373,7 @@ class ULogReader:
                 "(damaged messages) and were left out."
             )
         start_raw = float(ulog.start_timestamp)
-        kept_min = float(every[every <= limit].min()) if (every <= limit).any() else 0.0
+        kept_min = float(every.min()) if every.size else 0.0
         if start_raw > limit:
             warnings.append(
                 f"{path.name}: the header start timestamp ({start_raw:.0f} us) is impossible (later than "

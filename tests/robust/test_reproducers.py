@@ -14,14 +14,13 @@ import json
 import os
 import shutil
 import struct
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-from rotequil_logs.errors import CorruptLogError, InputFileError, RotequilError
+from rotequil_logs.errors import CorruptLogError, InputFileError
 from rotequil_logs.ingest import open_log
 from tests.fuzz.harness import run_cases
 from tests.robust import builders as b
@@ -62,12 +61,16 @@ def _ulog_cases() -> dict[str, bytes]:
         )
         + b.ulog_subscribe("big", 1),
         "ulog_last_timestamp_max.ulg": b.battery_ulog([*T_US[:49], 2**64 - 1]),
-        # an unknown message type with a size past the end of the file, in the definitions section:
-        # pyulog seeks back further than it read and loops over the same info messages forever
+        # 80 kB of info messages, then an unknown message type claiming 60,000 bytes where 1,999 are
+        # left: pyulog seeks back by the claimed size, lands 58 kB before, re-reads the info messages
+        # (appending each again) and returns to the same place, forever
         "ulog_definitions_loop.ulg": b.ulog_header()
-        + b"".join(b.ulog_msg("M", b"\x00" + bytes([12]) + b"char[1] k_%02d" % k + b"x") for k in range(200))
+        + b"".join(
+            b.ulog_msg("M", b"\x00" + bytes([14]) + b"char[1] k_%04d" % (k % 10_000) + b"x")
+            for k in range(4000)
+        )
         + struct.pack("<HB", 60_000, 0)
-        + b"\x00" * 2_000,
+        + b"\x00" * 1_999,  # 60,002 - 3 - 1,999 = 58,000: back onto a message boundary
     }
 
 
@@ -289,13 +292,13 @@ def test_ulog_topic_without_timestamp_is_named(built: Any) -> None:
 
 def test_ulog_definitions_loop_is_refused_quickly(built: Any) -> None:
     r = built[1]["ulog_definitions_loop.ulg"]
+    assert r["outcome"] == "error" and "again and again" in r["message"], r
     assert r["seconds"] < 5.0
-    with pytest.raises(RotequilError):
-        _log(built, "ulog_definitions_loop.ulg") if r["outcome"] == "error" else _raise()
 
 
-def _raise() -> None:
-    raise RotequilError("read")
+def test_ulog_header_at_end_of_file(built: Any) -> None:
+    with pytest.raises(CorruptLogError, match="no data messages"):
+        _log(built, "ulog_19_bytes.ulg")
 
 
 def test_seventy_byte_tlog_reads_its_battery_status(built: Any) -> None:
@@ -405,6 +408,3 @@ def test_time_that_lost_digits_is_dropped(built: Any) -> None:
     assert len(trace) == 199
     assert float(trace.t_s[-1]) == pytest.approx(99.5)
     assert any("out of order" in w for w in trace.warnings)
-
-
-_unused: Callable[..., Any] = np.asarray
