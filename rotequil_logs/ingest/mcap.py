@@ -144,27 +144,32 @@ def scan_mcap(path: Path, collector: RosCollector) -> McapScan:
         scan.good_bytes = len(MAGIC)
         reader = StreamReader(fh, record_size_limit=scan.file_bytes + 1, emit_chunks=True)
         data_crc: tuple[int, int] | None = None
-        try:
-            for chunk_or_record in reader.records:
-                for record in records_of(chunk_or_record, scan.good_bytes):
-                    if isinstance(record, Message):
-                        ch = channels.get(record.channel_id)
-                        if ch is None:
-                            continue
-                        _add(collector, scan, ch, schemas.get(ch.schema_id), record, factories, decoders)
-                    elif isinstance(record, Channel):
-                        channels[record.id] = record
-                    elif isinstance(record, Schema):
-                        schemas[record.id] = record
-                    elif isinstance(record, Header):
-                        scan.profile, scan.library = one_line(record.profile), one_line(record.library)
-                    elif isinstance(record, DataEnd):
-                        data_crc = (int(record.data_section_crc), fh.tell() - 13)  # 1 + 8 + 4 bytes
-                    elif isinstance(record, Footer):
-                        scan.complete = True
-                scan.good_bytes = fh.tell()
-        except Exception as err:  # mcap and the decompressors raise many types on damaged data
-            scan.error = describe_error(err)
+        walk = iter(reader.records)
+        while True:
+            try:  # only the mcap library's parsing and decompression: our own code runs outside
+                records = records_of(next(walk), scan.good_bytes)
+            except StopIteration:
+                break
+            except Exception as err:  # mcap and the decompressors raise many types on damaged data
+                scan.error = describe_error(err)
+                break
+            for record in records:
+                if isinstance(record, Message):
+                    ch = channels.get(record.channel_id)
+                    if ch is None:
+                        continue
+                    _add(collector, scan, ch, schemas.get(ch.schema_id), record, factories, decoders)
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Header):
+                    scan.profile, scan.library = one_line(record.profile), one_line(record.library)
+                elif isinstance(record, DataEnd):
+                    data_crc = (int(record.data_section_crc), fh.tell() - 13)  # 1 + 8 + 4 bytes
+                elif isinstance(record, Footer):
+                    scan.complete = True
+            scan.good_bytes = fh.tell()
         if scan.complete:
             scan.good_bytes = scan.file_bytes
         if data_crc is not None and data_crc[0] != 0 and _crc32(fh, data_crc[1]) != data_crc[0]:

@@ -143,28 +143,33 @@ def _walk(bag: Path, collector: RosCollector, *, source: Path, what: str) -> _Wa
             distro = getattr(getattr(r, "metadata", None), "ros_distro", None)
             if distro:
                 walk.metadata["ros_distro"] = one_line(distro, limit=40)
-        try:
-            for conn, t, raw in reader.messages():
-                key = (conn.topic, conn.msgtype)
-                if not collector.wants(conn.topic, conn.msgtype):
-                    collector.add(conn.topic, conn.msgtype, t)
-                    continue
-                if key in broken:
-                    collector.failed(conn.topic, conn.msgtype, t, broken[key])
-                    continue
-                try:
-                    msg = reader.deserialize(raw, conn.msgtype)
-                except Exception as err:  # unknown type or damaged message
-                    collector.failed(conn.topic, conn.msgtype, t, err)
-                    if not ok.get(key):
-                        broken[key] = describe_error(err)
-                    continue
-                ok[key] = ok.get(key, 0) + 1
-                collector.add(conn.topic, conn.msgtype, t, msg)
-        except Exception as err:  # damage found while iterating
-            if collector.n_messages == 0:
-                raise CorruptLogError(_open_error(source, what, err)) from err
-            walk.error = describe_error(err)
+        messages = reader.messages()
+        while True:
+            try:  # only rosbags' iteration: our own code runs outside
+                conn, t, raw = next(messages)
+            except StopIteration:
+                break
+            except Exception as err:  # damage found while iterating
+                if collector.n_messages == 0:
+                    raise CorruptLogError(_open_error(source, what, err)) from err
+                walk.error = describe_error(err)
+                break
+            key = (conn.topic, conn.msgtype)
+            if not collector.wants(conn.topic, conn.msgtype):
+                collector.add(conn.topic, conn.msgtype, t)
+                continue
+            if key in broken:
+                collector.failed(conn.topic, conn.msgtype, t, broken[key])
+                continue
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+            except Exception as err:  # unknown type or damaged message
+                collector.failed(conn.topic, conn.msgtype, t, err)
+                if not ok.get(key):
+                    broken[key] = describe_error(err)
+                continue
+            ok[key] = ok.get(key, 0) + 1
+            collector.add(conn.topic, conn.msgtype, t, msg)
     finally:
         with suppress(Exception):  # closing a half-open reader may fail; nothing to recover
             reader.close()
