@@ -562,7 +562,7 @@ def _messages(recs: Sequence[_Record], t0_us: int) -> list[LogMessage]:
         m = r.msg
         sev = int(m.severity)
         level = _SEVERITY[sev] if 0 <= sev < len(_SEVERITY) else str(sev)
-        text = str(m.text).split("\0", 1)[0]
+        text = "".join(c if c.isprintable() else " " for c in str(m.text).split("\0", 1)[0])
         chunk_id = int(getattr(m, "id", 0) or 0)
         t_s = (r.t_us - t0_us) / 1e6
         if chunk_id:

@@ -408,3 +408,22 @@ def test_time_that_lost_digits_is_dropped(built: Any) -> None:
     assert len(trace) == 199
     assert float(trace.t_s[-1]) == pytest.approx(99.5)
     assert any("out of order" in w for w in trace.warnings)
+
+
+def test_event_topic_last_change_is_not_damage(tmp_path: Path) -> None:
+    """A topic logged on change may be silent for minutes, then change once more (a disarm)."""
+    data = bytearray(b.ulog_header(1_000_000))
+    data += b.ulog_format("battery_status:uint64_t timestamp;float voltage_v;float current_a;")
+    data += b.ulog_format("vehicle_status:uint64_t timestamp;uint8_t arming_state;")
+    data += b.ulog_subscribe("battery_status", 0) + b.ulog_subscribe("vehicle_status", 1)
+    for k in range(4000):  # battery at 10 Hz for 400 s
+        t = 1_000_000 + 100_000 * k
+        data += b.ulog_data(0, struct.pack("<Qff", t, 16.0, 10.0))
+        if k in (10, 3990):  # armed at 2 s, disarmed 398 s later
+            data += b.ulog_data(1, struct.pack("<QB", t, 2 if k == 10 else 1))
+    path = tmp_path / "events.ulg"
+    path.write_bytes(bytes(data))
+    log = open_log(path)
+    assert not [w for w in log.warnings if "backwards" in w or "damaged" in w], log.warnings
+    assert {t.name: t.count for t in log.topics}["vehicle_status[0]"] == 2
+    assert log.duration_s == pytest.approx(399.9)
