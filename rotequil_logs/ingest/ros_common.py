@@ -55,6 +55,7 @@ import numpy as np
 from ..errors import ConfigError, CorruptLogError, MissingSignalError
 from ..frames import rotate
 from ..streams import FlightLog, FloatArray, LogMessage, Stream, TopicInfo
+from .base import describe_error, one_line, ordered_mask
 from .mapping import TopicTable, apply_mapping, load_mapping, matching_kinds
 
 __all__ = [
@@ -74,6 +75,8 @@ HEADER_STAMP_MAX_OFFSET_S = 60.0
 #: Numeric arrays longer than this (covariances, images, scans) are not flattened.
 MAX_FLAT_ARRAY = 16
 _MAX_DEPTH = 6
+#: Log and header times at or beyond this (2100-01-01 in ns since 1970) are damage, not time.
+MAX_TIME_NS = 4_102_444_800 * 10**9
 # 2000-01-01T00:00:00Z in ns: earlier "ROS times" are simulation clocks, not dates
 _EPOCH_2000_NS = 946_684_800 * 10**9
 
@@ -249,9 +252,10 @@ def header_stamp_ns(msg: Any) -> int:
     if nsec is None:
         nsec = _attr(stamp, "nsecs")
     try:
-        return int(sec or 0) * 1_000_000_000 + int(nsec or 0)
-    except (TypeError, ValueError):
+        ns = int(sec or 0) * 1_000_000_000 + int(nsec or 0)
+    except (TypeError, ValueError, OverflowError):
         return 0
+    return ns if 0 < ns < MAX_TIME_NS else 0
 
 
 def _field_names(obj: Any, cache: dict[type, tuple[str, ...]]) -> Iterable[str]:
@@ -481,6 +485,7 @@ class RosCollector:
         self._topics: dict[tuple[str, str], _Topic] = {}
         self._cache: dict[type, tuple[str, ...]] = {}
         self._log: list[tuple[int, str, str]] = []
+        self.n_bad_time = 0
 
     # -- feeding ---------------------------------------------------------
     def _topic(self, topic: str, msgtype: str) -> _Topic:
@@ -499,8 +504,26 @@ class RosCollector:
         """True when messages of this topic and type should be decoded and passed to :meth:`add`."""
         return self._topic(topic, msgtype).decode
 
+    def _sane(self, log_ns: Any) -> int | None:
+        try:
+            t = int(log_ns)
+        except (TypeError, ValueError, OverflowError):
+            t = -1
+        if 0 <= t < MAX_TIME_NS:
+            return t
+        self.n_bad_time += 1
+        return None
+
     def add(self, topic: str, msgtype: str, log_ns: int, msg: Any = None) -> None:
-        """Record one message (``msg`` None: counted only, not decoded)."""
+        """Record one message (``msg`` None: counted only, not decoded).
+
+        A log time before 1970 or after 2100 is damage: the message is left
+        out (and counted in a warning).
+        """
+        t = self._sane(log_ns)
+        if t is None:
+            return
+        log_ns = t
         tp = self._topic(topic, msgtype)
         tp.log_ns.append(int(log_ns))
         if msg is None or not tp.decode:
@@ -516,7 +539,7 @@ class RosCollector:
                 lvl = "info"
             name = _attr(msg, "name")
             stamp = header_stamp_ns(msg) or _stamp_ns(_attr(msg, "stamp")) or int(log_ns)
-            self._log.append((stamp, lvl, f"[{name}] {text}" if name else str(text)))
+            self._log.append((stamp, lvl, f"[{one_line(name, limit=80)}] {text}" if name else str(text)))
             return
         tp.rows.append(flatten_message(msg, keep_strings=_STRING_FIELDS.get(norm, ()), cache=self._cache))
         tp.row_log_ns.append(int(log_ns))
@@ -524,11 +547,17 @@ class RosCollector:
 
     def failed(self, topic: str, msgtype: str, log_ns: int, error: BaseException | str) -> None:
         """Record a message that could not be decoded (it still counts)."""
+        t = self._sane(log_ns)
+        if t is None:
+            return
+        log_ns = t
         tp = self._topic(topic, msgtype)
         tp.log_ns.append(int(log_ns))
         tp.failures += 1
         if not tp.first_error:
-            tp.first_error = str(error) or type(error).__name__
+            tp.first_error = (
+                describe_error(error) if isinstance(error, BaseException) else one_line(error)
+            ) or "error"
 
     def stop_decoding(self, topic: str, msgtype: str) -> None:
         """Count but no longer decode this topic (its type cannot be decoded)."""
@@ -589,8 +618,35 @@ class RosCollector:
         name = path.name
         with_msgs = [t for t in self._topics.values() if t.log_ns]
         if not with_msgs:
+            bad = f" ({self.n_bad_time:,} messages with impossible log times)" if self.n_bad_time else ""
             raise CorruptLogError(
-                f"{path}: the {what} holds no messages; it was recorded empty or its data is missing."
+                f"{path}: the {what} holds no messages{bad}; it was recorded empty or its data is missing."
+            )
+        if self.n_bad_time:
+            warn.append(
+                f"{name}: {self.n_bad_time:,} messages have a log time before 1970 or after 2100 "
+                "(damaged records) and were left out."
+            )
+        every = np.concatenate([np.asarray(t.log_ns, dtype=np.int64) for t in with_msgs])
+        if np.median(every) > _EPOCH_2000_NS and (every < _EPOCH_2000_NS).any():
+            # a few times near zero in a recording of dates: unset or damaged stamps, not times
+            n_early = int((every < _EPOCH_2000_NS).sum())
+            for tp in with_msgs:
+                _drop_before(tp, _EPOCH_2000_NS)
+            with_msgs = [t for t in with_msgs if t.log_ns]
+            warn.append(
+                f"{name}: {n_early:,} messages have a log time before the year 2000 in a recording made in "
+                f"{datetime.fromtimestamp(float(np.median(every)) / 1e9, tz=UTC).year} (unset or damaged "
+                "stamps); they were left out."
+            )
+        unordered = 0
+        for tp in with_msgs:
+            arrival = np.asarray(tp.log_ns, dtype=np.int64)
+            unordered += int((~ordered_mask(arrival)).sum()) + int(arrival.size - np.unique(arrival).size)
+        if unordered:
+            warn.append(
+                f"{name}: {unordered:,} messages arrive out of time order or repeat the log time of another "
+                "message of their topic; each topic was sorted by time."
             )
         t0 = min(min(t.log_ns) for t in with_msgs)
         t_end = max(max(t.log_ns) for t in with_msgs)
@@ -599,8 +655,9 @@ class RosCollector:
         for tp in with_msgs:
             if tp.failures:
                 warn.append(
-                    f"{name}: {tp.failures} of {len(tp.log_ns)} messages of {tp.name} ({tp.type}) could not be "
-                    f"decoded ({tp.first_error}); they are counted but their values are missing."
+                    f"{name}: {tp.failures} of {len(tp.log_ns)} messages of {one_line(tp.name, limit=80)} "
+                    f"({one_line(tp.type, limit=80)}) could not be decoded ({one_line(tp.first_error)}); "
+                    "they are counted but their values are missing."
                 )
 
         built, offsets = self._tables(with_msgs, t0)
@@ -740,6 +797,16 @@ class RosCollector:
                 s = replace(s, name="pose[payload]")
             out[s.name] = s
         return out
+
+
+def _drop_before(tp: _Topic, limit_ns: int) -> None:
+    """Remove a topic's messages logged before ``limit_ns`` (counts and decoded rows alike)."""
+    tp.log_ns = [t for t in tp.log_ns if t >= limit_ns]
+    keep = [k for k, t in enumerate(tp.row_log_ns) if t >= limit_ns]
+    if len(keep) != len(tp.row_log_ns):
+        tp.rows = [tp.rows[k] for k in keep]
+        tp.row_stamp_ns = [tp.row_stamp_ns[k] for k in keep]
+        tp.row_log_ns = [tp.row_log_ns[k] for k in keep]
 
 
 def _stamp_ns(stamp: Any) -> int:
