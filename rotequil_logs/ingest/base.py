@@ -11,11 +11,19 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Collection
 from pathlib import Path
-from typing import ClassVar, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 from ..streams import FlightLog
 
-__all__ = ["HEAD_BYTES", "Reader", "file_sha256"]
+__all__ = [
+    "HEAD_BYTES",
+    "Reader",
+    "check_regular_file",
+    "describe_error",
+    "file_sha256",
+    "one_line",
+    "ordered_mask",
+]
 
 #: How many leading bytes ``sniff`` sees.
 HEAD_BYTES = 64
@@ -80,3 +88,100 @@ def file_sha256(path: Path) -> str:
             for chunk in iter(lambda: fh.read(1 << 20), b""):
                 h.update(chunk)
     return h.hexdigest()
+
+
+#: Longest detail quoted from a library's error message in one of ours.
+DETAIL_CHARS = 160
+
+
+def one_line(text: object, *, limit: int = DETAIL_CHARS) -> str:
+    """A library's message (or any text from a file) made safe to quote inside one sentence.
+
+    Only the first non-empty line is kept, control characters become ``\\xNN``
+    escapes and the result is cut to ``limit`` characters, so a message never
+    spans several lines (YAML parser context, a whole message definition) nor
+    echoes raw bytes of a damaged file.
+
+    Examples
+    --------
+    >>> one_line("while parsing a mapping\\n  in '<unicode string>', line 1")
+    'while parsing a mapping'
+    >>> one_line("bad \\x07 byte")
+    'bad \\\\x07 byte'
+    """
+    s = str(text)
+    lines = [ln.strip() for ln in s.splitlines() if ln.strip()]
+    first = lines[0] if lines else s.strip()
+    clean = "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in first)
+    if len(clean) > limit:
+        clean = clean[: limit - 1].rstrip() + "…"
+    return clean
+
+
+def describe_error(err: BaseException) -> str:
+    """``TypeName: first line of the message`` of a library exception, for quoting (see :func:`one_line`)."""
+    detail = one_line(err)
+    return f"{type(err).__name__}: {detail}" if detail else type(err).__name__
+
+
+def check_regular_file(path: Path, what: str = "log") -> None:
+    """Refuse a path that exists but is not a regular file or directory (a FIFO, socket or device).
+
+    Opening a FIFO blocks until a writer appears and a device can be endless,
+    so these are refused before anything calls ``open()`` on them.
+
+    Raises
+    ------
+    InputFileError
+        The path is a FIFO, socket, character or block device.
+    """
+    import stat
+
+    from ..errors import InputFileError
+
+    try:
+        mode = path.stat().st_mode
+    except OSError:
+        return  # missing or unreadable: the caller's own check says so
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+        return
+    kind = (
+        "a FIFO (named pipe)"
+        if stat.S_ISFIFO(mode)
+        else "a socket"
+        if stat.S_ISSOCK(mode)
+        else "a device"
+        if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+        else "not a regular file"
+    )
+    raise InputFileError(f"{path}: is {kind}, not a {what} file; copy the {what} to a regular file first.")
+
+
+def ordered_mask(t: object) -> Any:
+    """Samples to keep so that ``t`` never decreases, dropping as few as the two simple rules allow.
+
+    A damaged time stamp is either too late (kept samples must not be later
+    than any sample after them) or too early (kept samples must not be
+    earlier than any sample before them); whichever rule drops fewer samples
+    wins, so one bad stamp costs one sample, not everything on one side of it.
+
+    Examples
+    --------
+    >>> ordered_mask([1, 2, 99, 4, 5]).tolist()
+    [True, True, False, True, True]
+    >>> ordered_mask([10, 11, 0, 13, 14]).tolist()
+    [True, True, False, True, True]
+    """
+    import numpy as np
+
+    a = np.asarray(t)
+    n = a.size
+    if n < 2:
+        return np.ones(n, dtype=bool)
+    later_min = np.minimum.accumulate(a[::-1])[::-1]
+    too_late = np.ones(n, dtype=bool)
+    too_late[:-1] = a[:-1] <= later_min[1:]
+    earlier_max = np.maximum.accumulate(a)
+    too_early = np.ones(n, dtype=bool)
+    too_early[1:] = a[1:] >= earlier_max[:-1]
+    return too_late if too_late.sum() >= too_early.sum() else too_early

@@ -11,7 +11,8 @@ the chunk (only the wanted fields' bytes are read); the others are only counted.
 
 The whole file falls back to the reference walk (:func:`..mcap.scan_mcap`)
 when it has no summary, statistics or message indexes (a cut or streamed
-recording), when a chunk does not match its index or does not decompress,
+recording), when a chunk does not match its index, does not decompress or
+fails its CRC, when the data-section CRC fails (the reference reports these),
 when the messages found do not add up to the statistics, or when a message
 of a bulk-decoded topic is not clean (the library then reports that message
 exactly as it does). A topic whose
@@ -24,13 +25,14 @@ from __future__ import annotations
 
 import io
 import logging
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..mcap import MAGIC, McapScan, _add, _json_decoder_factory
+from ..mcap import MAGIC, MAX_CHUNK_BYTES, McapScan, _add, _json_decoder_factory
 from ..ros_common import RosCollector
 from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode
 from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of
@@ -263,6 +265,9 @@ def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
         raise _FallbackError("a chunk's length disagrees with its index")
     p = start + 9
     usize = _u(buf, p + 16, 8)
+    ucrc = _u(buf, p + 24, 4)
+    if usize > MAX_CHUNK_BYTES:
+        raise _FallbackError("a chunk claims an impossible size")
     clen = _u(buf, p + 28, 4)
     if p + 32 + clen + 8 > start + 9 + rec_len:
         raise _FallbackError("a chunk's header is damaged")
@@ -282,7 +287,10 @@ def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
 
             raw = lz4.frame.decompress(data)
         elif compression == "":
-            return buf[q + 8 : q + 8 + dlen]
+            plain = buf[q + 8 : q + 8 + dlen]
+            if plain.size != usize or (ucrc and zlib.crc32(plain.data) != ucrc):
+                raise _FallbackError("an uncompressed chunk's size or CRC does not match")
+            return plain
         else:
             raise _FallbackError(f"chunk compression {compression!r}")
     except _FallbackError:
@@ -292,6 +300,8 @@ def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
     out = np.frombuffer(raw, dtype=np.uint8)
     if out.size != usize:
         raise _FallbackError("a chunk's size disagrees with its header")
+    if ucrc and zlib.crc32(raw) != ucrc:
+        raise _FallbackError("a chunk's CRC does not match")
     return out
 
 
@@ -340,7 +350,10 @@ def _top_level(buf: np.ndarray, size: int, found: list[tuple[str, Any]]) -> None
     while pos + 9 <= size:
         op = int(buf[pos])
         length = _u(buf, pos + 1, 8)
-        if op == 0x0F:  # DataEnd
+        if op == 0x0F:  # DataEnd: its CRC covers every byte before it, as the reference walk checks
+            crc = _u(buf, pos + 9, 4) if length >= 4 and pos + 13 <= size else 0
+            if crc and zlib.crc32(buf[:pos].data) != crc:
+                raise _FallbackError("the data-section CRC does not match")
             return
         if pos + 9 + length > size:
             raise _FallbackError("a data-section record runs past the end of the file")

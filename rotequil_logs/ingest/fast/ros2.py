@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ..base import describe_error, one_line
 from ..ros_common import RosCollector
 from .cdr import Plan, UnsupportedLayoutError, compile_plan
 from .common import Bulk, bulk_decodable, kept_strings
@@ -83,13 +84,19 @@ def read_ros2_sqlite_fast(bag: Path, collector: RosCollector, walk: Any, typesto
             return False
         finally:
             con.close()
-        walk.announced_total = int(reader.message_count)
-        for topic, info in reader.topics.items():
-            walk.announced[topic] = walk.announced.get(topic, 0) + int(info.msgcount or 0)
+        try:
+            topics = dict(reader.topics)
+        except (TypeError, ValueError, KeyError, AttributeError) as err:  # counts missing from metadata.yaml
+            log.debug("%s: no message counts in the metadata (%s); rosbags reads the bag", bag, err)
+            return False
+        for topic, info in topics.items():
+            count = info.msgcount if isinstance(info.msgcount, int) else 0
+            walk.announced[topic] = walk.announced.get(topic, 0) + count
+        walk.announced_total = sum(walk.announced.values())
         for r in reader.readers:
             distro = getattr(getattr(r, "metadata", None), "ros_distro", None)
             if distro:
-                walk.metadata["ros_distro"] = str(distro)
+                walk.metadata["ros_distro"] = one_line(distro, limit=40)
         feed(reader)
     finally:
         with suppress(Exception):  # closing a half-open reader may fail; nothing to recover
@@ -163,7 +170,7 @@ def _library(collector: RosCollector, reader: Any, conn: Any, times: np.ndarray,
         except Exception as err:  # unknown type or damaged message
             collector.failed(conn.topic, conn.msgtype, t, err)
             if not ok:
-                broken = str(err) or type(err).__name__
+                broken = describe_error(err)
             continue
         ok += 1
         collector.add(conn.topic, conn.msgtype, t, msg)

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ..base import describe_error
 from ..ros_common import RosCollector
 from .cdr import Plan, UnsupportedLayoutError, compile_plan
 from .common import Bulk, bulk_decodable, kept_strings, mapped_file, sha256_of
@@ -226,7 +227,8 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
                 times.append(t[order])
             t_all = np.concatenate(times)
             if key not in plans:
-                collector.add_counted(key[0], key[1], t_all)
+                # rosbags yields a topic's connections merged by time
+                collector.add_counted(key[0], key[1], np.sort(t_all, kind="stable"))
                 continue
             if len(bufs) == 1 and bufs[0][3]:
                 # one connection, already in time order: its bytes as they are
@@ -276,7 +278,7 @@ def _library(collector: RosCollector, store: Any, key: tuple[str, str], bulk: Bu
         except Exception as err:  # unknown type or damaged message
             collector.failed(topic, msgtype, t, err)
             if not ok:
-                broken = str(err) or type(err).__name__
+                broken = describe_error(err)
             continue
         ok += 1
         collector.add(topic, msgtype, t, msg)
