@@ -120,7 +120,11 @@ class Bulk:
     def finish(self, collector: RosCollector) -> bool:
         """Decode and hand the topic to ``collector``; False when the library must decode it instead."""
         buf, starts, lengths = self.messages()
-        dec = decode(self.plan, buf, starts, lengths)
+        try:
+            dec = decode(self.plan, buf, starts, lengths)
+        except (IndexError, ValueError) as err:  # a layout check missed: the library decides
+            log.debug("%s (%s): bulk decoding failed (%s)", self.topic, self.msgtype, err)
+            dec = None
         if dec is None:
             log.debug(
                 "%s (%s): a message is not clean for the bulk decoder; the library decodes it",
