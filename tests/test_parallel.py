@@ -89,3 +89,22 @@ def test_ingest_jobs_2_same_as_jobs_1(tmp_path: Path) -> None:
         )
 
     assert dump(one) == dump(two)
+
+
+def test_ingest_command_jobs_2(tmp_path: Path) -> None:
+    """``ingest --jobs 2`` stores what ``--jobs 1`` stores (the CLI, end to end)."""
+    from typer.testing import CliRunner
+
+    from rotequil_logs.cli import app
+
+    logs = [str(p) for p in sorted((LOGS / "static_b45").iterdir()) if p.suffix in (".ulg", ".bag")]
+    docs = []
+    for jobs in (1, 2):
+        res = CliRunner().invoke(
+            app, ["ingest", *logs, "--store", str(tmp_path / f"store{jobs}"), "--jobs", str(jobs), "--json"]
+        )
+        assert res.exit_code == 0, res.output
+        doc = json.loads(res.stdout)
+        docs.append(json.dumps(doc["flights"], sort_keys=True))
+        assert len(doc["flights"]) == 2 and not doc["errors"]
+    assert docs[0] == docs[1]

@@ -106,6 +106,10 @@ def ingest(
             help="TOML with [system] (and optionally [segmentation], [window]) for the model comparison.",
         ),
     ] = None,
+    jobs: Annotated[
+        int,
+        typer.Option("--jobs", "-j", min=1, help="Worker processes reading and processing the logs (1)."),
+    ] = 1,
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")] = False,
 ) -> None:
     """Read each log into canonical streams, calibrate, summarise and store it (each flight alone)."""
@@ -142,6 +146,7 @@ def ingest(
         params=settings.params if settings else None,
         options=options,
         one_flight=flight is not None,
+        jobs=jobs,
     )
     target = Store(store)
     flights: list[dict[str, Any]] = []
