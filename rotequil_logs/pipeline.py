@@ -297,6 +297,7 @@ def process_flight(
     from .calibration import Calibration, apply_to_log, coverage_warning, identity_calibration
     from .calibration.vehicle import check_calibration_vehicle, log_vehicle_ids
     from .ingest import open_log
+    from .kinematics import formation_kinematics
     from .model.params import SystemParams
     from .segment import analyse
     from .timeline import align, join, shift
@@ -379,14 +380,22 @@ def process_flight(
             warnings.append(f"{Path(primary.source).name}: {covered}")
 
     # kinematics -> segment -> windows (with the model comparison)
-    kin, phases = analyse(
-        calibrated,
-        vehicle=name,
-        params=system,
-        options=opts.segmentation,
-        partner=partner_logs[0] if partner_logs else None,
-        beta_ref_deg=opts.beta_ref_deg,
-    )
+    partner = partner_logs[0] if partner_logs else None
+    try:
+        kin, phases = analyse(
+            calibrated,
+            vehicle=name,
+            params=system,
+            options=opts.segmentation,
+            partner=partner,
+            beta_ref_deg=opts.beta_ref_deg,
+        )
+    except MissingSignalError as err:  # a bench log, a battery-only log: summarised, not segmented
+        warnings.append(f"{Path(primary.source).name}: no phases and no phase windows: {err}")
+        kin = formation_kinematics(
+            calibrated, vehicle=name, params=system, partner=partner, beta_ref_deg=opts.beta_ref_deg
+        )
+        phases = ()
     warnings.extend(kin.warnings)
     windows = compute_windows(
         calibrated,

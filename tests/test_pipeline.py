@@ -172,3 +172,30 @@ def test_ingest_stores_sources_calibration_phases_and_windows(tmp_path: Path) ->
     (cal,) = store.calibrations(fid)
     assert cal["slope"] == pytest.approx(json.loads(RECORD.read_text())["slope"])
     assert "kinematics" in store.stream_names(fid)
+
+
+def test_a_battery_only_log_is_summarised_without_phases_and_an_explicit_window_still_works(
+    tmp_path: Path,
+) -> None:
+    from rotequil_logs.options import WindowOptions
+    from rotequil_logs.sim.ulog_writer import write_ulog
+
+    t = np.arange(0.0, 30.0, 0.1)
+    log = tmp_path / "bench.ulg"
+    write_ulog(
+        str(log),
+        {
+            "battery_status": {
+                "timestamp": (1_000_000 + t * 1e6).astype(np.uint64),
+                "voltage_v": np.full(t.size, 15.0, np.float32),
+                "current_a": np.where(t < 10.0, 1.0, 3.0).astype(np.float32),
+            }
+        },
+    )
+    plain = process_flight([log])
+    assert plain.phases == () and plain.windows == ()
+    assert any("no phases" in w for w in plain.warnings)
+    assert plain.summary["battery"]["voltage_mean_v"] == pytest.approx(15.0)
+    window = WindowOptions.model_validate({"start_s": 12.0, "end_s": 28.0})
+    (w,) = process_flight([log], options=ProcessOptions(window=window)).windows
+    assert w.power_mean_w == pytest.approx(45.0, rel=1e-6)  # 15 V x 3 A, identity calibration
