@@ -6,7 +6,6 @@ stays light. The page embeds plotly.js (no CDN): it opens offline.
 
 from __future__ import annotations
 
-import html
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -189,7 +188,9 @@ def power_analysis_html(
     induced: InducedModel = "actuator_disk",
     drag_coeff_kg_m: float = 0.0,
 ) -> str:
-    """One self-contained HTML page (plotly.js embedded) with both power-analysis figures.
+    """One self-contained HTML page (plotly.js embedded once) with both power-analysis figures.
+
+    Rendered by the page layer (:mod:`rotequil_logs.report.page`).
 
     Parameters
     ----------
@@ -203,21 +204,22 @@ def power_analysis_html(
     str
         The HTML document.
     """
+    from ..report.page import PageFigure, figure_data, render_page
+
     p = SystemParams() if params is None else params
     fig_beta = power_vs_beta_figure(
         params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m, highlight_beta_deg=beta_deg
     )
     fig_omega = power_vs_omega_figure(beta_deg, params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m)
-    div_beta = fig_beta.to_html(full_html=False, include_plotlyjs=True)
-    div_omega = fig_omega.to_html(full_html=False, include_plotlyjs=False)
-    system = ", ".join(f"{k} = {v:g}" for k, v in p.to_dict().items())
-    return (
-        "<!DOCTYPE html>\n<html lang='en'>\n<head>\n<meta charset='utf-8'>\n"
-        "<title>rotequil-logs model: power analysis</title>\n</head>\n<body>\n"
-        "<h1>Power analysis: static vs rotating equilibrium</h1>\n"
-        f"<p>System: {html.escape(system)}.</p>\n"
-        f"<p>Model: {html.escape(_model_label(induced, drag_coeff_kg_m))}.</p>\n"
-        f"{div_beta}\n{div_omega}\n</body>\n</html>\n"
+    return render_page(
+        "model.html.j2",
+        title="rotequil-logs model: power analysis",
+        figures=[
+            PageFigure("power-vs-beta", figure_data(fig_beta)),
+            PageFigure("power-vs-omega", figure_data(fig_omega)),
+        ],
+        system=", ".join(f"{k} = {v:g}" for k, v in p.to_dict().items()),
+        model=_model_label(induced, drag_coeff_kg_m),
     )
 
 

@@ -128,7 +128,8 @@ def test_plot_writes_two_embedded_plotly_figures(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.stderr
     page = out.read_text(encoding="utf-8")
     assert page.count('class="plotly-graph-div"') == 2
-    assert page.count("Plotly.newPlot(") >= 2
+    assert page.count('type="application/json" data-figure=') == 2  # figures passed in as data
+    assert page.count("* plotly.js v") == 1  # its banner: the library inlined once
     assert re.search(r"<script[^>]*\bsrc=", page) is None  # plotly.js embedded, not a CDN: works offline
     assert len(page) > 1_000_000
     # plotly writes its figure JSON with orjson (UTF-8) where installed, else json (\u escapes)
