@@ -124,7 +124,7 @@ def json_for_script(value: Any) -> Markup:
         ("\u2029", "\\u2029"),
     ):
         text = text.replace(raw, esc)
-    return Markup(text)  # noqa: S704 - escaped just above; JSON inside a data block
+    return Markup(text)  # escaped just above; JSON inside a data block
 
 
 def _finite(value: Any) -> Any:
@@ -245,13 +245,17 @@ def render_page(
     js = plotly_js() if figures else ""
     boot = _boot_js()
     scripts = [js, boot] if figures else [boot]
-    return _environment().get_template(template).render(
-        title=title,
-        figures={f.div_id: f for f in figures},
-        figure_list=list(figures),
-        page_data=data if data is not None else {},
-        plotly_js=Markup(js),  # noqa: S704 - the bundled library, checked not to contain '</script'
-        boot_js=Markup(boot),  # noqa: S704 - our own file
-        csp=content_security_policy(scripts),
-        **context,
+    return (
+        _environment()
+        .get_template(template)
+        .render(
+            title=title,
+            figures={f.div_id: f for f in figures},
+            figure_list=list(figures),
+            page_data=data if data is not None else {},
+            plotly_js=Markup(js),  # the bundled library, checked not to contain '</script'
+            boot_js=Markup(boot),  # our own file
+            csp=content_security_policy(scripts),
+            **context,
+        )
     )
