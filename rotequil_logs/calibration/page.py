@@ -157,7 +157,7 @@ def calibration_fit_figure(cal: Calibration, *, title: str | None = None) -> Any
         rows=2,
         cols=1,
         row_heights=[0.6, 0.4],
-        vertical_spacing=0.14,
+        vertical_spacing=0.2,
         subplot_titles=("Plateau means and fit (95 % confidence band)", "Residuals: supply − fit"),
     )
     _add_fit_panels(fig, cal, fit_row=1, residual_row=2)

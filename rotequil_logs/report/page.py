@@ -196,6 +196,7 @@ def _environment() -> jinja2.Environment:
         keep_trailing_newline=True,
     )
     env.filters["num"] = _num
+    env.filters["ci"] = _ci
     env.filters["tojson_script"] = json_for_script
     return env
 
@@ -205,6 +206,14 @@ def _num(value: float | None, spec: str = ".3g", unit: str = "") -> str:
     if value is None or value != value:
         return "n/a"
     text = format(value, spec)
+    return f"{text} {unit}" if unit else text
+
+
+def _ci(value: Sequence[float] | None, spec: str = ".3g", unit: str = "") -> str:
+    """A ``(low, high)`` interval for a table cell; ``n/a`` for None."""
+    if value is None or len(value) != 2:
+        return "n/a"
+    text = f"{_num(value[0], spec)} – {_num(value[1], spec)}"
     return f"{text} {unit}" if unit else text
 
 

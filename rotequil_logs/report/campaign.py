@@ -1,0 +1,159 @@
+"""The campaign report: one self-contained HTML file from a :class:`ReportData`.
+
+Sections: the campaign summary (static against rotating per β with their
+uncertainty, the model curves with the measured points, measured/model and
+η, power over ω_C), every flight (timeline of both vehicles with phases and
+windows, tables of windows, phases and clock alignment), every vehicle's
+calibration (the calibration page's fit and residual panels), and the
+provenance (tool version, input files with SHA-256, calibration records,
+parameters, every warning).
+
+The numbers behind the tables are also in the page as JSON
+(``<script type="application/json" id="page-data">``): ``campaign`` is
+exactly ``run --json``'s ``campaign`` and ``windows`` lists every window.
+"""
+
+from __future__ import annotations
+
+import json
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+from ..atomic import write_text_atomic
+from .data import ReportData
+from .page import PageFigure, figure_data, render_page
+
+__all__ = ["render_report", "report_page_data", "write_report"]
+
+
+def report_page_data(data: ReportData) -> dict[str, Any]:
+    """The machine-readable numbers of the report (the ``page-data`` block).
+
+    Returns
+    -------
+    dict
+        ``title``, ``tool_version``, ``created_utc``, ``campaign`` (as ``run
+        --json`` prints it), ``flights`` (``{name, mode, beta_ref_deg,
+        vehicles: [{vehicle, windows, phases, alignment}]}``), ``errors``.
+    """
+    return {
+        "title": data.title,
+        "tool_version": data.tool_version,
+        "created_utc": data.created_utc,
+        "campaign": data.campaign.to_dict(),
+        "flights": [
+            {
+                "name": f.name,
+                "mode": f.mode,
+                "beta_ref_deg": f.beta_ref_deg,
+                "vehicles": [
+                    {
+                        "vehicle": v.vehicle,
+                        "windows": [w.to_dict() for w in v.windows],
+                        "phases": [p.to_dict() for p in v.phases],
+                        "alignment": [a.to_dict() for a in v.alignment],
+                    }
+                    for v in f.vehicles
+                ],
+            }
+            for f in data.flights
+        ],
+        "errors": [{"source": s, "error": e} for s, e in data.errors],
+    }
+
+
+def _figures(data: ReportData) -> tuple[list[PageFigure], dict[str, Any]]:
+    from ..calibration.page import calibration_fit_figure
+    from .figures import (
+        flight_timeline_figure,
+        power_vs_beta_measured_figure,
+        power_vs_omega_measured_figure,
+        ratio_figure,
+        saving_figure,
+    )
+
+    summary = [
+        PageFigure(
+            "campaign-power-beta",
+            figure_data(power_vs_beta_measured_figure(data)),
+            caption="Lines: the actuator-disk model per vehicle (dashed: divided by the fitted η). "
+            "Diamonds: mean window power per β with ± one standard deviation; circles: every window.",
+        ),
+        PageFigure(
+            "campaign-saving",
+            figure_data(saving_figure(data)),
+            caption="Saving = 100 (1 − rotating / static) with its 95 % confidence interval; line: the model.",
+        ),
+        PageFigure(
+            "campaign-ratio",
+            figure_data(ratio_figure(data)),
+            caption="Each window's measured power over the model's at its measured β and ω_C; "
+            "black: 1/η with its 95 % interval.",
+        ),
+        PageFigure(
+            "campaign-power-omega",
+            figure_data(power_vs_omega_measured_figure(data)),
+            caption="Model power over the formation rate for the campaign's tether angles (× at ω*), "
+            "with the measured rotating windows.",
+        ),
+    ]
+    flights = [
+        PageFigure(f"flight-{i}", figure_data(flight_timeline_figure(f, max_points=data.max_points)))
+        for i, f in enumerate(data.flights)
+    ]
+    calibrations = [
+        PageFigure(f"calibration-{i}", figure_data(calibration_fit_figure(c.calibration)))
+        for i, c in enumerate(data.calibrations)
+    ]
+    ids = {
+        "summary": summary,
+        "flights": flights,
+        "calibrations": calibrations,
+    }
+    return [*summary, *flights, *calibrations], ids
+
+
+def render_report(data: ReportData) -> str:
+    """The campaign report as one self-contained HTML document.
+
+    Parameters
+    ----------
+    data : ReportData
+        What to show (see :mod:`rotequil_logs.report.build` to make one from
+        a campaign result or a store).
+
+    Returns
+    -------
+    str
+        The HTML (plotly.js inlined once; opens offline; a
+        Content-Security-Policy lets only its own two scripts run).
+    """
+    from ..calibration.page import calibration_facts
+
+    figures, groups = _figures(data)
+    page_data = report_page_data(data)
+    return render_page(
+        "campaign.html.j2",
+        title=f"rotequil-logs report: {data.title}",
+        figures=figures,
+        data=page_data,
+        report=data,
+        groups=groups,
+        calibration_facts=[calibration_facts(c.calibration) for c in data.calibrations],
+        warnings=data.all_warnings(),
+        inputs=data.inputs(),
+        parameters_json=json.dumps(data.parameters, indent=2, sort_keys=True, default=str),
+        system=data.params.to_dict() if hasattr(data.params, "to_dict") else {},
+    )
+
+
+def write_report(data: ReportData, path: str | PathLike[str]) -> Path:
+    """Render :func:`render_report` and write it to ``path`` atomically (parents created).
+
+    Raises
+    ------
+    StoreError
+        If the file cannot be written.
+    """
+    return write_text_atomic(path, render_report(data))

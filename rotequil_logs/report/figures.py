@@ -1,0 +1,401 @@
+"""The campaign report's figures, built from a :class:`~rotequil_logs.report.data.ReportData`.
+
+Each function returns a plotly ``Figure``; every string that came from a log
+or a config goes through :func:`~rotequil_logs.report.page.plotly_text`.
+plotly is imported inside the functions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..results import Window
+from .data import TRACE_KINDS, TRACE_LABELS, FlightView, ReportData, TraceKind
+from .downsample import minmax_downsample
+from .page import plotly_text
+
+__all__ = [
+    "PHASE_COLOURS",
+    "VEHICLE_COLOURS",
+    "flight_timeline_figure",
+    "power_vs_beta_measured_figure",
+    "power_vs_omega_measured_figure",
+    "ratio_figure",
+    "saving_figure",
+]
+
+#: Shading of each phase on a flight's timeline.
+PHASE_COLOURS = {
+    "ground": "rgba(127,127,127,0.10)",
+    "takeoff": "rgba(31,119,180,0.12)",
+    "spinup": "rgba(255,127,14,0.14)",
+    "hover": "rgba(44,160,44,0.12)",
+    "spindown": "rgba(255,187,120,0.18)",
+    "landing": "rgba(148,103,189,0.12)",
+    "transit": "rgba(140,86,75,0.10)",
+}
+
+#: Line colour of each vehicle, in the order they appear in a flight.
+VEHICLE_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2")
+
+STATIC_COLOUR = "#1f77b4"
+ROTATING_COLOUR = "#ff7f0e"
+
+
+def _windows(data: ReportData, mode: str) -> list[tuple[FlightView, str, Window]]:
+    out: list[tuple[FlightView, str, Window]] = []
+    for f in data.flights:
+        if f.mode != mode:
+            continue
+        for v in f.vehicles:
+            out.extend((f, v.vehicle, w) for w in v.windows if w.power_mean_w is not None)
+    return out
+
+
+def _beta_of(flight: FlightView, window: Window) -> float | None:
+    return window.beta_mean_deg if window.beta_mean_deg is not None else flight.beta_ref_deg
+
+
+def _err(values: Sequence[float | None]) -> list[float]:
+    return [float("nan") if v is None else float(v) for v in values]
+
+
+def _ci_arrays(
+    centre: Sequence[float | None], ci: Sequence[tuple[float, float] | None]
+) -> tuple[list[float], list[float]]:
+    plus, minus = [], []
+    for c, iv in zip(centre, ci, strict=True):
+        if c is None or iv is None:
+            plus.append(float("nan"))
+            minus.append(float("nan"))
+        else:
+            plus.append(iv[1] - c)
+            minus.append(c - iv[0])
+    return plus, minus
+
+
+def _window_markers(
+    go: Any, items: list[tuple[FlightView, str, Window]], *, name: str, colour: str, y: str
+) -> Any:
+    xs, ys, text = [], [], []
+    for f, vehicle, w in items:
+        beta = _beta_of(f, w)
+        val = w.power_mean_w if y == "power" else w.measured_over_model
+        if beta is None or val is None:
+            continue
+        xs.append(beta)
+        ys.append(val)
+        text.append(plotly_text(f"{f.name} / {vehicle}, {w.phase} {w.start_s:.1f}–{w.end_s:.1f} s"))
+    return go.Scatter(
+        x=xs,
+        y=ys,
+        mode="markers",
+        name=name,
+        text=text,
+        marker={"size": 6, "color": colour, "opacity": 0.45, "symbol": "circle-open"},
+        hovertemplate="%{text}<br>β %{x:.1f}°: %{y:.3g}<extra></extra>",
+    )
+
+
+def power_vs_beta_measured_figure(data: ReportData) -> Any:
+    """Model power over β (static and rotating at ω*) with the measured means ± std and every window.
+
+    When the campaign fitted η, the model divided by η is drawn as well.
+    """
+    import plotly.graph_objects as go
+
+    from ..model.plots import power_vs_beta_figure
+    from ..model.power import power_analysis
+
+    rows = data.campaign.rows
+    beta_max = max([60.0, *(r.beta_deg + 15.0 for r in rows)])
+    fig = power_vs_beta_figure(params=data.params, beta_max_deg=min(beta_max, 85.0))
+    fig.data[0].name = "model, static"
+    fig.data[1].name = "model, rotating at ω*"
+    fig.data[0].line = {"color": STATIC_COLOUR}
+    fig.data[1].line = {"color": ROTATING_COLOUR}
+    eta = data.campaign.eta
+    if eta is not None and eta > 0:
+        beta = np.asarray(fig.data[0].x, dtype=np.float64)
+        pa = power_analysis(beta, params=data.params)
+        fig.add_trace(
+            go.Scatter(
+                x=beta,
+                y=pa.power_static_w / eta,
+                mode="lines",
+                name=f"model / η (η = {eta:.3f}), static",
+                line={"color": STATIC_COLOUR, "dash": "dash"},
+            )
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=beta,
+                y=pa.power_rotating_w / eta,
+                mode="lines",
+                name=f"model / η (η = {eta:.3f}), rotating",
+                line={"color": ROTATING_COLOUR, "dash": "dash"},
+            )
+        )
+    fig.add_trace(
+        _window_markers(go, _windows(data, "static"), name="windows, static", colour=STATIC_COLOUR, y="power")
+    )
+    fig.add_trace(
+        _window_markers(
+            go, _windows(data, "rotating"), name="windows, rotating", colour=ROTATING_COLOUR, y="power"
+        )
+    )
+    for mode, colour in (("static", STATIC_COLOUR), ("rotating", ROTATING_COLOUR)):
+        sel = [r for r in rows if getattr(r, f"{mode}_power_w") is not None]
+        means = [getattr(r, f"{mode}_power_w") for r in sel]
+        cis = [getattr(r, f"{mode}_ci95_w") for r in sel]
+        custom = [
+            [
+                float("nan") if ci is None else ci[0],
+                float("nan") if ci is None else ci[1],
+                getattr(r, f"n_{mode}"),
+            ]
+            for r, ci in zip(sel, cis, strict=True)
+        ]
+        fig.add_trace(
+            go.Scatter(
+                x=[r.beta_deg for r in sel],
+                y=means,
+                mode="markers",
+                name=f"measured {mode}: mean ± std",
+                marker={
+                    "size": 11,
+                    "color": colour,
+                    "symbol": "diamond",
+                    "line": {"width": 1, "color": "black"},
+                },
+                error_y={
+                    "type": "data",
+                    "array": _err([getattr(r, f"{mode}_std_w") for r in sel]),
+                    "visible": True,
+                },
+                customdata=custom,
+                hovertemplate=(
+                    "β %{x:.1f}°: %{y:.2f} W<br>95 % CI %{customdata[0]:.2f} – %{customdata[1]:.2f} W"
+                    "<br>%{customdata[2]} windows<extra></extra>"
+                ),
+            )
+        )
+    fig.update_layout(title="Power per vehicle vs tether angle: model and measured (mean ± std)")
+    return fig
+
+
+def saving_figure(data: ReportData) -> Any:
+    """Saving static → rotating per β: measured with its 95 % interval, the model's curve."""
+    import plotly.graph_objects as go
+
+    from ..model.power import power_analysis
+
+    rows = [r for r in data.campaign.rows if r.saving_pct is not None]
+    hi = max([60.0, *(r.beta_deg + 15.0 for r in data.campaign.rows)])
+    beta = np.linspace(0.0, min(hi, 85.0), 171)
+    pa = power_analysis(beta, params=data.params)
+    fig = go.Figure()
+    fig.add_trace(
+        go.Scatter(x=beta, y=pa.saving_pct, mode="lines", name="model saving", line={"color": "#555"})
+    )
+    plus, minus = _ci_arrays([r.saving_pct for r in rows], [r.saving_ci95_pct for r in rows])
+    fig.add_trace(
+        go.Scatter(
+            x=[r.beta_deg for r in rows],
+            y=[r.saving_pct for r in rows],
+            mode="markers",
+            name="measured saving (95 % CI)",
+            marker={
+                "size": 11,
+                "color": ROTATING_COLOUR,
+                "symbol": "diamond",
+                "line": {"width": 1, "color": "black"},
+            },
+            error_y={"type": "data", "symmetric": False, "array": plus, "arrayminus": minus, "visible": True},
+            customdata=[[float("nan") if r.p_value is None else r.p_value] for r in rows],
+            hovertemplate="β %{x:.1f}°: %{y:.2f} %<br>p = %{customdata[0]:.3g}<extra></extra>",
+        )
+    )
+    fig.add_hline(y=0.0, line_dash="dot")
+    fig.update_layout(
+        title="Saving of the rotating formation over the static one",
+        xaxis_title="tether angle β (deg)",
+        yaxis_title="saving (%)",
+        template="plotly_white",
+    )
+    return fig
+
+
+def ratio_figure(data: ReportData) -> Any:
+    """Measured / model power of every window over β, with 1/η (the fitted efficiency) and its interval."""
+    import plotly.graph_objects as go
+
+    fig = go.Figure()
+    fig.add_trace(
+        _window_markers(go, _windows(data, "static"), name="static windows", colour=STATIC_COLOUR, y="ratio")
+    )
+    fig.add_trace(
+        _window_markers(
+            go, _windows(data, "rotating"), name="rotating windows", colour=ROTATING_COLOUR, y="ratio"
+        )
+    )
+    for trace in fig.data:
+        trace.marker.opacity = 0.85
+        trace.marker.size = 9
+    eta = data.campaign.eta
+    if eta is not None and eta > 0:
+        fig.add_hline(y=1.0 / eta, line_color="black", annotation_text=f"1/η, η = {eta:.3f}")
+        ci = data.campaign.eta_ci95
+        if ci is not None and ci[0] > 0 and ci[1] > 0:
+            fig.add_hrect(y0=1.0 / ci[1], y1=1.0 / ci[0], fillcolor="rgba(0,0,0,0.08)", line_width=0)
+    fig.add_hline(y=1.0, line_dash="dot", annotation_text="model", annotation_position="bottom right")
+    fig.update_layout(
+        title="Measured / model power per window",
+        xaxis_title="tether angle β (deg)",
+        yaxis_title="measured / model",
+        template="plotly_white",
+    )
+    return fig
+
+
+def power_vs_omega_measured_figure(data: ReportData) -> Any:
+    """Model power over ω_C for the campaign's tether angles, with the measured rotating windows."""
+    import plotly.graph_objects as go
+
+    from ..model.plots import power_vs_omega_figure
+
+    betas = sorted({f.beta_ref_deg for f in data.flights if f.beta_ref_deg is not None})
+    betas = betas or sorted({r.beta_deg for r in data.campaign.rows}) or [45.0, 60.0]
+    fig = power_vs_omega_figure(betas, params=data.params)
+    xs, ys, text = [], [], []
+    for f, vehicle, w in _windows(data, "rotating"):
+        if w.omega_mean_rad_s is None or w.power_mean_w is None:
+            continue
+        xs.append(w.omega_mean_rad_s)
+        ys.append(w.power_mean_w)
+        beta = _beta_of(f, w)
+        text.append(plotly_text(f"{f.name} / {vehicle}" + (f", β {beta:.1f}°" if beta is not None else "")))
+    fig.add_trace(
+        go.Scatter(
+            x=xs,
+            y=ys,
+            mode="markers",
+            name="measured rotating windows",
+            text=text,
+            marker={
+                "size": 10,
+                "color": ROTATING_COLOUR,
+                "symbol": "diamond",
+                "line": {"width": 1, "color": "black"},
+            },
+            hovertemplate="%{text}<br>ω_C %{x:.3f} rad/s: %{y:.2f} W<extra></extra>",
+        )
+    )
+    fig.update_layout(title="Power per vehicle vs formation rate: model and measured rotating windows")
+    return fig
+
+
+def flight_timeline_figure(flight: FlightView, *, max_points: int = 1200) -> Any:
+    """One flight's timeline: power, altitude, ω_C, β, tilt, voltage and current of every vehicle.
+
+    Panels share the time axis (the first vehicle's timeline); the first
+    vehicle's phases are shaded across all panels and every vehicle's
+    windows are outlined in its colour. Traces are min-max downsampled to
+    ``max_points`` for display.
+    """
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    kinds: list[TraceKind] = [k for k in TRACE_KINDS if any(k in v.traces for v in flight.vehicles)]
+    if not kinds:
+        kinds = ["power_w"]
+    fig = make_subplots(rows=len(kinds), cols=1, shared_xaxes=True, vertical_spacing=0.025)
+    for vi, v in enumerate(flight.vehicles):
+        colour = VEHICLE_COLOURS[vi % len(VEHICLE_COLOURS)]
+        for row, kind in enumerate(kinds, start=1):
+            trace = v.traces.get(kind)
+            if trace is None or trace.t_s.size == 0:
+                continue
+            t, y = minmax_downsample(trace.t_s + v.time_offset_s, trace.values, max_points)
+            fig.add_trace(
+                go.Scatter(
+                    x=t,
+                    y=y,
+                    mode="lines",
+                    line={"color": colour, "width": 1.3},
+                    name=plotly_text(v.vehicle),
+                    legendgroup=f"vehicle{vi}",
+                    showlegend=row == 1 or all(kk not in v.traces for kk in kinds[: row - 1]),
+                    hovertemplate=plotly_text(f"{v.vehicle} {TRACE_LABELS[kind]}")
+                    + ": %{y:.4g} at %{x:.2f} s<extra></extra>",
+                ),
+                row=row,
+                col=1,
+            )
+    # shapes spanning every panel (x on the shared time axis, y over the whole plot area), added at once
+    shapes: list[dict[str, Any]] = []
+    annotations: list[dict[str, Any]] = []
+    shade = next((v for v in flight.vehicles if v.phases), None)
+    if shade is not None:
+        for ph in shade.phases:
+            x0, x1 = ph.start_s + shade.time_offset_s, ph.end_s + shade.time_offset_s
+            shapes.append(
+                {
+                    "type": "rect",
+                    "xref": "x",
+                    "yref": "paper",
+                    "x0": x0,
+                    "x1": x1,
+                    "y0": 0.0,
+                    "y1": 1.0,
+                    "fillcolor": PHASE_COLOURS.get(ph.name, "rgba(0,0,0,0.05)"),
+                    "line": {"width": 0},
+                    "layer": "below",
+                }
+            )
+            annotations.append(
+                {
+                    "x": (x0 + x1) / 2,
+                    "y": 1.0,
+                    "xref": "x",
+                    "yref": "paper",
+                    "yanchor": "bottom",
+                    "text": ph.name,
+                    "showarrow": False,
+                    "font": {"size": 10, "color": "#555"},
+                }
+            )
+    for vi, v in enumerate(flight.vehicles):
+        colour = VEHICLE_COLOURS[vi % len(VEHICLE_COLOURS)]
+        for w in v.windows:
+            shapes.append(
+                {
+                    "type": "rect",
+                    "xref": "x",
+                    "yref": "paper",
+                    "x0": w.start_s + v.time_offset_s,
+                    "x1": w.end_s + v.time_offset_s,
+                    "y0": 0.0,
+                    "y1": 1.0,
+                    "fillcolor": "rgba(0,0,0,0)",
+                    "line": {"color": colour, "width": 1.5, "dash": "dash"},
+                }
+            )
+    fig.update_layout(shapes=shapes, annotations=annotations)
+    for row, kind in enumerate(kinds, start=1):
+        fig.update_yaxes(title_text=TRACE_LABELS[kind], row=row, col=1, title_font={"size": 11})
+    fig.update_xaxes(title_text="time on the flight's timeline (s)", row=len(kinds), col=1)
+    mode = flight.mode or "mode not given"
+    beta = f", β = {flight.beta_ref_deg:g}°" if flight.beta_ref_deg is not None else ""
+    fig.update_layout(
+        title=plotly_text(f"{flight.name} ({mode}{beta}): phases shaded, windows dashed"),
+        height=170 * len(kinds) + 120,
+        template="plotly_white",
+        legend={"orientation": "h", "y": 1.02, "x": 1.0, "xanchor": "right", "yanchor": "bottom"},
+        margin={"t": 90},
+        hovermode="x",
+    )
+    return fig
