@@ -142,7 +142,7 @@ def calibration(vehicle: str) -> Calibration:
 
 def report_data(*, flight_names: tuple[str, ...] | None = None, n_pairs: int = 2, **kw: float) -> ReportData:
     """A campaign of ``n_pairs`` tether angles, each flown static and rotating."""
-    betas = [45.0 + 15.0 * i for i in range(n_pairs)]
+    betas = [45.0 + 15.0 * i if n_pairs <= 2 else 20.0 + 10.0 * i for i in range(n_pairs)]
     flights = []
     rows = []
     for i, beta in enumerate(betas):
