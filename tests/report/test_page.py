@@ -57,7 +57,7 @@ def test_policy_allows_exactly_the_page_scripts_and_no_network() -> None:
 def test_figure_ids_are_checked() -> None:
     with pytest.raises(ValueError, match="div id"):
         PageFigure('x" onload="1', {})
-    fig = {"data": [], "layout": {}}
+    fig: dict[str, list[object]] = {"data": [], "layout": []}
     with pytest.raises(ValueError, match="unique"):
         render_page(
             "model.html.j2", title="t", figures=[PageFigure("power-vs-beta", fig)] * 2, system="", model=""

@@ -52,7 +52,7 @@ def test_provenance_lists_inputs_hashes_calibrations_and_every_warning() -> None
     html = render_report(data)
     for src in data.inputs():
         assert src.path in html and src.sha256 in html
-    for where, text in data.all_warnings():
+    for _where, text in data.all_warnings():
         assert text in html
     assert "window shrunk to 18 s" in html  # a window's own warning
     assert "fit uses only 6 plateaus" in html  # a calibration's
