@@ -17,6 +17,10 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # Plain help for every command: option help is shown as written, so "[paper: 0.7]",
+    # "[system]" and "[default: ...]" survive (rich markup would eat them as tags), and a
+    # flag is listed without a "<bool>" value placeholder.
+    rich_markup_mode=None,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
