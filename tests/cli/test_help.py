@@ -18,7 +18,8 @@ def _commands() -> dict[str, list[tuple[str, str, bool]]]:
     out: dict[str, list[tuple[str, str, bool]]] = {}
     for name, cmd in group.commands.items():  # type: ignore[attr-defined]
         out[name] = [
-            (p.opts[0], getattr(p, "help", None) or "", bool(getattr(p, "is_flag", False))) for p in cmd.params
+            (p.opts[0], getattr(p, "help", None) or "", bool(getattr(p, "is_flag", False)))
+            for p in cmd.params
         ]
     return out
 
@@ -27,9 +28,17 @@ COMMANDS = _commands()
 
 
 def test_the_commands_a_user_needs_are_registered() -> None:
-    assert {"info", "ingest", "calibrate", "model", "simulate", "simulate-campaign", "run", "report", "demo"} <= set(
-        COMMANDS
-    )
+    assert {
+        "info",
+        "ingest",
+        "calibrate",
+        "model",
+        "simulate",
+        "simulate-campaign",
+        "run",
+        "report",
+        "demo",
+    } <= set(COMMANDS)
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
