@@ -42,7 +42,7 @@ def _root(
 
 def _register() -> None:
     # one module per command; each imports its heavy dependencies inside the command
-    from . import calibrate, info, ingest, model, simulate
+    from . import calibrate, demo, info, ingest, model, report, run, simulate
 
     app.command("info")(info.info)
     app.command("ingest")(ingest.ingest)
@@ -50,6 +50,9 @@ def _register() -> None:
     app.command("model")(model.model)
     app.command("simulate")(simulate.simulate)
     app.command("simulate-campaign")(simulate.simulate_campaign)
+    app.command("run")(run.run)
+    app.command("report")(report.report)
+    app.command("demo")(demo.demo)
 
 
 _register()

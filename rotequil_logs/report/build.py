@@ -11,23 +11,41 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import json
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .data import CalibrationInfo, FlightView, Trace, TraceKind, VehicleFlight
+from ..results import Alignment, Window
+from ..vocab import FlightMode
+from .data import (
+    BetaRow,
+    CalibrationInfo,
+    CampaignSummary,
+    FlightView,
+    ReportData,
+    Trace,
+    TraceKind,
+    VehicleFlight,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
+    from ..config import PipelineConfig
+    from ..model.params import SystemParams
     from ..pipeline import FlightResult
+    from ..store import Store
     from ..streams import Stream
 
 __all__ = [
     "calibration_infos",
+    "campaign_summary",
     "file_sha256",
     "flight_views",
+    "report_data",
     "tilt_deg_from_quaternion",
     "traces_from_streams",
     "vehicle_traces",
@@ -142,18 +160,44 @@ def vehicle_traces(result: FlightResult) -> dict[TraceKind, Trace]:
     return traces_from_streams(streams, idle_power_w=float(result.calibration.idle_power_w))
 
 
-def _shared_offset(first: FlightResult, other: FlightResult) -> float:
-    """Shift putting ``other``'s timeline on ``first``'s, through a source both aligned (0 when none)."""
-    mine = {a.source: a for a in first.alignment if a.method not in ("none", "primary")}
-    for a in other.alignment:
+def _shared_offset(first: Sequence[Alignment], other: Sequence[Alignment]) -> float:
+    """Shift putting a vehicle's timeline on the first vehicle's, through a source both aligned (0 when none)."""
+    mine = {a.source: a for a in first if a.method not in ("none", "primary")}
+    for a in other:
         b = mine.get(a.source)
         if b is not None and a.method not in ("none", "primary"):
             return float(b.offset_s - a.offset_s)  # t_first = t_src + b = (t_other - a) + b
     return 0.0
 
 
+def group_flights(
+    parts: Iterable[tuple[str, FlightMode | None, float | None, VehicleFlight]],
+) -> tuple[FlightView, ...]:
+    """Vehicle flights grouped by flight name (order first met), each vehicle put on the first's time axis.
+
+    Parameters
+    ----------
+    parts : iterable of (name, mode, beta_ref_deg, VehicleFlight)
+        One per vehicle and flight.
+    """
+    groups: dict[str, list[tuple[FlightMode | None, float | None, VehicleFlight]]] = {}
+    for name, mode, beta, vf in parts:
+        groups.setdefault(name, []).append((mode, beta, vf))
+    views = []
+    for name, members in groups.items():
+        mode, beta, first = members[0]
+        vehicles = [first] + [
+            dataclasses.replace(vf, time_offset_s=_shared_offset(first.alignment, vf.alignment))
+            for _, _, vf in members[1:]
+        ]
+        views.append(FlightView(name=name, mode=mode, beta_ref_deg=beta, vehicles=tuple(vehicles)))
+    return tuple(views)
+
+
 def flight_views(
-    results: Sequence[FlightResult], *, modes: Mapping[str, Any] | None = None
+    results: Sequence[FlightResult],
+    *,
+    modes: Mapping[str, tuple[FlightMode | None, float | None]] | None = None,
 ) -> tuple[FlightView, ...]:
     """Group flight results (one per vehicle and flight) into flights, in the order first met.
 
@@ -165,29 +209,21 @@ def flight_views(
         Flight name -> ``(mode, beta_ref_deg)`` overriding what the results
         carry (from the pipeline TOML).
     """
-    groups: dict[str, list[FlightResult]] = {}
+    parts = []
     for r in results:
-        groups.setdefault(r.name, []).append(r)
-    views = []
-    for name, members in groups.items():
-        first = members[0]
-        mode, beta = (modes or {}).get(name, (first.mode, first.beta_ref_deg))
-        vehicles = tuple(
-            VehicleFlight(
-                vehicle=r.vehicle,
-                traces=vehicle_traces(r),
-                phases=tuple(r.phases),
-                windows=tuple(r.windows),
-                alignment=tuple(r.alignment),
-                sources=tuple(r.sources),
-                time_offset_s=0.0 if r is first else _shared_offset(first, r),
-                calibration=r.calibration_record,
-                warnings=tuple(r.warnings),
-            )
-            for r in members
+        mode, beta = (modes or {}).get(r.name, (r.mode, r.beta_ref_deg))
+        vf = VehicleFlight(
+            vehicle=r.vehicle,
+            traces=vehicle_traces(r),
+            phases=tuple(r.phases),
+            windows=tuple(r.windows),
+            alignment=tuple(r.alignment),
+            sources=tuple(r.sources),
+            calibration=r.calibration_record,
+            warnings=tuple(r.warnings),
         )
-        views.append(FlightView(name=name, mode=mode, beta_ref_deg=beta, vehicles=vehicles))
-    return tuple(views)
+        parts.append((r.name, mode, beta, vf))
+    return group_flights(parts)
 
 
 def calibration_infos(results: Iterable[FlightResult]) -> tuple[CalibrationInfo, ...]:
@@ -200,3 +236,370 @@ def calibration_infos(results: Iterable[FlightResult]) -> tuple[CalibrationInfo,
         path = r.calibration_record
         seen[r.vehicle] = CalibrationInfo(path, file_sha256(path) if path else None, cal)
     return tuple(seen.values())
+
+
+# ------------------------------------------------------------------------------ campaign fits
+
+
+def _usable(w: Window) -> bool:
+    return w.power_mean_w is not None and w.power_ci95_w is not None and w.n_eff is not None
+
+
+def _pooled_std_w(windows: Sequence[Window]) -> float | None:
+    """Spread of the power samples of several windows: sqrt(mean(std_i² + (m_i − m)²)), windows weighted equally."""
+    pairs = [(w.power_mean_w, w.power_std_w) for w in windows if w.power_mean_w is not None]
+    if not pairs or any(s is None for _, s in pairs):
+        return None
+    means = np.array([m for m, _ in pairs], dtype=np.float64)
+    stds = np.array([s for _, s in pairs], dtype=np.float64)
+    return float(np.sqrt(np.mean(stds**2 + (means - means.mean()) ** 2)))
+
+
+def campaign_summary(flights: Sequence[FlightView], *, params: SystemParams | None = None) -> CampaignSummary:
+    """Static against rotating per reference β, and η, from the windows of every flight and vehicle.
+
+    Windows are grouped by the flight's reference tether angle and mode; each
+    group's mean and standard error come from
+    :func:`rotequil_logs.comparison.group_mean` (n_eff-aware, the larger of the
+    within- and between-window variance), the saving and its p-value from
+    :func:`rotequil_logs.comparison.compare_windows`, η from
+    :func:`rotequil_logs.comparison.fit_window_efficiency` over every window
+    with power, β and ω_C (static windows without ω_C count as ω_C = 0).
+
+    Parameters
+    ----------
+    flights : sequence of FlightView
+        The campaign's flights.
+    params : SystemParams, optional
+        The system the model uses (default: the paper's vehicle).
+
+    Returns
+    -------
+    CampaignSummary
+    """
+    from scipy import stats as sps
+
+    from ..comparison import compare_windows, fit_window_efficiency, group_mean
+    from ..errors import RotequilError
+    from ..model.params import SystemParams
+    from ..model.power import power_analysis
+
+    p = params if params is not None else SystemParams()
+    groups: dict[float, dict[str, list[Window]]] = {}
+    unplaced = 0
+    for f in flights:
+        if f.mode is None:
+            continue
+        for v in f.vehicles:
+            usable = [w for w in v.windows if _usable(w)]
+            beta = f.beta_ref_deg
+            if beta is None:
+                unplaced += len(usable)
+                continue
+            groups.setdefault(round(float(beta), 6), {"static": [], "rotating": []})[f.mode].extend(usable)
+    warnings: list[str] = []
+    if unplaced:
+        warnings.append(
+            f"{unplaced} window(s) of flights without beta_deg are left out of the per-β comparison; "
+            "give each [[flights]] entry its beta_deg."
+        )
+    rows = []
+    for beta in sorted(groups):
+        st, ro = groups[beta]["static"], groups[beta]["rotating"]
+        model = power_analysis([beta], params=p)
+        means: dict[str, tuple[float | None, tuple[float, float] | None]] = {}
+        for mode, ws in (("static", st), ("rotating", ro)):
+            if not ws:
+                means[mode] = (None, None)
+                continue
+            g = group_mean(ws, what=f"{mode} windows")
+            half = float(sps.t.ppf(0.975, g.dof)) * g.std_error_w
+            means[mode] = (g.mean_w, (g.mean_w - half, g.mean_w + half))
+        saving = compare_windows(st, ro) if st and ro else None
+        rows.append(
+            BetaRow(
+                beta_deg=beta,
+                static_power_w=means["static"][0],
+                rotating_power_w=means["rotating"][0],
+                saving_pct=saving.saving_pct if saving else None,
+                saving_ci95_pct=saving.saving_ci95_pct if saving else None,
+                p_value=saving.p_value if saving else None,
+                model_saving_pct=float(model.saving_pct[0]),
+                static_std_w=_pooled_std_w(st),
+                rotating_std_w=_pooled_std_w(ro),
+                static_ci95_w=means["static"][1],
+                rotating_ci95_w=means["rotating"][1],
+                n_static=len(st),
+                n_rotating=len(ro),
+                model_static_power_w=float(model.power_static_w[0]),
+                model_rotating_power_w=float(model.power_rotating_w[0]),
+            )
+        )
+    fit_windows = [
+        w
+        for f in flights
+        for v in f.vehicles
+        for w in v.windows
+        if w.power_mean_w is not None
+        and w.beta_mean_deg is not None
+        and (w.omega_mean_rad_s is not None or f.mode == "static")
+    ]
+    eta = eta_ci = None
+    try:
+        fit = fit_window_efficiency(fit_windows, params=p, omega_ref_rad_s=0.0)
+        eta, eta_ci = fit.efficiency, fit.efficiency_ci
+    except RotequilError as err:
+        warnings.append(f"η was not fitted: {err}")
+    return CampaignSummary(rows=tuple(rows), eta=eta, eta_ci95=eta_ci, drag_k=None, warnings=tuple(warnings))
+
+
+# ------------------------------------------------------------------------------ whole reports
+
+
+def _now_utc() -> str:
+    from datetime import UTC, datetime
+
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _parameters(config: PipelineConfig | None, pipeline: Path | None) -> dict[str, Any]:
+    if config is None:
+        return {"pipeline": str(pipeline) if pipeline is not None else None}
+    return {
+        "pipeline": str(pipeline) if pipeline is not None else None,
+        "pipeline_sha256": file_sha256(pipeline) if pipeline is not None else None,
+        "system": config.system.model_dump(mode="json"),
+        "window": config.window.model_dump(mode="json"),
+        "segmentation": config.segmentation.model_dump(mode="json"),
+    }
+
+
+def report_data(
+    results: Sequence[FlightResult],
+    *,
+    errors: Iterable[tuple[str, str]] = (),
+    config: PipelineConfig | None = None,
+    pipeline: Path | None = None,
+    campaign: CampaignSummary | None = None,
+    title: str | None = None,
+    params: SystemParams | None = None,
+) -> ReportData:
+    """A :class:`ReportData` from flight results (one per vehicle and flight).
+
+    Parameters
+    ----------
+    results : sequence of FlightResult
+        What the pipeline produced.
+    errors : iterable of (source, error)
+        Flights that failed.
+    config : PipelineConfig, optional
+        The pipeline (modes, reference β, parameters, the campaign's name).
+    pipeline : Path, optional
+        The pipeline file (for the provenance).
+    campaign : CampaignSummary, optional
+        The fits across flights; computed with :func:`campaign_summary` when not given.
+    title : str, optional
+        Overrides the campaign's name.
+    params : SystemParams, optional
+        The system (default: the config's, else the results', else the paper's).
+    """
+    from .. import __version__
+    from ..model.params import SystemParams
+
+    modes = {f.name: (f.mode, f.beta_deg) for f in config.flights} if config is not None else None
+    views = flight_views(results, modes=modes)
+    system = params or (config.params if config is not None else None)
+    if system is None:
+        system = results[0].params if results else SystemParams()
+    summary = campaign if campaign is not None else campaign_summary(views, params=system)
+    name = title or (config.campaign.name if config is not None else "campaign")
+    return ReportData(
+        title=name,
+        flights=views,
+        campaign=summary,
+        params=system,
+        calibrations=calibration_infos(results),
+        parameters=_parameters(config, pipeline),
+        errors=tuple(errors),
+        tool_version=__version__,
+        created_utc=_now_utc(),
+    )
+
+
+def report_data_from_campaign(
+    result: Any,
+    *,
+    config: PipelineConfig | None = None,
+    pipeline: Path | None = None,
+    title: str | None = None,
+) -> ReportData:
+    """A :class:`ReportData` from :func:`rotequil_logs.pipeline.run_campaign`'s result.
+
+    Parameters
+    ----------
+    result : CampaignResult
+        Its ``flights`` (FlightResult, one per vehicle and flight) and
+        ``errors`` (``{source, error}``).
+    config, pipeline, title
+        As for :func:`report_data`.
+    """
+    errors = [(e.source, e.error) for e in getattr(result, "errors", ())]
+    cfg = config if config is not None else getattr(result, "config", None)
+    return report_data(tuple(result.flights), errors=errors, config=cfg, pipeline=pipeline, title=title)
+
+
+def campaign_document(flights: Sequence[FlightResult], data: ReportData, report: Path) -> dict[str, Any]:
+    """The ``run --json`` document: ``report``, ``flights`` (as ``ingest --json``), ``campaign``, ``errors``.
+
+    ``campaign`` is the report's own :class:`CampaignSummary`, so the page and
+    the JSON carry the same numbers.
+    """
+    return {
+        "report": str(report),
+        "flights": [f.to_dict() for f in flights],
+        "campaign": data.campaign.to_dict(),
+        "errors": [{"source": s, "error": e} for s, e in data.errors],
+    }
+
+
+# ------------------------------------------------------------------------------ from a store
+
+#: Stream kinds the report reads back from a store (the rest stay on disk).
+_REPORT_KINDS = ("battery", "local_position", "pose", "attitude", "kinematics")
+
+
+def _stored_calibration(store: Store, row: Mapping[str, Any]) -> tuple[Any, str | None, str | None]:
+    """The calibration a stored flight used: its record file when unchanged, else what the catalog kept."""
+    from ..calibration import Calibration
+    from ..errors import RotequilError
+
+    path = row.get("record_path")
+    sha = row.get("record_sha256")
+    if path and Path(path).is_file() and (sha is None or file_sha256(path) == sha):
+        try:
+            return Calibration.load(path), path, sha
+        except RotequilError:
+            pass  # changed or damaged since: fall back to the catalog's numbers
+    cal = Calibration(
+        vehicle=str(row.get("vehicle") or ""),
+        slope=float(row.get("slope") or 1.0),
+        offset_a=float(row.get("offset_a") or 0.0),
+        idle_power_w=float(row.get("idle_power_w") or 0.0),
+        warnings=tuple(row.get("warnings") or ()),
+    )
+    return cal, path, sha
+
+
+def _alignment_from(doc: Any) -> tuple[Alignment, ...]:
+    out = []
+    for a in doc or ():
+        try:
+            out.append(
+                Alignment(
+                    str(a["source"]),
+                    float(a["offset_s"]),
+                    str(a.get("method", "")),
+                    float(a.get("confidence", 0.0)),
+                    str(a.get("detail", "")),
+                )
+            )
+        except (KeyError, TypeError, ValueError):
+            continue  # an entry written by an older version without these keys
+    return tuple(out)
+
+
+def report_data_from_store(
+    store: Store,
+    *,
+    config: PipelineConfig | None = None,
+    pipeline: Path | None = None,
+    title: str | None = None,
+) -> ReportData:
+    """A :class:`ReportData` from what a store holds, without reading any log.
+
+    With a pipeline ``config``, only the flights it names are reported, in its
+    order, with its modes, tether angles and system; otherwise every stored
+    flight, with the modes and angles stored with them and the paper's system.
+
+    Raises
+    ------
+    StoreError
+        When the store does not exist or holds none of the flights.
+    """
+    from .. import __version__
+    from ..errors import StoreError
+    from ..model.params import SystemParams
+    from ..streams import stream_kind
+
+    if not store.catalog_path.is_file():
+        raise StoreError(
+            f"{store.root} is not a result store (no {store.catalog_path.name}); "
+            "run `rotequil-logs run PIPELINE.toml --store DIR` first."
+        )
+    rows = store.flights()
+    wanted = [f.name for f in config.flights] if config is not None else None
+    if wanted is not None:
+        rows = sorted((r for r in rows if r.get("name") in wanted), key=lambda r: wanted.index(r["name"]))
+    if not rows:
+        which = f" of {pipeline}" if pipeline is not None else ""
+        raise StoreError(
+            f"store {store.root} holds no flights{which}; run `rotequil-logs run PIPELINE.toml` to fill it."
+        )
+    modes = {f.name: (f.mode, f.beta_deg) for f in config.flights} if config is not None else {}
+    parts = []
+    calibrations: dict[str, CalibrationInfo] = {}
+    for row in rows:
+        fid = str(row["flight_id"])
+        summary = row.get("summary")
+        doc = json.loads(summary) if isinstance(summary, str) else dict(summary or {})
+        cal_rows = store.calibrations(fid)
+        cal, cal_path, cal_sha = _stored_calibration(store, cal_rows[0]) if cal_rows else (None, None, None)
+        identity = bool(cal_rows[0].get("identity")) if cal_rows else True
+        streams = {
+            name: store.load_stream(fid, name)
+            for name in store.stream_names(fid)
+            if stream_kind(name) in _REPORT_KINDS
+        }
+        idle = float(cal.idle_power_w) if cal is not None else 0.0
+        vehicle = str(row.get("vehicle") or "")
+        if cal is not None and not identity and vehicle not in calibrations:
+            calibrations[vehicle] = CalibrationInfo(cal_path, cal_sha, cal)
+        name = str(row.get("name") or doc.get("name") or fid)
+        mode, beta = modes.get(name, (row.get("mode"), row.get("beta_ref_deg")))
+        vf = VehicleFlight(
+            vehicle=vehicle,
+            traces=traces_from_streams(streams, idle_power_w=idle),
+            phases=tuple(store.phases(fid)),
+            windows=tuple(store.windows(fid)),
+            alignment=_alignment_from(doc.get("alignment")),
+            sources=tuple(store.sources(fid)),
+            calibration=cal_path,
+            warnings=tuple(str(w) for w in doc.get("warnings") or ()),
+        )
+        parts.append((name, mode, beta, vf))
+    views = group_flights(parts)
+    system = config.params if config is not None else SystemParams()
+    parameters = _parameters(config, pipeline)
+    parameters["store"] = str(store.root)
+    if config is None:
+        parameters["system"] = (
+            "the paper's vehicle (no pipeline given: pass the PIPELINE.toml for its [system])"
+        )
+    return ReportData(
+        title=title or (config.campaign.name if config is not None else f"store {store.root}"),
+        flights=views,
+        campaign=campaign_summary(views, params=system),
+        params=system,
+        calibrations=tuple(calibrations.values()),
+        parameters=parameters,
+        tool_version=__version__,
+        created_utc=_now_utc(),
+    )
+
+
+def store_document(data: ReportData, report: Path) -> dict[str, Any]:
+    """The ``report --json`` document: ``report``, ``flights`` (windows per vehicle), ``campaign``, ``errors``."""
+    from .campaign import report_page_data
+
+    page = report_page_data(data)
+    return {"report": str(report), "flights": page["flights"], "campaign": page["campaign"], "errors": []}

@@ -1,0 +1,155 @@
+"""``rotequil-logs run PIPELINE.toml``: a whole campaign, stored and reported."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
+import typer
+
+from ._common import EXIT_USER_ERROR, emit_json, err_console, user_errors, warn
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..report.data import ReportData
+
+
+def default_store(pipeline: Path) -> Path:
+    """The store a pipeline's results go to unless ``--store`` says otherwise: ``.rotequil`` beside it."""
+    return pipeline.parent / ".rotequil"
+
+
+def default_report(pipeline: Path, configured: Path | None) -> Path:
+    """``[report] out`` if given, else ``reports/<pipeline stem>.html`` beside the pipeline."""
+    return configured if configured is not None else pipeline.parent / "reports" / f"{pipeline.stem}.html"
+
+
+@contextmanager
+def progress_steps(total: int) -> Iterator[Any]:
+    """A callback ``step(description, done, total)`` drawing a rich progress bar when stderr is a terminal."""
+    if not err_console.is_terminal:
+
+        def quiet(description: str, done: int, total: int) -> None:
+            return None
+
+        yield quiet
+        return
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=True,
+    ) as progress:
+        task = progress.add_task("flights", total=total)
+
+        def step(description: str, done: int, total: int) -> None:
+            progress.update(task, description=description, completed=done, total=total)
+
+        yield step
+
+
+def print_summary(data: ReportData, report: Path) -> None:
+    """The campaign's per-β table and fits on stderr."""
+    from rich.table import Table
+
+    def num(value: float | None, spec: str) -> str:
+        return "-" if value is None else format(value, spec)
+
+    def ci(value: tuple[float, float] | None, spec: str) -> str:
+        return "-" if value is None else f"{format(value[0], spec)} – {format(value[1], spec)}"
+
+    table = Table(
+        "β deg",
+        "static W",
+        "rotating W",
+        "saving %",
+        "95 % CI %",
+        "p",
+        "model %",
+        title=f"{data.title}: power per vehicle (mean ± std of the windows)",
+        title_justify="left",
+    )
+    for r in data.campaign.rows:
+        table.add_row(
+            f"{r.beta_deg:.1f}",
+            f"{num(r.static_power_w, '.2f')} ± {num(r.static_std_w, '.2f')}",
+            f"{num(r.rotating_power_w, '.2f')} ± {num(r.rotating_std_w, '.2f')}",
+            num(r.saving_pct, ".2f"),
+            ci(r.saving_ci95_pct, ".2f"),
+            num(r.p_value, ".3g"),
+            num(r.model_saving_pct, ".2f"),
+        )
+    err_console.print(table)
+    c = data.campaign
+    if c.eta is not None:
+        err_console.print(
+            f"power-train efficiency η = {c.eta:.4f} (95 % CI {ci(c.eta_ci95, '.4f')}): "
+            "measured power ≈ model / η",
+            markup=False,
+        )
+    n_vehicle_flights = sum(len(f.vehicles) for f in data.flights)
+    err_console.print(
+        f"{len(data.flights)} flights ({n_vehicle_flights} vehicle flights) processed, "
+        f"{len(data.errors)} failed; report: {report}",
+        markup=False,
+    )
+
+
+def run_pipeline(
+    pipeline: Path, *, store: Path | None, out: Path | None, json_out: bool, title: str | None = None
+) -> int:
+    """Run, store, report, print; returns the exit code (2 when any flight failed)."""
+    from ..config import load_pipeline
+    from ..pipeline import run_campaign, store_flight
+    from ..report import write_report
+    from ..report.build import campaign_document, report_data_from_campaign
+    from ..store import Store
+
+    cfg = load_pipeline(pipeline)
+    total = sum(len(f.vehicles) for f in cfg.flights)
+    with progress_steps(total) as step:
+        result = run_campaign(cfg, on_step=step)
+    target = Store(store if store is not None else default_store(pipeline))
+    for flight in result.flights:
+        store_flight(target, flight)
+    data = report_data_from_campaign(result, config=cfg, pipeline=pipeline, title=title)
+    report = write_report(data, out if out is not None else default_report(pipeline, cfg.report.out))
+    for where, text in data.all_warnings():
+        warn(f"{where}: {text}")
+    for source, error in data.errors:
+        err_console.print(f"error: {source}: {error}", markup=False)
+    print_summary(data, report)
+    if json_out:
+        emit_json(campaign_document(result.flights, data, report))
+    return EXIT_USER_ERROR if data.errors else 0
+
+
+@user_errors
+def run(
+    pipeline: Annotated[Path, typer.Argument(help="The campaign's pipeline TOML.", show_default=False)],
+    store: Annotated[
+        Path | None,
+        typer.Option("--store", help="Result store directory [default: .rotequil beside the pipeline]."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            metavar="FILE.html",
+            help="The report to write [default: the pipeline's [report] out, else reports/NAME.html beside it].",
+        ),
+    ] = None,
+    json_out: Annotated[
+        bool,
+        typer.Option("--json", help="Print one JSON document {report, flights, campaign, errors} on stdout."),
+    ] = False,
+) -> None:
+    """Run a whole campaign: every flight ingested, analysed and stored, the fits, the HTML report."""
+    code = run_pipeline(pipeline, store=store, out=out, json_out=json_out)
+    if code:
+        raise typer.Exit(code)
