@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from pathlib import Path
 
@@ -19,6 +20,13 @@ def test_report_draws_every_figure_offline_and_hostile_name_stays_text(
     tmp_path: Path, open_offline: Callable[[Path], OfflinePage]
 ) -> None:
     data = report_data(flight_names=(HOSTILE,))
+    # a hostile vehicle name too (it is drawn by plotly in legends and hover labels)
+    first = data.flights[0]
+    bad_vehicle = "<b onmouseover=alert(1)>q</b>"
+    vehicles = (dataclasses.replace(first.vehicles[0], vehicle=bad_vehicle), *first.vehicles[1:])
+    data = dataclasses.replace(
+        data, flights=(dataclasses.replace(first, vehicles=vehicles), *data.flights[1:])
+    )
     path = write_report(data, tmp_path / "report.html")
     opened = open_offline(path)
     names = [f.name for f in data.flights]
@@ -26,6 +34,11 @@ def test_report_draws_every_figure_offline_and_hostile_name_stays_text(
     page = opened.page
     # the hostile name is shown as text, never parsed into an element, never run
     assert page.evaluate("document.querySelectorAll('img').length") == 0
+    assert page.evaluate("document.querySelectorAll('b[onmouseover]').length") == 0
+    legend = page.evaluate(
+        "Array.from(document.querySelectorAll('#flight-0 .legendtext')).map(e => e.textContent)"
+    )
+    assert bad_vehicle in legend, legend
     assert page.evaluate("typeof window.__pwned") == "undefined"
     assert page.title() == "rotequil-logs report: hand-built campaign"
     assert HOSTILE in page.inner_text("body")
