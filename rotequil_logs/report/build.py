@@ -73,8 +73,8 @@ def tilt_deg_from_quaternion(qw: Any, qx: Any, qy: Any, qz: Any) -> np.ndarray:
     Examples
     --------
     >>> import math
-    >>> float(tilt_deg_from_quaternion(math.cos(0.25), math.sin(0.25), 0.0, 0.0)[()])  # 0.5 rad about x
-    28.64788975654116
+    >>> round(float(tilt_deg_from_quaternion(math.cos(0.25), math.sin(0.25), 0.0, 0.0)), 6)  # 0.5 rad about x
+    28.64789
     """
     w, x, y, z = (np.asarray(a, dtype=np.float64) for a in (qw, qx, qy, qz))
     norm2 = w * w + x * x + y * y + z * z
