@@ -1,0 +1,92 @@
+"""Report data from pipeline output: traces, the vehicles' common time axis, the campaign fits."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from rotequil_logs.report.build import campaign_summary, group_flights, traces_from_streams
+from rotequil_logs.report.data import VehicleFlight
+from rotequil_logs.results import Alignment
+from rotequil_logs.streams import Provenance, Stream
+from tests.report.synth import report_data
+
+
+def _stream(name: str, t: np.ndarray, **cols: np.ndarray) -> Stream:
+    return Stream(
+        name=name, t_s=t, columns=cols, provenance=Provenance(source="x.ulg", sha256="0" * 64, topic=name)
+    )
+
+
+def test_traces_are_propulsion_power_altitude_and_tilt_at_full_rate() -> None:
+    t = np.linspace(0.0, 10.0, 1001)
+    v = np.full(t.size, 16.0)
+    i = 2.0 + np.sin(t)
+    half = math.sin(math.radians(10.0) / 2)  # 10 deg about y
+    q = np.ones(t.size)
+    streams = {
+        "battery[0]": _stream("battery[0]", t, voltage_v=v, current_a=i),
+        "local_position": _stream("local_position", t, z_m=t / 5),
+        "attitude": _stream(
+            "attitude", t, qw=q * math.cos(math.radians(10.0) / 2), qx=0 * q, qy=q * half, qz=0 * q
+        ),
+    }
+    traces = traces_from_streams(streams, idle_power_w=5.0)
+    assert set(traces) == {"power_w", "voltage_v", "current_a", "altitude_m", "tilt_deg"}
+    np.testing.assert_allclose(traces["power_w"].values, 16.0 * i - 5.0)
+    assert traces["power_w"].t_s.size == 1001  # full rate: downsampling happens only when drawn
+    np.testing.assert_allclose(traces["tilt_deg"].values, 10.0, atol=1e-9)
+    kin = _stream("kinematics", t, omega_rad_s=np.full(t.size, 2.9), beta_deg=np.full(t.size, 60.0))
+    with_kin = traces_from_streams({**streams, "kinematics": kin}, idle_power_w=0.0)
+    assert with_kin["omega_rad_s"].values[0] == 2.9 and with_kin["beta_deg"].values[0] == 60.0
+
+
+def test_second_vehicle_is_shifted_through_the_source_both_share() -> None:
+    # mocap t + 1.5 = quad1 t ; mocap t + 0.25 = quad2 t  =>  quad1 t = quad2 t + 1.25
+    a = VehicleFlight(
+        "quad1", alignment=(Alignment("q1.ulg", 0, "primary", 1), Alignment("m.bag", 1.5, "xcorr:z", 0.9))
+    )
+    b = VehicleFlight(
+        "quad2", alignment=(Alignment("q2.ulg", 0, "primary", 1), Alignment("m.bag", 0.25, "utc", 0.9))
+    )
+    c = VehicleFlight("quad3", alignment=(Alignment("q3.ulg", 0, "primary", 1),))
+    (view,) = group_flights([("f", "static", 45.0, a), ("f", "static", 45.0, b), ("f", "static", 45.0, c)])
+    assert [v.time_offset_s for v in view.vehicles] == [0.0, 1.25, 0.0]
+
+
+def test_campaign_summary_pools_windows_per_beta_and_mode() -> None:
+    data = report_data()
+    summary = campaign_summary(data.flights, params=data.params)
+    assert [r.beta_deg for r in summary.rows] == [45.0, 60.0]
+    for row in summary.rows:
+        for mode in ("static", "rotating"):
+            powers = [
+                w.power_mean_w
+                for f in data.flights
+                if f.mode == mode and f.beta_ref_deg == row.beta_deg
+                for v in f.vehicles
+                for w in v.windows
+                if w.power_mean_w is not None
+            ]
+            assert getattr(row, f"n_{mode}") == len(powers) == 2
+            assert getattr(row, f"{mode}_power_w") == pytest.approx(np.mean(powers))
+            # spread of all samples: each window std 0.8, means 1 W apart
+            assert getattr(row, f"{mode}_std_w") == pytest.approx(math.sqrt(0.8**2 + 0.5**2))
+        assert row.saving_pct == pytest.approx(100 * (1 - row.rotating_power_w / row.static_power_w))  # type: ignore[operator]
+        assert row.p_value is not None and 0 < row.p_value < 0.05
+    # eta is fitted against the model at each window's beta and omega: inside its own interval
+    assert summary.eta is not None and summary.eta_ci95 is not None
+    assert summary.eta_ci95[0] < summary.eta < summary.eta_ci95[1]
+
+
+def test_campaign_summary_without_a_partner_mode_or_beta() -> None:
+    data = report_data()
+    only_static = [f for f in data.flights if f.mode == "static"]
+    no_beta = [dataclasses.replace(only_static[0], beta_ref_deg=None)]
+    summary = campaign_summary([*only_static[1:], *no_beta], params=data.params)
+    assert [r.beta_deg for r in summary.rows] == [60.0]
+    assert summary.rows[0].saving_pct is None and summary.rows[0].rotating_power_w is None
+    assert any("beta_deg" in w for w in summary.warnings)
