@@ -100,9 +100,7 @@ def print_summary(data: ReportData, report: Path) -> None:
     )
 
 
-def run_pipeline(
-    pipeline: Path, *, store: Path | None, out: Path | None, json_out: bool, title: str | None = None
-) -> int:
+def run_pipeline(pipeline: Path, *, store: Path | None, out: Path | None, json_out: bool) -> int:
     """Run, store, report, print; returns the exit code (2 when any flight failed)."""
     from ..config import load_pipeline
     from ..pipeline import run_campaign, store_flight
@@ -113,11 +111,11 @@ def run_pipeline(
     cfg = load_pipeline(pipeline)
     total = sum(len(f.vehicles) for f in cfg.flights)
     with progress_steps(total) as step:
-        result = run_campaign(cfg, on_step=step)
+        result = run_campaign(cfg, progress=step)
     target = Store(store if store is not None else default_store(pipeline))
     for flight in result.flights:
         store_flight(target, flight)
-    data = report_data_from_campaign(result, config=cfg, pipeline=pipeline, title=title)
+    data = report_data_from_campaign(result, config=cfg, pipeline=pipeline)
     report = write_report(data, out if out is not None else default_report(pipeline, cfg.report.out))
     for where, text in data.all_warnings():
         warn(f"{where}: {text}")

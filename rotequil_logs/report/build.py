@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..results import Alignment, Window
-from ..vocab import FlightMode
+from ..vocab import FlightMode, check_mode
 from .data import (
     BetaRow,
     CalibrationInfo,
@@ -36,7 +36,7 @@ from .data import (
 if TYPE_CHECKING:  # pragma: no cover
     from ..config import PipelineConfig
     from ..model.params import SystemParams
-    from ..pipeline import FlightResult
+    from ..pipeline import CampaignResult, FlightResult
     from ..store import Store
     from ..streams import Stream
 
@@ -241,10 +241,6 @@ def calibration_infos(results: Iterable[FlightResult]) -> tuple[CalibrationInfo,
 # ------------------------------------------------------------------------------ campaign fits
 
 
-def _usable(w: Window) -> bool:
-    return w.power_mean_w is not None and w.power_ci95_w is not None and w.n_eff is not None
-
-
 def _pooled_std_w(windows: Sequence[Window]) -> float | None:
     """Spread of the power samples of several windows: sqrt(mean(std_i² + (m_i − m)²)), windows weighted equally."""
     pairs = [(w.power_mean_w, w.power_std_w) for w in windows if w.power_mean_w is not None]
@@ -255,102 +251,78 @@ def _pooled_std_w(windows: Sequence[Window]) -> float | None:
     return float(np.sqrt(np.mean(stds**2 + (means - means.mean()) ** 2)))
 
 
-def campaign_summary(flights: Sequence[FlightView], *, params: SystemParams | None = None) -> CampaignSummary:
-    """Static against rotating per reference β, and η, from the windows of every flight and vehicle.
+def _group_key(flight: FlightResult, usable: Sequence[Window]) -> tuple[float, str] | None:
+    """The (β, mode) group of a flight's windows, as :func:`~rotequil_logs.pipeline.campaign_result` forms them."""
+    beta = flight.beta_ref_deg
+    if beta is None:
+        betas = [w.beta_mean_deg for w in usable if w.beta_mean_deg is not None]
+        if not betas:
+            return None
+        beta = sum(betas) / len(betas)
+    mode = flight.mode or ("rotating" if any((w.omega_mean_rad_s or 0.0) > 0.3 for w in usable) else "static")
+    return round(float(beta), 1), mode
 
-    Windows are grouped by the flight's reference tether angle and mode; each
-    group's mean and standard error come from
-    :func:`rotequil_logs.comparison.group_mean` (n_eff-aware, the larger of the
-    within- and between-window variance), the saving and its p-value from
-    :func:`rotequil_logs.comparison.compare_windows`, η from
-    :func:`rotequil_logs.comparison.fit_window_efficiency` over every window
-    with power, β and ω_C (static windows without ω_C count as ω_C = 0).
 
-    Parameters
-    ----------
-    flights : sequence of FlightView
-        The campaign's flights.
-    params : SystemParams, optional
-        The system the model uses (default: the paper's vehicle).
+def campaign_summary(result: CampaignResult) -> CampaignSummary:
+    """The report's view of the campaign fits of :func:`~rotequil_logs.pipeline.campaign_result`.
 
-    Returns
-    -------
-    CampaignSummary
+    The rows' numbers are the pipeline's; the report adds, per side, the
+    spread of the window power (pooled standard deviation) and the 95 %
+    interval of the group mean (:func:`rotequil_logs.comparison.group_mean`,
+    the same estimate the comparison uses, with its degrees of freedom).
+    ``document`` is the pipeline's ``campaign`` JSON, so the page and
+    ``run --json`` carry the same numbers.
     """
     from scipy import stats as sps
 
-    from ..comparison import compare_windows, fit_window_efficiency, group_mean
-    from ..errors import RotequilError
-    from ..model.params import SystemParams
-    from ..model.power import power_analysis
+    from ..comparison import group_mean
 
-    p = params if params is not None else SystemParams()
-    groups: dict[float, dict[str, list[Window]]] = {}
-    unplaced = 0
-    for f in flights:
-        if f.mode is None:
-            continue
-        for v in f.vehicles:
-            usable = [w for w in v.windows if _usable(w)]
-            beta = f.beta_ref_deg
-            if beta is None:
-                unplaced += len(usable)
-                continue
-            groups.setdefault(round(float(beta), 6), {"static": [], "rotating": []})[f.mode].extend(usable)
-    warnings: list[str] = []
-    if unplaced:
-        warnings.append(
-            f"{unplaced} window(s) of flights without beta_deg are left out of the per-β comparison; "
-            "give each [[flights]] entry its beta_deg."
-        )
+    groups: dict[tuple[float, str], list[Window]] = {}
+    for f in result.flights:
+        usable = [w for w in f.windows if w.power_mean_w is not None and w.power_ci95_w is not None]
+        key = _group_key(f, usable) if usable else None
+        if key is not None:
+            groups.setdefault(key, []).extend(usable)
+
+    def side(beta: float, mode: str) -> tuple[float | None, tuple[float, float] | None]:
+        ws = groups.get((beta, mode), [])
+        if not ws:
+            return None, None
+        g = group_mean(ws, what=f"{mode} windows")
+        half = float(sps.t.ppf(0.975, g.dof)) * g.std_error_w
+        return _pooled_std_w(ws), (g.mean_w - half, g.mean_w + half)
+
     rows = []
-    for beta in sorted(groups):
-        st, ro = groups[beta]["static"], groups[beta]["rotating"]
-        model = power_analysis([beta], params=p)
-        means: dict[str, tuple[float | None, tuple[float, float] | None]] = {}
-        for mode, ws in (("static", st), ("rotating", ro)):
-            if not ws:
-                means[mode] = (None, None)
-                continue
-            g = group_mean(ws, what=f"{mode} windows")
-            half = float(sps.t.ppf(0.975, g.dof)) * g.std_error_w
-            means[mode] = (g.mean_w, (g.mean_w - half, g.mean_w + half))
-        saving = compare_windows(st, ro) if st and ro else None
+    for r in result.rows:
+        s_std, s_ci = side(r.beta_deg, "static")
+        r_std, r_ci = side(r.beta_deg, "rotating")
         rows.append(
             BetaRow(
-                beta_deg=beta,
-                static_power_w=means["static"][0],
-                rotating_power_w=means["rotating"][0],
-                saving_pct=saving.saving_pct if saving else None,
-                saving_ci95_pct=saving.saving_ci95_pct if saving else None,
-                p_value=saving.p_value if saving else None,
-                model_saving_pct=float(model.saving_pct[0]),
-                static_std_w=_pooled_std_w(st),
-                rotating_std_w=_pooled_std_w(ro),
-                static_ci95_w=means["static"][1],
-                rotating_ci95_w=means["rotating"][1],
-                n_static=len(st),
-                n_rotating=len(ro),
-                model_static_power_w=float(model.power_static_w[0]),
-                model_rotating_power_w=float(model.power_rotating_w[0]),
+                beta_deg=r.beta_deg,
+                static_power_w=r.static_power_w,
+                rotating_power_w=r.rotating_power_w,
+                saving_pct=r.saving_pct,
+                saving_ci95_pct=r.saving_ci95_pct,
+                p_value=r.p_value,
+                model_saving_pct=r.model_saving_pct,
+                static_std_w=s_std,
+                rotating_std_w=r_std,
+                static_ci95_w=s_ci,
+                rotating_ci95_w=r_ci,
+                n_static=r.n_static,
+                n_rotating=r.n_rotating,
+                model_static_power_w=r.model_static_power_w,
+                model_rotating_power_w=r.model_rotating_power_w,
             )
         )
-    fit_windows = [
-        w
-        for f in flights
-        for v in f.vehicles
-        for w in v.windows
-        if w.power_mean_w is not None
-        and w.beta_mean_deg is not None
-        and (w.omega_mean_rad_s is not None or f.mode == "static")
-    ]
-    eta = eta_ci = None
-    try:
-        fit = fit_window_efficiency(fit_windows, params=p, omega_ref_rad_s=0.0)
-        eta, eta_ci = fit.efficiency, fit.efficiency_ci
-    except RotequilError as err:
-        warnings.append(f"η was not fitted: {err}")
-    return CampaignSummary(rows=tuple(rows), eta=eta, eta_ci95=eta_ci, drag_k=None, warnings=tuple(warnings))
+    return CampaignSummary(
+        rows=tuple(rows),
+        eta=result.eta,
+        eta_ci95=result.eta_ci95,
+        drag_k=result.drag_k,
+        warnings=tuple(result.warnings),
+        document=result.campaign_dict(),
+    )
 
 
 # ------------------------------------------------------------------------------ whole reports
@@ -380,7 +352,7 @@ def report_data(
     errors: Iterable[tuple[str, str]] = (),
     config: PipelineConfig | None = None,
     pipeline: Path | None = None,
-    campaign: CampaignSummary | None = None,
+    campaign: CampaignResult | None = None,
     title: str | None = None,
     params: SystemParams | None = None,
 ) -> ReportData:
@@ -396,8 +368,9 @@ def report_data(
         The pipeline (modes, reference β, parameters, the campaign's name).
     pipeline : Path, optional
         The pipeline file (for the provenance).
-    campaign : CampaignSummary, optional
-        The fits across flights; computed with :func:`campaign_summary` when not given.
+    campaign : CampaignResult, optional
+        The campaign fits; :func:`~rotequil_logs.pipeline.campaign_result` of
+        ``results`` when not given.
     title : str, optional
         Overrides the campaign's name.
     params : SystemParams, optional
@@ -405,47 +378,43 @@ def report_data(
     """
     from .. import __version__
     from ..model.params import SystemParams
+    from ..pipeline import FlightError, campaign_result
 
     modes = {f.name: (f.mode, f.beta_deg) for f in config.flights} if config is not None else None
     views = flight_views(results, modes=modes)
     system = params or (config.params if config is not None else None)
     if system is None:
         system = results[0].params if results else SystemParams()
-    summary = campaign if campaign is not None else campaign_summary(views, params=system)
+    errors = tuple(errors)
     name = title or (config.campaign.name if config is not None else "campaign")
+    if campaign is None:
+        campaign = campaign_result(name, results, [FlightError(s, e) for s, e in errors], params=system)
     return ReportData(
         title=name,
         flights=views,
-        campaign=summary,
+        campaign=campaign_summary(campaign),
         params=system,
         calibrations=calibration_infos(results),
         parameters=_parameters(config, pipeline),
-        errors=tuple(errors),
+        errors=errors,
         tool_version=__version__,
         created_utc=_now_utc(),
     )
 
 
 def report_data_from_campaign(
-    result: Any,
-    *,
-    config: PipelineConfig | None = None,
-    pipeline: Path | None = None,
-    title: str | None = None,
+    result: CampaignResult, *, config: PipelineConfig | None = None, pipeline: Path | None = None
 ) -> ReportData:
-    """A :class:`ReportData` from :func:`rotequil_logs.pipeline.run_campaign`'s result.
-
-    Parameters
-    ----------
-    result : CampaignResult
-        Its ``flights`` (FlightResult, one per vehicle and flight) and
-        ``errors`` (``{source, error}``).
-    config, pipeline, title
-        As for :func:`report_data`.
-    """
-    errors = [(e.source, e.error) for e in getattr(result, "errors", ())]
-    cfg = config if config is not None else getattr(result, "config", None)
-    return report_data(tuple(result.flights), errors=errors, config=cfg, pipeline=pipeline, title=title)
+    """A :class:`ReportData` from :func:`rotequil_logs.pipeline.run_campaign`'s result (its fits as they are)."""
+    return report_data(
+        result.flights,
+        errors=[(e.source, e.error) for e in result.errors],
+        config=config,
+        pipeline=pipeline,
+        campaign=result,
+        title=result.name,
+        params=result.params,
+    )
 
 
 def campaign_document(flights: Sequence[FlightResult], data: ReportData, report: Path) -> dict[str, Any]:
@@ -508,6 +477,95 @@ def _alignment_from(doc: Any) -> tuple[Alignment, ...]:
     return tuple(out)
 
 
+def flight_results_from_store(store: Store, *, names: Sequence[str] | None = None) -> list[FlightResult]:
+    """The stored flights as :class:`~rotequil_logs.pipeline.FlightResult` values, without reading any log.
+
+    Each carries what the report needs: the stored streams of the kinds it
+    draws (battery, position, poses, attitude, kinematics), the sources,
+    calibration, phases, windows, alignment and warnings.
+
+    Parameters
+    ----------
+    store : Store
+        The result store.
+    names : sequence of str, optional
+        Only these flight names, in this order (a pipeline's flights).
+
+    Raises
+    ------
+    StoreError
+        When the store does not exist or holds none of the flights.
+    """
+    from ..errors import StoreError
+    from ..model.params import SystemParams
+    from ..pipeline import FlightResult
+    from ..streams import FlightLog, stream_kind
+
+    if not store.catalog_path.is_file():
+        raise StoreError(
+            f"{store.root} is not a result store (no {store.catalog_path.name}); "
+            "run `rotequil-logs run PIPELINE.toml --store DIR` first."
+        )
+    rows = store.flights()
+    if names is not None:
+        wanted = list(names)
+        rows = sorted((r for r in rows if r.get("name") in wanted), key=lambda r: wanted.index(r["name"]))
+    if not rows:
+        raise StoreError(
+            f"store {store.root} holds no flights{' of the pipeline' if names is not None else ''}; "
+            "run `rotequil-logs run PIPELINE.toml` to fill it."
+        )
+    out = []
+    for row in rows:
+        fid = str(row["flight_id"])
+        summary = row.get("summary")
+        doc: dict[str, Any] = json.loads(summary) if isinstance(summary, str) else dict(summary or {})
+        cal_rows = store.calibrations(fid)
+        cal, cal_path, _ = _stored_calibration(store, cal_rows[0]) if cal_rows else (None, None, None)
+        vehicle = str(row.get("vehicle") or "")
+        if cal is None or (cal_rows and cal_rows[0].get("identity")):
+            from ..calibration import identity_calibration
+
+            cal, cal_path = identity_calibration(vehicle), None
+        streams = {
+            name: store.load_stream(fid, name)
+            for name in store.stream_names(fid)
+            if stream_kind(name) in _REPORT_KINDS
+        }
+        sources = tuple(store.sources(fid))
+        log = FlightLog(
+            source=Path(str(row.get("source_path") or (sources[0].path if sources else fid))),
+            format=str(row.get("format") or ""),
+            sha256=str(row.get("sha256") or ""),
+            duration_s=float(row.get("duration_s") or 0.0),
+            streams=streams,
+        )
+        mode = row.get("mode")
+        out.append(
+            FlightResult(
+                name=str(row.get("name") or doc.get("name") or fid),
+                vehicle=vehicle,
+                log=log,
+                sources=sources,
+                calibration=cal,
+                calibration_record=cal_path,
+                calibration_forced=bool(cal_rows[0].get("forced")) if cal_rows else False,
+                params=SystemParams(),
+                summary=doc,
+                mode=check_mode(mode) if mode else None,
+                beta_ref_deg=row.get("beta_ref_deg"),
+                tags=json.loads(row["tags"])
+                if isinstance(row.get("tags"), str)
+                else dict(row.get("tags") or {}),
+                alignment=_alignment_from(doc.get("alignment")),
+                phases=tuple(store.phases(fid)),
+                windows=tuple(store.windows(fid)),
+                warnings=tuple(str(w) for w in doc.get("warnings") or ()),
+            )
+        )
+    return out
+
+
 def report_data_from_store(
     store: Store,
     *,
@@ -517,84 +575,28 @@ def report_data_from_store(
 ) -> ReportData:
     """A :class:`ReportData` from what a store holds, without reading any log.
 
-    With a pipeline ``config``, only the flights it names are reported, in its
-    order, with its modes, tether angles and system; otherwise every stored
-    flight, with the modes and angles stored with them and the paper's system.
+    The campaign fits are made again from the stored windows (the same
+    :func:`~rotequil_logs.pipeline.campaign_result` ``run`` uses). With a
+    pipeline ``config``, only the flights it names are reported, in its order,
+    with its modes, tether angles and system; otherwise every stored flight,
+    with the modes and angles stored with them and the paper's system.
 
     Raises
     ------
     StoreError
         When the store does not exist or holds none of the flights.
     """
-    from .. import __version__
-    from ..errors import StoreError
-    from ..model.params import SystemParams
-    from ..streams import stream_kind
-
-    if not store.catalog_path.is_file():
-        raise StoreError(
-            f"{store.root} is not a result store (no {store.catalog_path.name}); "
-            "run `rotequil-logs run PIPELINE.toml --store DIR` first."
-        )
-    rows = store.flights()
-    wanted = [f.name for f in config.flights] if config is not None else None
-    if wanted is not None:
-        rows = sorted((r for r in rows if r.get("name") in wanted), key=lambda r: wanted.index(r["name"]))
-    if not rows:
-        which = f" of {pipeline}" if pipeline is not None else ""
-        raise StoreError(
-            f"store {store.root} holds no flights{which}; run `rotequil-logs run PIPELINE.toml` to fill it."
-        )
-    modes = {f.name: (f.mode, f.beta_deg) for f in config.flights} if config is not None else {}
-    parts = []
-    calibrations: dict[str, CalibrationInfo] = {}
-    for row in rows:
-        fid = str(row["flight_id"])
-        summary = row.get("summary")
-        doc = json.loads(summary) if isinstance(summary, str) else dict(summary or {})
-        cal_rows = store.calibrations(fid)
-        cal, cal_path, cal_sha = _stored_calibration(store, cal_rows[0]) if cal_rows else (None, None, None)
-        identity = bool(cal_rows[0].get("identity")) if cal_rows else True
-        streams = {
-            name: store.load_stream(fid, name)
-            for name in store.stream_names(fid)
-            if stream_kind(name) in _REPORT_KINDS
-        }
-        idle = float(cal.idle_power_w) if cal is not None else 0.0
-        vehicle = str(row.get("vehicle") or "")
-        if cal is not None and not identity and vehicle not in calibrations:
-            calibrations[vehicle] = CalibrationInfo(cal_path, cal_sha, cal)
-        name = str(row.get("name") or doc.get("name") or fid)
-        mode, beta = modes.get(name, (row.get("mode"), row.get("beta_ref_deg")))
-        vf = VehicleFlight(
-            vehicle=vehicle,
-            traces=traces_from_streams(streams, idle_power_w=idle),
-            phases=tuple(store.phases(fid)),
-            windows=tuple(store.windows(fid)),
-            alignment=_alignment_from(doc.get("alignment")),
-            sources=tuple(store.sources(fid)),
-            calibration=cal_path,
-            warnings=tuple(str(w) for w in doc.get("warnings") or ()),
-        )
-        parts.append((name, mode, beta, vf))
-    views = group_flights(parts)
-    system = config.params if config is not None else SystemParams()
-    parameters = _parameters(config, pipeline)
+    results = flight_results_from_store(store, names=[f.name for f in config.flights] if config else None)
+    data = report_data(
+        results, config=config, pipeline=pipeline, title=title or (None if config else f"store {store.root}")
+    )
+    parameters = dict(data.parameters)
     parameters["store"] = str(store.root)
     if config is None:
         parameters["system"] = (
             "the paper's vehicle (no pipeline given: pass the PIPELINE.toml for its [system])"
         )
-    return ReportData(
-        title=title or (config.campaign.name if config is not None else f"store {store.root}"),
-        flights=views,
-        campaign=campaign_summary(views, params=system),
-        params=system,
-        calibrations=tuple(calibrations.values()),
-        parameters=parameters,
-        tool_version=__version__,
-        created_utc=_now_utc(),
-    )
+    return dataclasses.replace(data, parameters=parameters)
 
 
 def store_document(data: ReportData, report: Path) -> dict[str, Any]:

@@ -176,6 +176,8 @@ class CampaignSummary:
 
     ``eta`` is the ratio model / measured power (P_measured = P_model / η);
     ``drag_k`` the fitted parasitic-drag coefficient (kg/m) where fitted.
+    ``document`` is the pipeline's own JSON of these fits (``run --json``'s
+    ``campaign``) when they came from it.
     """
 
     rows: tuple[BetaRow, ...] = ()
@@ -183,9 +185,12 @@ class CampaignSummary:
     eta_ci95: tuple[float, float] | None = None
     drag_k: float | None = None
     warnings: tuple[str, ...] = ()
+    document: Mapping[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """``{rows, eta, eta_ci95, drag_k}`` as ``run --json`` prints it."""
+        """``run --json``'s ``campaign``: the pipeline's document, else ``{rows, eta, eta_ci95, drag_k}``."""
+        if self.document is not None:
+            return dict(self.document)
         return {
             "rows": [r.to_dict() for r in self.rows],
             "eta": self.eta,

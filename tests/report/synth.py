@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +20,9 @@ from rotequil_logs.report.data import (
     VehicleFlight,
 )
 from rotequil_logs.results import Alignment, Phase, SourceInfo, Window
+
+if TYPE_CHECKING:
+    from rotequil_logs.pipeline import FlightResult
 
 HOSTILE = "<img src=x onerror=\"document.title='pwned';window.__pwned=1\">"
 
@@ -185,3 +189,40 @@ def report_data(*, flight_names: tuple[str, ...] | None = None, n_pairs: int = 2
         tool_version="0.1.0",
         created_utc="2026-12-17T06:00:00+00:00",
     )
+
+
+def flight_results(data: ReportData) -> list[FlightResult]:
+    """The hand-built flights as pipeline results (one per vehicle and flight; an empty log)."""
+    from pathlib import Path
+
+    from rotequil_logs.calibration import identity_calibration
+    from rotequil_logs.pipeline import FlightResult
+    from rotequil_logs.streams import FlightLog
+
+    out = []
+    for f in data.flights:
+        for v in f.vehicles:
+            out.append(
+                FlightResult(
+                    name=f.name,
+                    vehicle=v.vehicle,
+                    log=FlightLog(
+                        source=Path(v.sources[0].path),
+                        format="ulog",
+                        sha256=v.sources[0].sha256,
+                        duration_s=60.0,
+                    ),
+                    sources=v.sources,
+                    calibration=identity_calibration(v.vehicle),
+                    calibration_record=None,
+                    calibration_forced=False,
+                    params=data.params,
+                    summary={},
+                    mode=f.mode,
+                    beta_ref_deg=f.beta_ref_deg,
+                    alignment=v.alignment,
+                    phases=v.phases,
+                    windows=v.windows,
+                )
+            )
+    return out

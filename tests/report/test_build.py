@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 import pytest
 
+from rotequil_logs.pipeline import campaign_result
 from rotequil_logs.report.build import campaign_summary, group_flights, traces_from_streams
 from rotequil_logs.report.data import VehicleFlight
 from rotequil_logs.results import Alignment
 from rotequil_logs.streams import Provenance, Stream
-from tests.report.synth import report_data
+from tests.report.synth import flight_results, report_data
 
 
 def _stream(name: str, t: np.ndarray, **cols: np.ndarray) -> Stream:
@@ -57,11 +57,20 @@ def test_second_vehicle_is_shifted_through_the_source_both_share() -> None:
     assert [v.time_offset_s for v in view.vehicles] == [0.0, 1.25, 0.0]
 
 
-def test_campaign_summary_pools_windows_per_beta_and_mode() -> None:
+def test_campaign_summary_shows_the_pipeline_fits_with_spread_and_intervals() -> None:
     data = report_data()
-    summary = campaign_summary(data.flights, params=data.params)
-    assert [r.beta_deg for r in summary.rows] == [45.0, 60.0]
-    for row in summary.rows:
+    result = campaign_result("c", flight_results(data), params=data.params)
+    summary = campaign_summary(result)
+    assert summary.to_dict() == result.campaign_dict()  # the page carries run --json's numbers
+    assert summary.eta == result.eta and summary.eta_ci95 == result.eta_ci95
+    for row, theirs in zip(summary.rows, result.rows, strict=True):
+        assert (row.beta_deg, row.static_power_w, row.rotating_power_w, row.saving_pct, row.p_value) == (
+            theirs.beta_deg,
+            theirs.static_power_w,
+            theirs.rotating_power_w,
+            theirs.saving_pct,
+            theirs.p_value,
+        )
         for mode in ("static", "rotating"):
             powers = [
                 w.power_mean_w
@@ -71,22 +80,12 @@ def test_campaign_summary_pools_windows_per_beta_and_mode() -> None:
                 for w in v.windows
                 if w.power_mean_w is not None
             ]
-            assert getattr(row, f"n_{mode}") == len(powers) == 2
-            assert getattr(row, f"{mode}_power_w") == pytest.approx(np.mean(powers))
-            # spread of all samples: each window std 0.8, means 1 W apart
+            assert len(powers) == 2
+            mean = float(np.mean(powers))
+            assert getattr(row, f"{mode}_power_w") == pytest.approx(mean)
+            # spread of all samples: each window's std is 0.8 W, the two means 1 W apart
             assert getattr(row, f"{mode}_std_w") == pytest.approx(math.sqrt(0.8**2 + 0.5**2))
-        assert row.saving_pct == pytest.approx(100 * (1 - row.rotating_power_w / row.static_power_w))  # type: ignore[operator]
-        assert row.p_value is not None and 0 < row.p_value < 0.05
-    # eta is fitted against the model at each window's beta and omega: inside its own interval
-    assert summary.eta is not None and summary.eta_ci95 is not None
-    assert summary.eta_ci95[0] < summary.eta < summary.eta_ci95[1]
-
-
-def test_campaign_summary_without_a_partner_mode_or_beta() -> None:
-    data = report_data()
-    only_static = [f for f in data.flights if f.mode == "static"]
-    no_beta = [dataclasses.replace(only_static[0], beta_ref_deg=None)]
-    summary = campaign_summary([*only_static[1:], *no_beta], params=data.params)
-    assert [r.beta_deg for r in summary.rows] == [60.0]
-    assert summary.rows[0].saving_pct is None and summary.rows[0].rotating_power_w is None
-    assert any("beta_deg" in w for w in summary.warnings)
+            # interval of the mean: two windows 1 W apart, between-window SE 0.5 W on 1 dof, t = 12.706
+            lo, hi = getattr(row, f"{mode}_ci95_w")
+            assert (hi - lo) / 2 == pytest.approx(12.7062047 * 0.5, rel=1e-6)
+            assert lo < mean < hi
