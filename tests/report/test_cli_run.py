@@ -136,7 +136,8 @@ def test_report_from_the_store_gives_the_same_numbers_without_reading_logs(
     for a, b in zip(again["campaign"]["rows"], doc["campaign"]["rows"], strict=True):
         assert a.keys() == b.keys()
         for key, value in b.items():
-            assert a[key] == (pytest.approx(value, rel=1e-9) if value is not None else None), key
+            exact = value is None or isinstance(value, str | int)
+            assert a[key] == (value if exact else pytest.approx(value, rel=1e-9)), key
     assert again["campaign"]["eta"] == pytest.approx(doc["campaign"]["eta"], rel=1e-9)
 
 
