@@ -89,3 +89,57 @@ def test_bad_offset_and_require_are_one_sentence(tmp_path: Path) -> None:
         res = runner.invoke(app, ["ingest", str(QUAD1), "--store", str(tmp_path / "s"), *extra])
         assert res.exit_code == 2
         assert res.stderr.startswith("error: ") and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_a_record_for_another_vehicle_is_refused_then_forced_with_a_stored_warning(tmp_path: Path) -> None:
+    quad2_log = CAMPAIGN / "rot_b60" / "rot_b60_quad2.ulg"
+    store = str(tmp_path / "s")
+    res = runner.invoke(
+        app, ["ingest", str(quad2_log), "--calibration", str(RECORD), "--store", store, "--json"]
+    )
+    assert res.exit_code == 2
+    doc = json.loads(res.stdout)
+    assert doc["flights"] == []
+    (err,) = doc["errors"]
+    assert "quad2" in err["error"] and "quad1" in err["error"]
+    res = runner.invoke(
+        app,
+        [
+            "ingest",
+            str(quad2_log),
+            "--calibration",
+            str(RECORD),
+            "--force-calibration",
+            "--store",
+            store,
+            "--json",
+        ],
+    )
+    assert res.exit_code == 0, res.stderr
+    (flight,) = json.loads(res.stdout)["flights"]
+    forced = [w for w in flight["warnings"] if "force" in w.lower()]
+    assert forced and "quad1" in forced[0]
+    from rotequil_logs.store import Store
+
+    stored = Store(tmp_path / "s").load_flight(flight["flight_id"])
+    assert any("force" in w.lower() for w in stored["summary"]["warnings"])
+
+
+def test_ingest_params_file_sets_the_system_and_a_bad_key_is_one_sentence(tmp_path: Path) -> None:
+    bad = tmp_path / "p.toml"
+    bad.write_text("[system]\nquad_mas_kg = 0.8\n")
+    res = runner.invoke(
+        app, ["ingest", str(QUAD1), "--params", str(bad), "--store", str(tmp_path / "s"), "--json"]
+    )
+    assert res.exit_code == 2
+    (err,) = json.loads(res.stdout)["errors"]
+    assert err["source"] == str(bad)
+    assert "system.quad_mas_kg" in err["error"] and "quad_mass_kg" in err["error"]
+    assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    good = tmp_path / "q.toml"
+    good.write_text("[system]\nquad_mass_kg = 0.8\n[window]\nlast_s = 10\n")
+    from rotequil_logs.config import load_params
+
+    settings = load_params(good)
+    result = process_flight([QUAD1], params=settings.params, options=ProcessOptions(window=settings.window))
+    assert result.params.quad_mass_kg == 0.8
