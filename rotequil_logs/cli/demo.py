@@ -45,13 +45,14 @@ def find_demo_pipeline(data: Path | None = None) -> Path:
 
 @user_errors
 def demo(
-    out: Annotated[Path, typer.Option("--out", help="Folder for the results (store and report).")] = Path(
-        "rotequil-demo"
-    ),
+    out: Annotated[
+        Path, typer.Option("--out", metavar="DIR", help="Folder for the results (store and report).")
+    ] = Path("rotequil-demo"),
     data: Annotated[
         Path | None,
         typer.Option(
             "--data",
+            metavar="DIR",
             help="The checkout holding pipelines/demo.toml, sample_data/ and calibration/ "
             "[default: the current directory, else the package's checkout].",
         ),

@@ -16,11 +16,16 @@ def report(
     pipeline: Annotated[
         Path | None,
         typer.Argument(
-            help="A pipeline TOML whose store to report (its .rotequil beside it).", show_default=False
+            metavar="PIPELINE.toml",
+            help="A pipeline TOML whose store to report (its .rotequil beside it).",
+            show_default=False,
         ),
     ] = None,
     store: Annotated[
-        Path | None, typer.Option("--store", help="The result store directory to report.")
+        Path | None,
+        typer.Option(
+            "--store", metavar="DIR", help="The result store [default: .rotequil beside the pipeline]."
+        ),
     ] = None,
     out: Annotated[
         Path | None,
@@ -41,21 +46,20 @@ def report(
     from ..store import Store
     from .run import default_report, default_store, print_summary
 
-    if (pipeline is None) == (store is None):
-        raise ConfigError(
-            "give either --store DIR or a PIPELINE.toml (whose store is .rotequil beside it), not both."
-        )
     cfg = None
-    if pipeline is not None:
+    if pipeline is not None:  # its flights, system and report path; its store unless --store says otherwise
         from ..config import load_pipeline
 
         cfg = load_pipeline(pipeline, check_files=False)
-        store_dir = default_store(pipeline)
+        store_dir = store if store is not None else default_store(pipeline)
         target = out if out is not None else default_report(pipeline, cfg.report.out)
-    else:
-        assert store is not None
+    elif store is not None:
         store_dir = store
         target = out if out is not None else store_dir / "report.html"
+    else:
+        raise ConfigError(
+            "report needs stored results: give --store DIR, or a PIPELINE.toml whose store is .rotequil beside it."
+        )
     data = report_data_from_store(Store(store_dir), config=cfg, pipeline=pipeline)
     written = write_report(data, target)
     for where, text in data.all_warnings():

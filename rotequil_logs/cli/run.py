@@ -129,10 +129,15 @@ def run_pipeline(pipeline: Path, *, store: Path | None, out: Path | None, json_o
 
 @user_errors
 def run(
-    pipeline: Annotated[Path, typer.Argument(help="The campaign's pipeline TOML.", show_default=False)],
+    pipeline: Annotated[
+        Path,
+        typer.Argument(metavar="PIPELINE.toml", help="The campaign's pipeline TOML.", show_default=False),
+    ],
     store: Annotated[
         Path | None,
-        typer.Option("--store", help="Result store directory [default: .rotequil beside the pipeline]."),
+        typer.Option(
+            "--store", metavar="DIR", help="Result store directory [default: .rotequil beside the pipeline]."
+        ),
     ] = None,
     out: Annotated[
         Path | None,

@@ -133,6 +133,12 @@ def test_report_from_the_store_gives_the_same_numbers_without_reading_logs(
     assert result.exit_code == 0, result.stderr
     again = json.loads(result.stdout)
     assert again["report"] == str(target) and target.is_file()
+    # with the pipeline as well: its flights in its order, its system, its name
+    with_pipeline = runner.invoke(
+        app, ["report", str(DEMO), "--store", str(out / "store"), "--out", str(tmp_path / "p.html"), "--json"]
+    )
+    assert with_pipeline.exit_code == 0, with_pipeline.stderr
+    assert json.loads(with_pipeline.stdout)["campaign"] == doc["campaign"]
     for a, b in zip(again["campaign"]["rows"], doc["campaign"]["rows"], strict=True):
         assert a.keys() == b.keys()
         for key, value in b.items():
@@ -148,10 +154,8 @@ def test_report_needs_a_store_that_exists(tmp_path: Path) -> None:
     assert result.exit_code == 2
     assert "Traceback" not in result.stderr
     assert str(tmp_path / "nothing") in result.stderr and "rotequil-logs run" in result.stderr
-    both = runner.invoke(
-        app, ["report", str(DEMO), "--store", str(tmp_path), "--out", str(tmp_path / "r.html")]
-    )
-    assert both.exit_code == 2 and "either --store" in both.stderr
+    neither = runner.invoke(app, ["report", "--out", str(tmp_path / "r.html")])
+    assert neither.exit_code == 2 and "--store DIR" in neither.stderr and "PIPELINE.toml" in neither.stderr
 
 
 # --------------------------------------------------------------------- pipeline validation via run
