@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -43,12 +47,28 @@ def test_demo_writes_the_report_and_a_store(demo_run: tuple[Path, dict[str, Any]
     assert "saving" in stderr and "η" in stderr  # the summary table and the fit
 
 
-def test_demo_prints_the_report_path(tmp_path: Path) -> None:
-    # the newcomer's way: no --json, the path on stdout and how to open it on stderr
-    result = runner.invoke(app, ["demo", "--out", str(tmp_path / "d")])
-    assert result.exit_code == 0, result.stderr
-    assert result.stdout.strip() == str(tmp_path / "d" / "report.html")
-    assert "open" in result.stderr
+@pytest.mark.browser
+def test_demo_the_readme_way_in_a_fresh_checkout(
+    tmp_path: Path, open_offline: Callable[[Path], OfflinePage]
+) -> None:
+    # a fresh clone's data (no package inside), the console script run from its root, no options
+    for folder in ("pipelines", "sample_data", "calibration"):
+        shutil.copytree(
+            REPO / folder, tmp_path / folder, ignore=shutil.ignore_patterns("*.html", ".rotequil")
+        )
+    exe = Path(sys.executable).with_name("rotequil-logs")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "rotequil_logs"]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.run([*cmd, "demo"], cwd=tmp_path, capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    report = tmp_path / "rotequil-demo" / "report.html"
+    assert proc.stdout.strip() == str(Path("rotequil-demo") / "report.html")  # the path, and only it
+    assert "open" in proc.stderr and "Traceback" not in proc.stderr
+    check_report_page(open_offline(report), flights=FLIGHTS, calibrations=2)
+    # the bundled files were only read
+    assert sorted(p.name for p in (tmp_path / "pipelines").iterdir()) == sorted(
+        p.name for p in (REPO / "pipelines").iterdir() if p.name != ".rotequil"
+    )
 
 
 def test_campaign_numbers_agree_with_the_windows_and_the_simulator_truth(
