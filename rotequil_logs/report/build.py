@@ -46,7 +46,6 @@ __all__ = [
     "file_sha256",
     "flight_views",
     "report_data",
-    "tilt_deg_from_quaternion",
     "traces_from_streams",
     "vehicle_traces",
 ]
@@ -62,25 +61,6 @@ def file_sha256(path: str | Path) -> str | None:
     except OSError:
         return None
     return digest.hexdigest()
-
-
-def tilt_deg_from_quaternion(qw: Any, qx: Any, qy: Any, qz: Any) -> np.ndarray:
-    """Angle between the body z axis (FLU) and the world vertical (ENU), deg.
-
-    The body z axis in the world frame has vertical component
-    ``1 − 2 (qx² + qy²)`` for a unit quaternion (body to world).
-
-    Examples
-    --------
-    >>> import math
-    >>> round(float(tilt_deg_from_quaternion(math.cos(0.25), math.sin(0.25), 0.0, 0.0)), 6)  # 0.5 rad about x
-    28.64789
-    """
-    w, x, y, z = (np.asarray(a, dtype=np.float64) for a in (qw, qx, qy, qz))
-    norm2 = w * w + x * x + y * y + z * z
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cz = 1.0 - 2.0 * (x * x + y * y) / norm2
-    return np.degrees(np.arccos(np.clip(cz, -1.0, 1.0)))
 
 
 def _first_with(streams: Mapping[str, Stream], kind: str, columns: Iterable[str]) -> Stream | None:
@@ -145,9 +125,9 @@ def traces_from_streams(streams: Mapping[str, Stream], *, idle_power_w: float) -
     if "tilt_deg" not in out:
         att = _first_with(streams, "attitude", ["qw", "qx", "qy", "qz"])
         if att is not None:
-            out["tilt_deg"] = Trace(
-                att.t_s, tilt_deg_from_quaternion(att["qw"], att["qx"], att["qy"], att["qz"])
-            )
+            from ..kinematics import tilt_deg
+
+            out["tilt_deg"] = Trace(att.t_s, tilt_deg(att["qw"], att["qx"], att["qy"], att["qz"]))
     return out
 
 
