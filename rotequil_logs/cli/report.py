@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from ..errors import ConfigError
-from ._common import emit_json, err_console, user_errors, warn
+from ._common import emit_json, err_console, user_errors
 
 
 @user_errors
@@ -44,7 +44,7 @@ def report(
     from ..report import write_report
     from ..report.build import report_data_from_store, store_document
     from ..store import Store
-    from .run import default_report, default_store, print_summary
+    from .run import default_report, default_store, print_summary, show_warnings
 
     cfg = None
     if pipeline is not None:  # its flights, system and report path; its store unless --store says otherwise
@@ -62,8 +62,7 @@ def report(
         )
     data = report_data_from_store(Store(store_dir), config=cfg, pipeline=pipeline)
     written = write_report(data, target)
-    for where, text in data.all_warnings():
-        warn(f"{where}: {text}")
+    show_warnings(data)
     print_summary(data, written)
     if json_out:
         emit_json(store_document(data, written))

@@ -53,6 +53,21 @@ def progress_steps(total: int) -> Iterator[Any]:
         yield step
 
 
+#: Most warnings printed on stderr; the report lists every one.
+MAX_WARNINGS_SHOWN = 6
+
+
+def show_warnings(data: ReportData) -> None:
+    """The run's warnings on stderr: all of them up to :data:`MAX_WARNINGS_SHOWN`, else the first few and a count."""
+    items = data.all_warnings()
+    for where, text in items[:MAX_WARNINGS_SHOWN]:
+        warn(f"{where}: {text}")
+    if len(items) > MAX_WARNINGS_SHOWN:
+        warn(
+            f"… and {len(items) - MAX_WARNINGS_SHOWN} more: every warning is listed in the report's Provenance."
+        )
+
+
 def print_summary(data: ReportData, report: Path) -> None:
     """The campaign's per-β table and fits on stderr."""
     from rich.table import Table
@@ -117,8 +132,7 @@ def run_pipeline(pipeline: Path, *, store: Path | None, out: Path | None, json_o
         store_flight(target, flight)
     data = report_data_from_campaign(result, config=cfg, pipeline=pipeline)
     report = write_report(data, out if out is not None else default_report(pipeline, cfg.report.out))
-    for where, text in data.all_warnings():
-        warn(f"{where}: {text}")
+    show_warnings(data)
     for source, error in data.errors:
         err_console.print(f"error: {source}: {error}", markup=False)
     print_summary(data, report)
