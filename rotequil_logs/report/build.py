@@ -84,8 +84,10 @@ def _primary_battery(streams: Mapping[str, Stream]) -> Stream | None:
 def traces_from_streams(streams: Mapping[str, Stream], *, idle_power_w: float) -> dict[TraceKind, Trace]:
     """The timeline signals found in a flight's canonical streams, at full rate.
 
-    Power is propulsion power: calibrated voltage × current of the primary
-    battery minus ``idle_power_w``. Altitude is the local position's ``z_m``
+    Power is propulsion power of the primary battery: the calibration
+    stage's ``power_prop_w`` (calibrated V·I minus the idle power), else
+    voltage × current minus ``idle_power_w``; current is the calibrated
+    ``current_true_a`` where there is one. Altitude is the local position's ``z_m``
     (else the first pose's). ω_C, β and tilt come from the ``kinematics``
     stream where there is one; tilt otherwise from the attitude quaternion.
 
@@ -105,12 +107,15 @@ def traces_from_streams(streams: Mapping[str, Stream], *, idle_power_w: float) -
     battery = _primary_battery(streams)
     if battery is not None:
         valid = battery.valid_columns()
+        current = "current_true_a" if "current_true_a" in valid else "current_a"
         if "voltage_v" in valid:
             out["voltage_v"] = Trace(battery.t_s, battery["voltage_v"])
-        if "current_a" in valid:
-            out["current_a"] = Trace(battery.t_s, battery["current_a"])
-        if "voltage_v" in valid and "current_a" in valid:
-            power = battery["voltage_v"] * battery["current_a"] - float(idle_power_w)
+        if current in valid:
+            out["current_a"] = Trace(battery.t_s, battery[current])
+        if "power_prop_w" in valid:  # the calibration stage's propulsion power (what the windows use)
+            out["power_w"] = Trace(battery.t_s, battery["power_prop_w"])
+        elif "voltage_v" in valid and current in valid:
+            power = battery["voltage_v"] * battery[current] - float(idle_power_w)
             out["power_w"] = Trace(battery.t_s, power)
     pos = _first_with(streams, "local_position", ["z_m"]) or _first_with(streams, "pose", ["z_m"])
     if pos is not None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -39,6 +40,12 @@ def test_traces_are_propulsion_power_altitude_and_tilt_at_full_rate() -> None:
     np.testing.assert_allclose(traces["power_w"].values, 16.0 * i - 5.0)
     assert traces["power_w"].t_s.size == 1001  # full rate: downsampling happens only when drawn
     np.testing.assert_allclose(traces["tilt_deg"].values, 10.0, atol=1e-9)
+    # after the calibration stage: the true current and its propulsion power are what is drawn
+    cal = {**streams, "battery[0]": _stream("battery[0]", t, voltage_v=v, current_a=i, current_true_a=0.9 * i,
+                                             power_prop_w=16.0 * 0.9 * i - 3.0)}  # fmt: skip
+    calibrated = traces_from_streams(cal, idle_power_w=99.0)
+    np.testing.assert_allclose(calibrated["power_w"].values, 16.0 * 0.9 * i - 3.0)
+    np.testing.assert_allclose(calibrated["current_a"].values, 0.9 * i)
     kin = _stream("kinematics", t, omega_rad_s=np.full(t.size, 2.9), beta_deg=np.full(t.size, 60.0))
     with_kin = traces_from_streams({**streams, "kinematics": kin}, idle_power_w=0.0)
     assert with_kin["omega_rad_s"].values[0] == 2.9 and with_kin["beta_deg"].values[0] == 60.0
@@ -89,3 +96,25 @@ def test_campaign_summary_shows_the_pipeline_fits_with_spread_and_intervals() ->
             lo, hi = getattr(row, f"{mode}_ci95_w")
             assert (hi - lo) / 2 == pytest.approx(12.7062047 * 0.5, rel=1e-6)
             assert lo < mean < hi
+
+
+def test_the_drawn_power_is_the_power_the_window_statistics_use() -> None:
+    from rotequil_logs.pipeline import ProcessOptions, process_flight
+    from rotequil_logs.report.build import vehicle_traces
+
+    repo = Path(__file__).resolve().parents[2]
+    logs = repo / "sample_data" / "campaign" / "logs" / "rot_b60"
+    result = process_flight(
+        [logs / "rot_b60_quad2.ulg", logs / "rot_b60_mocap.bag"],
+        vehicle="quad2",
+        calibration=repo / "calibration" / "quad2.json",
+        options=ProcessOptions(mode="rotating", beta_ref_deg=60.0, name="rot_b60"),
+    )
+    traces = vehicle_traces(result)
+    (window,) = result.windows
+    assert window.power_mean_w is not None and window.omega_mean_rad_s is not None
+    for kind, expected in (("power_w", window.power_mean_w), ("omega_rad_s", window.omega_mean_rad_s)):
+        tr = traces[kind]
+        inside = (tr.t_s >= window.start_s) & (tr.t_s <= window.end_s)
+        # a plain sample mean against the window's time-weighted one: the same signal, so within 0.5 %
+        assert float(np.nanmean(tr.values[inside])) == pytest.approx(expected, rel=5e-3), kind
