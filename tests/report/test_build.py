@@ -10,7 +10,7 @@ import pytest
 
 from rotequil_logs.pipeline import campaign_result
 from rotequil_logs.report.build import campaign_summary, group_flights, traces_from_streams
-from rotequil_logs.report.data import VehicleFlight
+from rotequil_logs.report.data import TraceKind, VehicleFlight
 from rotequil_logs.results import Alignment
 from rotequil_logs.streams import Provenance, Stream
 from tests.report.synth import flight_results, report_data
@@ -113,7 +113,11 @@ def test_the_drawn_power_is_the_power_the_window_statistics_use() -> None:
     traces = vehicle_traces(result)
     (window,) = result.windows
     assert window.power_mean_w is not None and window.omega_mean_rad_s is not None
-    for kind, expected in (("power_w", window.power_mean_w), ("omega_rad_s", window.omega_mean_rad_s)):
+    checks: list[tuple[TraceKind, float]] = [
+        ("power_w", window.power_mean_w),
+        ("omega_rad_s", window.omega_mean_rad_s),
+    ]
+    for kind, expected in checks:
         tr = traces[kind]
         inside = (tr.t_s >= window.start_s) & (tr.t_s <= window.end_s)
         # a plain sample mean against the window's time-weighted one: the same signal, so within 0.5 %
