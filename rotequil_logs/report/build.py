@@ -81,13 +81,16 @@ def _primary_battery(streams: Mapping[str, Stream]) -> Stream | None:
     return primary_battery(FlightLog(source=Path("."), format="", sha256="", duration_s=0.0, streams=streams))
 
 
-def traces_from_streams(streams: Mapping[str, Stream], *, idle_power_w: float) -> dict[TraceKind, Trace]:
+def traces_from_streams(
+    streams: Mapping[str, Stream], *, idle_power_w: float, params: SystemParams | None = None
+) -> dict[TraceKind, Trace]:
     """The timeline signals found in a flight's canonical streams, at full rate.
 
     Power is propulsion power of the primary battery: the calibration
     stage's ``power_prop_w`` (calibrated V·I minus the idle power), else
     voltage × current minus ``idle_power_w``; current is the calibrated
-    ``current_true_a`` where there is one. Altitude is the local position's ``z_m``
+    ``current_true_a`` where there is one; a flight with thrust but no current
+    shows the actuator-disk power of its thrust. Altitude is the local position's ``z_m``
     (else the first pose's). ω_C, β and tilt come from the ``kinematics``
     stream where there is one; tilt otherwise from the attitude quaternion.
 
@@ -97,6 +100,9 @@ def traces_from_streams(streams: Mapping[str, Stream], *, idle_power_w: float) -
         Canonical streams by name (a flight log's, or as read back from a store).
     idle_power_w : float
         The idle power of the calibration applied, W.
+    params : SystemParams, optional
+        The system, for the actuator-disk power of a ``thrust`` stream where
+        the flight has no current (as its windows have).
 
     Returns
     -------
@@ -117,6 +123,13 @@ def traces_from_streams(streams: Mapping[str, Stream], *, idle_power_w: float) -
         elif "voltage_v" in valid and current in valid:
             power = battery["voltage_v"] * battery[current] - float(idle_power_w)
             out["power_w"] = Trace(battery.t_s, power)
+    thrust = streams.get("thrust")
+    if "power_w" not in out and thrust is not None and "thrust_n" in thrust.valid_columns():
+        from ..model.params import SystemParams
+        from ..windows import thrust_power_w  # as the windows do for a flight without current
+
+        system = params if params is not None else SystemParams()
+        out["power_w"] = Trace(thrust.t_s, thrust_power_w(thrust["thrust_n"], params=system))
     pos = _first_with(streams, "local_position", ["z_m"]) or _first_with(streams, "pose", ["z_m"])
     if pos is not None:
         out["altitude_m"] = Trace(pos.t_s, pos["z_m"])
@@ -142,7 +155,9 @@ def vehicle_traces(result: FlightResult) -> dict[TraceKind, Trace]:
     kin = getattr(result.kinematics, "stream", None)
     if kin is not None and "kinematics" not in streams:
         streams["kinematics"] = kin
-    return traces_from_streams(streams, idle_power_w=float(result.calibration.idle_power_w))
+    return traces_from_streams(
+        streams, idle_power_w=float(result.calibration.idle_power_w), params=result.params
+    )
 
 
 def _shared_offset(first: Sequence[Alignment], other: Sequence[Alignment]) -> float:
@@ -419,7 +434,7 @@ def campaign_document(flights: Sequence[FlightResult], data: ReportData, report:
 # ------------------------------------------------------------------------------ from a store
 
 #: Stream kinds the report reads back from a store (the rest stay on disk).
-_REPORT_KINDS = ("battery", "local_position", "pose", "attitude", "kinematics")
+_REPORT_KINDS = ("battery", "local_position", "pose", "attitude", "kinematics", "thrust")
 
 
 def _stored_calibration(store: Store, row: Mapping[str, Any]) -> tuple[Any, str | None, str | None]:

@@ -122,3 +122,12 @@ def test_the_drawn_power_is_the_power_the_window_statistics_use() -> None:
         inside = (tr.t_s >= window.start_s) & (tr.t_s <= window.end_s)
         # a plain sample mean against the window's time-weighted one: the same signal, so within 0.5 %
         assert float(np.nanmean(tr.values[inside])) == pytest.approx(expected, rel=5e-3), kind
+
+
+def test_a_flight_with_thrust_but_no_current_shows_the_power_of_its_thrust() -> None:
+    t = np.linspace(0.0, 5.0, 501)
+    thrust = np.full(t.size, 9.81)
+    traces = traces_from_streams({"thrust": _stream("thrust", t, thrust_n=thrust)}, idle_power_w=0.0)
+    # P = T^1.5 / (r_p sqrt(2 pi rho N_p)) with the paper's rotors: r 0.1 m, rho 1.225, N 4
+    expected = 9.81**1.5 / (0.1 * math.sqrt(2 * math.pi * 1.225 * 4))
+    np.testing.assert_allclose(traces["power_w"].values, expected)
