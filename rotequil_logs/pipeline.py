@@ -430,8 +430,26 @@ def process_flight(
 
 
 def store_flight(store: Store, result: FlightResult) -> str:
-    """Write one flight to the store (the only writer); returns its flight id."""
-    return store.put(result.log, vehicle=result.vehicle, summary=result.to_dict(), tags=dict(result.tags))
+    """Write one flight to the store (the only writer); returns its flight id.
+
+    The flight's phases, windows, sources and kinematics stream go into the
+    store's tables and Parquet files, so ``rotequil-logs report`` can work
+    from the store alone.
+    """
+    kinematics = getattr(result.kinematics, "stream", None)
+    return store.put(
+        result.log,
+        vehicle=result.vehicle,
+        summary=result.to_dict(),
+        tags=dict(result.tags),
+        extra_streams={"kinematics": kinematics} if kinematics is not None else None,
+        name=result.name,
+        mode=result.mode,
+        beta_ref_deg=result.beta_ref_deg,
+        sources=result.sources,
+        phases=result.phases,
+        windows=result.windows,
+    )
 
 
 def _formation_name(groups: Sequence[Sequence[FlightLog]], names: Sequence[str]) -> str:
