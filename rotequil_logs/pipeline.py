@@ -430,23 +430,34 @@ def process_flight(
 
 
 def store_flight(store: Store, result: FlightResult) -> str:
-    """Write one flight to the store (the only writer); returns its flight id.
+    """Write one flight to the store (the only writer): streams, sources, calibration, phases, windows.
 
-    The flight's phases, windows, sources and kinematics stream go into the
-    store's tables and Parquet files, so ``rotequil-logs report`` can work
-    from the store alone.
+    Returns
+    -------
+    str
+        The flight id.
     """
-    kinematics = getattr(result.kinematics, "stream", None)
+    from .flight import calibration_summary
+
+    calibration = {
+        **calibration_summary(result.calibration, record=result.calibration_record),
+        "forced": result.calibration_forced,
+        "warnings": list(result.calibration.warnings),
+    }
+    extra = {}
+    if result.kinematics is not None and getattr(result.kinematics, "stream", None) is not None:
+        extra["kinematics"] = result.kinematics.stream
     return store.put(
         result.log,
         vehicle=result.vehicle,
         summary=result.to_dict(),
         tags=dict(result.tags),
-        extra_streams={"kinematics": kinematics} if kinematics is not None else None,
+        extra_streams=extra,
         name=result.name,
         mode=result.mode,
         beta_ref_deg=result.beta_ref_deg,
         sources=result.sources,
+        calibration=calibration,
         phases=result.phases,
         windows=result.windows,
     )
