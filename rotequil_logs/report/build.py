@@ -6,7 +6,13 @@
 - :func:`flight_views`: flight results grouped into flights, both vehicles
   together, put on one time axis through a source they share;
 - :func:`calibration_infos`: each vehicle's calibration record with the
-  SHA-256 of its file.
+  SHA-256 of its file;
+- :func:`report_data` / :func:`report_data_from_campaign`: the whole
+  report from flight results (the fits are the pipeline's
+  :func:`~rotequil_logs.pipeline.campaign_result`);
+- :func:`report_data_from_store`: the same from a store, no log read again
+  (:func:`flight_results_from_store` rebuilds the results, the fits are
+  made again with the same function).
 """
 
 from __future__ import annotations
@@ -42,10 +48,16 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "calibration_infos",
+    "campaign_document",
     "campaign_summary",
     "file_sha256",
+    "flight_results_from_store",
     "flight_views",
+    "group_flights",
     "report_data",
+    "report_data_from_campaign",
+    "report_data_from_store",
+    "store_document",
     "traces_from_streams",
     "vehicle_traces",
 ]

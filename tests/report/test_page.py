@@ -6,6 +6,7 @@ import base64
 import hashlib
 import json
 import re
+from typing import Any
 
 import numpy as np
 import pytest
@@ -57,7 +58,7 @@ def test_policy_allows_exactly_the_page_scripts_and_no_network() -> None:
 def test_figure_ids_are_checked() -> None:
     with pytest.raises(ValueError, match="div id"):
         PageFigure('x" onload="1', {})
-    fig: dict[str, list[object]] = {"data": [], "layout": []}
+    fig: dict[str, Any] = {"data": [], "layout": {}}
     with pytest.raises(ValueError, match="unique"):
         render_page(
             "model.html.j2", title="t", figures=[PageFigure("power-vs-beta", fig)] * 2, system="", model=""
