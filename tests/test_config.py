@@ -459,7 +459,7 @@ def test_simulate_campaign_writes_a_pipeline_with_its_system(tmp_path: Path) -> 
 def test_bundled_pipeline_is_the_sample_campaign_with_the_bundled_records() -> None:
     from rotequil_logs.sim.sample import bundled_pipeline_toml
 
-    path = REPO / "pipelines" / "sample_campaign.toml"
+    path = REPO / "pipelines" / "demo.toml"
     assert path.read_text(encoding="utf-8") == bundled_pipeline_toml(
         REPO / "sample_data", REPO / "pipelines", REPO / "calibration"
     ), "regenerate with python -m rotequil_logs.sim.sample sample_data"

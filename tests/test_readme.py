@@ -28,7 +28,7 @@ def test_readme_starts_with_the_two_setup_commands() -> None:
     for kind, body in (first, second):
         assert kind == "bash"
         assert len(body.strip().splitlines()) == 1, "each set-up command is one line"
-    assert "pip install ." in first[1] and "rotequil-logs " in first[1]
+    assert "pip install -q ." in first[1] and first[1].strip().endswith("rotequil-logs demo")
     assert "pip install '.[test]'" in second[1] and "pytest" in second[1]
     # CI runs exactly the README's test command
     assert second[1].strip() in (REPO / ".ci" / "run").read_text(encoding="utf-8")
@@ -37,6 +37,7 @@ def test_readme_starts_with_the_two_setup_commands() -> None:
 def test_every_readme_command_runs(tmp_path: Path) -> None:
     shutil.copytree(REPO / "sample_data", tmp_path / "sample_data")
     shutil.copytree(REPO / "calibration", tmp_path / "calibration", ignore=shutil.ignore_patterns("*.html"))
+    shutil.copytree(REPO / "pipelines", tmp_path / "pipelines")
     env = {**os.environ, "COLUMNS": "120"}
     ran = 0
     for kind, body in BLOCKS:

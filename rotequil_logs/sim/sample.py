@@ -14,8 +14,8 @@
 
 Regenerate with ``python -m rotequil_logs.sim.sample sample_data``; beside a
 ``pipelines/`` and a ``calibration/`` directory (the repository's layout) that also
-rewrites ``pipelines/sample_campaign.toml``, the sample campaign with the bundled
-calibration records (:func:`bundled_pipeline_toml`), ready for ``rotequil-logs run``.
+rewrites ``pipelines/demo.toml``, the sample campaign with the bundled calibration
+records (:func:`bundled_pipeline_toml`): what ``rotequil-logs demo`` runs.
 """
 
 from __future__ import annotations
@@ -114,15 +114,17 @@ def bundled_pipeline_toml(
         for f in cfg.flights
     ]
     return pipeline_toml(
-        name=cfg.campaign.name,
+        name=f"demo: {cfg.campaign.name}",
         system=cfg.params.to_dict(),
         vehicles=[(v.name, rel(Path(calibration_dir) / f"{v.name}.json")) for v in cfg.vehicles],
         flights=flights,
         last_s=cfg.window.last_s or 20.0,
-        report=rel(base.parent / "reports" / "sample_campaign.html"),
+        report=rel(base.parent / "rotequil-demo" / "report.html"),
         comments=[
-            "Written by python -m rotequil_logs.sim.sample: the sample campaign (sample_data/campaign)",
-            "with the calibration records fitted to its bench (calibration/). Paths are relative to this file.",
+            "The bundled demo campaign, what `rotequil-logs demo` runs; paths are relative to this file.",
+            "Written by python -m rotequil_logs.sim.sample: the sample campaign (sample_data/campaign:",
+            "static and rotating flights at beta 45 and 60 deg, two quadrotors, motion capture) with the",
+            "calibration records fitted to its bench (calibration/). Run it with: rotequil-logs run pipelines/demo.toml",
         ],
     )
 
@@ -134,6 +136,6 @@ if __name__ == "__main__":  # pragma: no cover
     print(f"wrote {len(files)} files, {size / 1e6:.2f} MB")
     pipelines, calibration = out.parent / "pipelines", out.parent / "calibration"
     if pipelines.is_dir() and calibration.is_dir():
-        target = pipelines / "sample_campaign.toml"
+        target = pipelines / "demo.toml"
         write_text_atomic(target, bundled_pipeline_toml(out, pipelines, calibration))
         print(f"wrote {target}")

@@ -258,15 +258,3 @@ def test_a_failing_flight_fails_alone(tmp_path: Path) -> None:
     assert len(doc["errors"]) == 1 and str(broken) in doc["errors"][0]["source"]
     assert out.is_file() and doc["report"] == str(out)
     assert "cut.ulg" in out.read_text(encoding="utf-8")  # the failure is in the report too
-
-
-def test_the_demo_pipeline_is_the_sample_campaign() -> None:
-    # pipelines/demo.toml and the generator's pipelines/sample_campaign.toml describe one campaign
-    from rotequil_logs.config import load_pipeline
-
-    demo, sample = load_pipeline(DEMO), load_pipeline(REPO / "pipelines" / "sample_campaign.toml")
-    assert demo.system == sample.system
-    assert demo.vehicles == sample.vehicles
-    assert demo.flights == sample.flights
-    assert demo.window == sample.window
-    assert [f.name for f in demo.flights] == FLIGHTS
