@@ -15,7 +15,7 @@ Run: ``python benchmarks/bench_ros.py [--size-mb 100] [--only mcap,mcap-zstd,ros
    ``library`` is ``open_log(engine="library")``; ``fast`` is
    ``open_log(engine="fast")``. Printed: seconds, MB/s, messages/s (all
    messages of the file), peak RSS and the ratio reference / fast.
-3. ``run_campaign(jobs=2)`` against ``jobs=1`` on ``pipelines/sample_campaign.toml``
+3. ``run_campaign(jobs=2)`` against ``jobs=1`` on ``pipelines/demo.toml``
    (each in a fresh process, after one untimed warm-up run of the campaign in it,
    so imports are paid before timing; forked workers inherit them).
 
@@ -279,7 +279,7 @@ def campaign(jobs: int) -> dict[str, Any]:
     from rotequil_logs.config import load_pipeline
     from rotequil_logs.pipeline import run_campaign
 
-    cfg = load_pipeline(REPO / "pipelines" / "sample_campaign.toml")
+    cfg = load_pipeline(REPO / "pipelines" / "demo.toml")
     import rotequil_logs.ingest.mcap
     import rotequil_logs.ingest.rosbag
     import rotequil_logs.ingest.ulog  # noqa: F401

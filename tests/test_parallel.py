@@ -14,7 +14,7 @@ from rotequil_logs.errors import ConfigError
 from rotequil_logs.pipeline import CampaignResult, FlightResult, IngestResult, ingest_logs, run_campaign
 
 ROOT = Path(__file__).resolve().parents[1]
-PIPELINE = ROOT / "pipelines" / "sample_campaign.toml"
+PIPELINE = ROOT / "pipelines" / "demo.toml"
 LOGS = ROOT / "sample_data" / "campaign" / "logs"
 
 
@@ -108,3 +108,41 @@ def test_ingest_command_jobs_2(tmp_path: Path) -> None:
         docs.append(json.dumps(doc["flights"], sort_keys=True))
         assert len(doc["flights"]) == 2 and not doc["errors"]
     assert docs[0] == docs[1]
+
+
+def test_run_command_jobs_and_dask(tmp_path: Path) -> None:
+    """``run --jobs 2`` and ``run --executor dask --scheduler ADDRESS`` give ``run``'s document with ``--jobs 1``."""
+    import os
+    import subprocess
+    import sys
+
+    distributed = pytest.importorskip("distributed")
+
+    def run(tag: str, *extra: str) -> dict[str, Any]:
+        args = ["run", str(PIPELINE), "--store", str(tmp_path / tag), "--out", str(tmp_path / f"{tag}.html")]
+        res = subprocess.run(
+            [sys.executable, "-m", "rotequil_logs", *args, "--json", *extra],
+            capture_output=True,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(ROOT)},
+            check=False,
+        )
+        assert res.returncode == 0, res.stderr
+        doc: dict[str, Any] = json.loads(res.stdout)
+        return {k: v for k, v in doc.items() if k != "report"}
+
+    one = run("one")
+    assert len(one["flights"]) >= 4
+    assert run("two", "--jobs", "2") == one
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, protocol="tcp", dashboard_address=None
+    ) as cluster:
+        assert run("dask", "--executor", "dask", "--scheduler", cluster.scheduler_address) == one
+    bad = subprocess.run(
+        [sys.executable, "-m", "rotequil_logs", "run", str(PIPELINE), "--executor", "spark"],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        check=False,
+    )
+    assert bad.returncode == 2 and "choose process or dask" in bad.stderr

@@ -5,13 +5,14 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any, cast
 
 import typer
 
 from ._common import EXIT_USER_ERROR, emit_json, err_console, user_errors, warn
 
 if TYPE_CHECKING:  # pragma: no cover
+    from ..pipeline import Executor
     from ..report.data import ReportData
 
 
@@ -115,7 +116,16 @@ def print_summary(data: ReportData, report: Path) -> None:
     )
 
 
-def run_pipeline(pipeline: Path, *, store: Path | None, out: Path | None, json_out: bool) -> int:
+def run_pipeline(
+    pipeline: Path,
+    *,
+    store: Path | None,
+    out: Path | None,
+    json_out: bool,
+    jobs: int = 1,
+    executor: Executor = "process",
+    scheduler: str | None = None,
+) -> int:
     """Run, store, report, print; returns the exit code (2 when any flight failed)."""
     from ..config import load_pipeline
     from ..pipeline import run_campaign, store_flight
@@ -126,7 +136,7 @@ def run_pipeline(pipeline: Path, *, store: Path | None, out: Path | None, json_o
     cfg = load_pipeline(pipeline)
     total = sum(len(f.vehicles) for f in cfg.flights)
     with progress_steps(total) as step:
-        result = run_campaign(cfg, progress=step)
+        result = run_campaign(cfg, jobs=jobs, executor=executor, scheduler=scheduler, progress=step)
     target = Store(store if store is not None else default_store(pipeline))
     for flight in result.flights:
         store_flight(target, flight)
@@ -161,12 +171,44 @@ def run(
             help="The report to write [default: the pipeline's [report] out, else reports/NAME.html beside it].",
         ),
     ] = None,
+    jobs: Annotated[
+        int,
+        typer.Option(
+            "--jobs", "-j", min=1, help="Worker processes (or local Dask workers) for the flights (1)."
+        ),
+    ] = 1,
+    executor: Annotated[
+        str,
+        typer.Option(
+            "--executor", help="Where flights run: process (this machine) or dask (a Dask cluster)."
+        ),
+    ] = "process",
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            metavar="ADDRESS",
+            help="With --executor dask: the scheduler (tcp://host:8786) [default: a local cluster of --jobs].",
+        ),
+    ] = None,
     json_out: Annotated[
         bool,
         typer.Option("--json", help="Print one JSON document {report, flights, campaign, errors} on stdout."),
     ] = False,
 ) -> None:
     """Run a whole campaign: every flight ingested, analysed and stored, the fits, the HTML report."""
-    code = run_pipeline(pipeline, store=store, out=out, json_out=json_out)
+    if executor not in ("process", "dask"):
+        from ..errors import ConfigError
+
+        raise ConfigError(f"--executor {executor!r}: choose process or dask.")
+    code = run_pipeline(
+        pipeline,
+        store=store,
+        out=out,
+        json_out=json_out,
+        jobs=jobs,
+        executor=cast("Executor", executor),
+        scheduler=scheduler,
+    )
     if code:
         raise typer.Exit(code)
