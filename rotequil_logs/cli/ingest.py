@@ -22,6 +22,64 @@ def _parse_tags(tags: list[str]) -> dict[str, str]:
     return out
 
 
+def _num(x: Any, fmt: str) -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def _print_phases_and_windows(flights: list[dict[str, Any]]) -> None:
+    """Phases (one line per flight) and a table of windows, on stderr."""
+    from rich.table import Table
+
+    for f in flights:
+        phases = "  ".join(f"{p['name']} {p['start_s']:.1f}–{p['end_s']:.1f}" for p in f["phases"])
+        offsets = ", ".join(
+            f"{Path(a['source']).name} {a['offset_s']:+.3f} s ({a['method']}, {a['confidence']:.2f})"
+            for a in f["alignment"][1:]
+        )
+        err_console.print(
+            f"{f['name']} / {f['vehicle']}: {phases or 'no phases'}"
+            + (f"; clocks: {offsets}" if offsets else ""),
+            markup=False,
+            highlight=False,
+        )
+    table = Table(
+        "flight",
+        "vehicle",
+        "window s",
+        "P W",
+        "95% CI",
+        "n_eff",
+        "β°",
+        "β from",
+        "ω rad/s",
+        "tilt°",
+        "model W",
+        "ratio",
+        title="windows: propulsion power (T: from thrust, no current logged) against the model",
+    )
+    rows = 0
+    for f in flights:
+        for w in f["windows"]:
+            ci = w["power_ci95_w"]
+            table.add_row(
+                f["name"],
+                f["vehicle"],
+                f"{w['start_s']:.1f}–{w['end_s']:.1f}",
+                _num(w["power_mean_w"], ".2f") + (" (T)" if w["power_source"] == "thrust" else ""),
+                "-" if ci is None else f"{ci[0]:.1f}–{ci[1]:.1f}",
+                _num(w["n_eff"], ".0f"),
+                _num(w["beta_mean_deg"], ".2f"),
+                w["beta_source"],
+                _num(w["omega_mean_rad_s"], ".3f"),
+                _num(w["tilt_mean_deg"], ".2f"),
+                _num(w["model_power_w"], ".2f"),
+                _num(w["measured_over_model"], ".3f"),
+            )
+            rows += 1
+    if rows:
+        err_console.print(table)
+
+
 def _parse_offsets(offsets: list[str]) -> dict[str, float]:
     out = {}
     for o in offsets:
@@ -185,6 +243,7 @@ def ingest(
         )
     if flights:
         err_console.print(table)
+        _print_phases_and_windows(flights)
         cal = result.flights[0].calibration
         if calibration is None:
             err_console.print(
