@@ -16,6 +16,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 README = (REPO / "README.md").read_text(encoding="utf-8")
 BLOCKS = re.findall(r"```(bash|python|console)\n(.*?)```", README, flags=re.S)
+#: The blocks of the set-up and the tour: everything before "## Sample data" (whose command regenerates them).
+TOUR = len(re.findall(r"```(bash|python|console)\n(.*?)```", README.split("\n## Sample data")[0], flags=re.S))
 
 
 def _cli() -> list[str]:
@@ -34,13 +36,28 @@ def test_readme_starts_with_the_two_setup_commands() -> None:
     assert second[1].strip() in (REPO / ".ci" / "run").read_text(encoding="utf-8")
 
 
+def _digests(root: Path) -> dict[str, str]:
+    """SHA-256 of every bundled file (sample data, calibration records, pipelines) under ``root``."""
+    import hashlib
+
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for d in ("sample_data", "calibration", "pipelines")
+        for p in sorted((root / d).rglob("*"))
+        if p.is_file()
+    }
+
+
 def test_every_readme_command_runs(tmp_path: Path) -> None:
     shutil.copytree(REPO / "sample_data", tmp_path / "sample_data")
     shutil.copytree(REPO / "calibration", tmp_path / "calibration", ignore=shutil.ignore_patterns("*.html"))
     shutil.copytree(REPO / "pipelines", tmp_path / "pipelines")
+    bundled = _digests(tmp_path)
     env = {**os.environ, "COLUMNS": "120"}
     ran = 0
-    for kind, body in BLOCKS:
+    for i, (kind, body) in enumerate(BLOCKS):
+        if i == TOUR:
+            assert _digests(tmp_path) == bundled, "the README's tour changed a bundled file"
         if kind == "python":
             code = body
             out = subprocess.run(
@@ -73,4 +90,5 @@ def test_every_readme_command_runs(tmp_path: Path) -> None:
                 out = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, env=env)
                 assert out.returncode == 0, f"{part}\n{out.stderr}"
                 ran += 1
-    assert ran >= 4
+    assert 2 < TOUR < len(BLOCKS) and ran >= 4
+    assert (tmp_path / "rotequil-demo" / "report.html").is_file()  # the first command's report
