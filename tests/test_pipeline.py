@@ -199,3 +199,34 @@ def test_a_battery_only_log_is_summarised_without_phases_and_an_explicit_window_
     window = WindowOptions.model_validate({"start_s": 12.0, "end_s": 28.0})
     (w,) = process_flight([log], options=ProcessOptions(window=window)).windows
     assert w.power_mean_w == pytest.approx(45.0, rel=1e-6)  # 15 V x 3 A, identity calibration
+
+
+def test_run_campaign_gives_the_numbers_ingest_gives(tmp_path: Path) -> None:
+    from rotequil_logs.config import load_pipeline
+    from rotequil_logs.pipeline import run_campaign
+
+    config = load_pipeline(REPO / "pipelines" / "demo.toml")
+    campaign = run_campaign(config)
+    assert not campaign.errors and len(campaign.flights) == 8
+    (mine,) = [f for f in campaign.flights if f.name == "rot_b60" and f.vehicle == "quad1"]
+    res = runner.invoke(
+        app,
+        [
+            "ingest",
+            str(QUAD1),
+            str(MOCAP),
+            "--calibration",
+            str(RECORD),
+            "--beta",
+            "60",
+            "--store",
+            str(tmp_path / "s"),
+            "--json",
+        ],
+    )
+    assert res.exit_code == 0, res.stderr
+    (entry,) = json.loads(res.stdout)["flights"]
+    assert entry["battery"] == json.loads(json.dumps(mine.summary["battery"]))
+    assert entry["phases"] == [p.to_dict() for p in mine.phases]
+    assert [w["power_mean_w"] for w in entry["windows"]] == [w.power_mean_w for w in mine.windows]
+    assert [w["beta_mean_deg"] for w in entry["windows"]] == [w.beta_mean_deg for w in mine.windows]
