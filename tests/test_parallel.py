@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import pickle
 from pathlib import Path
@@ -53,7 +54,9 @@ def test_jobs_2_same_as_jobs_1(serial: CampaignResult) -> None:
 
 
 def test_dask_local_cluster_same_as_jobs_1(serial: CampaignResult) -> None:
-    distributed = pytest.importorskip("distributed")
+    distributed: Any = importlib.import_module(
+        "distributed"
+    )  # the test extra installs it: fails, never skips
     with (
         distributed.LocalCluster(
             n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
@@ -116,7 +119,9 @@ def test_run_command_jobs_and_dask(tmp_path: Path) -> None:
     import subprocess
     import sys
 
-    distributed = pytest.importorskip("distributed")
+    distributed: Any = importlib.import_module(
+        "distributed"
+    )  # the test extra installs it: fails, never skips
 
     def run(tag: str, *extra: str) -> dict[str, Any]:
         args = ["run", str(PIPELINE), "--store", str(tmp_path / tag), "--out", str(tmp_path / f"{tag}.html")]
