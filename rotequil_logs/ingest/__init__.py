@@ -32,7 +32,7 @@ READERS: dict[str, str] = {
 }
 
 
-def get_reader(name: str, *, mapping: str | PathLike[str] | None = None) -> Reader:
+def get_reader(name: str, *, mapping: str | PathLike[str] | None = None, engine: str | None = None) -> Reader:
     """Return an instance of the adapter for format ``name``.
 
     Parameters
@@ -42,6 +42,9 @@ def get_reader(name: str, *, mapping: str | PathLike[str] | None = None) -> Read
     mapping : path-like, optional
         A user mapping TOML whose ``[[stream]]`` entries are tried before the
         packaged ones (topic patterns, body names...).
+    engine : {"library", "fast"}, optional
+        Decoding engine of readers that have a fast path (ULog, DataFlash,
+        tlog); default ``$ROTEQUIL_ENGINE`` or ``fast`` (see :mod:`.engine`).
 
     Raises
     ------
@@ -58,15 +61,18 @@ def get_reader(name: str, *, mapping: str | PathLike[str] | None = None) -> Read
         ) from None
     module, _, cls = target.partition(":")
     factory = getattr(importlib.import_module(module), cls)
+    options: dict[str, str] = {}
+    if engine is not None and "engine" in inspect.signature(factory).parameters:
+        options["engine"] = engine
     if mapping is None:
-        reader: Reader = factory()
+        reader: Reader = factory(**options)
         return reader
     if "mapping" not in inspect.signature(factory).parameters:
         raise ConfigError(
             f"{mapping}: the {name} reader takes no mapping override yet (ROS and MCAP readers do); "
             f"edit rotequil_logs/ingest/mappings/{name}.toml instead."
         )
-    reader = factory(mapping=Path(mapping))
+    reader = factory(mapping=Path(mapping), **options)
     return reader
 
 
@@ -126,6 +132,7 @@ def open_log(
     streams: Collection[str] | None = None,
     vehicle: str | None = None,
     mapping: str | PathLike[str] | None = None,
+    engine: str | None = None,
 ) -> FlightLog:
     """Read any supported log into canonical streams.
 
@@ -141,6 +148,10 @@ def open_log(
         Which vehicle or body, for logs that hold several.
     mapping : path-like, optional
         A user mapping TOML tried before the packaged one (see :func:`get_reader`).
+    engine : {"library", "fast"}, optional
+        ``library``: the format's own library decodes every record (the
+        reference); ``fast``: numpy decodes the bulk data (same streams).
+        Default ``$ROTEQUIL_ENGINE`` or ``fast``.
 
     Returns
     -------
@@ -155,4 +166,4 @@ def open_log(
     p = Path(path)
     _check_path(p)
     name = format or guess_format(p)
-    return get_reader(name, mapping=mapping).read(p, streams=streams, vehicle=vehicle)
+    return get_reader(name, mapping=mapping, engine=engine).read(p, streams=streams, vehicle=vehicle)

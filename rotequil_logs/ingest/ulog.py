@@ -11,6 +11,7 @@ here (stdout stays clean for ``--json``) and turned into warnings on the
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import io
 import struct
 from collections.abc import Collection
@@ -23,7 +24,7 @@ import numpy as np
 
 from ..errors import CorruptLogError
 from ..streams import FlightLog, LogMessage, TopicInfo
-from .base import file_sha256
+from .engine import resolve_engine
 from .mapping import TopicTable, apply_mapping, load_mapping
 
 __all__ = ["Framing", "ULogReader", "scan_framing"]
@@ -69,9 +70,10 @@ class Framing:
     cut: bool
 
 
-def scan_framing(path: Path) -> Framing:
+def scan_framing(path: Path, data: bytes | None = None) -> Framing:
     """Walk the ULog message framing (sizes and types only), without decoding messages."""
-    data = path.read_bytes()
+    if data is None:
+        data = path.read_bytes()
     n = len(data)
     pos = _HEADER_LEN
     largest = 0
@@ -96,6 +98,9 @@ class ULogReader:
     suffixes: ClassVar[tuple[str, ...]] = (".ulg", ".ulog")
     description: ClassVar[str] = "PX4 ULog"
 
+    def __init__(self, *, engine: str | None = None) -> None:
+        self.engine = resolve_engine(engine)
+
     def sniff(self, path: Path, head: bytes) -> bool:
         """True when the file starts with the ULog magic bytes."""
         return head.startswith(MAGIC)
@@ -118,8 +123,8 @@ class ULogReader:
         from pyulog.core import ULogException
 
         warnings: list[str] = []
-        with path.open("rb") as fh:
-            head = fh.read(len(MAGIC))
+        data = path.read_bytes()
+        head = data[: len(MAGIC)]
         if head != MAGIC:
             raise CorruptLogError(
                 f"{path}: not a PX4 ULog (its first bytes are {head!r}, a ULog starts with {MAGIC!r}); "
@@ -127,14 +132,14 @@ class ULogReader:
             )
         captured = io.StringIO()
         try:
-            with contextlib.redirect_stdout(captured), path.open("rb") as fh:
-                ulog = ULog(fh)
+            with contextlib.redirect_stdout(captured):
+                ulog = ULog(io.BytesIO(data)) if self.engine == "library" else fast_ulog(data, streams)
         except (ULogException, struct.error, ValueError, IndexError, KeyError, UnicodeDecodeError) as err:
             raise CorruptLogError(
                 f"{path}: pyulog cannot parse this ULog ({err}); the file is damaged before its data section."
             ) from err
 
-        framing = scan_framing(path)
+        framing = getattr(ulog, "framing", None) or scan_framing(path, data)
         size, bad = framing.file_bytes, framing.bad_offset
         if bad is not None and not ulog.has_data_appended:
             lost = size - framing.parsed_bytes
@@ -206,7 +211,7 @@ class ULogReader:
                 "left out of the canonical streams."
             )
 
-        sha = file_sha256(path)
+        sha = hashlib.sha256(data).hexdigest()  # the bytes read above: file_sha256 of the file
         canon = apply_mapping(
             load_mapping(self.name),
             tables,
@@ -267,6 +272,13 @@ class ULogReader:
             warnings=tuple(warnings),
             metadata=metadata,
         )
+
+
+def fast_ulog(data: bytes, streams: Collection[str] | None) -> Any:
+    """A pyulog ``ULog`` of ``data`` decoded by the numpy fast path (:mod:`.fast.ulog`)."""
+    from .fast.ulog import FastULog, wanted_topics
+
+    return FastULog(data, wanted=wanted_topics(load_mapping("ulog"), streams))
 
 
 def _monotonic(ts: np.ndarray) -> np.ndarray:

@@ -1,0 +1,314 @@
+"""ULog fast path: pyulog parses the definitions, numpy decodes the data messages in bulk.
+
+:class:`FastULog` is a :class:`pyulog.ULog` whose data-section reader is
+replaced: pyulog still parses the file header, the definitions section
+(formats, info, parameters, flag bits, appended offsets) and every rare
+message of the data section (subscriptions, logged text, parameter changes,
+dropouts) with its own classes; the data (``D``) messages are found by one
+walk over the 3-byte message headers (a tight loop over offsets only) and
+each subscription's messages are gathered at once into pyulog's own
+structured dtype. The result is the same :class:`pyulog.ULog` object the
+library builds, so the adapter downstream does not know which engine ran.
+
+Topics that no mapping rule wants keep only their ``timestamp`` column (the
+adapter needs counts, rates and the log's duration from every topic).
+
+Anything unusual from some message on (an unknown message type, a data
+message without subscription or of the wrong size, a subscription pyulog
+cannot flatten, a second subscription of one id) hands the rest of that data
+section to pyulog's own reader, after the messages before it were decoded in
+bulk; a ``DEBUG`` log line says where and why.
+"""
+
+from __future__ import annotations
+
+import logging
+from array import array
+from collections.abc import Callable, Collection
+from typing import Any
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from pyulog import ULog
+
+from ..ulog import Framing
+from ._rules import topic_filter
+
+__all__ = ["FastULog", "wanted_topics"]
+
+_LOG = logging.getLogger(__name__)
+
+_HEADER_LEN = 16
+_D = ord("D")
+_A = ord("A")
+# data-section message types handled here with pyulog's own message classes
+_RARE = frozenset(b"IMPQALCOS")
+# message types the framing scan of the adapter accepts (ingest/ulog.py)
+_KNOWN = frozenset(b"BFIMPQALCDROSc")
+_PYULOG_CAUGHT = (IndexError, KeyError, ValueError, OverflowError)
+
+
+class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
+    """A :class:`pyulog.ULog` parsed with a bulk numpy decoder of the data section.
+
+    Parameters
+    ----------
+    data : bytes
+        The whole file, read once by the caller.
+    log_file : file-like, optional
+        What pyulog reads the header and definitions from (default: a
+        ``BytesIO`` over ``data``); must hold the same bytes as ``data``.
+    wanted : callable, optional
+        ``wanted(topic_name)`` is True for topics whose fields are decoded;
+        the others keep only ``timestamp``. All topics are decoded when None.
+
+    Attributes
+    ----------
+    framing : Framing or None
+        The framing walk's result, when the walk over the data section was
+        clean enough to give it (else None: call ``scan_framing``).
+    fallbacks : list of str
+        Where and why pyulog's own reader took over (empty on the fast path).
+    """
+
+    def __init__(
+        self,
+        data: bytes,
+        *,
+        log_file: Any = None,
+        wanted: Callable[[str], bool] | None = None,
+    ) -> None:
+        import io
+
+        self._fast_data = data
+        self._fast_wanted = wanted
+        self._fast_calls = 0
+        self._fast_largest = 0
+        self.framing: Framing | None = None
+        self.fallbacks: list[str] = []
+        super().__init__(io.BytesIO(data) if log_file is None else log_file)
+
+    # pyulog's hook: called once per (appended) data section
+    def _read_file_data(self, message_name_filter_list: Any, read_until: int | None = None) -> None:
+        self._fast_calls += 1
+        if message_name_filter_list is not None:  # not used by the adapter; keep pyulog's semantics
+            super()._read_file_data(message_name_filter_list, read_until)
+            return
+        data = self._fast_data
+        fh = self._file_handle
+        start = int(fh.tell())
+        n = len(data)
+        limit = n if read_until is None else min(n, int(read_until))
+
+        # 1. the walk: offsets of data messages and of the rare ones, nothing decoded
+        dpos = array("q")
+        opos = array("q")
+        d_append, o_append = dpos.append, opos.append
+        rare = _RARE
+        pos = start
+        anomaly: int | None = None
+        stop_pos = start
+        while pos + 3 <= n:
+            nxt = pos + 3 + (data[pos] | (data[pos + 1] << 8))
+            if nxt > limit:
+                break
+            t = data[pos + 2]
+            if t == _D:
+                d_append(pos)
+            elif t in rare:
+                o_append(pos)
+            else:
+                anomaly = pos
+                break
+            pos = nxt
+        stop_pos = pos
+        why = "" if anomaly is None else f"message type {data[anomaly + 2]} at byte {anomaly:,}"
+
+        u8 = np.frombuffer(data, dtype=np.uint8)
+        d_at = np.frombuffer(dpos, dtype=np.int64) if len(dpos) else np.zeros(0, dtype=np.int64)
+        o_at = np.frombuffer(opos, dtype=np.int64) if len(opos) else np.zeros(0, dtype=np.int64)
+
+        # 2. subscriptions (A messages), in file order, with pyulog's class
+        header = self._MessageHeader()
+        a_pos: dict[int, int] = {}
+        for o in o_at.tolist():
+            if anomaly is not None and o >= anomaly:
+                break
+            if data[o + 2] != _A:
+                continue
+            size = data[o] | (data[o + 1] << 8)
+            header.initialize(data[o : o + 3])
+            try:
+                sub = self._MessageAddLogged(data[o + 3 : o + 3 + size], header, self._message_formats)
+            except (*_PYULOG_CAUGHT, RecursionError) as err:
+                anomaly, why = o, f"subscription pyulog cannot build at byte {o:,} ({type(err).__name__})"
+                break
+            if sub.msg_id in self._subscriptions:
+                anomaly, why = o, f"second subscription of message id {sub.msg_id} at byte {o:,}"
+                break
+            self._subscriptions[sub.msg_id] = sub
+            a_pos[sub.msg_id] = o
+
+        # 3. validate the data messages against their subscriptions (vectorised)
+        if anomaly is not None:
+            d_at = d_at[d_at < anomaly]
+        sizes = u8[d_at].astype(np.int64) | (u8[d_at + 1].astype(np.int64) << 8)
+        ids = u8[d_at + 3].astype(np.int64) | (u8[d_at + 4].astype(np.int64) << 8)
+        bad_at: list[tuple[int, str]] = []
+        short = sizes < 2
+        if short.any():
+            i = int(np.argmax(short))
+            bad_at.append((int(d_at[i]), f"data message of {int(sizes[i])} bytes at byte {int(d_at[i]):,}"))
+        uniq = np.unique(ids[~short]) if d_at.size else np.zeros(0, dtype=np.int64)
+        for msg_id in uniq.tolist():
+            rows = d_at[(ids == msg_id) & ~short]
+            sub = self._subscriptions.get(msg_id)
+            if sub is None:
+                bad_at.append((int(rows[0]), f"data message id {msg_id} without subscription"))
+                continue
+            if "timestamp" not in (sub.dtype.names or ()) or sub.dtype["timestamp"] != np.dtype("<u8"):
+                bad_at.append((int(rows[0]), f"topic {sub.message_name!r} without a uint64 timestamp"))
+                continue
+            body = sizes[(ids == msg_id) & ~short] - 2
+            wrong = (rows < a_pos.get(msg_id, -1)) | (body < sub.dtype.itemsize) | (body > sub.max_data_size)
+            if wrong.any():
+                i = int(np.argmax(wrong))
+                bad_at.append((int(rows[i]), f"data message of {sub.message_name!r} of the wrong size"))
+        if bad_at:
+            first, reason = min(bad_at)
+            if anomaly is None or first < anomaly:
+                anomaly, why = first, f"{reason} (byte {first:,})"
+        if anomaly is not None:
+            d_at = d_at[d_at < anomaly]
+            o_at = o_at[o_at < anomaly]
+            for msg_id in [k for k, p in a_pos.items() if p >= anomaly]:
+                del self._subscriptions[msg_id]
+            ids = ids[: d_at.size]
+            sizes = sizes[: d_at.size]
+
+        # 4. timestamps of every data message, for pyulog's running last timestamp
+        ts_all = np.zeros(d_at.size, dtype=np.uint64)
+        groups: list[tuple[Any, np.ndarray]] = []
+        win8 = sliding_window_view(u8, 8)
+        for msg_id, sub in self._subscriptions.items():
+            sel = np.flatnonzero(ids == msg_id)
+            if sel.size == 0:
+                continue
+            ts = np.ascontiguousarray(win8[d_at[sel] + 5 + sub.timestamp_offset]).view("<u8").ravel()
+            ts_all[sel] = ts
+            groups.append((sub, sel))
+        running = np.maximum.accumulate(ts_all) if ts_all.size else ts_all
+        last0 = int(getattr(self, "_last_timestamp"))  # noqa: B009  # pyulog's untyped state
+
+        def last_before(offset: int) -> int:
+            k = int(np.searchsorted(d_at, offset))
+            return max(last0, int(running[k - 1])) if k else last0
+
+        # 5. the rare messages, in order, exactly as pyulog's data reader handles them
+        for o in o_at.tolist():
+            t = data[o + 2]
+            if t == _A:
+                continue
+            size = data[o] | (data[o + 1] << 8)
+            header.initialize(data[o : o + 3])
+            body = data[o + 3 : o + 3 + size]
+            try:
+                self._rare_message(t, body, header, last_before(o))
+            except UnicodeDecodeError:
+                raise
+            except _PYULOG_CAUGHT:
+                if not getattr(self, "_file_corrupt"):  # noqa: B009
+                    print("File corruption detected while reading file data!")
+                    self._file_corrupt = True
+        if running.size:
+            self._last_timestamp = max(last0, int(running[-1]))
+
+        # 6. one gather per subscription into its structured dtype
+        partial = anomaly is not None
+        for sub, sel in groups:
+            rows = d_at[sel] + 5
+            if partial or self._fast_wanted is None or self._fast_wanted(sub.message_name):
+                item = int(sub.dtype.itemsize)
+                block = np.ascontiguousarray(sliding_window_view(u8, item)[rows]).reshape(-1)
+                sub.buffer = bytearray(block.tobytes()) if partial else block
+            else:
+                sub.dtype = np.dtype([("timestamp", "<u8")])
+                sub.buffer = ts_all[sel]
+        if d_at.size or o_at.size:
+            self._fast_largest = max(
+                self._fast_largest,
+                int(sizes.max()) if sizes.size else 0,
+                max((data[o] | (data[o + 1] << 8)) for o in o_at.tolist()) if o_at.size else 0,
+            )
+
+        if partial:
+            assert anomaly is not None
+            self.fallbacks.append(why)
+            _LOG.debug("ULog fast path: pyulog reads on from byte %d: %s", anomaly, why)
+            fh.seek(anomaly)
+            super()._read_file_data(None, read_until)
+            return
+
+        if read_until is None and self._fast_calls == 1 and not self.has_data_appended:
+            self.framing = self._framing_from(start, stop_pos)
+        fh.seek(stop_pos)
+        while self._subscriptions:
+            _, value = self._subscriptions.popitem()
+            if len(value.buffer) > 0:
+                self._data_list.append(ULog.Data(value))
+        self._data_list.sort(key=lambda ds: (ds.name, ds.multi_id))
+
+    def _rare_message(self, t: int, body: bytes, header: Any, last_ts: int) -> None:
+        """One non-data message of the data section, handled as pyulog's reader does."""
+        if t == self.MSG_TYPE_INFO:
+            msg_info = self._MessageInfo(body, header)
+            self._msg_info_dict[msg_info.key] = msg_info.value
+            self._msg_info_dict_types[msg_info.key] = msg_info.type
+        elif t == self.MSG_TYPE_INFO_MULTIPLE:
+            msg_info = self._MessageInfo(body, header, is_info_multiple=True)
+            self._add_message_info_multiple(msg_info)
+        elif t == self.MSG_TYPE_PARAMETER:
+            msg_info = self._MessageInfo(body, header)
+            self._changed_parameters.append((last_ts, msg_info.key, msg_info.value))
+        elif t == self.MSG_TYPE_PARAMETER_DEFAULT:
+            self._add_parameter_default(self._MessageParameterDefault(body, header))
+        elif t == self.MSG_TYPE_LOGGING:
+            self._logged_messages.append(self.MessageLogging(body, header))
+        elif t == self.MSG_TYPE_LOGGING_TAGGED:
+            tagged = self.MessageLoggingTagged(body, header)
+            self._logged_messages_tagged.setdefault(tagged.tag, []).append(tagged)
+        elif t == self.MSG_TYPE_DROPOUT:
+            self._dropouts.append(self.MessageDropout(body, header, last_ts))
+        elif t == self.MSG_TYPE_SYNC:
+            self._sync_seq_cnt = int(getattr(self, "_sync_seq_cnt")) + 1  # noqa: B009
+
+    def _framing_from(self, start: int, stop: int) -> Framing | None:
+        """What ``scan_framing`` finds, from the definitions walk plus this data-section walk."""
+        data = self._fast_data
+        n = len(data)
+        pos = _HEADER_LEN
+        largest = 0
+        while pos < start:  # the definitions section: small, walked as scan_framing does
+            if pos + 3 > n:
+                return None
+            size = data[pos] | (data[pos + 1] << 8)
+            if data[pos + 2] not in _KNOWN or pos + 3 + size > n:
+                return None
+            largest = max(largest, size)
+            pos += 3 + size
+        if pos != start:
+            return None
+        largest = max(largest, self._fast_largest)
+        if stop == n:
+            return Framing(n, n, None, cut=False)
+        if stop + 3 > n:
+            return Framing(stop, n, stop, cut=True)
+        size = data[stop] | (data[stop + 1] << 8)
+        if data[stop + 2] not in _KNOWN:
+            return Framing(stop, n, stop, cut=False)
+        return Framing(stop, n, stop, cut=size <= max(largest, 512))
+
+
+def wanted_topics(mapping: Any, streams: Collection[str] | None = None) -> Callable[[str], bool]:
+    """Topics whose fields the ULog adapter uses: the mapping's, plus GPS time for the start time."""
+    return topic_filter(mapping, streams, extra=("sensor_gps", "vehicle_gps_position"))
