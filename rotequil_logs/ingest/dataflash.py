@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
 import io
 import math
 import re
@@ -42,7 +43,7 @@ import numpy as np
 from ..errors import ConfigError, CorruptLogError
 from ..frames import euler_zyx_to_quat
 from ..streams import FlightLog, LogMessage, Stream, TopicInfo
-from .base import file_sha256
+from .engine import resolve_engine
 from .mapping import TopicTable, apply_mapping, load_mapping
 
 __all__ = ["DataFlashReader", "derive_tables", "empty_battery_warnings", "gps_to_utc"]
@@ -127,6 +128,9 @@ class DataFlashReader:
     suffixes: ClassVar[tuple[str, ...]] = (".bin",)
     description: ClassVar[str] = "ArduPilot DataFlash log"
 
+    def __init__(self, *, engine: str | None = None) -> None:
+        self.engine = resolve_engine(engine)
+
     def sniff(self, path: Path, head: bytes) -> bool:
         """True when the file starts with a DataFlash FMT record (``A3 95 80``)."""
         return head.startswith(MAGIC)
@@ -159,19 +163,24 @@ class DataFlashReader:
                 "controller's SD card (a .tlog is a telemetry log, a .log a text log)."
             )
 
+        data = path.read_bytes()
+        fast = read_fast(data) if self.engine == "fast" else None
         captured = io.StringIO()
-        try:
-            with contextlib.redirect_stdout(captured), contextlib.redirect_stderr(captured):
-                reader = DFReader.DFReader_binary(str(path), zero_time_base=True)
-                try:
-                    types, consumed, skipped, n_records = _read_all(reader)
-                finally:
-                    reader.close()
-        except Exception as err:  # pymavlink raises bare Exception for bad FMT records
-            raise CorruptLogError(
-                f"{path}: pymavlink cannot parse this DataFlash log ({type(err).__name__}: {err}); "
-                "the file is damaged in its format (FMT) records."
-            ) from err
+        if fast is not None:
+            types, consumed, skipped, n_records = fast.types, fast.consumed, fast.skipped, fast.n_records
+        else:
+            try:
+                with contextlib.redirect_stdout(captured), contextlib.redirect_stderr(captured):
+                    reader = DFReader.DFReader_binary(str(path), zero_time_base=True)
+                    try:
+                        types, consumed, skipped, n_records = _read_all(reader)
+                    finally:
+                        reader.close()
+            except Exception as err:  # pymavlink raises bare Exception for bad FMT records
+                raise CorruptLogError(
+                    f"{path}: pymavlink cannot parse this DataFlash log ({type(err).__name__}: {err}); "
+                    "the file is damaged in its format (FMT) records."
+                ) from err
         if n_records == 0 or not any(t.name != "FMT" for t in types.values()):
             raise CorruptLogError(
                 f"{path}: the DataFlash log holds no data records ({n_records} FMT records only); "
@@ -219,9 +228,9 @@ class DataFlashReader:
             topics.append(TopicInfo(name=td.name, count=len(td.rows), rate_hz=rate, type=td.name))
         topics.sort(key=lambda t: t.name)
 
-        tables, scaled = _tables(types.values(), t0_us, cfg)
+        tables, scaled = (_tables if fast is None else fast_tables)(types.values(), t0_us, cfg)
         tables = derive_tables(tables, mapping.get("derive", []))
-        sha = file_sha256(path)
+        sha = hashlib.sha256(data).hexdigest()  # the bytes read above: file_sha256 of the file
         canon = apply_mapping(
             mapping, tables, source=str(path), sha256=sha, kinds=None if streams is None else set(streams)
         )
@@ -264,6 +273,20 @@ class DataFlashReader:
             warnings=tuple(warnings),
             metadata=metadata,
         )
+
+
+def read_fast(data: bytes) -> Any:
+    """The records decoded by the numpy fast path (:mod:`.fast.dataflash`), or None to use pymavlink."""
+    from .fast.dataflash import read_fast as fast_read
+
+    return fast_read(data)
+
+
+def fast_tables(types: Iterable[Any], t0_us: float, cfg: Mapping[str, Any]) -> Any:
+    """:func:`_tables` of the fast path's columnar types."""
+    from .fast.dataflash import tables
+
+    return tables(types, t0_us, cfg)
 
 
 def _read_all(reader: Any) -> tuple[dict[str, _TypeData], int, int, int]:

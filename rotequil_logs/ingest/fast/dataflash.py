@@ -1,0 +1,377 @@
+"""DataFlash fast path: pymavlink's ``DFFormat`` parses FMT/FMTU, numpy decodes the records in bulk.
+
+The walk over the records follows pymavlink's ``DFReader_binary`` framing:
+from byte 0, a record starts at ``A3 95 <type>`` for a type some FMT record
+defined and is that FMT's ``Length`` long; any other byte is skipped. Here
+every ``A3 95`` is found at once with numpy, the position after each
+candidate record is looked up with one ``searchsorted``, and the chain of
+records is followed with a tight loop over list indexes. FMT, FMTU, UNIT and
+MULT records are parsed with pymavlink's own ``DFFormat`` (format strings,
+multipliers, instance fields); each message type's records are then gathered
+into a structured dtype built from the format string.
+
+Each type's records come out as columns (:class:`ColumnarType`), except the
+text types the adapter reads row by row (``MSG``, ``PARM``), whose rows are
+unpacked with the same ``struct`` format pymavlink uses. :func:`tables` turns
+the columns into :class:`~rotequil_logs.ingest.mapping.TopicTable` objects
+exactly as the adapter's library path does from rows.
+
+What the fast path does not follow (a record type used before its FMT or
+never defined, two different FMTs of one type, an FMT whose Length does not
+match its format string, an instance column beyond the columns, a format
+character pymavlink rejects) makes :func:`read_fast` return None: the adapter
+then reads the whole file with pymavlink, and a ``DEBUG`` line says why.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import struct
+from array import array
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from .. import dataflash as df
+from ..mapping import TopicTable
+
+__all__ = ["ColumnarType", "FastDataFlash", "read_fast", "tables"]
+
+_LOG = logging.getLogger(__name__)
+
+_FMT_TYPE = 0x80
+_FMT_LEN = 89
+_ROW_TYPES = frozenset({"MSG", "PARM"})  # read row by row by the adapter (text)
+_CHUNK = 1 << 25  # candidate search in 32 MiB pieces: bounded temporaries
+_NUMPY_OF_STRUCT = {
+    "b": "i1", "B": "u1", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4",
+    "q": "<i8", "Q": "<u8", "f": "<f4", "d": "<f8", "e": "<f2",
+}  # fmt: skip
+
+
+class _FallbackError(Exception):
+    """Something the fast path does not follow; the library reads the file."""
+
+
+@dataclass
+class ColumnarType:
+    """One message type's records as arrays (the fast path's ``_TypeData``).
+
+    Attributes
+    ----------
+    name : str
+        Message type name (``BAT``).
+    fmt : pymavlink.DFReader.DFFormat
+        Its format, parsed by pymavlink.
+    time_col : int or None
+        Column holding boot time; ``time_scale`` converts it to microseconds.
+    rows : range
+        One entry per record (only its length is used).
+    t_us : numpy.ndarray
+        Boot time of each record, own or inherited from the record before (NaN before any).
+    own_time : numpy.ndarray
+        True where the record carries its own boot time.
+    block : numpy.ndarray
+        The records as a structured array of the format's fields.
+    """
+
+    name: str
+    fmt: Any
+    time_col: int | None
+    time_scale: int
+    rows: range
+    t_us: np.ndarray
+    own_time: np.ndarray
+    block: np.ndarray = field(repr=False)
+
+
+@dataclass
+class FastDataFlash:
+    """What :func:`read_fast` found: the same quantities as the adapter's ``_read_all``."""
+
+    types: dict[str, Any]
+    consumed: int
+    skipped: int
+    n_records: int
+
+
+def _dtype(fmt: Any) -> np.dtype[Any]:
+    names, formats = [], []
+    for i, c in enumerate(fmt.msg_fmts):
+        s = df_struct_char(c)
+        if s.endswith("s"):
+            code = f"S{int(s[:-1])}"
+        else:
+            code = _NUMPY_OF_STRUCT[s]
+        names.append(f"f{i}")
+        formats.append(code)
+    return np.dtype({"names": names, "formats": formats})
+
+
+def df_struct_char(c: str) -> str:
+    """pymavlink's struct code of a DataFlash format character."""
+    from pymavlink.DFReader import FORMAT_TO_STRUCT
+
+    return str(FORMAT_TO_STRUCT[c][0])
+
+
+def _candidates(u8: np.ndarray) -> np.ndarray:
+    """Offsets of every ``A3 95`` pair with a type byte after it."""
+    n = u8.size
+    out = []
+    for lo in range(0, max(n - 2, 0), _CHUNK):
+        hi = min(lo + _CHUNK, n - 2)
+        hit = np.flatnonzero((u8[lo:hi] == 0xA3) & (u8[lo + 1 : hi + 1] == 0x95))
+        out.append(hit + lo)
+    return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
+
+
+def read_fast(data: bytes) -> FastDataFlash | None:
+    """Every record of a DataFlash log, decoded in bulk; None when the library must read it.
+
+    Parameters
+    ----------
+    data : bytes
+        The whole file.
+    """
+    try:
+        return _read(data)
+    except _FallbackError as why:
+        _LOG.debug("DataFlash fast path: pymavlink reads this log: %s", why)
+        return None
+
+
+def _read(data: bytes) -> FastDataFlash:
+    from pymavlink.DFReader import DFFormat, null_term
+
+    n = len(data)
+    u8 = np.frombuffer(data, dtype=np.uint8)
+    cand = _candidates(u8)
+    if cand.size == 0:
+        raise _FallbackError("no record header")
+    ctype = u8[cand + 2]
+
+    # FMT records (candidates; false ones inside payloads are told apart by the walk)
+    fmt_struct = struct.Struct("<BB4s16s64s")
+    defs: dict[int, tuple[int, str, str, str]] = {}
+    conflict: set[int] = set()
+    for p in cand[ctype == _FMT_TYPE].tolist():
+        if p + _FMT_LEN > n:
+            continue
+        ftype, flen, name, fstr, cols = fmt_struct.unpack_from(data, p + 3)
+        d = (int(flen), null_term(name), null_term(fstr), null_term(cols))
+        if ftype in defs and defs[ftype] != d:
+            conflict.add(ftype)
+        defs.setdefault(ftype, d)
+    lens = np.zeros(256, dtype=np.int64)
+    lens[_FMT_TYPE] = _FMT_LEN
+    for t, (flen, *_rest) in defs.items():
+        if t != _FMT_TYPE:
+            lens[t] = flen
+
+    # the chain of records
+    clen = lens[ctype]
+    nxt = np.searchsorted(cand, cand + np.maximum(clen, 1)).tolist()
+    lens_l = clen.tolist()
+    cand_l = cand.tolist()
+    m = len(cand_l)
+    visit = array("q")
+    add = visit.append
+    i = 0
+    while i < m:
+        length = lens_l[i]
+        if length == 0:
+            raise _FallbackError(f"a record of undefined type {int(ctype[i])} at byte {cand_l[i]:,}")
+        if cand_l[i] + length > n:
+            break  # pymavlink: out of data
+        add(i)
+        i = nxt[i]
+    vis = np.frombuffer(visit, dtype=np.int64) if len(visit) else np.zeros(0, dtype=np.int64)
+    rec = cand[vis]
+    rtype = ctype[vis]
+    rlen = clen[vis]
+    if rec.size == 0:
+        raise _FallbackError("no complete record")
+    ends = rec + rlen
+    gaps = rec[1:] - ends[:-1]
+    skipped = int(rec[0]) + int(gaps[gaps > 0].sum())
+    consumed = int(ends[-1])
+
+    # formats, exactly as pymavlink builds them, from the FMT records the walk met
+    formats: dict[int, Any] = {}
+    fmt_rows = rec[rtype == _FMT_TYPE]
+    present = np.unique(rtype).tolist()
+    for t in present:
+        if t == _FMT_TYPE:
+            continue
+        if t in conflict or t not in defs:
+            raise _FallbackError(f"type {t} has no single FMT definition")
+    seen_fmt: dict[int, int] = {}
+    for p in fmt_rows.tolist():
+        ftype, flen, name, fstr, cols = fmt_struct.unpack_from(data, p + 3)
+        if ftype == _FMT_TYPE and (flen, null_term(fstr)) == (_FMT_LEN, "BBnNZ"):
+            continue  # the log's own definition of FMT, the one pymavlink starts with
+        if ftype == _FMT_TYPE or ftype in conflict or ftype in seen_fmt:
+            raise _FallbackError(f"FMT at byte {p:,} redefines type {ftype}")
+        seen_fmt[ftype] = p
+        try:
+            fmt = DFFormat(
+                ftype, null_term(name), flen, null_term(fstr), null_term(cols), oldfmt=formats.get(ftype)
+            )
+            want = 3 + struct.calcsize(fmt.msg_struct)
+        except Exception as err:  # pymavlink raises bare Exception for a bad format character
+            raise _FallbackError(f"FMT at byte {p:,}: {err}") from err
+        if want != flen:
+            raise _FallbackError(f"FMT at byte {p:,}: Length {flen} but the format needs {want}")
+        formats[ftype] = fmt
+    for t in present:
+        if t != _FMT_TYPE and (t not in seen_fmt or int(rec[np.argmax(rtype == t)]) < seen_fmt[t]):
+            raise _FallbackError(f"records of type {t} before its FMT")
+    formats[_FMT_TYPE] = DFFormat(_FMT_TYPE, "FMT", _FMT_LEN, "BBnNZ", "Type,Length,Name,Format,Columns")
+
+    # units, multipliers and instance fields (FMTU/UNIT/MULT), in file order
+    by_name = {f.name: t for t, f in formats.items()}
+    special = [by_name[k] for k in ("FMTU", "UNIT", "MULT") if k in by_name]
+    unit_lookup: dict[str, str] = {}
+    mult_lookup: dict[str, float] = {}
+    for j in np.flatnonzero(np.isin(rtype, special)).tolist():
+        t = int(rtype[j])
+        fmt = formats[t]
+        p = int(rec[j])
+        el = list(struct.unpack(fmt.msg_struct, data[p + 3 : p + int(rlen[j])]))
+        try:
+            if fmt.name == "UNIT":
+                unit_lookup[chr(el[1])] = null_term(el[2])
+            elif fmt.name == "MULT":
+                mult_lookup[chr(el[1])] = float(f"{el[2]:.7g}")
+            elif int(el[1]) in formats:
+                target = formats[int(el[1])]
+                if "UnitIds" in fmt.colhash:
+                    target.set_unit_ids(null_term(el[fmt.colhash["UnitIds"]]), unit_lookup)
+                if "MultIds" in fmt.colhash:
+                    target.set_mult_ids(null_term(el[fmt.colhash["MultIds"]]), mult_lookup)
+        except Exception as err:  # pymavlink's own errors on a damaged FMTU
+            raise _FallbackError(f"{fmt.name} at byte {p:,}: {err}") from err
+
+    # own boot times, inherited by the records after them (any type), in file order
+    own_t = np.zeros(rec.size, dtype=np.float64)
+    own = np.zeros(rec.size, dtype=bool)
+    groups: dict[str, list[tuple[int, Any, np.ndarray, np.ndarray]]] = {}
+    for t in present:
+        fmt = formats[t]
+        sel = np.flatnonzero(rtype == t)
+        item = int(lens[t]) - 3
+        block = np.ascontiguousarray(sliding_window_view(u8, item)[rec[sel] + 3]).view(_dtype(fmt)).ravel()
+        col, scale = df._time_rule(fmt.name, list(fmt.columns))
+        if col is not None and len(fmt.msg_fmts) == len(fmt.columns):
+            own_t[sel] = block[f"f{col}"].astype(np.float64) * scale
+            own[sel] = True
+        groups.setdefault(fmt.name, []).append((t, fmt, sel, block))
+    last = np.maximum.accumulate(np.where(own, np.arange(rec.size), -1))
+    t_us = np.where(last >= 0, own_t[np.maximum(last, 0)], np.nan)
+
+    types: dict[str, Any] = {}
+    for name, parts in groups.items():
+        if len(parts) != 1:
+            raise _FallbackError(f"two type numbers named {name!r}")
+        t, fmt, sel, block = parts[0]
+        col, scale = df._time_rule(fmt.name, list(fmt.columns))
+        if name in _ROW_TYPES:
+            rows = _rows(fmt, block)
+            types[name] = df._TypeData(
+                name=name,
+                fmt=fmt,
+                time_col=col,
+                time_scale=scale,
+                rows=rows,
+                t_us=t_us[sel].tolist(),
+                own_time=own[sel].tolist(),
+            )
+        else:
+            types[name] = ColumnarType(
+                name=name,
+                fmt=fmt,
+                time_col=col,
+                time_scale=scale,
+                rows=range(sel.size),
+                t_us=t_us[sel],
+                own_time=own[sel],
+                block=block,
+            )
+    # the adapter sees types in order of first appearance, as pymavlink's walk met them
+    first = {str(formats[int(t)].name): int(np.argmax(rtype == t)) for t in present}
+    ordered = {k: types[k] for k in sorted(types, key=first.__getitem__)}
+    return FastDataFlash(types=ordered, consumed=consumed, skipped=skipped, n_records=int(rec.size))
+
+
+def _rows(fmt: Any, block: np.ndarray) -> list[list[Any]]:
+    """Rows of a text type, unpacked with pymavlink's struct format (arrays as pymavlink makes them)."""
+    rows = [list(r) for r in struct.iter_unpack(fmt.msg_struct, block.tobytes())]
+    for a in fmt.a_indexes:
+        for r in rows:
+            r[a] = array("h", r[a])
+    return rows
+
+
+def tables(
+    types: Iterable[Any], t0_us: float, cfg: Mapping[str, Any]
+) -> tuple[list[TopicTable], dict[str, float]]:
+    """Numeric columns of every type, one table per instance; and the legacy scalings applied.
+
+    The columnar twin of the adapter's ``_tables``: the same columns, instance
+    split, multipliers and legacy scalings, from :class:`ColumnarType` blocks
+    (row-wise types go through the adapter's own function).
+    """
+    legacy: Mapping[str, float] = cfg.get("legacy_integer_scale", {})
+    numbered = tuple(cfg.get("numbered_instances", ()))
+    scaled: dict[str, float] = {}
+    out: list[TopicTable] = []
+    for td in types:
+        if not isinstance(td, ColumnarType):
+            more, sc = df._tables([td], t0_us, cfg)
+            out.extend(more)
+            scaled.update(sc)
+            continue
+        if len(td.fmt.msg_fmts) != len(td.fmt.columns) or not len(td.rows) or td.name == "FMT":
+            continue
+        t_us = td.t_us
+        keep = np.isfinite(t_us)
+        fields: dict[str, np.ndarray] = {}
+        for i, (col, ch) in enumerate(zip(td.fmt.columns, td.fmt.format, strict=False)):
+            if ch in df._STRING_CHARS or ch == "a":
+                continue
+            values = td.block[f"f{i}"].astype(np.float64)
+            mult = td.fmt.msg_mults[i]
+            if mult is not None:
+                values = values / (1.0 / mult) if 0.0 < mult < 1.0 else values * mult
+            key = f"{td.name}.{col}"
+            if key in legacy and ch in df._INTEGER_CHARS:
+                values = values * float(legacy[key])
+                scaled[key] = float(legacy[key])
+            fields[col] = values[keep]
+        t_s = (t_us[keep] - t0_us) / 1e6
+        inst_col = df._instance_column(td, cfg)  # type: ignore[arg-type]  # same attributes as _TypeData
+        if inst_col is not None:
+            inst_values = fields[td.fmt.columns[inst_col]]
+            for inst in np.unique(inst_values[np.isfinite(inst_values)]):
+                sel = inst_values == inst
+                out.append(
+                    TopicTable(
+                        name=td.name,
+                        instance=int(inst),
+                        t_s=t_s[sel],
+                        fields={k: v[sel] for k, v in fields.items()},
+                        type=td.name,
+                    )
+                )
+            continue
+        instance = 0
+        m = re.fullmatch(r"([A-Z]+)(\d)", td.name)
+        if m and m.group(1) in numbered:
+            instance = int(m.group(2)) - 1
+        out.append(TopicTable(name=td.name, instance=instance, t_s=t_s, fields=fields, type=td.name))
+    return out, scaled

@@ -1,0 +1,86 @@
+"""DataFlash: the numpy fast path gives the same logs as pymavlink's DFReader (the reference)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from rotequil_logs.ingest import open_log
+from rotequil_logs.ingest.fast.dataflash import read_fast
+from rotequil_logs.sim.export import export_flight
+from rotequil_logs.sim.flight import simulate_flight
+from tests.ingest.differential import assert_engines_agree, damaged_copies
+
+REPO = Path(__file__).resolve().parents[2]
+REAL = ["dataflash/log171.bin", "dataflash/test.BIN"]
+SAMPLES = sorted(p.relative_to(REPO).as_posix() for p in (REPO / "sample_data").rglob("*.bin"))
+
+
+def _first_data_record(data: bytes) -> int:
+    """Offset of the first record that is not an FMT (A3 95 80) record."""
+    pos = 0
+    while True:
+        pos = data.find(b"\xa3\x95", pos)
+        if pos < 0 or data[pos + 2] != 0x80:
+            return max(pos, 0)
+        pos += 89
+
+
+@pytest.mark.real_logs
+@pytest.mark.parametrize("rel", REAL)
+def test_real_logs_identical(rel: str, real_logs: Path) -> None:
+    assert read_fast((real_logs / rel).read_bytes()) is not None  # the fast path itself ran
+    log = assert_engines_agree(real_logs / rel)
+    assert log is not None and log.topics
+
+
+@pytest.mark.parametrize("rel", SAMPLES)
+def test_sample_logs_identical(rel: str) -> None:
+    log = assert_engines_agree(REPO / rel)
+    assert log is not None and "battery[0]" in log.streams
+
+
+@pytest.mark.real_logs
+@pytest.mark.parametrize("rel", REAL)
+def test_damaged_real_logs_identical(rel: str, real_logs: Path, tmp_path: Path) -> None:
+    src = real_logs / rel
+    for p in damaged_copies(src, tmp_path, data_start=_first_data_record(src.read_bytes())):
+        assert_engines_agree(p)
+
+
+def test_simulated_log_and_its_damaged_copies_identical(tmp_path: Path) -> None:
+    flight = simulate_flight("rotating", 45.0, hover_s=4.0, seed=3)
+    (written,) = export_flight(flight, tmp_path, format="dataflash", vehicles=["quad1"]).logs
+    log = assert_engines_agree(written.path)
+    assert log is not None and "battery[0]" in log.streams
+    out = tmp_path / "damaged"
+    out.mkdir()
+    data = written.path.read_bytes()
+    for p in damaged_copies(written.path, out, data_start=_first_data_record(data)):
+        assert_engines_agree(p)
+
+
+def test_garbage_between_records_is_skipped_the_same_way(real_logs: Path, tmp_path: Path) -> None:
+    data = (real_logs / "dataflash/log171.bin").read_bytes()
+    mid = data.find(b"\xa3\x95", len(data) // 2)
+    p = tmp_path / "garbage.bin"
+    p.write_bytes(data[:mid] + b"\x00\x17garbage\xa3" * 9 + data[mid:])
+    log = assert_engines_agree(p)
+    assert log is not None
+    assert any("bytes between records were not valid" in w for w in log.warnings)
+
+
+def test_undefined_record_type_falls_back_and_says_so(
+    real_logs: Path, tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    data = bytearray((real_logs / "dataflash/log171.bin").read_bytes())
+    mid = data.find(b"\xa3\x95", len(data) // 2)
+    data[mid + 2] = 0xFE  # a type no FMT defines
+    p = tmp_path / "undefined.bin"
+    p.write_bytes(bytes(data))
+    with caplog.at_level("DEBUG", logger="rotequil_logs.ingest.fast.dataflash"):
+        assert read_fast(bytes(data)) is None
+        assert_engines_agree(p)
+    assert any("undefined type 254" in r.getMessage() for r in caplog.records)
+    assert open_log(p, engine="fast").streams
