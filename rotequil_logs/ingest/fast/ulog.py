@@ -25,6 +25,7 @@ from __future__ import annotations
 import logging
 from array import array
 from collections.abc import Callable, Collection
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -45,6 +46,7 @@ _A = ord("A")
 _RARE = frozenset(b"IMPQALCOS")
 # message types the framing scan of the adapter accepts (ingest/ulog.py)
 _KNOWN = frozenset(b"BFIMPQALCDROSc")
+_CHUNK = 1 << 25  # candidate search in 32 MiB pieces: bounded temporaries
 _PYULOG_CAUGHT = (IndexError, KeyError, ValueError, OverflowError)
 
 
@@ -84,6 +86,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         self._fast_wanted = wanted
         self._fast_calls = 0
         self._fast_largest = 0
+        self._fast_sizes: np.ndarray | None = None
         self.framing: Framing | None = None
         self.fallbacks: list[str] = []
         super().__init__(io.BytesIO(data) if log_file is None else log_file)
@@ -101,31 +104,12 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         limit = n if read_until is None else min(n, int(read_until))
 
         # 1. the walk: offsets of data messages and of the rare ones, nothing decoded
-        dpos = array("q")
-        opos = array("q")
-        d_append, o_append = dpos.append, opos.append
-        rare = _RARE
-        pos = start
-        anomaly: int | None = None
-        stop_pos = start
-        while pos + 3 <= n:
-            nxt = pos + 3 + (data[pos] | (data[pos + 1] << 8))
-            if nxt > limit:
-                break
-            t = data[pos + 2]
-            if t == _D:
-                d_append(pos)
-            elif t in rare:
-                o_append(pos)
-            else:
-                anomaly = pos
-                break
-            pos = nxt
-        stop_pos = pos
+        u8 = np.frombuffer(data, dtype=np.uint8)
+        walk = _walk(data, u8, start, limit, self._size_table())
+        dpos, opos, anomaly, stop_pos = walk.dpos, walk.opos, walk.anomaly, walk.stop
         why = "" if anomaly is None else f"message type {data[anomaly + 2]} at byte {anomaly:,}"
 
-        u8 = np.frombuffer(data, dtype=np.uint8)
-        d_at = np.frombuffer(dpos, dtype=np.int64) if len(dpos) else np.zeros(0, dtype=np.int64)
+        d_at = dpos
         o_at = np.frombuffer(opos, dtype=np.int64) if len(opos) else np.zeros(0, dtype=np.int64)
 
         # 2. subscriptions (A messages), in file order, with pyulog's class
@@ -258,6 +242,21 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 self._data_list.append(ULog.Data(value))
         self._data_list.sort(key=lambda ds: (ds.name, ds.multi_id))
 
+    def _size_table(self) -> np.ndarray:
+        """True at every data-message size (payload + 2) some format of the definitions can have."""
+        if self._fast_sizes is None:
+            ok = np.zeros(1 << 16, dtype=bool)
+            header = self._MessageHeader()
+            for name in self._message_formats:
+                try:
+                    sub = self._MessageAddLogged(b"\0\0\0" + name.encode(), header, self._message_formats)
+                except (*_PYULOG_CAUGHT, RecursionError, UnicodeEncodeError):
+                    continue  # its messages, if any, meet pyulog's own reader
+                lo, hi = int(sub.dtype.itemsize) + 2, int(sub.max_data_size) + 2
+                ok[min(lo, 1 << 16) : min(hi + 1, 1 << 16)] = True
+            self._fast_sizes = ok
+        return self._fast_sizes
+
     def _rare_message(self, t: int, body: bytes, header: Any, last_ts: int) -> None:
         """One non-data message of the data section, handled as pyulog's reader does."""
         if t == self.MSG_TYPE_INFO:
@@ -307,6 +306,92 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         if data[stop + 2] not in _KNOWN:
             return Framing(stop, n, stop, cut=False)
         return Framing(stop, n, stop, cut=size <= max(largest, 512))
+
+
+@dataclass(frozen=True, slots=True)
+class _Walk:
+    dpos: np.ndarray  # offsets of the data messages, in file order
+    opos: array[int]  # offsets of the rare messages, in file order
+    anomaly: int | None  # offset of a message of a type not handled here
+    stop: int  # where the walk stopped (end of the section, a cut, or the anomaly)
+
+
+def _walk(data: bytes, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarray) -> _Walk:
+    """Walk the message headers of a data section from ``start`` up to ``limit``.
+
+    Data messages are chained with numpy: every offset whose type byte is
+    ``D`` and whose size is one some format can have (``size_ok``) is a
+    candidate; the end of each candidate is looked up among the candidates
+    with one ``searchsorted``. Runs of candidates that each end where the next
+    begins are taken whole; the chain is followed one step at a time only
+    where a run ends (a false candidate inside a payload, a rare message).
+    False candidates are never reached from a real message. The rare
+    messages between data messages are walked one header at a time.
+    """
+    n = len(data)
+    hi = max(start, n - 2)
+    pieces = [
+        np.flatnonzero(u8[lo + 2 : min(lo + _CHUNK, hi) + 2] == _D) + lo for lo in range(start, hi, _CHUNK)
+    ]
+    cand = np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.int64)
+    cand = cand[cand + 3 <= n]
+    size = u8[cand].astype(np.int64) | (u8[cand + 1].astype(np.int64) << 8)
+    keep = size_ok[size]
+    cand, size = cand[keep], size[keep]
+    end = cand + 3 + size
+    j = np.searchsorted(cand, end)
+    hit = j < cand.size
+    hit[hit] = cand[j[hit]] == end[hit]
+    nx = np.where(end > limit, -2, np.where(hit, j, -1))
+    breaks = np.flatnonzero(nx != np.arange(cand.size) + 1)  # where a run of back-to-back messages ends
+    runs: list[tuple[int, int]] = []  # [first, last] candidate indexes taken whole
+    opos = array("q")
+    o_append = opos.append
+    rare = _RARE
+    pos = start
+    anomaly: int | None = None
+    while True:
+        # rare messages, one header at a time, up to the next data message
+        k = -1
+        while pos + 3 <= n:
+            nxt = pos + 3 + (data[pos] | (data[pos + 1] << 8))
+            if nxt > limit:
+                break
+            t = data[pos + 2]
+            if t == _D:
+                k = int(np.searchsorted(cand, pos))
+                if k >= cand.size or int(cand[k]) != pos:  # a size no format has: pyulog decides
+                    anomaly, k = pos, -1
+                break
+            if t not in rare:
+                anomaly = pos
+                break
+            o_append(pos)
+            pos = nxt
+        if k < 0:
+            break
+        # data messages: whole runs, then one step along the chain
+        stop = False
+        while True:
+            last = int(breaks[np.searchsorted(breaks, k)])  # a run always ends at a break
+            nj = int(nx[last])
+            if nj == -2:  # the last message of the run is cut (or past read_until)
+                if last > k:
+                    runs.append((k, last - 1))
+                pos, stop = int(cand[last]), True
+                break
+            runs.append((k, last))
+            if nj == -1:
+                pos = int(end[last])
+                break
+            k = nj
+        if stop:
+            break
+    if runs:
+        idx = np.concatenate([np.arange(a, b + 1) for a, b in runs])
+    else:
+        idx = np.zeros(0, dtype=np.int64)
+    return _Walk(dpos=cand[idx], opos=opos, anomaly=anomaly, stop=pos)
 
 
 def wanted_topics(mapping: Any, streams: Collection[str] | None = None) -> Callable[[str], bool]:
