@@ -46,7 +46,7 @@ _LOG = logging.getLogger(__name__)
 _FMT_TYPE = 0x80
 _FMT_LEN = 89
 _ROW_TYPES = frozenset({"MSG", "PARM"})  # read row by row by the adapter (text)
-_CHUNK = 1 << 25  # candidate search in 32 MiB pieces: bounded temporaries
+_CHUNK = 1 << 22  # candidate search in 4 MiB pieces: bounded temporaries
 _NUMPY_OF_STRUCT = {
     "b": "i1", "B": "u1", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4",
     "q": "<i8", "Q": "<u8", "f": "<f4", "d": "<f8", "e": "<f2",

@@ -46,7 +46,7 @@ _A = ord("A")
 _RARE = frozenset(b"IMPQALCOS")
 # message types the framing scan of the adapter accepts (ingest/ulog.py)
 _KNOWN = frozenset(b"BFIMPQALCDROSc")
-_CHUNK = 1 << 25  # candidate search in 32 MiB pieces: bounded temporaries
+_CHUNK = 1 << 20  # candidate search in 1 MiB pieces: bounded temporaries
 _PYULOG_CAUGHT = (IndexError, KeyError, ValueError, OverflowError)
 
 
@@ -136,16 +136,18 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         # 3. validate the data messages against their subscriptions (vectorised)
         if anomaly is not None:
             d_at = d_at[d_at < anomaly]
-        sizes = u8[d_at].astype(np.int64) | (u8[d_at + 1].astype(np.int64) << 8)
-        ids = u8[d_at + 3].astype(np.int64) | (u8[d_at + 4].astype(np.int64) << 8)
+        sizes = _u16(u8, d_at)
+        ids = _u16(u8, d_at + 3)
         bad_at: list[tuple[int, str]] = []
         short = sizes < 2
         if short.any():
             i = int(np.argmax(short))
             bad_at.append((int(d_at[i]), f"data message of {int(sizes[i])} bytes at byte {int(d_at[i]):,}"))
-        uniq = np.unique(ids[~short]) if d_at.size else np.zeros(0, dtype=np.int64)
-        for msg_id in uniq.tolist():
-            rows = d_at[(ids == msg_id) & ~short]
+        order = np.argsort(ids, kind="stable")  # each id's messages together, in file order
+        spans = _spans(ids, order)
+        for msg_id, (a, b) in spans.items():
+            sel = order[a:b]
+            rows = d_at[sel]
             sub = self._subscriptions.get(msg_id)
             if sub is None:
                 bad_at.append((int(rows[0]), f"data message id {msg_id} without subscription"))
@@ -153,7 +155,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             if "timestamp" not in (sub.dtype.names or ()) or sub.dtype["timestamp"] != np.dtype("<u8"):
                 bad_at.append((int(rows[0]), f"topic {sub.message_name!r} without a uint64 timestamp"))
                 continue
-            body = sizes[(ids == msg_id) & ~short] - 2
+            body = sizes[sel].astype(np.int64) - 2
             wrong = (rows < a_pos.get(msg_id, -1)) | (body < sub.dtype.itemsize) | (body > sub.max_data_size)
             if wrong.any():
                 i = int(np.argmax(wrong))
@@ -169,19 +171,23 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 del self._subscriptions[msg_id]
             ids = ids[: d_at.size]
             sizes = sizes[: d_at.size]
+            order = order[order < d_at.size]
+            spans = _spans(ids, order)
 
         # 4. timestamps of every data message, for pyulog's running last timestamp
         ts_all = np.zeros(d_at.size, dtype=np.uint64)
-        groups: list[tuple[Any, np.ndarray]] = []
+        groups: list[tuple[Any, np.ndarray, np.ndarray]] = []
         win8 = sliding_window_view(u8, 8)
         for msg_id, sub in self._subscriptions.items():
-            sel = np.flatnonzero(ids == msg_id)
-            if sel.size == 0:
+            if msg_id not in spans:
                 continue
+            a, b = spans[msg_id]
+            sel = order[a:b]
             ts = np.ascontiguousarray(win8[d_at[sel] + 5 + sub.timestamp_offset]).view("<u8").ravel()
             ts_all[sel] = ts
-            groups.append((sub, sel))
-        running = np.maximum.accumulate(ts_all) if ts_all.size else ts_all
+            groups.append((sub, sel, ts))
+        del order
+        running = np.maximum.accumulate(ts_all, out=ts_all) if ts_all.size else ts_all
         last0 = int(getattr(self, "_last_timestamp"))  # noqa: B009  # pyulog's untyped state
 
         def last_before(offset: int) -> int:
@@ -209,7 +215,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
 
         # 6. one gather per subscription into its structured dtype
         partial = anomaly is not None
-        for sub, sel in groups:
+        for sub, sel, ts in groups:
             rows = d_at[sel] + 5
             if partial or self._fast_wanted is None or self._fast_wanted(sub.message_name):
                 item = int(sub.dtype.itemsize)
@@ -217,7 +223,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 sub.buffer = bytearray(block.tobytes()) if partial else block
             else:
                 sub.dtype = np.dtype([("timestamp", "<u8")])
-                sub.buffer = ts_all[sel]
+                sub.buffer = ts
         if d_at.size or o_at.size:
             self._fast_largest = max(
                 self._fast_largest,
@@ -308,6 +314,21 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         return Framing(stop, n, stop, cut=size <= max(largest, 512))
 
 
+def _u16(u8: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """The little-endian uint16 at each offset ``at``."""
+    return np.ascontiguousarray(sliding_window_view(u8, 2)[at]).view("<u2").ravel()
+
+
+def _spans(ids: np.ndarray, order: np.ndarray) -> dict[int, tuple[int, int]]:
+    """Message id -> [start, stop) of its messages in ``order`` (``ids`` sorted stably)."""
+    if not ids.size:
+        return {}
+    ordered = ids[order]
+    cuts = (np.flatnonzero(np.diff(ordered)) + 1).tolist()
+    starts, stops = [0, *cuts], [*cuts, int(ids.size)]
+    return {int(ordered[a]): (a, b) for a, b in zip(starts, stops, strict=True)}
+
+
 @dataclass(frozen=True, slots=True)
 class _Walk:
     dpos: np.ndarray  # offsets of the data messages, in file order
@@ -330,20 +351,27 @@ def _walk(data: bytes, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarr
     """
     n = len(data)
     hi = max(start, n - 2)
-    pieces = [
-        np.flatnonzero(u8[lo + 2 : min(lo + _CHUNK, hi) + 2] == _D) + lo for lo in range(start, hi, _CHUNK)
-    ]
-    cand = np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.int64)
-    cand = cand[cand + 3 <= n]
-    size = u8[cand].astype(np.int64) | (u8[cand + 1].astype(np.int64) << 8)
-    keep = size_ok[size]
-    cand, size = cand[keep], size[keep]
-    end = cand + 3 + size
-    j = np.searchsorted(cand, end)
-    hit = j < cand.size
-    hit[hit] = cand[j[hit]] == end[hit]
-    nx = np.where(end > limit, -2, np.where(hit, j, -1))
-    breaks = np.flatnonzero(nx != np.arange(cand.size) + 1)  # where a run of back-to-back messages ends
+    pos_type = np.int32 if n < 2**31 - (1 << 17) else np.int64  # offsets (and ends) fit: half the memory
+    pieces = []
+    for lo in range(start, hi, _CHUNK):
+        at = np.flatnonzero(u8[lo + 2 : min(lo + _CHUNK, hi) + 2] == _D) + lo
+        pieces.append(at[size_ok[_u16(u8, at)]].astype(pos_type))
+    cand = np.concatenate(pieces) if pieces else np.zeros(0, dtype=pos_type)
+    cand = cand[cand <= n - 3]
+    size = _u16(u8, cand)
+    end = cand + (size + 3).astype(pos_type)
+    del size
+    nx = np.searchsorted(cand, end).astype(np.int32)  # index of the candidate at each end (if any)
+    inside = nx < cand.size
+    miss = ~inside
+    miss[inside] = cand[nx[inside]] != end[inside]
+    del inside
+    nx[miss] = -1
+    del miss
+    nx[end > limit] = -2
+    step = np.arange(1, cand.size + 1, dtype=np.int32)
+    breaks = np.flatnonzero(nx != step)  # where a run of back-to-back messages ends
+    del step
     runs: list[tuple[int, int]] = []  # [first, last] candidate indexes taken whole
     opos = array("q")
     o_append = opos.append
