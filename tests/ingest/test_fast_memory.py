@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,7 +32,7 @@ def _big_ulog(path: Path, n: int) -> Path:
     """A ULog of about ``n`` * 190 bytes: battery and attitude wanted, a wide IMU topic not."""
     rng = np.random.default_rng(5)
     ts = np.arange(n, dtype=np.uint64) * 1000 + 1_000_000
-    topics = {
+    topics: dict[str, dict[str, Any]] = {
         "battery_status": {
             "timestamp": ts[::10],
             "voltage_v": np.full(ts[::10].size, 16.0, dtype=np.float32),
@@ -49,12 +50,12 @@ def _big_ulog(path: Path, n: int) -> Path:
     return write_ulog(path, topics, start_timestamp_us=1_000_000)
 
 
-def _peak(path: Path, engine: str) -> dict[str, int]:
+def _peak(path: Path, engine: str) -> dict[str, Any]:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     out = subprocess.run(
         [sys.executable, "-c", _PEAK, str(path), engine], check=True, capture_output=True, text=True, env=env
     )
-    result: dict[str, int] = json.loads(out.stdout)
+    result: dict[str, Any] = json.loads(out.stdout)
     return result
 
 

@@ -201,9 +201,9 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 continue
             size = data[o] | (data[o + 1] << 8)
             header.initialize(data[o : o + 3])
-            body = data[o + 3 : o + 3 + size]
+            payload = data[o + 3 : o + 3 + size]
             try:
-                self._rare_message(t, body, header, last_before(o))
+                self._rare_message(t, payload, header, last_before(o))
             except UnicodeDecodeError:
                 raise
             except _PYULOG_CAUGHT:
@@ -356,7 +356,7 @@ def _walk(data: bytes, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarr
     for lo in range(start, hi, _CHUNK):
         at = np.flatnonzero(u8[lo + 2 : min(lo + _CHUNK, hi) + 2] == _D) + lo
         pieces.append(at[size_ok[_u16(u8, at)]].astype(pos_type))
-    cand = np.concatenate(pieces) if pieces else np.zeros(0, dtype=pos_type)
+    cand: np.ndarray = np.concatenate(pieces) if pieces else np.zeros(0, dtype=pos_type)
     cand = cand[cand <= n - 3]
     size = _u16(u8, cand)
     end = cand + (size + 3).astype(pos_type)
