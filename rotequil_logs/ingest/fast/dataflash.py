@@ -34,10 +34,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from .. import dataflash as df
 from ..mapping import TopicTable
+from ._gather import gather
 
 __all__ = ["ColumnarType", "FastDataFlash", "read_fast", "tables"]
 
@@ -264,8 +264,7 @@ def _read(data: bytes) -> FastDataFlash:
     for t in present:
         fmt = formats[t]
         sel = np.flatnonzero(rtype == t)
-        item = int(lens[t]) - 3
-        block = np.ascontiguousarray(sliding_window_view(u8, item)[rec[sel] + 3]).view(_dtype(fmt)).ravel()
+        block = gather(u8, _dtype(fmt), rec[sel] + 3)
         col, scale = df._time_rule(fmt.name, list(fmt.columns))
         if col is not None and len(fmt.msg_fmts) == len(fmt.columns):
             own_t[sel] = block[f"f{col}"].astype(np.float64) * scale

@@ -29,10 +29,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from pyulog import ULog
 
 from ..ulog import Framing
+from ._gather import gather
 from ._rules import topic_filter
 
 __all__ = ["FastULog", "wanted_topics"]
@@ -177,13 +177,12 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         # 4. timestamps of every data message, for pyulog's running last timestamp
         ts_all = np.zeros(d_at.size, dtype=np.uint64)
         groups: list[tuple[Any, np.ndarray, np.ndarray]] = []
-        win8 = sliding_window_view(u8, 8)
         for msg_id, sub in self._subscriptions.items():
             if msg_id not in spans:
                 continue
             a, b = spans[msg_id]
             sel = order[a:b]
-            ts = np.ascontiguousarray(win8[d_at[sel] + 5 + sub.timestamp_offset]).view("<u8").ravel()
+            ts = gather(u8, "<u8", d_at[sel] + (5 + sub.timestamp_offset))
             ts_all[sel] = ts
             groups.append((sub, sel, ts))
         del order
@@ -218,8 +217,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         for sub, sel, ts in groups:
             rows = d_at[sel] + 5
             if partial or self._fast_wanted is None or self._fast_wanted(sub.message_name):
-                item = int(sub.dtype.itemsize)
-                block = np.ascontiguousarray(sliding_window_view(u8, item)[rows]).reshape(-1)
+                block = gather(u8, sub.dtype, rows)
                 sub.buffer = bytearray(block.tobytes()) if partial else block
             else:
                 sub.dtype = np.dtype([("timestamp", "<u8")])
@@ -316,7 +314,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
 
 def _u16(u8: np.ndarray, at: np.ndarray) -> np.ndarray:
     """The little-endian uint16 at each offset ``at``."""
-    return np.ascontiguousarray(sliding_window_view(u8, 2)[at]).view("<u2").ravel()
+    return gather(u8, "<u2", at)
 
 
 def _spans(ids: np.ndarray, order: np.ndarray) -> dict[int, tuple[int, int]]:
