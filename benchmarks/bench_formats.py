@@ -17,7 +17,10 @@ method's own; times after imports, best of ``--repeat``):
   (pyulog with ``message_name_filter_list``; pymavlink ``DFReader`` with a
   type filter; pymavlink ``mavlink_connection`` over the tlog with a type filter);
 * ``library``: ``open_log(path, engine="library")`` (our reference path);
-* ``fast``: ``open_log(path)`` (the numpy fast path, the default).
+* ``fast``: ``open_log(path)`` (the numpy fast path, the default);
+* ``decode`` (ULog, DataFlash): the fast path's decoding alone, bytes in and
+  per-topic numpy arrays out, before the adapter's mapping to canonical
+  streams: the same output as the reference library's parse.
 
 It prints MB/s, messages/s, peak RSS (VmHWM) and the time ratio against the
 reference; for the ULog also the whole ``rotequil-logs ingest`` command
@@ -179,6 +182,19 @@ def _reference(fmt: str, path: Path) -> Any:
     return {k: pd.DataFrame(v) for k, v in rows.items()}
 
 
+def _decode(fmt: str, path: Path) -> Any:
+    """Our fast path's decoding only: bytes in, per-topic numpy arrays out (what pyulog's parse gives)."""
+    data = path.read_bytes()
+    if fmt == "ulog":
+        from rotequil_logs.ingest.fast.ulog import FastULog, wanted_topics
+        from rotequil_logs.ingest.mapping import load_mapping
+
+        return FastULog(data, wanted=wanted_topics(load_mapping("ulog")))
+    from rotequil_logs.ingest.fast.dataflash import read_fast
+
+    return read_fast(data)
+
+
 def _prepare(method: str, fmt: str) -> None:
     """Imports, so that the timed part is the reading only."""
     if method == "reference":
@@ -188,7 +204,7 @@ def _prepare(method: str, fmt: str) -> None:
             import pyulog
         else:
             from pymavlink import DFReader, mavutil
-    elif method in ("library", "fast"):
+    elif method in ("library", "fast", "decode"):
         import rotequil_logs.ingest
         from rotequil_logs.ingest.engine import resolve_engine
 
@@ -215,6 +231,8 @@ def child(method: str, fmt: str, path: Path, repeat: int) -> dict[str, Any]:
         t = time.perf_counter()
         if method == "raw":
             path.read_bytes()
+        elif method == "decode":
+            _decode(fmt, path)
         elif method == "reference":
             _reference(fmt, path)
         else:
@@ -280,7 +298,8 @@ def main(argv: list[str] | None = None) -> int:
                 f"{fmt}: generated {path.name}, {size_mb:.1f} MB in {time.perf_counter() - t:.1f} s",
                 flush=True,
             )
-            res = {m: _run_child(m, fmt, path, args.repeat) for m in ("raw", "reference", "library", "fast")}
+            methods = ["raw", "reference", "library", "fast"] + (["decode"] if fmt != "tlog" else [])
+            res = {m: _run_child(m, fmt, path, args.repeat) for m in methods}
             n_msgs = res["fast"]["messages"] or res["library"]["messages"]
             for m, r in res.items():
                 rows.append((fmt, size_mb, m, r, n_msgs, res["reference"]["seconds"]))
