@@ -28,6 +28,8 @@ def gather(u8: np.ndarray, dtype: npt.DTypeLike, offsets: np.ndarray) -> np.ndar
     """
     dt = np.dtype(dtype)
     count = max(u8.size - dt.itemsize + 1, 0)
-    every = np.ndarray((count,), dtype=dt, buffer=u8, offset=0, strides=(1,))
+    # opaque records copy as plain bytes (a structured dtype would be copied field by field)
+    raw = dt if dt.fields is None and dt.itemsize <= 8 else np.dtype(f"V{dt.itemsize}")
+    every = np.ndarray((count,), dtype=raw, buffer=u8, offset=0, strides=(1,))
     out: np.ndarray[Any, Any] = every[offsets]
-    return out
+    return out if raw is dt else out.view(dt)

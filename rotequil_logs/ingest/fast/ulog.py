@@ -359,7 +359,12 @@ def _walk(data: bytes, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarr
     size = _u16(u8, cand)
     end = cand + (size + 3).astype(pos_type)
     del size
-    nx = np.searchsorted(cand, end).astype(np.int32)  # index of the candidate at each end (if any)
+    # index of the candidate at each end (if any): mostly the next one, else a binary search
+    nx = np.arange(1, cand.size + 1, dtype=np.int32)
+    off = np.flatnonzero(end[:-1] != cand[1:]) if cand.size else np.zeros(0, dtype=np.int64)
+    if cand.size:
+        off = np.append(off, cand.size - 1)
+    nx[off] = np.searchsorted(cand, end[off])
     inside = nx < cand.size
     miss = ~inside
     miss[inside] = cand[nx[inside]] != end[inside]
