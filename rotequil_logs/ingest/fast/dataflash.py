@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from .. import dataflash as df
+from ..base import ordered_mask
 from ..mapping import TopicTable
 from ._gather import gather
 
@@ -97,6 +98,7 @@ class FastDataFlash:
     consumed: int
     skipped: int
     n_records: int
+    n_absurd: int
 
 
 def _dtype(fmt: Any) -> np.dtype[Any]:
@@ -260,6 +262,7 @@ def _read(data: bytes) -> FastDataFlash:
     # own boot times, inherited by the records after them (any type), in file order
     own_t = np.zeros(rec.size, dtype=np.float64)
     own = np.zeros(rec.size, dtype=bool)
+    n_absurd = 0
     groups: dict[str, list[tuple[int, Any, np.ndarray, np.ndarray]]] = {}
     for t in present:
         fmt = formats[t]
@@ -267,8 +270,11 @@ def _read(data: bytes) -> FastDataFlash:
         block = gather(u8, _dtype(fmt), rec[sel] + 3)
         col, scale = df._time_rule(fmt.name, list(fmt.columns))
         if col is not None and len(fmt.msg_fmts) == len(fmt.columns):
-            own_t[sel] = block[f"f{col}"].astype(np.float64) * scale
-            own[sel] = True
+            t_own = block[f"f{col}"].astype(np.float64) * scale
+            valid = (t_own >= 0.0) & (t_own <= df._MAX_BOOT_US)  # else damage: no time of its own
+            own_t[sel] = t_own
+            own[sel] = valid
+            n_absurd += int((~valid).sum())
         groups.setdefault(fmt.name, []).append((t, fmt, sel, block))
     last = np.maximum.accumulate(np.where(own, np.arange(rec.size), -1))
     t_us = np.where(last >= 0, own_t[np.maximum(last, 0)], np.nan)
@@ -304,7 +310,9 @@ def _read(data: bytes) -> FastDataFlash:
     # the adapter sees types in order of first appearance, as pymavlink's walk met them
     first = {str(formats[int(t)].name): int(np.argmax(rtype == t)) for t in present}
     ordered = {k: types[k] for k in sorted(types, key=first.__getitem__)}
-    return FastDataFlash(types=ordered, consumed=consumed, skipped=skipped, n_records=int(rec.size))
+    return FastDataFlash(
+        types=ordered, consumed=consumed, skipped=skipped, n_records=int(rec.size), n_absurd=n_absurd
+    )
 
 
 def _rows(fmt: Any, block: np.ndarray) -> list[list[Any]]:
@@ -318,8 +326,9 @@ def _rows(fmt: Any, block: np.ndarray) -> list[list[Any]]:
 
 def tables(
     types: Iterable[Any], t0_us: float, cfg: Mapping[str, Any]
-) -> tuple[list[TopicTable], dict[str, float]]:
-    """Numeric columns of every type, one table per instance; and the legacy scalings applied.
+) -> tuple[list[TopicTable], dict[str, float], dict[str, int]]:
+    """Numeric columns of every type, one table per instance; the legacy scalings applied; and per
+    type, how many records were left out because their boot time goes backwards.
 
     The columnar twin of the adapter's ``_tables``: the same columns, instance
     split, multipliers and legacy scalings, from :class:`ColumnarType` blocks
@@ -329,16 +338,22 @@ def tables(
     numbered = tuple(cfg.get("numbered_instances", ()))
     scaled: dict[str, float] = {}
     out: list[TopicTable] = []
+    backwards: dict[str, int] = {}
     for td in types:
         if not isinstance(td, ColumnarType):
-            more, sc = df._tables([td], t0_us, cfg)
+            more, sc, back = df._tables([td], t0_us, cfg)
             out.extend(more)
             scaled.update(sc)
+            backwards.update(back)
             continue
         if len(td.fmt.msg_fmts) != len(td.fmt.columns) or not len(td.rows) or td.name == "FMT":
             continue
         t_us = td.t_us
         keep = np.isfinite(t_us)
+        ordered = ordered_mask(t_us[keep])
+        if not ordered.all():  # a boot time that goes backwards within a type: a damaged record
+            backwards[td.name] = int((~ordered).sum())
+            keep[np.flatnonzero(keep)[~ordered]] = False
         fields: dict[str, np.ndarray] = {}
         for i, (col, ch) in enumerate(zip(td.fmt.columns, td.fmt.format, strict=False)):
             if ch in df._STRING_CHARS or ch == "a":
@@ -373,4 +388,4 @@ def tables(
         if m and m.group(1) in numbered:
             instance = int(m.group(2)) - 1
         out.append(TopicTable(name=td.name, instance=instance, t_s=t_s, fields=fields, type=td.name))
-    return out, scaled
+    return out, scaled, backwards
