@@ -84,3 +84,18 @@ def test_undefined_record_type_falls_back_and_says_so(
         assert_engines_agree(p)
     assert any("undefined type 254" in r.getMessage() for r in caplog.records)
     assert open_log(p, engine="fast").streams
+
+
+def test_a_format_pymavlink_rejects_falls_back_with_stdout_clean(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    data = bytearray((REPO / SAMPLES[0]).read_bytes())
+    fmt_bat = data.find(b"BAT\x00", 0)  # the name field of BAT's FMT record
+    assert fmt_bat > 0 and data[fmt_bat - 5 : fmt_bat - 2] == b"\xa3\x95\x80"
+    data[fmt_bat + 4] = ord("?")  # first format character: one pymavlink does not know
+    p = tmp_path / "badfmt.bin"
+    p.write_bytes(bytes(data))
+    assert read_fast(bytes(data)) is None
+    assert_engines_agree(p)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""

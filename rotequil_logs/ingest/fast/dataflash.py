@@ -25,6 +25,8 @@ then reads the whole file with pymavlink, and a ``DEBUG`` line says why.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import re
 import struct
@@ -140,8 +142,11 @@ def read_fast(data: bytes) -> FastDataFlash | None:
     data : bytes
         The whole file.
     """
+    # pymavlink prints before it raises (DFFormat); the library path re-reads and reports it
+    quiet = io.StringIO()
     try:
-        return _read(data)
+        with contextlib.redirect_stdout(quiet), contextlib.redirect_stderr(quiet):
+            return _read(data)
     except _FallbackError as why:
         _LOG.debug("DataFlash fast path: pymavlink reads this log: %s", why)
         return None
