@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import logging
 from array import array
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -249,16 +249,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
     def _size_table(self) -> np.ndarray:
         """True at every data-message size (payload + 2) some format of the definitions can have."""
         if self._fast_sizes is None:
-            ok = np.zeros(1 << 16, dtype=bool)
-            header = self._MessageHeader()
-            for name in self._message_formats:
-                try:
-                    sub = self._MessageAddLogged(b"\0\0\0" + name.encode(), header, self._message_formats)
-                except (*_PYULOG_CAUGHT, RecursionError, UnicodeEncodeError):
-                    continue  # its messages, if any, meet pyulog's own reader
-                lo, hi = int(sub.dtype.itemsize) + 2, int(sub.max_data_size) + 2
-                ok[min(lo, 1 << 16) : min(hi + 1, 1 << 16)] = True
-            self._fast_sizes = ok
+            self._fast_sizes = _size_table(self._message_formats)
         return self._fast_sizes
 
     def _rare_message(self, t: int, body: bytes, header: Any, last_ts: int) -> None:
@@ -310,6 +301,50 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         if data[stop + 2] not in _KNOWN:
             return Framing(stop, n, stop, cut=False)
         return Framing(stop, n, stop, cut=size <= max(largest, 512))
+
+
+def _size_table(formats: Mapping[str, Any]) -> np.ndarray:
+    """True at every data-message size (payload + 2) a format can have, sized without flattening.
+
+    A message holds the format's bytes, possibly without the top-level
+    ``_padding`` fields at its end (pyulog accepts both). Formats sized here
+    by memoised recursion over their fields (never element by element), so a
+    nested array of arrays costs nothing; a format that names an unknown type
+    or nests too deep is left out: its messages, if any, meet pyulog's reader.
+    """
+    basic = {k: int(v[1]) for k, v in ULog._UNPACK_TYPES.items()}
+    sizes: dict[str, int | None] = {}
+
+    def size_of(name: str, depth: int) -> int | None:
+        if name in basic:
+            return basic[name]
+        if name in sizes:
+            return sizes[name]
+        fmt = formats.get(name)
+        if fmt is None or depth > 64:
+            return None
+        sizes[name] = None  # a cycle reads as unknown
+        total = 0
+        for type_name, array_size, _ in fmt.fields:
+            one = size_of(type_name, depth + 1)
+            if one is None:
+                return None
+            total += one * max(int(array_size), 1)
+        sizes[name] = total
+        return total
+
+    ok = np.zeros(1 << 16, dtype=bool)
+    for name, fmt in formats.items():
+        full = size_of(name, 0)
+        if full is None or full + 2 >= 1 << 16:
+            continue
+        low = full
+        for type_name, array_size, field_name in reversed(fmt.fields):
+            if not str(field_name).startswith("_padding") or type_name not in basic:
+                break
+            low -= basic[type_name] * max(int(array_size), 1)
+        ok[low + 2 : full + 3] = True
+    return ok
 
 
 def _u16(u8: np.ndarray, at: np.ndarray) -> np.ndarray:
