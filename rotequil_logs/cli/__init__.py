@@ -17,6 +17,10 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # Plain help for every command: option help is shown as written, so "[paper: 0.7]",
+    # "[system]" and "[default: ...]" survive (rich markup would eat them as tags), and a
+    # flag is listed without a "<bool>" value placeholder.
+    rich_markup_mode=None,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
@@ -47,7 +51,7 @@ def _root(
 
 def _register() -> None:
     # one module per command; each imports its heavy dependencies inside the command
-    from . import calibrate, info, ingest, model, simulate
+    from . import calibrate, demo, info, ingest, model, report, run, simulate
 
     app.command("info")(info.info)
     app.command("ingest")(ingest.ingest)
@@ -55,6 +59,9 @@ def _register() -> None:
     app.command("model")(model.model)
     app.command("simulate")(simulate.simulate)
     app.command("simulate-campaign")(simulate.simulate_campaign)
+    app.command("run")(run.run)
+    app.command("report")(report.report)
+    app.command("demo")(demo.demo)
 
 
 _register()
