@@ -43,8 +43,8 @@ def get_reader(name: str, *, mapping: str | PathLike[str] | None = None, engine:
         A user mapping TOML whose ``[[stream]]`` entries are tried before the
         packaged ones (topic patterns, body names...).
     engine : {"library", "fast"}, optional
-        Decoding engine of readers that have a fast path (ULog, DataFlash,
-        tlog); default ``$ROTEQUIL_ENGINE`` or ``fast`` (see :mod:`.engine`).
+        Decoding engine of readers that have a fast path (ULog and DataFlash
+        so far; others ignore it); default ``$ROTEQUIL_ENGINE`` or ``fast`` (see :mod:`.engine`).
 
     Raises
     ------

@@ -1,4 +1,4 @@
-"""Fast paths of the binary autopilot readers (ULog, DataFlash, tlog).
+"""Fast paths of the binary autopilot readers (ULog and DataFlash; the tlog reader has none yet).
 
 Each module here keeps the format's own library for what it is good at
 (definitions, formats, message tables) and decodes the bulk data records with
