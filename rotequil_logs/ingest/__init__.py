@@ -17,7 +17,7 @@ from pathlib import Path
 from ..errors import ConfigError, InputFileError, UnknownFormatError
 from ..streams import FlightLog
 from .base import HEAD_BYTES, Reader, check_regular_file, file_sha256
-from .fast import ENGINES, Engine
+from .engine import ENGINES, Engine, resolve_engine
 
 __all__ = ["ENGINES", "READERS", "Engine", "Reader", "file_sha256", "get_reader", "guess_format", "open_log"]
 
@@ -46,8 +46,9 @@ def get_reader(
         A user mapping TOML whose ``[[stream]]`` entries are tried before the
         packaged ones (topic patterns, body names...).
     engine : {"fast", "library"}, optional
-        Decoding path of adapters that have both (the ROS-side readers);
-        None: the adapter's default. Adapters with one path ignore it.
+        Decoding path of adapters that have both (ULog, DataFlash, MCAP, ROS 1
+        and ROS 2); None: ``$ROTEQUIL_ENGINE``, else ``fast`` (see
+        :mod:`.engine`). Adapters with one path (tlog, Crazyflie) ignore it.
 
     Raises
     ------
@@ -65,11 +66,8 @@ def get_reader(
     module, _, cls = target.partition(":")
     factory = getattr(importlib.import_module(module), cls)
     kwargs: dict[str, object] = {}
-    if engine is not None:
-        if engine not in ENGINES:
-            raise ConfigError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}.")
-        if "engine" in inspect.signature(factory).parameters:
-            kwargs["engine"] = engine
+    if "engine" in inspect.signature(factory).parameters:
+        kwargs["engine"] = resolve_engine(engine)
     if mapping is None:
         reader: Reader = factory(**kwargs)
         return reader
@@ -156,8 +154,9 @@ def open_log(
     mapping : path-like, optional
         A user mapping TOML tried before the packaged one (see :func:`get_reader`).
     engine : {"fast", "library"}, optional
-        ``library``: the reference readers only; ``fast``: numpy bulk decoding
-        where an adapter has it (the streams are identical); None: the default.
+        ``library``: the format's own library decodes every record (the
+        reference); ``fast``: numpy bulk decoding where an adapter has it (the
+        streams are identical). Default ``$ROTEQUIL_ENGINE``, else ``fast``.
 
     Returns
     -------

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
 import io
 import math
 import re
@@ -44,7 +45,8 @@ import numpy as np
 from ..errors import ConfigError, CorruptLogError
 from ..frames import euler_zyx_to_quat
 from ..streams import FlightLog, LogMessage, Stream, TopicInfo
-from .base import describe_error, file_sha256, one_line, ordered_mask
+from .base import describe_error, one_line, ordered_mask
+from .engine import resolve_engine
 from .mapping import TopicTable, apply_mapping, load_mapping
 
 __all__ = ["DataFlashReader", "derive_tables", "empty_battery_warnings", "gps_to_utc"]
@@ -144,6 +146,9 @@ class DataFlashReader:
     suffixes: ClassVar[tuple[str, ...]] = (".bin",)
     description: ClassVar[str] = "ArduPilot DataFlash log"
 
+    def __init__(self, *, engine: str | None = None) -> None:
+        self.engine = resolve_engine(engine)
+
     def sniff(self, path: Path, head: bytes) -> bool:
         """True when the file starts with a DataFlash FMT record (``A3 95 80``)."""
         return head.startswith(MAGIC)
@@ -181,25 +186,35 @@ class DataFlashReader:
         repaired, notes = _repair_formats(data)
         warnings.extend(f"{path.name}: {n}" for n in notes)
         captured = io.StringIO()
-        with contextlib.ExitStack() as stack:
-            source = str(path)
-            if repaired is not None:
-                tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="rotequil-")))
-                (tmp / "repaired.bin").write_bytes(repaired)
-                source = str(tmp / "repaired.bin")
-            stack.enter_context(contextlib.redirect_stdout(captured))
-            stack.enter_context(contextlib.redirect_stderr(captured))
-            try:
-                reader = DFReader.DFReader_binary(source, zero_time_base=True)
-            except Exception as err:  # pymavlink raises bare Exception for bad FMT records
-                raise CorruptLogError(
-                    f"{path}: pymavlink cannot parse this DataFlash log ({describe_error(err)}); "
-                    "the file is damaged in its format (FMT) records."
-                ) from err
-            try:
-                types, consumed, skipped, n_records, n_absurd = _read_all(path, reader)
-            finally:
-                reader.close()
+        fast = read_fast(data) if self.engine == "fast" and repaired is None else None
+        if fast is not None:
+            types, consumed, skipped, n_records, n_absurd = (
+                fast.types,
+                fast.consumed,
+                fast.skipped,
+                fast.n_records,
+                fast.n_absurd,
+            )
+        else:
+            with contextlib.ExitStack() as stack:
+                source = str(path)
+                if repaired is not None:
+                    tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="rotequil-")))
+                    (tmp / "repaired.bin").write_bytes(repaired)
+                    source = str(tmp / "repaired.bin")
+                stack.enter_context(contextlib.redirect_stdout(captured))
+                stack.enter_context(contextlib.redirect_stderr(captured))
+                try:
+                    reader = DFReader.DFReader_binary(source, zero_time_base=True)
+                except Exception as err:  # pymavlink raises bare Exception for bad FMT records
+                    raise CorruptLogError(
+                        f"{path}: pymavlink cannot parse this DataFlash log ({describe_error(err)}); "
+                        "the file is damaged in its format (FMT) records."
+                    ) from err
+                try:
+                    types, consumed, skipped, n_records, n_absurd = _read_all(path, reader)
+                finally:
+                    reader.close()
         if n_records == 0 or not any(t.name != "FMT" for t in types.values()):
             raise CorruptLogError(
                 f"{path}: the DataFlash log holds no data records ({n_records} FMT records only); "
@@ -252,7 +267,7 @@ class DataFlashReader:
             topics.append(TopicInfo(name=td.name, count=len(td.rows), rate_hz=rate, type=td.name))
         topics.sort(key=lambda t: t.name)
 
-        tables, scaled, backwards = _tables(types.values(), t0_us, cfg)
+        tables, scaled, backwards = (_tables if fast is None else fast_tables)(types.values(), t0_us, cfg)
         if backwards:
             listed = ", ".join(f"{n} {one_line(k, limit=8)}" for k, n in sorted(backwards.items())[:6])
             warnings.append(
@@ -260,7 +275,7 @@ class DataFlashReader:
                 f"before them ({listed}): damaged records, left out."
             )
         tables = derive_tables(tables, mapping.get("derive", []))
-        sha = file_sha256(path)
+        sha = hashlib.sha256(data).hexdigest()  # the bytes read above: file_sha256 of the file
         canon = apply_mapping(
             mapping, tables, source=str(path), sha256=sha, kinds=None if streams is None else set(streams)
         )
@@ -308,6 +323,20 @@ class DataFlashReader:
             warnings=tuple(warnings),
             metadata=metadata,
         )
+
+
+def read_fast(data: bytes) -> Any:
+    """The records decoded by the numpy fast path (:mod:`.fast.dataflash`), or None to use pymavlink."""
+    from .fast.dataflash import read_fast as fast_read
+
+    return fast_read(data)
+
+
+def fast_tables(types: Iterable[Any], t0_us: float, cfg: Mapping[str, Any]) -> Any:
+    """:func:`_tables` of the fast path's columnar types."""
+    from .fast.dataflash import tables
+
+    return tables(types, t0_us, cfg)
 
 
 def _read_all(path: Path, reader: Any) -> tuple[dict[str, _TypeData], int, int, int, int]:

@@ -11,6 +11,7 @@ here (stdout stays clean for ``--json``) and turned into warnings on the
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import io
 import struct
 from collections.abc import Collection
@@ -23,7 +24,8 @@ import numpy as np
 
 from ..errors import CorruptLogError
 from ..streams import FlightLog, LogMessage, TopicInfo
-from .base import describe_error, file_sha256, one_line, ordered_mask
+from .base import describe_error, one_line, ordered_mask
+from .engine import resolve_engine
 from .mapping import TopicTable, apply_mapping, load_mapping
 
 __all__ = ["Framing", "ULogReader", "scan_framing"]
@@ -246,6 +248,9 @@ class ULogReader:
     suffixes: ClassVar[tuple[str, ...]] = (".ulg", ".ulog")
     description: ClassVar[str] = "PX4 ULog"
 
+    def __init__(self, *, engine: str | None = None) -> None:
+        self.engine = resolve_engine(engine)
+
     def sniff(self, path: Path, head: bytes) -> bool:
         """True when the file starts with the ULog magic bytes."""
         return head.startswith(MAGIC)
@@ -288,7 +293,9 @@ class ULogReader:
         calls = len(data) + 10_000
         try:
             with contextlib.redirect_stdout(captured):
-                ulog = ULog(_BudgetedFile(_neutralise(data, defs) if defs.bad else data, budget, calls))
+                parsed = _neutralise(data, defs) if defs.bad else data
+                source = _BudgetedFile(parsed, budget, calls)
+                ulog = ULog(source) if self.engine == "library" else fast_ulog(parsed, source, streams)
         except _ReadBudgetExceededError as err:
             raise CorruptLogError(
                 f"{path}: pyulog went over the same messages again and again (more reads than the file has "
@@ -310,7 +317,7 @@ class ULogReader:
                 "the file is damaged before its data section."
             ) from err
 
-        framing = scan_framing(path, data)
+        framing = getattr(ulog, "framing", None) or scan_framing(path, data)
         size, bad = framing.file_bytes, framing.bad_offset
         if bad is not None and not ulog.has_data_appended:
             lost = size - framing.parsed_bytes
@@ -417,7 +424,7 @@ class ULogReader:
                 f"{path}: no topic of this ULog has a usable timestamp field; the log cannot be put on a timeline."
             )
 
-        sha = file_sha256(path)
+        sha = hashlib.sha256(data).hexdigest()  # the bytes read above: file_sha256 of the file
         canon = apply_mapping(
             load_mapping(self.name),
             tables,
@@ -470,6 +477,13 @@ class ULogReader:
             warnings=tuple(warnings),
             metadata=metadata,
         )
+
+
+def fast_ulog(data: bytes, source: Any, streams: Collection[str] | None) -> Any:
+    """A pyulog ``ULog`` of ``data`` (read through ``source``) decoded by the numpy fast path (:mod:`.fast.ulog`)."""
+    from .fast.ulog import FastULog, wanted_topics
+
+    return FastULog(data, log_file=source, wanted=wanted_topics(load_mapping("ulog"), streams))
 
 
 def _monotonic(ts: np.ndarray) -> np.ndarray:

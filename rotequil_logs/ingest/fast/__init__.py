@@ -1,22 +1,27 @@
-"""Fast paths of the ROS-side readers: numpy bulk decoding of the wanted topics.
+"""Fast paths of the readers: numpy bulk decoding of the wanted message types.
 
-The reference readers (:mod:`..mcap`, :mod:`..rosbag`) decode one message at
-a time with the format's library. With ``engine="fast"`` the same readers let
-the library parse what it is good at (MCAP summary, schemas and chunk
-indexes; bag connection records and message definitions) and decode the
-messages of the topics the mapping wants in bulk (:mod:`.cdr`). Whatever the
-fast path does not understand falls back to the library for that part and
-says so in debug output; the canonical streams are identical either way
-(``tests/ingest/test_fast_ros.py``).
+Each module here keeps the format's own library for what it is good at and
+decodes the bulk data records of the wanted types with numpy:
+
+``ulog``, ``dataflash``
+    PX4 ULog and ArduPilot DataFlash: pyulog / pymavlink parse the
+    definitions and formats; one walk over the record headers, then one
+    gather per wanted message type into a structured dtype.
+``mcap``, ``rosbag1``, ``ros2``, ``cdr``
+    MCAP, ROS 1 and ROS 2 (sqlite) bags: the mcap library and rosbags parse
+    summaries, chunk indexes, connections and message definitions; the
+    messages of the topics the mapping wants are decoded in bulk (CDR and
+    ROS 1 layouts compiled from the type definitions).
+
+Anything a fast path does not understand falls back to the library for that
+part and says so at ``DEBUG`` level; the canonical streams are identical
+either way (``tests/ingest/test_fast_*.py``). The engine is chosen by
+:func:`rotequil_logs.ingest.engine.resolve_engine`; the MAVLink tlog reader
+has no fast path yet.
 """
 
 from __future__ import annotations
 
-from typing import Literal, get_args
+from ..engine import ENGINES, Engine
 
 __all__ = ["ENGINES", "Engine"]
-
-#: Which decoding path a reader uses: the reference library, or numpy bulk decoding.
-Engine = Literal["library", "fast"]
-#: The engines, in order.
-ENGINES: tuple[Engine, ...] = get_args(Engine)
