@@ -48,7 +48,7 @@ def get_reader(
     engine : {"fast", "library"}, optional
         Decoding path of adapters that have both (ULog, DataFlash, MCAP, ROS 1
         and ROS 2); None: ``$ROTEQUIL_ENGINE``, else ``fast`` (see
-        :mod:`.engine`). Adapters with one path (tlog, Crazyflie) ignore it.
+        :mod:`.engine`). Adapters with one path (Crazyflie) ignore it.
 
     Raises
     ------

@@ -41,7 +41,7 @@ import os
 import re
 import struct
 from collections import Counter, defaultdict
-from collections.abc import Collection, Iterator, Mapping, Sequence
+from collections.abc import Collection, Iterator, Mapping, Sequence, Sized
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any, ClassVar
@@ -52,6 +52,7 @@ from ..errors import CorruptLogError, MissingSignalError
 from ..streams import FlightLog, LogMessage, TopicInfo
 from .base import describe_error, file_sha256, ordered_mask
 from .dataflash import derive_tables, empty_battery_warnings
+from .engine import resolve_engine
 from .mapping import TopicTable, apply_mapping, load_mapping
 
 __all__ = ["TlogReader"]
@@ -104,6 +105,9 @@ class TlogReader:
     suffixes: ClassVar[tuple[str, ...]] = (".tlog",)
     description: ClassVar[str] = "MAVLink telemetry log"
 
+    def __init__(self, *, engine: str | None = None) -> None:
+        self.engine = resolve_engine(engine)
+
     def sniff(self, path: Path, head: bytes) -> bool:
         """True when the file starts with a plausible tlog time stamp followed by a MAVLink packet."""
         if len(head) < 9:
@@ -153,6 +157,12 @@ class TlogReader:
             contextlib.redirect_stderr(captured),
             _mavlink2_parser() as mavutil,
         ):
+            if self.engine == "fast":
+                from .fast.tlog import read_fast
+
+                fast = read_fast(self, path, streams, vehicle, mavutil)
+                if fast is not None:
+                    return fast
             try:
                 # the sequential reader: mavmmaplog's index pass decodes ahead and fails on cut files
                 conn = mavutil.mavlogfile(str(path))
@@ -385,7 +395,7 @@ def _autopilots(by_system: Mapping[int, list[_Record]]) -> dict[int, int]:
 
 
 def _choose_vehicle(
-    path: Path, vehicle: str | None, by_system: Mapping[int, list[_Record]], autopilots: Mapping[int, int]
+    path: Path, vehicle: str | None, by_system: Mapping[int, Sized], autopilots: Mapping[int, int]
 ) -> tuple[int, str | None]:
     """The system id to read, and a warning when the choice was not the user's."""
     candidates = sorted(autopilots) or sorted(by_system)
