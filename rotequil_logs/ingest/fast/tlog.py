@@ -93,7 +93,8 @@ def _x25(rows: np.ndarray, extra: np.ndarray, table: np.ndarray) -> np.ndarray:
     crc = np.full(rows.shape[0], 0xFFFF, dtype=np.uint16)
     for j in range(rows.shape[1]):
         crc = (crc >> 8) ^ table[(crc ^ rows[:, j]) & 0xFF]
-    return (crc >> 8) ^ table[(crc ^ extra) & 0xFF]
+    out: np.ndarray = (crc >> 8) ^ table[(crc ^ extra) & 0xFF]
+    return out
 
 
 def _chain(b: np.ndarray) -> np.ndarray | None:
@@ -181,9 +182,9 @@ def _layout(msgtype: Any) -> _Layout | None:
     fieldnames = list(msgtype.fieldnames)
     if len(fieldnames) != len(fields):
         return None
-    for name, cols in zip(fieldnames, fields, strict=True):
-        if cols is not None:
-            numeric.append((name, cols, len(cols) > 1))
+    for name, fcols in zip(fieldnames, fields, strict=True):
+        if fcols is not None:
+            numeric.append((name, fcols, len(fcols) > 1))
     return _Layout(dtype=dtype, numeric=tuple((n, c, a) for n, c, a in numeric))
 
 
@@ -388,8 +389,8 @@ def read_fast(
     tables: list[TopicTable] = []
     for tname, i in sorted((type_of[i], i) for i in chosen):
         sel_all, cols_all = decoded[i]
-        rows = np.searchsorted(sel_all, chosen[i])
-        fields = {k: v[rows] for k, v in cols_all.items()}
+        pick = np.searchsorted(sel_all, chosen[i])
+        fields = {k: v[pick] for k, v in cols_all.items()}
         t_s = (t_us[chosen[i]] - t0_us) / 1e6
         inst_field = getattr(known[i], "instance_field", None)
         if isinstance(inst_field, str) and inst_field in fields:
@@ -419,7 +420,9 @@ def read_fast(
         if i is None:
             return []
         return [
-            _Record(t_us=int(t_us[k]), system=sys_chosen, component=int(comp[k]), type=tname, msg=objects[int(k)])
+            _Record(
+                t_us=int(t_us[k]), system=sys_chosen, component=int(comp[k]), type=tname, msg=objects[int(k)]
+            )
             for k in chosen[i]
         ]
 
@@ -452,7 +455,9 @@ def read_fast(
         sha256=sha,
         duration_s=(t1_us - t0_us) / 1e6,
         start_utc=(
-            datetime(1970, 1, 1, tzinfo=UTC) + timedelta(microseconds=t0_us) if t0_us >= _MIN_STAMP_US else None
+            datetime(1970, 1, 1, tzinfo=UTC) + timedelta(microseconds=t0_us)
+            if t0_us >= _MIN_STAMP_US
+            else None
         ),
         topics=tuple(topics),
         streams=canon,
@@ -462,4 +467,3 @@ def read_fast(
         warnings=tuple(warnings),
         metadata=metadata,
     )
-
