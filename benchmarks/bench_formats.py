@@ -17,7 +17,8 @@ method's own; times after imports, best of ``--repeat``):
   (pyulog with ``message_name_filter_list``; pymavlink ``DFReader`` with a
   type filter; pymavlink ``mavlink_connection`` over the tlog with a type filter);
 * ``library``: ``open_log(path, engine="library")`` (our reference path);
-* ``fast``: ``open_log(path)`` (the numpy fast path, the default);
+* ``fast``: ``open_log(path)`` (the numpy fast path, the default; for tlogs
+  the whole file goes to pymavlink when the fast path has any doubt);
 * ``decode`` (ULog, DataFlash): the fast path's decoding alone, bytes in and
   per-topic numpy arrays out, before the adapter's mapping to canonical
   streams: the same output as the reference library's parse.
@@ -220,6 +221,10 @@ def _prepare(method: str, fmt: str) -> None:
 
             if fmt == "dataflash":
                 import rotequil_logs.ingest.fast.dataflash
+            else:  # the MAVLink 2 dialect the tlog reader selects, and its fast path
+                import pymavlink.dialects.v20.ardupilotmega  # noqa: F401
+
+                import rotequil_logs.ingest.fast.tlog
 
 
 def child(method: str, fmt: str, path: Path, repeat: int) -> dict[str, Any]:

@@ -60,6 +60,7 @@ __all__ = ["read_fast"]
 log = logging.getLogger(__name__)
 
 _OBJECT_TYPES = ("HEARTBEAT", "PARAM_VALUE", "STATUSTEXT")
+_MAX_RECORD = 8 + 10 + 255 + 2 + 13
 _NO_DROP_NOTE = ("HEARTBEAT", "PARAM_VALUE", "STATUSTEXT", "COMMAND_ACK", "TIMESYNC")
 _STRUCT_TO_NP = {
     "b": "i1",
@@ -240,8 +241,14 @@ def read_fast(
         return None
     mav = mavutil.mavlink
     n_rec = starts.size
-    stamp_idx = starts[:, None] + np.arange(8)[None, :]
-    t_raw = b[stamp_idx].copy().view(">u8").ravel()
+    # zero padding past the end: fixed-width windows of any record (the MAVLink 2 payload padding too)
+    padded = np.concatenate([b, np.zeros(_MAX_RECORD, dtype=np.uint8)])
+
+    def windows(at: np.ndarray, width: int) -> np.ndarray:
+        out: np.ndarray = np.lib.stride_tricks.sliding_window_view(padded, width)[at]
+        return out
+
+    t_raw = np.ascontiguousarray(windows(starts, 8)).view(">u8").ravel()
     stamp_s = t_raw.astype(np.float64) * 1.0e-6
     if not (stamp_s * 1e6 < _MAX_STAMP_US).all():
         log.debug("%s: time stamps after 2100; pymavlink reads it", path)
@@ -276,10 +283,20 @@ def read_fast(
     got = b[crc_at].astype(np.uint16) | (b[crc_at + 1].astype(np.uint16) << 8)
     for ln in np.unique(crc_len):
         sel = np.flatnonzero(crc_len == ln)
-        rows = b[(m[sel] + 1)[:, None] + np.arange(int(ln))[None, :]]
+        rows = windows(m[sel] + 1, int(ln))
         if not (_x25(rows, extra_by_id[msgid[sel]], table) == got[sel]).all():
             log.debug("%s: a packet's CRC fails; pymavlink reads it", path)
             return None
+
+    def payloads(sel: np.ndarray, size: int) -> np.ndarray:
+        """Payloads of packets ``sel``, ``size`` bytes each, zero-padded as pymavlink pads them."""
+        raw = windows(m[sel] + hdr[sel], size)
+        short = np.flatnonzero(plen[sel] < size)  # MAVLink 2 truncation, MAVLink 1 without extensions
+        if short.size:
+            part = raw[short]
+            part[np.arange(size)[None, :] >= plen[sel][short][:, None]] = 0
+            raw[short] = part
+        return raw
 
     # payloads of every message id at once
     decoded: dict[int, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
@@ -290,10 +307,7 @@ def read_fast(
             return None
         sel = np.flatnonzero(msgid == i)
         size = lay.dtype.itemsize
-        col = np.arange(size)[None, :]
-        pstart = (m[sel] + hdr[sel])[:, None]
-        inside = col < plen[sel][:, None]
-        raw = np.where(inside, b[np.minimum(pstart + col, b.size - 1)], 0).astype(np.uint8)
+        raw = payloads(sel, size)
         rec = np.ascontiguousarray(raw).view(lay.dtype).ravel()
         decoded[i] = (sel, _columns(lay, rec))
     type_of = {i: str(known[i].msgname) for i in known}
@@ -301,11 +315,26 @@ def read_fast(
     # pymavlink objects for the few messages the adapter reads as objects
     objects: dict[int, Any] = {}
     for i in known:
-        if type_of[i] in _OBJECT_TYPES:
+        if type_of[i] not in _OBJECT_TYPES:
+            continue
+        cls = known[i]
+        sel = decoded[i][0]
+        names = list(cls.ordered_fieldnames)
+        raw = payloads(sel, int(cls.unpacker.size))
+        values = list(cls.unpacker.iter_unpack(np.ascontiguousarray(raw).tobytes()))
+        if values and len(values[0]) != len(names):  # arrays: pymavlink's own decode, packet by packet
             parser = mav.MAVLink(None)
-            for k in decoded[i][0]:
+            for k in sel.tolist():
                 end = int(m[k] + hdr[k] + plen[k] + 2 + (13 if v2[k] and b[m[k] + 2] & 1 else 0))
-                objects[int(k)] = parser.decode(bytearray(data[int(m[k]) : end]))
+                objects[k] = parser.decode(bytearray(data[int(m[k]) : end]))
+            continue
+        for k, row in zip(sel.tolist(), values, strict=True):
+            objects[k] = cls(
+                **{
+                    n: v.rstrip(b"\x00") if isinstance(v, bytes) else v
+                    for n, v in zip(names, row, strict=True)
+                }
+            )
 
     # _in_order: per (system, component, type)
     keep = np.ones(n_rec, dtype=bool)
@@ -389,8 +418,11 @@ def read_fast(
     tables: list[TopicTable] = []
     for tname, i in sorted((type_of[i], i) for i in chosen):
         sel_all, cols_all = decoded[i]
-        pick = np.searchsorted(sel_all, chosen[i])
-        fields = {k: v[pick] for k, v in cols_all.items()}
+        if chosen[i].size == sel_all.size:  # every packet of the type (one component sends it)
+            fields = dict(cols_all)
+        else:
+            pick = np.searchsorted(sel_all, chosen[i])
+            fields = {k: v[pick] for k, v in cols_all.items()}
         t_s = (t_us[chosen[i]] - t0_us) / 1e6
         inst_field = getattr(known[i], "instance_field", None)
         if isinstance(inst_field, str) and inst_field in fields:
