@@ -806,11 +806,23 @@ def run_campaign(
                 progress(f"{name} {vehicle}", i, total)
             outcomes[i] = _campaign_task(config, name, vehicle)
     else:
+        import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(max_workers=min(jobs, total)) as pool:
-            futures = {pool.submit(_campaign_task, config, n, v): i for i, (n, v, _s) in enumerate(tasks)}
-            for k, fut in enumerate(as_completed(futures), start=1):
+        first = 0
+        if multiprocessing.get_start_method() == "fork":
+            # the first flight here: forked workers then inherit every module it imported (readers,
+            # scipy), instead of each importing them again, which costs more than a flight
+            outcomes[0] = _campaign_task(config, tasks[0][0], tasks[0][1])
+            done(0, 1)
+            first = 1
+        with ProcessPoolExecutor(max_workers=min(jobs, total - first)) as pool:
+            futures = {
+                pool.submit(_campaign_task, config, n, v): i
+                for i, (n, v, _s) in enumerate(tasks)
+                if i >= first
+            }
+            for k, fut in enumerate(as_completed(futures), start=1 + first):
                 outcomes[futures[fut]] = fut.result()
                 done(futures[fut], k)
     flights: list[FlightResult] = []
