@@ -528,13 +528,7 @@ def ingest_logs(
     opts = options or ProcessOptions()
     opened: list[FlightLog] = []
     errors: list[FlightError] = []
-    pool = _pool(jobs, len(paths))
-    try:
-        outs = _map(pool, _open_one, [(Path(p), vehicle, opts.mapping) for p in paths])
-    except BaseException:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
-        raise
+    outs = _map(jobs, _open_one, [(Path(p), vehicle, opts.mapping) for p in paths])
     for out in outs:
         if isinstance(out, FlightError):
             errors.append(out)
@@ -564,11 +558,7 @@ def ingest_logs(
         )
         for i, group in enumerate(groups)
     ]
-    try:
-        results = _map(pool, _process_one, work)
-    finally:
-        if pool is not None:
-            pool.shutdown()
+    results = _map(jobs, _process_one, work)
     for res in results:
         if isinstance(res, FlightError):
             errors.append(res)
@@ -577,20 +567,27 @@ def ingest_logs(
     return IngestResult(tuple(flights), tuple(errors))
 
 
-def _pool(jobs: int, n: int) -> Any:
-    """A process pool of ``jobs`` workers, or None when one process does the work."""
-    if jobs == 1 or n <= 1:
-        return None
+def _map(jobs: int, fn: Callable[..., Any], args: Sequence[tuple[Any, ...]]) -> list[Any]:
+    """``[fn(*a) for a in args]``, in up to ``jobs`` worker processes (results in order).
+
+    Where workers are forked (Linux), the first item runs here first: the workers, started
+    afterwards, inherit every module it imported (readers, scipy) instead of importing them
+    again, which costs more than a sample flight.
+    """
+    if jobs == 1 or len(args) <= 1:
+        return [fn(*a) for a in args]
+    import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    return ProcessPoolExecutor(max_workers=min(jobs, n))
-
-
-def _map(pool: Any, fn: Callable[..., Any], args: Sequence[tuple[Any, ...]]) -> list[Any]:
-    """``[fn(*a) for a in args]``, in a pool's workers when there is one (results in order)."""
-    if pool is None or len(args) <= 1:
-        return [fn(*a) for a in args]
-    return [f.result() for f in [pool.submit(fn, *a) for a in args]]
+    first = [fn(*args[0])] if multiprocessing.get_start_method() == "fork" else []
+    rest = args[len(first) :]
+    with ProcessPoolExecutor(max_workers=min(jobs, len(rest))) as pool:
+        futures = [pool.submit(fn, *a) for a in rest]
+        try:
+            return first + [f.result() for f in futures]
+        except BaseException:
+            pool.shutdown(cancel_futures=True)
+            raise
 
 
 def _open_one(path: Path, vehicle: str | None, mapping: Any) -> FlightLog | FlightError:
