@@ -46,8 +46,8 @@ def get_reader(
         A user mapping TOML whose ``[[stream]]`` entries are tried before the
         packaged ones (topic patterns, body names...).
     engine : {"fast", "library"}, optional
-        Decoding path of adapters that have both (ULog, DataFlash, MCAP, ROS 1
-        and ROS 2); None: ``$ROTEQUIL_ENGINE``, else ``fast`` (see
+        Decoding path of adapters that have both (ULog, DataFlash, tlog, MCAP,
+        ROS 1 and ROS 2); None: ``$ROTEQUIL_ENGINE``, else ``fast`` (see
         :mod:`.engine`). Adapters with one path (Crazyflie) ignore it.
 
     Raises

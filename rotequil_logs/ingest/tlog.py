@@ -30,6 +30,10 @@ What the adapter decides, and where it says so:
   environment variable and a module-level dialect; the adapter sets both while
   it reads (the MAVLink 2 parser also reads MAVLink 1 packets) and restores
   them afterwards. pymavlink output on stdout/stderr is captured.
+* **Engine**: with ``engine="fast"`` (the default, see :mod:`.engine`) the
+  numpy fast path (:mod:`.fast.tlog`) reads clean files and gives the same
+  log; a damaged file (cut, bad CRC, unknown message id, a stamp after 2100)
+  is read by pymavlink whole, so its warnings are the reference reader's.
 """
 
 from __future__ import annotations

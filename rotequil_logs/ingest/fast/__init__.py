@@ -12,12 +12,16 @@ decodes the bulk data records of the wanted types with numpy:
     summaries, chunk indexes, connections and message definitions; the
     messages of the topics the mapping wants are decoded in bulk (CDR and
     ROS 1 layouts compiled from the type definitions).
+``tlog``
+    MAVLink telemetry logs: pymavlink's dialect gives every message's
+    layout and CRC extra; numpy finds the records, checks every CRC and
+    decodes each message id at once. Any doubt (damage, an unknown id, a
+    cut) hands the whole file to pymavlink.
 
 Anything a fast path does not understand falls back to the library for that
 part and says so at ``DEBUG`` level; the canonical streams are identical
 either way (``tests/ingest/test_fast_*.py``). The engine is chosen by
-:func:`rotequil_logs.ingest.engine.resolve_engine`; the MAVLink tlog reader
-has no fast path yet.
+:func:`rotequil_logs.ingest.engine.resolve_engine`.
 """
 
 from __future__ import annotations
