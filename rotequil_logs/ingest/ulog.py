@@ -110,9 +110,14 @@ class _Definitions:
 
     bad: dict[str, str]  # name -> why
     offsets: dict[str, list[tuple[int, int]]]  # name -> (offset of the name, its length) per F message
+    stop: int = -1  # where a ``section_only`` walk stopped (the first A, L or C message), else -1
 
 
-def _check_definitions(data: bytes) -> _Definitions:
+# message types that end the definitions section for pyulog (add-logged, logging, tagged logging)
+_SECTION_END = frozenset(b"ALC")
+
+
+def _check_definitions(data: bytes, *, section_only: bool = False) -> _Definitions:
     """Find formats pyulog could not flatten in bounded time and memory.
 
     pyulog flattens a subscribed format recursively, element by element; a
@@ -120,16 +125,25 @@ def _check_definitions(data: bytes) -> _Definitions:
     end and nested arrays (``b[65535]`` of ``c[65535]``) make billions of
     fields. A format is bad when it is cyclic, names an undefined type, or
     flattens to more bytes than any ULog message can hold.
+
+    With ``section_only`` the walk stops at the first message that ends
+    pyulog's definitions section (``A``, ``L``, ``C``) and records where in
+    ``stop``: enough when the fast path's walk of the data section is clean,
+    since that walk accepts no ``F`` message (see :meth:`ULogReader.read`).
     """
     n = len(data)
+    stop = -1
     pos = _HEADER_LEN
     fields: dict[str, list[tuple[str, int]]] = {}
     offsets: dict[str, list[tuple[int, int]]] = {}
     unpack = struct.Struct("<HB").unpack_from
     while pos + 3 <= n:
         size, mtype = unpack(data, pos)
-        body = data[pos + 3 : pos + 3 + size]
-        if mtype == ord("F") and len(body) == size:
+        if section_only and mtype in _SECTION_END:
+            stop = pos
+            break
+        if mtype == 70 and pos + 3 + size <= n:  # "F", whole
+            body = data[pos + 3 : pos + 3 + size]
             text = body.decode("utf-8", errors="replace")
             name, sep, rest = text.partition(":")
             if sep:
@@ -202,7 +216,7 @@ def _check_definitions(data: bytes) -> _Definitions:
             if name not in bad and any(t in bad for t, _ in items):
                 bad[name] = "it uses a damaged format"
                 changed = True
-    return _Definitions(bad=bad, offsets={k: v for k, v in offsets.items() if k in bad})
+    return _Definitions(bad=bad, offsets={k: v for k, v in offsets.items() if k in bad}, stop=stop)
 
 
 def _neutralise(data: bytes, defs: _Definitions) -> bytes:
@@ -269,9 +283,6 @@ class ULogReader:
         CorruptLogError
             The file is not a ULog or holds no data.
         """
-        from pyulog import ULog
-        from pyulog.core import ULogException
-
         warnings: list[str] = []
         data = path.read_bytes()
         head = data[: len(MAGIC)]
@@ -280,7 +291,33 @@ class ULogReader:
                 f"{path}: not a PX4 ULog (its first bytes are {head!r}, a ULog starts with {MAGIC!r}); "
                 "check that this is the .ulg file from the vehicle's SD card."
             )
-        defs = _check_definitions(data)
+        fast = self.engine != "library"
+        # the fast path checks the definitions section only, then the rest if its walk was not clean
+        defs = _check_definitions(data, section_only=fast)
+        try:
+            ulog = self._parse(path, data, defs, streams)
+        except CorruptLogError:
+            if not fast:
+                raise
+            whole = _check_definitions(data)
+            if whole.bad == defs.bad and whole.offsets == defs.offsets:
+                raise
+            defs = whole
+            ulog = self._parse(path, data, defs, streams)
+        if (
+            fast
+            and defs.stop >= 0
+            and not (
+                getattr(ulog, "framing", None) is not None
+                and not ulog.fallbacks
+                and defs.stop >= 0
+                and ulog.data_start == defs.stop
+            )
+        ):
+            whole = _check_definitions(data)
+            if whole.bad != defs.bad or whole.offsets != defs.offsets:
+                ulog = self._parse(path, data, whole, streams)
+            defs = whole
         if defs.bad:
             listed = "; ".join(f"{k!r} ({why})" for k, why in sorted(defs.bad.items())[:3])
             more = f" and {len(defs.bad) - 3} more" if len(defs.bad) > 3 else ""
@@ -288,34 +325,7 @@ class ULogReader:
                 f"{path.name}: {len(defs.bad)} message format definitions are damaged: {one_line(listed)}{more}; "
                 "their topics were not read."
             )
-        captured = io.StringIO()
-        budget = 8 * len(data) + (64 << 20)
-        calls = len(data) + 10_000
-        try:
-            with contextlib.redirect_stdout(captured):
-                parsed = _neutralise(data, defs) if defs.bad else data
-                source = _BudgetedFile(parsed, budget, calls)
-                ulog = ULog(source) if self.engine == "library" else fast_ulog(parsed, source, streams)
-        except _ReadBudgetExceededError as err:
-            raise CorruptLogError(
-                f"{path}: pyulog went over the same messages again and again (more reads than the file has "
-                "bytes); its message headers are damaged and the log cannot be read."
-            ) from err
-        except (
-            ULogException,
-            struct.error,
-            ValueError,
-            IndexError,
-            KeyError,
-            OSError,
-            OverflowError,
-            RecursionError,
-            UnicodeDecodeError,
-        ) as err:
-            raise CorruptLogError(
-                f"{path}: pyulog cannot parse this ULog ({describe_error(err)}); "
-                "the file is damaged before its data section."
-            ) from err
+        captured = ulog.captured_stdout
 
         framing = getattr(ulog, "framing", None) or scan_framing(path, data)
         size, bad = framing.file_bytes, framing.bad_offset
@@ -477,6 +487,43 @@ class ULogReader:
             warnings=tuple(warnings),
             metadata=metadata,
         )
+
+    def _parse(self, path: Path, data: bytes, defs: _Definitions, streams: Collection[str] | None) -> Any:
+        """pyulog's ``ULog`` (or the fast path's) of ``data`` with the bad formats of ``defs`` neutralised."""
+        from pyulog import ULog
+        from pyulog.core import ULogException
+
+        captured = io.StringIO()
+        budget = 8 * len(data) + (64 << 20)
+        calls = len(data) + 10_000
+        try:
+            with contextlib.redirect_stdout(captured):
+                parsed = _neutralise(data, defs) if defs.bad else data
+                source = _BudgetedFile(parsed, budget, calls)
+                ulog = ULog(source) if self.engine == "library" else fast_ulog(parsed, source, streams)
+        except _ReadBudgetExceededError as err:
+            raise CorruptLogError(
+                f"{path}: pyulog went over the same messages again and again (more reads than the file has "
+                "bytes); its message headers are damaged and the log cannot be read."
+            ) from err
+        except (
+            ULogException,
+            struct.error,
+            ValueError,
+            IndexError,
+            KeyError,
+            OSError,
+            OverflowError,
+            RecursionError,
+            UnicodeDecodeError,
+        ) as err:
+            raise CorruptLogError(
+                f"{path}: pyulog cannot parse this ULog ({describe_error(err)}); "
+                "the file is damaged before its data section."
+            ) from err
+
+        ulog.captured_stdout = captured
+        return ulog
 
 
 def fast_ulog(data: bytes, source: Any, streams: Collection[str] | None) -> Any:

@@ -89,6 +89,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         self._fast_sizes: np.ndarray | None = None
         self.framing: Framing | None = None
         self.fallbacks: list[str] = []
+        self.data_start: int | None = None  # where pyulog's definitions section ended
         super().__init__(io.BytesIO(data) if log_file is None else log_file)
 
     # pyulog's hook: called once per (appended) data section
@@ -100,6 +101,8 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         data = self._fast_data
         fh = self._file_handle
         start = int(fh.tell())
+        if self.data_start is None:
+            self.data_start = start
         n = len(data)
         limit = n if read_until is None else min(n, int(read_until))
 
