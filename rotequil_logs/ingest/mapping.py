@@ -127,18 +127,25 @@ class _Column:
         return s
 
     def compute(self, raw: np.ndarray) -> FloatArray:
-        v = np.asarray(raw, dtype=np.float64)
-        bad = np.zeros(v.shape, dtype=bool)
-        for m in self.missing:
-            bad |= v == m
-        if self.valid_min is not None:
-            bad |= v < self.valid_min
-        if self.valid_max is not None:
-            bad |= v > self.valid_max
-        out = (
-            (v == self.equals).astype(np.float64) if self.equals is not None else v * self.scale + self.offset
-        )
-        out[bad] = np.nan
+        checked = bool(self.missing) or self.valid_min is not None or self.valid_max is not None
+        if self.equals is not None or checked:
+            v = np.asarray(raw, dtype=np.float64)
+        else:  # nothing compares the float64 values: cast inside the multiplication, no copy
+            v = raw
+        if self.equals is not None:
+            out = (v == self.equals).astype(np.float64)
+        else:
+            out = np.multiply(v, self.scale, dtype=np.float64)
+            out += self.offset
+        if checked:
+            bad = np.zeros(v.shape, dtype=bool)
+            for m in self.missing:
+                bad |= v == m
+            if self.valid_min is not None:
+                bad |= v < self.valid_min
+            if self.valid_max is not None:
+                bad |= v > self.valid_max
+            out[bad] = np.nan
         return out
 
 

@@ -14,7 +14,7 @@ import contextlib
 import hashlib
 import io
 import struct
-from collections.abc import Collection
+from collections.abc import Collection, Iterator, Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -417,7 +417,13 @@ class ULogReader:
             keep = sane.copy()
             keep[np.flatnonzero(sane)[~ordered]] = False
             n_dropped += int((~ordered).sum())
-            fields: dict[str, Any] = {k: v[keep] for k, v in d.data.items() if k != "timestamp"}
+            n_keep = int(np.count_nonzero(keep))
+            # views of the decoded topic where every sample is kept; else masked on first use
+            fields: Mapping[str, np.ndarray] = (
+                {k: v for k, v in d.data.items() if k != "timestamp"}
+                if n_keep == n
+                else _MaskedFields(d.data, keep)
+            )
             if keep.any():
                 last_us = max(last_us, int(ts[keep].max()))
             tables.append(
@@ -531,6 +537,35 @@ def fast_ulog(data: bytes, source: Any, streams: Collection[str] | None) -> Any:
     from .fast.ulog import FastULog, wanted_topics
 
     return FastULog(data, log_file=source, wanted=wanted_topics(load_mapping("ulog"), streams))
+
+
+class _MaskedFields(Mapping[str, np.ndarray]):
+    """A topic's fields (but ``timestamp``) with only the kept samples, each masked when first read.
+
+    The mapping reads a few fields of a topic: masking only those saves a
+    copy of every other field.
+    """
+
+    def __init__(self, data: Mapping[str, np.ndarray], keep: np.ndarray) -> None:
+        self._data = data
+        self._keep = keep
+        self._done: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key == "timestamp":
+            raise KeyError(key)
+        if key not in self._done:
+            self._done[key] = self._data[key][self._keep]
+        return self._done[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return (k for k in self._data if k != "timestamp")
+
+    def __len__(self) -> int:
+        return len(self._data) - ("timestamp" in self._data)
+
+    def __contains__(self, key: object) -> bool:
+        return key != "timestamp" and key in self._data
 
 
 def _monotonic(ts: np.ndarray) -> np.ndarray:
