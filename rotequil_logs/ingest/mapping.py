@@ -127,9 +127,10 @@ class _Column:
         return s
 
     def compute(self, raw: np.ndarray) -> FloatArray:
+        out: FloatArray
         checked = bool(self.missing) or self.valid_min is not None or self.valid_max is not None
         if self.equals is not None or checked:
-            v = np.asarray(raw, dtype=np.float64)
+            v: np.ndarray = np.asarray(raw, dtype=np.float64)
         else:  # nothing compares the float64 values: cast inside the multiplication, no copy
             v = raw
         if self.equals is not None:
