@@ -328,6 +328,11 @@ class ULogReader:
         captured = ulog.captured_stdout
 
         framing = getattr(ulog, "framing", None) or scan_framing(path, data)
+        sha = hashlib.sha256(data).hexdigest()  # the bytes read above: file_sha256 of the file
+        # nothing reads the file's bytes from here on: let them go before the streams are built
+        del data
+        if hasattr(ulog, "release_file"):
+            ulog.release_file()
         size, bad = framing.file_bytes, framing.bad_offset
         if bad is not None and not ulog.has_data_appended:
             lost = size - framing.parsed_bytes
@@ -383,6 +388,7 @@ class ULogReader:
             n_absurd += int((ts_raw > _MAX_BOOT_US).sum())
         good = [ts[(ts != _UNSET_TIMESTAMP) & (ts <= _MAX_BOOT_US)] for _, ts in datasets]
         every = np.concatenate(good) if good else np.zeros(0)
+        del good
         limit = float(_MAX_BOOT_US)
         if n_absurd:
             warnings.append(
@@ -391,6 +397,7 @@ class ULogReader:
             )
         start_raw = float(ulog.start_timestamp)
         kept_min = float(every.min()) if every.size else 0.0
+        del every
         if start_raw > limit:
             warnings.append(
                 f"{path.name}: the header start timestamp ({start_raw:.0f} us) is impossible (later than "
@@ -403,7 +410,8 @@ class ULogReader:
         topics: list[TopicInfo] = []
         n_dropped = 0
         last_us = t0
-        for d, ts_raw in datasets:
+        while datasets:  # each topic's float64 timestamps freed once its table exists
+            d, ts_raw = datasets.pop(0)
             n = int(ts_raw.size)
             sane = (ts_raw != _UNSET_TIMESTAMP) & (ts_raw <= limit)  # 0: published before the clock ran
             ts = np.where(sane, ts_raw, 0.0).astype(np.int64)
@@ -440,7 +448,6 @@ class ULogReader:
                 f"{path}: no topic of this ULog has a usable timestamp field; the log cannot be put on a timeline."
             )
 
-        sha = hashlib.sha256(data).hexdigest()  # the bytes read above: file_sha256 of the file
         canon = apply_mapping(
             load_mapping(self.name),
             tables,

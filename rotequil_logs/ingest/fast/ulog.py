@@ -92,6 +92,10 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         self.data_start: int | None = None  # where pyulog's definitions section ended
         super().__init__(io.BytesIO(data) if log_file is None else log_file)
 
+    def release_file(self) -> None:
+        """Drop the reference to the file's bytes (the decoded topics do not refer to them)."""
+        self._fast_data = b""
+
     # pyulog's hook: called once per (appended) data section
     def _read_file_data(self, message_name_filter_list: Any, read_until: int | None = None) -> None:
         self._fast_calls += 1
