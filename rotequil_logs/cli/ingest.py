@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from ..errors import InputFileError, RotequilError
-from ..pipeline import REQUIREMENTS, Requirement
+
+if TYPE_CHECKING:  # the pipeline (pydantic, numpy) is imported when the command runs, not for --help
+    from ..pipeline import Requirement
 from ._common import EXIT_USER_ERROR, emit_json, err_console, user_errors, warn
 
 
@@ -98,6 +100,8 @@ def _parse_offsets(offsets: list[str]) -> dict[str, float]:
 
 
 def _parse_require(require: list[str]) -> tuple[Requirement, ...]:
+    from ..pipeline import REQUIREMENTS
+
     out: list[Requirement] = []
     for r in require:
         for part in r.split(","):

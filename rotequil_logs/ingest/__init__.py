@@ -115,9 +115,11 @@ def guess_format(path: str | PathLike[str]) -> str:
     if p.is_file():
         with p.open("rb") as fh:
             head = fh.read(HEAD_BYTES)
-    readers = {name: get_reader(name) for name in READERS}
-    for name, reader in readers.items():
-        if reader.sniff(p, head):
+    # adapters imported one at a time, in sniffing order: a ULog never imports pymavlink or rosbags
+    readers: dict[str, Reader] = {}
+    for name in READERS:
+        readers[name] = get_reader(name)
+        if readers[name].sniff(p, head):
             return name
     suffix = p.suffix.lower()
     for name, reader in readers.items():
