@@ -587,9 +587,10 @@ def integrated_autocorr_time(x: npt.ArrayLike, *, run_id: npt.ArrayLike | None =
 
 
 def _t_quantile(confidence: float, dof: float) -> float:
-    from scipy import stats
+    # scipy.stats.t.ppf is special.stdtrit; scipy.special alone imports in half the time of scipy.stats
+    from scipy import special
 
-    return float(stats.t.ppf(0.5 + confidence / 2.0, max(dof, 1.0)))
+    return float(special.stdtrit(max(dof, 1.0), 0.5 + confidence / 2.0))
 
 
 def mean_ci(
