@@ -56,7 +56,7 @@ import numpy.typing as npt
 
 from ..config import ColumnSpec, StreamRule, parse_toml, read_toml, validate_mapping
 from ..errors import ConfigError
-from ..frames import euler_zyx_to_quat, ned_frd_to_enu_flu
+from ..frames import Q_FLU_TO_FRD, Q_NED_TO_ENU, euler_zyx_to_quat
 from ..streams import FloatArray, Provenance, Stream
 
 __all__ = ["TopicTable", "apply_mapping", "load_mapping", "matching_kinds"]
@@ -65,13 +65,38 @@ __all__ = ["TopicTable", "apply_mapping", "load_mapping", "matching_kinds"]
 MULTI_INSTANCE_KINDS = frozenset({"battery", "esc", "pose"})
 
 
-def _as_is(q: npt.ArrayLike) -> npt.NDArray[np.float64]:
-    return np.asarray(q, dtype=np.float64)
+def _columns_as_is(q: FloatArray) -> tuple[FloatArray, ...]:
+    return tuple(np.ascontiguousarray(q[:, i]) for i in range(4))
 
 
-_QUAT_CONVERSIONS: dict[str, Callable[[npt.ArrayLike], npt.NDArray[np.float64]]] = {
-    "ned_frd_to_enu_flu": ned_frd_to_enu_flu,
-    "none": _as_is,
+def _hamilton_columns(a: Sequence[Any], b: Sequence[Any]) -> tuple[Any, Any, Any, Any]:
+    """``a ⊗ b`` component by component: :func:`~rotequil_logs.frames.quat_multiply`'s formula and order."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
+def _columns_ned_frd_to_enu_flu(q: FloatArray) -> tuple[FloatArray, ...]:
+    """:func:`~rotequil_logs.frames.ned_frd_to_enu_flu` as four contiguous columns, bit for bit.
+
+    The same products in the same order, without stacking the (N, 4)
+    intermediates twice and splitting the result again.
+    """
+    first = _hamilton_columns(tuple(Q_NED_TO_ENU), tuple(q.T))
+    w, x, y, z = _hamilton_columns(first, tuple(Q_FLU_TO_FRD))
+    sign = np.where(w < 0, -1.0, 1.0)
+    return tuple(np.multiply(c, sign) for c in (w, x, y, z))
+
+
+#: Quaternion frame changes by mapping name: unit quaternions (N, 4) -> qw, qx, qy, qz columns.
+_QUAT_CONVERSIONS: dict[str, Callable[[FloatArray], tuple[FloatArray, ...]]] = {
+    "ned_frd_to_enu_flu": _columns_ned_frd_to_enu_flu,
+    "none": _columns_as_is,
 }
 
 
@@ -310,11 +335,10 @@ def _stream_from(
     if q is not None:
         norm = np.linalg.norm(q, axis=-1, keepdims=True)
         bad = ~np.isfinite(norm[:, 0]) | (norm[:, 0] < 1e-6)
-        q = q / np.where(bad[:, None], 1.0, norm)
-        q = _QUAT_CONVERSIONS[conv](q)
-        q[bad] = np.nan
-        for i, qname in enumerate(("qw", "qx", "qy", "qz")):
-            cols[qname] = np.ascontiguousarray(q[:, i])
+        q /= np.where(bad[:, None], 1.0, norm)  # q is this function's own array
+        for qname, col in zip(("qw", "qx", "qy", "qz"), _QUAT_CONVERSIONS[conv](q), strict=True):
+            col[bad] = np.nan
+            cols[qname] = col
     if not cols:
         return None
     return Stream(
