@@ -89,7 +89,12 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         self._fast_sizes: np.ndarray | None = None
         self.framing: Framing | None = None
         self.fallbacks: list[str] = []
+        self.data_start: int | None = None  # where pyulog's definitions section ended
         super().__init__(io.BytesIO(data) if log_file is None else log_file)
+
+    def release_file(self) -> None:
+        """Drop the reference to the file's bytes (the decoded topics do not refer to them)."""
+        self._fast_data = b""
 
     # pyulog's hook: called once per (appended) data section
     def _read_file_data(self, message_name_filter_list: Any, read_until: int | None = None) -> None:
@@ -100,6 +105,8 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         data = self._fast_data
         fh = self._file_handle
         start = int(fh.tell())
+        if self.data_start is None:
+            self.data_start = start
         n = len(data)
         limit = n if read_until is None else min(n, int(read_until))
 
