@@ -22,9 +22,14 @@ def calibrate(
             show_default=False,
         ),
     ],
-    psu_csv: Annotated[Path, typer.Argument(help="The bench power supply's CSV log.", show_default=False)],
+    psu_csv: Annotated[
+        Path, typer.Argument(metavar="PSU_CSV", help="The bench power supply's CSV log.", show_default=False)
+    ],
     vehicle: Annotated[
-        str, typer.Option("--vehicle", help="Vehicle name (names the record).", show_default=False)
+        str,
+        typer.Option(
+            "--vehicle", metavar="NAME", help="Vehicle name (names the record).", show_default=False
+        ),
     ],
     out: Annotated[
         Path | None,
@@ -34,15 +39,19 @@ def calibrate(
     ] = None,
     report: Annotated[
         Path | None,
-        typer.Option("--report", help="HTML page to write (default the record's path with .html)."),
+        typer.Option(
+            "--report", metavar="FILE.html", help="HTML page to write (default the record's path with .html)."
+        ),
     ] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")] = False,
-    time_col: Annotated[str | None, typer.Option("--time-col", help="Supply CSV: the time column.")] = None,
+    time_col: Annotated[
+        str | None, typer.Option("--time-col", metavar="COLUMN", help="Supply CSV: the time column.")
+    ] = None,
     voltage_col: Annotated[
-        str | None, typer.Option("--voltage-col", help="Supply CSV: the voltage column.")
+        str | None, typer.Option("--voltage-col", metavar="COLUMN", help="Supply CSV: the voltage column.")
     ] = None,
     current_col: Annotated[
-        str | None, typer.Option("--current-col", help="Supply CSV: the current column.")
+        str | None, typer.Option("--current-col", metavar="COLUMN", help="Supply CSV: the current column.")
     ] = None,
     clock_offset: Annotated[
         float | None,
@@ -52,7 +61,8 @@ def calibrate(
         ),
     ] = None,
     channel: Annotated[
-        int | None, typer.Option("--channel", help="Supply output channel to read (default 1).", min=1)
+        int | None,
+        typer.Option("--channel", metavar="N", help="Supply output channel to read (default 1).", min=1),
     ] = None,
     force: Annotated[
         bool, typer.Option("--force", help="Replace an existing record (and its page) at the output path.")

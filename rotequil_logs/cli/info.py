@@ -13,15 +13,22 @@ from ._common import emit_json, err_console, user_errors, warn
 
 @user_errors
 def info(
-    log: Annotated[Path, typer.Argument(help="A log file (or ROS 2 bag directory).", show_default=False)],
+    log: Annotated[
+        Path, typer.Argument(metavar="LOG", help="A log file (or ROS 2 bag directory).", show_default=False)
+    ],
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")] = False,
     vehicle: Annotated[
-        str | None, typer.Option("--vehicle", help="For logs holding several vehicles or bodies: which one.")
+        str | None,
+        typer.Option(
+            "--vehicle", metavar="NAME", help="For logs holding several vehicles or bodies: which one."
+        ),
     ] = None,
     mapping: Annotated[
         Path | None,
         typer.Option(
-            "--mapping", help="A mapping TOML tried before the packaged one (ROS/MCAP topic patterns)."
+            "--mapping",
+            metavar="FILE.toml",
+            help="A mapping TOML tried before the packaged one (ROS/MCAP topic patterns).",
         ),
     ] = None,
 ) -> None:

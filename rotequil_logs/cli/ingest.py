@@ -117,17 +117,27 @@ def _parse_require(require: list[str]) -> tuple[Requirement, ...]:
 
 @user_errors
 def ingest(
-    logs: Annotated[list[Path], typer.Argument(help="One or more logs (files or ROS 2 bag directories).")],
+    logs: Annotated[
+        list[Path],
+        typer.Argument(metavar="LOG", help="One or more logs (files or ROS 2 bag directories)."),
+    ],
     vehicle: Annotated[
         str | None,
-        typer.Option("--vehicle", help="Vehicle name (and, for multi-vehicle logs, which one to read)."),
+        typer.Option(
+            "--vehicle", metavar="NAME", help="Vehicle name (and, for multi-vehicle logs, which one to read)."
+        ),
     ] = None,
     store: Annotated[
-        Path, typer.Option("--store", help="Result store directory (Parquet + DuckDB catalog).")
+        Path,
+        typer.Option("--store", metavar="DIR", help="Result store directory (Parquet + DuckDB catalog)."),
     ] = Path(".rotequil"),
     calibration: Annotated[
         Path | None,
-        typer.Option("--calibration", help="Calibration record (JSON) from `rotequil-logs calibrate`."),
+        typer.Option(
+            "--calibration",
+            metavar="FILE.json",
+            help="Calibration record (JSON) from `rotequil-logs calibrate`.",
+        ),
     ] = None,
     force_calibration: Annotated[
         bool,
@@ -136,29 +146,44 @@ def ingest(
     mapping: Annotated[
         Path | None,
         typer.Option(
-            "--mapping", help="A mapping TOML tried before the packaged one (ROS/MCAP topic patterns)."
+            "--mapping",
+            metavar="FILE.toml",
+            help="A mapping TOML tried before the packaged one (ROS/MCAP topic patterns).",
         ),
     ] = None,
     beta: Annotated[
         float | None,
         typer.Option(
-            "--beta", help="Reference tether angle from vertical, deg (where the logs cannot measure it)."
+            "--beta",
+            metavar="DEG",
+            help="Reference tether angle from vertical, deg (where the logs cannot measure it).",
         ),
     ] = None,
     offset: Annotated[
         list[str],
-        typer.Option("--offset", help="Force a source's clock offset: SOURCE=SECONDS (repeatable)."),
+        typer.Option(
+            "--offset",
+            metavar="SOURCE=SECONDS",
+            help="Force a source's clock offset: SOURCE=SECONDS (repeatable).",
+        ),
     ] = [],  # noqa: B006
     require: Annotated[
         list[str],
-        typer.Option("--require", help="Fail unless the sources carry this signal: power, pose or attitude."),
+        typer.Option(
+            "--require",
+            metavar="SIGNAL",
+            help="Fail unless the sources carry this signal: power, pose or attitude.",
+        ),
     ] = [],  # noqa: B006
     flight: Annotated[
         str | None,
-        typer.Option("--flight", help="Put all the given sources into one flight with this name."),
+        typer.Option(
+            "--flight", metavar="NAME", help="Put all the given sources into one flight with this name."
+        ),
     ] = None,
     tag: Annotated[
-        list[str], typer.Option("--tag", help="Attach key=value to the flights (repeatable).")
+        list[str],
+        typer.Option("--tag", metavar="KEY=VALUE", help="Attach key=value to the flights (repeatable)."),
     ] = [],  # noqa: B006
     params: Annotated[
         Path | None,
@@ -170,7 +195,9 @@ def ingest(
     ] = None,
     jobs: Annotated[
         int,
-        typer.Option("--jobs", "-j", min=1, help="Worker processes reading and processing the logs (1)."),
+        typer.Option(
+            "--jobs", "-j", metavar="N", min=1, help="Worker processes reading and processing the logs (1)."
+        ),
     ] = 1,
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON document on stdout.")] = False,
 ) -> None:
