@@ -41,13 +41,14 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import ConfigError, CorruptLogError
 from ..frames import euler_zyx_to_quat
-from ..streams import FlightLog, LogMessage, Stream, TopicInfo
+from ..streams import FlightLog, FloatArray, LogMessage, Stream, TopicInfo
 from .base import describe_error, one_line, ordered_mask
 from .engine import resolve_engine
-from .mapping import TopicTable, apply_mapping, load_mapping
+from .mapping import TopicTable, apply_mapping, load_mapping, split_instances
 
 __all__ = ["DataFlashReader", "derive_tables", "empty_battery_warnings", "gps_to_utc"]
 
@@ -461,6 +462,54 @@ def _instance_column(td: _TypeData, cfg: Mapping[str, Any]) -> int | None:
     return None
 
 
+def kept_records(name: str, t_us: np.ndarray, backwards: dict[str, int]) -> npt.NDArray[np.bool_]:
+    """Mask of a type's records with a finite boot time that does not go backwards; the
+    backwards ones (damaged records) are counted in ``backwards[name]``."""
+    keep: npt.NDArray[np.bool_] = np.isfinite(t_us)
+    ordered = ordered_mask(t_us[keep])
+    if not ordered.all():
+        backwards[name] = int((~ordered).sum())
+        keep[np.flatnonzero(keep)[~ordered]] = False
+    return keep
+
+
+def scaled_column(
+    td: _TypeData, i: int, values: FloatArray, *, legacy: Mapping[str, float], scaled: dict[str, float]
+) -> FloatArray:
+    """Column ``i`` of a type in SI-ish units: its FMTU multiplier, then a legacy integer scaling
+    (``legacy_integer_scale``, recorded in ``scaled``)."""
+    col, ch = td.fmt.columns[i], td.fmt.format[i]
+    mult = td.fmt.msg_mults[i]
+    if mult is not None:
+        # as pymavlink does: divide by 1/mult for accuracy (0.01 -> / 100)
+        values = values / (1.0 / mult) if 0.0 < mult < 1.0 else values * mult
+    key = f"{td.name}.{col}"
+    if key in legacy and ch in _INTEGER_CHARS:
+        values = values * float(legacy[key])
+        scaled[key] = float(legacy[key])
+    return values
+
+
+def type_tables(
+    td: _TypeData,
+    t_s: FloatArray,
+    fields: Mapping[str, np.ndarray],
+    cfg: Mapping[str, Any],
+    numbered: Sequence[str],
+) -> list[TopicTable]:
+    """The tables of one message type: one per value of its instance column, else one whose
+    instance comes from a legacy numbered name (``BAT2`` is instance 1 of ``BAT`` when ``BAT`` is
+    in ``numbered``), else instance 0."""
+    inst_col = _instance_column(td, cfg)
+    if inst_col is not None:
+        return split_instances(td.name, t_s, fields, fields[td.fmt.columns[inst_col]], type=td.name)
+    instance = 0
+    m = re.fullmatch(r"([A-Z]+)(\d)", td.name)
+    if m and m.group(1) in numbered:
+        instance = int(m.group(2)) - 1
+    return [TopicTable(name=td.name, instance=instance, t_s=t_s, fields=fields, type=td.name)]
+
+
 def _tables(
     types: Iterable[_TypeData], t0_us: float, cfg: Mapping[str, Any]
 ) -> tuple[list[TopicTable], dict[str, float], dict[str, int]]:
@@ -477,48 +526,18 @@ def _tables(
         if not rows or td.name == "FMT":
             continue
         t_us = np.asarray([t for r, t in zip(td.rows, td.t_us, strict=True) if len(r) == ncols])
-        keep = np.isfinite(t_us)
-        ordered = ordered_mask(t_us[keep])
-        if not ordered.all():  # a boot time that goes backwards within a type: a damaged record
-            backwards[td.name] = int((~ordered).sum())
-            keep[np.flatnonzero(keep)[~ordered]] = False
+        keep = kept_records(td.name, t_us, backwards)
         fields: dict[str, np.ndarray] = {}
         columns = list(zip(*rows, strict=True))
         for i, (col, ch) in enumerate(zip(td.fmt.columns, td.fmt.format, strict=False)):
             if ch in _STRING_CHARS or ch == "a":
                 continue
-            values = np.asarray(columns[i], dtype=np.float64)
-            mult = td.fmt.msg_mults[i]
-            if mult is not None:
-                # as pymavlink does: divide by 1/mult for accuracy (0.01 -> / 100)
-                values = values / (1.0 / mult) if 0.0 < mult < 1.0 else values * mult
-            key = f"{td.name}.{col}"
-            if key in legacy and ch in _INTEGER_CHARS:
-                values = values * float(legacy[key])
-                scaled[key] = float(legacy[key])
+            values = scaled_column(
+                td, i, np.asarray(columns[i], dtype=np.float64), legacy=legacy, scaled=scaled
+            )
             fields[col] = values[keep]
         t_s = (t_us[keep] - t0_us) / 1e6
-        inst_col = _instance_column(td, cfg)
-        name = td.name
-        if inst_col is not None:
-            inst_values = fields[td.fmt.columns[inst_col]]
-            for inst in np.unique(inst_values[np.isfinite(inst_values)]):
-                sel = inst_values == inst
-                tables.append(
-                    TopicTable(
-                        name=name,
-                        instance=int(inst),
-                        t_s=t_s[sel],
-                        fields={k: v[sel] for k, v in fields.items()},
-                        type=td.name,
-                    )
-                )
-            continue
-        instance = 0
-        m = re.fullmatch(r"([A-Z]+)(\d)", name)
-        if m and m.group(1) in numbered:
-            instance = int(m.group(2)) - 1
-        tables.append(TopicTable(name=name, instance=instance, t_s=t_s, fields=fields, type=td.name))
+        tables.extend(type_tables(td, t_s, fields, cfg, numbered))
     return tables, scaled, backwards
 
 

@@ -59,7 +59,7 @@ from ..errors import ConfigError
 from ..frames import Q_FLU_TO_FRD, Q_NED_TO_ENU, euler_zyx_to_quat
 from ..streams import FloatArray, Provenance, Stream
 
-__all__ = ["TopicTable", "apply_mapping", "load_mapping", "matching_kinds"]
+__all__ = ["TopicTable", "apply_mapping", "load_mapping", "matching_kinds", "split_instances"]
 
 #: Kinds with one stream per source instance unless the mapping says otherwise.
 MULTI_INSTANCE_KINDS = frozenset({"battery", "esc", "pose"})
@@ -128,6 +128,33 @@ class TopicTable:
     def key(self) -> str:
         """``name[instance]``."""
         return f"{self.name}[{self.instance}]"
+
+
+def split_instances(
+    name: str,
+    t_s: FloatArray,
+    fields: Mapping[str, np.ndarray],
+    instances: np.ndarray,
+    *,
+    type: str = "",
+) -> list[TopicTable]:
+    """One table per finite value of a per-sample instance column (``BAT.Inst``, ``BATTERY_STATUS.id``).
+
+    Samples whose instance is NaN belong to no table; tables come in increasing instance order.
+    """
+    out = []
+    for value in np.unique(instances[np.isfinite(instances)]):
+        sel = instances == value
+        out.append(
+            TopicTable(
+                name=name,
+                instance=int(value),
+                t_s=t_s[sel],
+                fields={k: v[sel] for k, v in fields.items()},
+                type=type,
+            )
+        )
+    return out
 
 
 @dataclass(frozen=True, slots=True)

@@ -53,11 +53,11 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..errors import CorruptLogError, MissingSignalError
-from ..streams import FlightLog, LogMessage, TopicInfo
+from ..streams import FlightLog, LogMessage, Stream, TopicInfo
 from .base import describe_error, file_sha256, ordered_mask
 from .dataflash import derive_tables, empty_battery_warnings
 from .engine import resolve_engine
-from .mapping import TopicTable, apply_mapping, load_mapping
+from .mapping import TopicTable, apply_mapping, load_mapping, split_instances
 
 __all__ = ["TlogReader"]
 
@@ -256,49 +256,92 @@ class TlogReader:
         canon = apply_mapping(
             mapping, tables, source=str(path), sha256=sha, kinds=None if streams is None else set(streams)
         )
-        heartbeats = [r.msg for r in chosen.get("HEARTBEAT", [])]
-        if "flight_mode" in canon and heartbeats:
-            canon["flight_mode"] = dataclasses.replace(
-                canon["flight_mode"], labels={"mode_id": _mode_names(heartbeats, mavutil)}
-            )
-        warnings.extend(empty_battery_warnings(path, canon))
-
-        params, changes = _parameters(chosen.get("PARAM_VALUE", []), t0_us)
-        texts = _messages(chosen.get("STATUSTEXT", []), t0_us)
-        metadata = {
-            "vehicle": vehicle if vehicle and not _VEHICLE_ID.match(vehicle) else f"sysid{sysid}",
-            "system_id": str(sysid),
-            "systems": ", ".join(f"sysid{s}" for s in sorted(by_system)),
-            "vehicles": ", ".join(f"sysid{s}" for s in sorted(autopilots)) or "none",
-        }
-        if comp is not None:
-            metadata["component_id"] = str(comp)
-        if heartbeats:
-            hb = heartbeats[0]
-            metadata["autopilot"] = _enum_name(mavutil, "MAV_AUTOPILOT", int(hb.autopilot))
-            metadata["vehicle_type"] = _enum_name(mavutil, "MAV_TYPE", int(hb.type))
-        firmware = next((m.text for m in texts if _FIRMWARE_RE.match(m.text)), None)
-        if firmware:
-            metadata["software"] = firmware
-
-        return FlightLog(
-            source=path,
-            format=self.name,
-            sha256=sha,
-            duration_s=(t1_us - t0_us) / 1e6,
-            start_utc=(
-                datetime(1970, 1, 1, tzinfo=UTC) + timedelta(microseconds=t0_us)
-                if t0_us >= _MIN_STAMP_US
-                else None
-            ),
-            topics=tuple(topics),
-            streams=canon,
-            parameters=params,
-            parameter_changes=changes,
-            messages=tuple(texts),
-            warnings=tuple(warnings),
-            metadata=metadata,
+        return _flight_log(
+            path,
+            fmt=self.name,
+            sha=sha,
+            canon=canon,
+            topics=topics,
+            warnings=warnings,
+            heartbeats=[r.msg for r in chosen.get("HEARTBEAT", [])],
+            param_records=chosen.get("PARAM_VALUE", []),
+            text_records=chosen.get("STATUSTEXT", []),
+            span_us=(t0_us, t1_us),
+            vehicle=vehicle,
+            sysid=sysid,
+            systems=sorted(by_system),
+            autopilots=sorted(autopilots),
+            comp=comp,
+            mavutil=mavutil,
         )
+
+
+def _flight_log(
+    path: Path,
+    *,
+    fmt: str,
+    sha: str,
+    canon: dict[str, Stream],
+    topics: Sequence[TopicInfo],
+    warnings: list[str],
+    heartbeats: Sequence[Any],
+    param_records: Sequence[_Record],
+    text_records: Sequence[_Record],
+    span_us: tuple[int, int],
+    vehicle: str | None,
+    sysid: int,
+    systems: Sequence[int],
+    autopilots: Sequence[int],
+    comp: int | None,
+    mavutil: Any,
+) -> FlightLog:
+    """The :class:`FlightLog` of one chosen system, from its canonical streams and its heartbeat,
+    parameter and text records (shared by the library and the fast path).
+
+    Adds the flight-mode names, the empty-battery warnings, the parameters, messages and the
+    metadata (vehicle, system and component ids, autopilot, vehicle type, firmware).
+    """
+    t0_us, t1_us = span_us
+    if "flight_mode" in canon and heartbeats:
+        canon["flight_mode"] = dataclasses.replace(
+            canon["flight_mode"], labels={"mode_id": _mode_names(heartbeats, mavutil)}
+        )
+    warnings.extend(empty_battery_warnings(path, canon))
+    params, changes = _parameters(param_records, t0_us)
+    texts = _messages(text_records, t0_us)
+    metadata = {
+        "vehicle": vehicle if vehicle and not _VEHICLE_ID.match(vehicle) else f"sysid{sysid}",
+        "system_id": str(sysid),
+        "systems": ", ".join(f"sysid{s}" for s in systems),
+        "vehicles": ", ".join(f"sysid{s}" for s in autopilots) or "none",
+    }
+    if comp is not None:
+        metadata["component_id"] = str(comp)
+    if heartbeats:
+        hb = heartbeats[0]
+        metadata["autopilot"] = _enum_name(mavutil, "MAV_AUTOPILOT", int(hb.autopilot))
+        metadata["vehicle_type"] = _enum_name(mavutil, "MAV_TYPE", int(hb.type))
+    firmware = next((m.text for m in texts if _FIRMWARE_RE.match(m.text)), None)
+    if firmware:
+        metadata["software"] = firmware
+    return FlightLog(
+        source=path,
+        format=fmt,
+        sha256=sha,
+        duration_s=(t1_us - t0_us) / 1e6,
+        start_utc=(
+            datetime(1970, 1, 1, tzinfo=UTC) + timedelta(microseconds=t0_us)
+            if t0_us >= _MIN_STAMP_US
+            else None
+        ),
+        topics=tuple(topics),
+        streams=canon,
+        parameters=params,
+        parameter_changes=changes,
+        messages=tuple(texts),
+        warnings=tuple(warnings),
+        metadata=metadata,
+    )
 
 
 def _read_all(path: Path, conn: Any) -> tuple[list[_Record], int, int, int, int]:
@@ -487,18 +530,7 @@ def _tables(chosen: Mapping[str, list[_Record]], t0_us: int, cfg: Mapping[str, A
         t_s = (np.asarray([r.t_us for r in recs], dtype=np.int64) - t0_us) / 1e6
         inst_field = getattr(type(msgs[0]), "instance_field", None)
         if isinstance(inst_field, str) and inst_field in fields:
-            inst = fields[inst_field]
-            for value in np.unique(inst[np.isfinite(inst)]):
-                sel = inst == value
-                tables.append(
-                    TopicTable(
-                        name=mtype,
-                        instance=int(value),
-                        t_s=t_s[sel],
-                        fields={k: v[sel] for k, v in fields.items()},
-                        type=mtype,
-                    )
-                )
+            tables.extend(split_instances(mtype, t_s, fields, fields[inst_field], type=mtype))
         else:
             tables.append(TopicTable(name=mtype, instance=0, t_s=t_s, fields=fields, type=mtype))
     return _split_arrays(tables, cfg.get("split_arrays", []))

@@ -28,7 +28,6 @@ from __future__ import annotations
 import contextlib
 import io
 import logging
-import re
 import struct
 from array import array
 from collections.abc import Iterable, Mapping
@@ -38,7 +37,6 @@ from typing import Any
 import numpy as np
 
 from .. import dataflash as df
-from ..base import ordered_mask
 from ..mapping import TopicTable
 from ._gather import gather
 
@@ -353,44 +351,19 @@ def tables(
             continue
         if len(td.fmt.msg_fmts) != len(td.fmt.columns) or not len(td.rows) or td.name == "FMT":
             continue
-        t_us = td.t_us
-        keep = np.isfinite(t_us)
-        ordered = ordered_mask(t_us[keep])
-        if not ordered.all():  # a boot time that goes backwards within a type: a damaged record
-            backwards[td.name] = int((~ordered).sum())
-            keep[np.flatnonzero(keep)[~ordered]] = False
+        keep = df.kept_records(td.name, td.t_us, backwards)
         fields: dict[str, np.ndarray] = {}
-        for i, (col, ch) in enumerate(zip(td.fmt.columns, td.fmt.format, strict=False)):
+        for i, ch in enumerate(td.fmt.format[: len(td.fmt.columns)]):
             if ch in df._STRING_CHARS or ch == "a":
                 continue
-            values = td.block[f"f{i}"].astype(np.float64)
-            mult = td.fmt.msg_mults[i]
-            if mult is not None:
-                values = values / (1.0 / mult) if 0.0 < mult < 1.0 else values * mult
-            key = f"{td.name}.{col}"
-            if key in legacy and ch in df._INTEGER_CHARS:
-                values = values * float(legacy[key])
-                scaled[key] = float(legacy[key])
-            fields[col] = values[keep]
-        t_s = (t_us[keep] - t0_us) / 1e6
-        inst_col = df._instance_column(td, cfg)  # type: ignore[arg-type]  # same attributes as _TypeData
-        if inst_col is not None:
-            inst_values = fields[td.fmt.columns[inst_col]]
-            for inst in np.unique(inst_values[np.isfinite(inst_values)]):
-                sel = inst_values == inst
-                out.append(
-                    TopicTable(
-                        name=td.name,
-                        instance=int(inst),
-                        t_s=t_s[sel],
-                        fields={k: v[sel] for k, v in fields.items()},
-                        type=td.name,
-                    )
-                )
-            continue
-        instance = 0
-        m = re.fullmatch(r"([A-Z]+)(\d)", td.name)
-        if m and m.group(1) in numbered:
-            instance = int(m.group(2)) - 1
-        out.append(TopicTable(name=td.name, instance=instance, t_s=t_s, fields=fields, type=td.name))
+            values = df.scaled_column(
+                td,  # type: ignore[arg-type]  # same attributes as _TypeData
+                i,
+                td.block[f"f{i}"].astype(np.float64),
+                legacy=legacy,
+                scaled=scaled,
+            )
+            fields[td.fmt.columns[i]] = values[keep]
+        t_s = (td.t_us[keep] - t0_us) / 1e6
+        out.extend(df.type_tables(td, t_s, fields, cfg, numbered))  # type: ignore[arg-type]
     return out, scaled, backwards

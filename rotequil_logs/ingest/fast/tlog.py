@@ -28,7 +28,6 @@ import hashlib
 import logging
 import re
 from collections.abc import Collection
-from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
 
@@ -36,21 +35,16 @@ import numpy as np
 
 from ...streams import FlightLog, TopicInfo
 from ..base import ordered_mask
-from ..dataflash import derive_tables, empty_battery_warnings
-from ..mapping import TopicTable, apply_mapping, load_mapping
+from ..dataflash import derive_tables
+from ..mapping import TopicTable, apply_mapping, load_mapping, split_instances
 from ..tlog import (
-    _FIRMWARE_RE,
     _MAV_AUTOPILOT_INVALID,
     _MAV_COMP_ID_GIMBAL,
     _MAV_TYPE_NOT_VEHICLE,
     _MAX_STAMP_US,
     _MIN_STAMP_US,
-    _VEHICLE_ID,
     _choose_vehicle,
-    _enum_name,
-    _messages,
-    _mode_names,
-    _parameters,
+    _flight_log,
     _Record,
     _split_arrays,
 )
@@ -426,18 +420,7 @@ def read_fast(
         t_s = (t_us[chosen[i]] - t0_us) / 1e6
         inst_field = getattr(known[i], "instance_field", None)
         if isinstance(inst_field, str) and inst_field in fields:
-            inst = fields[inst_field]
-            for value in np.unique(inst[np.isfinite(inst)]):
-                sel = inst == value
-                tables.append(
-                    TopicTable(
-                        name=tname,
-                        instance=int(value),
-                        t_s=t_s[sel],
-                        fields={k: v[sel] for k, v in fields.items()},
-                        type=tname,
-                    )
-                )
+            tables.extend(split_instances(tname, t_s, fields, fields[inst_field], type=tname))
         else:
             tables.append(TopicTable(name=tname, instance=0, t_s=t_s, fields=fields, type=tname))
     tables = _split_arrays(tables, mapping.get("tlog", {}).get("split_arrays", []))
@@ -458,44 +441,21 @@ def read_fast(
             for k in chosen[i]
         ]
 
-    heartbeats = [r.msg for r in records("HEARTBEAT")]
-    if "flight_mode" in canon and heartbeats:
-        canon["flight_mode"] = dataclasses.replace(
-            canon["flight_mode"], labels={"mode_id": _mode_names(heartbeats, mavutil)}
-        )
-    warnings.extend(empty_battery_warnings(path, canon))
-    params, changes = _parameters(records("PARAM_VALUE"), t0_us)
-    texts = _messages(records("STATUSTEXT"), t0_us)
-    metadata = {
-        "vehicle": vehicle if vehicle and not _VEHICLE_ID.match(vehicle) else f"sysid{sys_chosen}",
-        "system_id": str(sys_chosen),
-        "systems": ", ".join(f"sysid{s}" for s in systems),
-        "vehicles": ", ".join(f"sysid{s}" for s in sorted(autopilots)) or "none",
-    }
-    if ap is not None:
-        metadata["component_id"] = str(ap)
-    if heartbeats:
-        hb0 = heartbeats[0]
-        metadata["autopilot"] = _enum_name(mavutil, "MAV_AUTOPILOT", int(hb0.autopilot))
-        metadata["vehicle_type"] = _enum_name(mavutil, "MAV_TYPE", int(hb0.type))
-    firmware = next((x.text for x in texts if _FIRMWARE_RE.match(x.text)), None)
-    if firmware:
-        metadata["software"] = firmware
-    return FlightLog(
-        source=path,
-        format=reader.name,
-        sha256=sha,
-        duration_s=(t1_us - t0_us) / 1e6,
-        start_utc=(
-            datetime(1970, 1, 1, tzinfo=UTC) + timedelta(microseconds=t0_us)
-            if t0_us >= _MIN_STAMP_US
-            else None
-        ),
-        topics=tuple(topics),
-        streams=canon,
-        parameters=params,
-        parameter_changes=changes,
-        messages=tuple(texts),
-        warnings=tuple(warnings),
-        metadata=metadata,
+    return _flight_log(
+        path,
+        fmt=reader.name,
+        sha=sha,
+        canon=canon,
+        topics=topics,
+        warnings=warnings,
+        heartbeats=[r.msg for r in records("HEARTBEAT")],
+        param_records=records("PARAM_VALUE"),
+        text_records=records("STATUSTEXT"),
+        span_us=(t0_us, t1_us),
+        vehicle=vehicle,
+        sysid=sys_chosen,
+        systems=systems,
+        autopilots=sorted(autopilots),
+        comp=ap,
+        mavutil=mavutil,
     )
