@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from collections.abc import Callable, Iterator
@@ -61,9 +62,9 @@ class OpenedPage:
     errors: list[str]
 
 
-@pytest.fixture
-def open_in_chromium() -> Iterator[Callable[[Path], OpenedPage]]:
-    """Open local HTML files in Debian's headless Chromium (playwright); collects console errors.
+@contextlib.contextmanager
+def chromium() -> Iterator[Any]:
+    """Debian's headless Chromium launched through playwright; closed on exit.
 
     Skips where Chromium or playwright is missing, except under ``CI=true``,
     where that is a failure (``.ci/run`` installs both).
@@ -80,6 +81,20 @@ def open_in_chromium() -> Iterator[Callable[[Path], OpenedPage]]:
         pytest.skip(f"{CHROMIUM} not installed (apt-get install chromium)")
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        try:
+            yield browser
+        finally:
+            browser.close()
+
+
+@pytest.fixture
+def open_in_chromium() -> Iterator[Callable[[Path], OpenedPage]]:
+    """Open local HTML files in Debian's headless Chromium (playwright); collects console errors.
+
+    Skips where Chromium or playwright is missing, except under ``CI=true``,
+    where that is a failure (``.ci/run`` installs both).
+    """
+    with chromium() as browser:
 
         def opener(path: Path) -> OpenedPage:
             page = browser.new_page()
@@ -90,4 +105,3 @@ def open_in_chromium() -> Iterator[Callable[[Path], OpenedPage]]:
             return OpenedPage(page, errors)
 
         yield opener
-        browser.close()

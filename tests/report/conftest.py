@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -10,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from tests.conftest import CHROMIUM, CHROMIUM_ARGS
+from tests.conftest import chromium
 
 
 @dataclass
@@ -29,18 +28,7 @@ def open_offline() -> Iterator[Callable[[Path], OfflinePage]]:
     Every request other than the file itself is recorded and aborted. Skips
     where Chromium or playwright is missing, except under ``CI=true``.
     """
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        if os.environ.get("CI") == "true":
-            pytest.fail("playwright is missing: .ci/run must install the test extra.")
-        pytest.skip("playwright not installed")
-    if not CHROMIUM.exists():
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{CHROMIUM} is missing: .ci/run must install Debian's chromium.")
-        pytest.skip(f"{CHROMIUM} not installed (apt-get install chromium)")
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+    with chromium() as browser:
         context = browser.new_context(offline=True, viewport={"width": 1300, "height": 900})
 
         def opener(path: Path) -> OfflinePage:
@@ -65,4 +53,3 @@ def open_offline() -> Iterator[Callable[[Path], OfflinePage]]:
 
         yield opener
         context.close()
-        browser.close()
