@@ -115,6 +115,19 @@ class _Walk:
         self.notes: list[str] = []
 
 
+def announce(walk: _Walk, reader: Any, topics: Mapping[str, Any]) -> None:
+    """Record what an opened rosbags reader says before any message is read: the message count
+    its metadata announces per topic (and in all), and the ROS distribution."""
+    for topic, info in topics.items():
+        count = info.msgcount if isinstance(info.msgcount, int) else 0
+        walk.announced[topic] = walk.announced.get(topic, 0) + count
+    walk.announced_total = sum(walk.announced.values())
+    for r in reader.readers:
+        distro = getattr(getattr(r, "metadata", None), "ros_distro", None)
+        if distro:
+            walk.metadata["ros_distro"] = one_line(distro, limit=40)
+
+
 def _walk(bag: Path, collector: RosCollector, *, source: Path, what: str) -> _Walk:
     """Feed every message of a bag (file or directory) opened with AnyReader to ``collector``."""
     from rosbags.highlevel import AnyReader
@@ -136,14 +149,7 @@ def _walk(bag: Path, collector: RosCollector, *, source: Path, what: str) -> _Wa
                 f"the bag's metadata does not give its message counts ({describe_error(err)}); "
                 "the messages were read without them"
             )
-        for topic, info in topics.items():
-            count = info.msgcount if isinstance(info.msgcount, int) else 0
-            walk.announced[topic] = walk.announced.get(topic, 0) + count
-        walk.announced_total = sum(walk.announced.values())
-        for r in reader.readers:
-            distro = getattr(getattr(r, "metadata", None), "ros_distro", None)
-            if distro:
-                walk.metadata["ros_distro"] = one_line(distro, limit=40)
+        announce(walk, reader, topics)
         messages = reader.messages()
         while True:
             try:  # only rosbags' iteration: our own code runs outside

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ..base import describe_error, one_line
+from ..base import describe_error
 from ..ros_common import RosCollector
 from .cdr import Plan, UnsupportedLayoutError, compile_plan
 from .common import Bulk, bulk_decodable, kept_strings
@@ -53,6 +53,8 @@ def read_ros2_sqlite_fast(bag: Path, collector: RosCollector, walk: Any, typesto
     """
     import apsw
     from rosbags.highlevel import AnyReader
+
+    from ..rosbag import announce
 
     try:
         reader = AnyReader([bag], default_typestore=typestore)
@@ -89,14 +91,7 @@ def read_ros2_sqlite_fast(bag: Path, collector: RosCollector, walk: Any, typesto
         except (TypeError, ValueError, KeyError, AttributeError) as err:  # counts missing from metadata.yaml
             log.debug("%s: no message counts in the metadata (%s); rosbags reads the bag", bag, err)
             return False
-        for topic, info in topics.items():
-            count = info.msgcount if isinstance(info.msgcount, int) else 0
-            walk.announced[topic] = walk.announced.get(topic, 0) + count
-        walk.announced_total = sum(walk.announced.values())
-        for r in reader.readers:
-            distro = getattr(getattr(r, "metadata", None), "ros_distro", None)
-            if distro:
-                walk.metadata["ros_distro"] = one_line(distro, limit=40)
+        announce(walk, reader, topics)
         feed(reader)
     finally:
         with suppress(Exception):  # closing a half-open reader may fail; nothing to recover
