@@ -248,10 +248,16 @@ def _offset_for(path: Path, offsets: Mapping[str, float]) -> float | None:
     return None
 
 
-def _open_all(sources: Sequence[SourceLike | FlightLog], opts: ProcessOptions) -> list[FlightLog]:
+def _open_all(
+    sources: Sequence[SourceLike | FlightLog], opts: ProcessOptions, *, vehicle: str | None = None
+) -> list[FlightLog]:
+    """Each source as a FlightLog: paths opened (``vehicle`` picks one of a multi-vehicle log), logs kept."""
     from .ingest import open_log
 
-    return [open_log(Path(s), mapping=opts.mapping) if isinstance(s, str | PathLike) else s for s in sources]
+    return [
+        open_log(Path(s), vehicle=vehicle, mapping=opts.mapping) if isinstance(s, str | PathLike) else s
+        for s in sources
+    ]
 
 
 def process_flight(
@@ -296,10 +302,9 @@ def process_flight(
     from . import flight as flight_mod
     from .calibration import Calibration, apply_to_log, coverage_warning, identity_calibration
     from .calibration.vehicle import check_calibration_vehicle, log_vehicle_ids
-    from .ingest import open_log
     from .kinematics import formation_kinematics
     from .model.params import SystemParams
-    from .segment import analyse
+    from .segment import segment
     from .timeline import align, join, shift
     from .windows import compute_windows
 
@@ -315,12 +320,7 @@ def process_flight(
     if not sources:
         raise RotequilError("a flight needs at least one source log.")
 
-    logs: list[FlightLog] = []
-    for src in sources:
-        if isinstance(src, str | PathLike):
-            logs.append(open_log(Path(src), vehicle=vehicle, mapping=opts.mapping))
-        else:
-            logs.append(src)
+    logs = _open_all(sources, opts, vehicle=vehicle)
     roles = [classify_source(log) for log in logs]
     primary_idx = roles.index("vehicle") if "vehicle" in roles else 0
     primary = logs[primary_idx]
@@ -383,21 +383,19 @@ def process_flight(
             warnings.append(f"{Path(primary.source).name}: {covered}")
 
     # kinematics -> segment -> windows (with the model comparison)
-    partner = partner_logs[0] if partner_logs else None
+    kin = formation_kinematics(
+        calibrated,
+        vehicle=name,
+        params=system,
+        partner=partner_logs[0] if partner_logs else None,
+        beta_ref_deg=opts.beta_ref_deg,
+        smooth_s=opts.segmentation.smooth_s,
+    )
+    phases: tuple[Phase, ...]
     try:
-        kin, phases = analyse(
-            calibrated,
-            vehicle=name,
-            params=system,
-            options=opts.segmentation,
-            partner=partner,
-            beta_ref_deg=opts.beta_ref_deg,
-        )
+        phases = segment(calibrated, kinematics=kin, options=opts.segmentation)
     except MissingSignalError as err:  # a bench log, a battery-only log: summarised, not segmented
         warnings.append(f"{Path(primary.source).name}: no phases and no phase windows: {err}")
-        kin = formation_kinematics(
-            calibrated, vehicle=name, params=system, partner=partner, beta_ref_deg=opts.beta_ref_deg
-        )
         phases = ()
     warnings.extend(kin.warnings)
     windows = compute_windows(
@@ -437,7 +435,7 @@ def process_flight(
         phases=tuple(phases),
         windows=tuple(windows),
         kinematics=kin,
-        warnings=tuple(all_warnings),
+        warnings=all_warnings,
     )
 
 
