@@ -178,10 +178,12 @@ def ordered_mask(t: object) -> Any:
     n = a.size
     if n < 2:
         return np.ones(n, dtype=bool)
-    later_min = np.minimum.accumulate(a[::-1])[::-1]
+    # one running-extremum buffer serves both rules; the masks are written in place
+    extreme = np.empty_like(a)
+    np.minimum.accumulate(a[::-1], out=extreme[::-1])  # the smallest stamp at or after each sample
     too_late = np.ones(n, dtype=bool)
-    too_late[:-1] = a[:-1] <= later_min[1:]
-    earlier_max = np.maximum.accumulate(a)
+    np.less_equal(a[:-1], extreme[1:], out=too_late[:-1])
+    np.maximum.accumulate(a, out=extreme)  # the largest stamp at or before each sample
     too_early = np.ones(n, dtype=bool)
-    too_early[1:] = a[1:] >= earlier_max[:-1]
-    return too_late if too_late.sum() >= too_early.sum() else too_early
+    np.greater_equal(a[1:], extreme[:-1], out=too_early[1:])
+    return too_late if np.count_nonzero(too_late) >= np.count_nonzero(too_early) else too_early

@@ -45,7 +45,7 @@ field name nor a table, a bad regex, a prefix without ``{i}``...): a bad one is 
 from __future__ import annotations
 
 import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -56,48 +56,268 @@ import numpy.typing as npt
 
 from ..config import ColumnSpec, StreamRule, parse_toml, read_toml, validate_mapping
 from ..errors import ConfigError
-from ..frames import Q_FLU_TO_FRD, Q_NED_TO_ENU, euler_zyx_to_quat
+from ..frames import Q_FLU_TO_FRD, Q_NED_TO_ENU
 from ..streams import FloatArray, Provenance, Stream
 
-__all__ = ["TopicTable", "apply_mapping", "load_mapping", "matching_kinds", "split_instances"]
+__all__ = [
+    "TopicTable",
+    "apply_mapping",
+    "euler_quaternion_columns",
+    "load_mapping",
+    "matching_kinds",
+    "quaternion_columns",
+    "split_instances",
+]
 
 #: Kinds with one stream per source instance unless the mapping says otherwise.
 MULTI_INSTANCE_KINDS = frozenset({"battery", "esc", "pose"})
 
 
-def _columns_as_is(q: FloatArray) -> tuple[FloatArray, ...]:
-    return tuple(np.ascontiguousarray(q[:, i]) for i in range(4))
+#: Rows per chunk of the quaternion and column work: scratch of a few hundred kB that stays in
+#: cache and is reused, so a stream costs only its float64 output columns in fresh memory.
+CHUNK_ROWS = 8192
 
 
-def _hamilton_columns(a: Sequence[Any], b: Sequence[Any]) -> tuple[Any, Any, Any, Any]:
-    """``a ⊗ b`` component by component: :func:`~rotequil_logs.frames.quat_multiply`'s formula and order."""
+def _hamilton_into(a: Sequence[Any], b: Sequence[Any], out: Sequence[FloatArray], tmp: FloatArray) -> None:
+    """``a ⊗ b`` component by component into ``out``, :func:`~rotequil_logs.frames.quat_multiply`'s formula and order.
+
+    Each component is evaluated left to right as Python evaluates
+    ``aw * bw - ax * bx - ay * by - az * bz``: the same products and the same
+    sums, written with ``out=`` into ``out[i]`` and one scratch ``tmp``, so the
+    result is bit for bit that of the expression.
+    """
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
+    terms = (
+        ((aw, bw, 1), (ax, bx, -1), (ay, by, -1), (az, bz, -1)),
+        ((aw, bx, 1), (ax, bw, 1), (ay, bz, 1), (az, by, -1)),
+        ((aw, by, 1), (ax, bz, -1), (ay, bw, 1), (az, bx, 1)),
+        ((aw, bz, 1), (ax, by, 1), (ay, bx, -1), (az, bw, 1)),
     )
+    for o, ((p0, q0, _), *rest) in zip(out, terms, strict=True):
+        np.multiply(p0, q0, out=o)
+        for p, q, sign in rest:
+            np.multiply(p, q, out=tmp)
+            if sign > 0:
+                np.add(o, tmp, out=o)
+            else:
+                np.subtract(o, tmp, out=o)
 
 
-def _columns_ned_frd_to_enu_flu(q: FloatArray) -> tuple[FloatArray, ...]:
-    """:func:`~rotequil_logs.frames.ned_frd_to_enu_flu` as four contiguous columns, bit for bit.
+class _QuatChunks:
+    """Scratch of one chunked quaternion pass: allocated once per stream, reused for every chunk."""
 
-    The same products in the same order, without stacking the (N, 4)
-    intermediates twice and splitting the result again.
+    def __init__(self, rows: int) -> None:
+        self.q = np.empty((rows, 4))  # the chunk's quaternions, row-major like the (N, 4) stack
+        self.sq = np.empty((rows, 4))
+        self.norm = np.empty(rows)
+        self.bad = np.empty(rows, dtype=bool)
+        self.low = np.empty(rows, dtype=bool)
+        self.first = np.empty((4, rows))
+        self.tmp = np.empty(rows)
+
+    def normalise(self, k: int) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
+        """Divide the first ``k`` rows of :attr:`q` by their norm; return the rows and the bad-row mask.
+
+        The same operations as ``np.linalg.norm(q, axis=-1, keepdims=True)``
+        (``sqrt(add.reduce(q * q, axis=-1))``) and ``q /= where(bad, 1.0, norm)``, on a chunk.
+        A row is bad when its norm is not finite or below 1e-6.
+        """
+        q, norm, bad, low = self.q[:k], self.norm[:k], self.bad[:k], self.low[:k]
+        sq = self.sq[:k]
+        np.multiply(q, q, out=sq)
+        np.add.reduce(sq, axis=-1, out=norm)
+        np.sqrt(norm, out=norm)
+        np.isfinite(norm, out=bad)
+        np.logical_not(bad, out=bad)
+        np.less(norm, 1e-6, out=low)
+        np.logical_or(bad, low, out=bad)
+        np.copyto(norm, 1.0, where=bad)
+        np.divide(q, norm[:, None], out=q)
+        return q, bad
+
+
+def _ned_frd_to_enu_flu_into(q: FloatArray, out: Sequence[FloatArray], scratch: _QuatChunks) -> None:
+    """:func:`~rotequil_logs.frames.ned_frd_to_enu_flu` of the rows ``q`` (k, 4) into four column slices.
+
+    The same products in the same order as the frames function (and the same
+    ``w >= 0`` sign flip, a multiplication by -1.0 or 1.0), bit for bit.
     """
-    first = _hamilton_columns(tuple(Q_NED_TO_ENU), tuple(q.T))
-    w, x, y, z = _hamilton_columns(first, tuple(Q_FLU_TO_FRD))
-    sign = np.where(w < 0, -1.0, 1.0)
-    return tuple(np.multiply(c, sign) for c in (w, x, y, z))
+    k = len(q)
+    first = tuple(scratch.first[i, :k] for i in range(4))
+    tmp = scratch.tmp[:k]
+    _hamilton_into(tuple(Q_NED_TO_ENU), tuple(q.T), first, tmp)
+    _hamilton_into(first, tuple(Q_FLU_TO_FRD), out, tmp)
+    neg = scratch.low[:k]
+    np.less(out[0], 0, out=neg)
+    sign = scratch.tmp[:k]
+    sign.fill(1.0)
+    np.copyto(sign, -1.0, where=neg)
+    for c in out:
+        np.multiply(c, sign, out=c)
 
 
-#: Quaternion frame changes by mapping name: unit quaternions (N, 4) -> qw, qx, qy, qz columns.
-_QUAT_CONVERSIONS: dict[str, Callable[[FloatArray], tuple[FloatArray, ...]]] = {
-    "ned_frd_to_enu_flu": _columns_ned_frd_to_enu_flu,
-    "none": _columns_as_is,
+def _as_is_into(q: FloatArray, out: Sequence[FloatArray], scratch: _QuatChunks) -> None:
+    for i, c in enumerate(out):
+        c[...] = q[:, i]
+
+
+#: Quaternion frame changes by mapping name: unit quaternion rows (k, 4) -> qw, qx, qy, qz slices.
+_QUAT_CONVERSIONS: dict[str, Callable[[FloatArray, Sequence[FloatArray], _QuatChunks], None]] = {
+    "ned_frd_to_enu_flu": _ned_frd_to_enu_flu_into,
+    "none": _as_is_into,
 }
+
+
+def quaternion_columns(
+    components: Sequence[np.ndarray], convert: str, *, chunk: int = CHUNK_ROWS
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Normalised, frame-converted quaternions as four float64 columns, computed chunk by chunk.
+
+    Bit for bit what the unchunked formula gives: stack the components as
+    float64 rows ``q`` (n, 4), divide each row by ``numpy.linalg.norm(q, axis=-1)``,
+    apply the named frame change (:func:`~rotequil_logs.frames.ned_frd_to_enu_flu`
+    or none) and set rows whose norm is not finite or below 1e-6 to NaN. Only the
+    four output columns are allocated at full length; the work uses scratch of
+    ``chunk`` rows that stays in cache.
+
+    Parameters
+    ----------
+    components : sequence of four numpy.ndarray
+        The ``w, x, y, z`` source columns (any real dtype, cast to float64), of one length n.
+    convert : {"ned_frd_to_enu_flu", "none"}
+        Frame change of the normalised quaternions.
+    chunk : int
+        Rows per chunk.
+
+    Returns
+    -------
+    tuple of four numpy.ndarray
+        ``qw, qx, qy, qz`` (n,) float64, NaN on bad rows.
+
+    Raises
+    ------
+    ValueError
+        The components are not four or not of one length.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> w, x, y, z = quaternion_columns([np.array([2.0, 0.0]), np.zeros(2), np.zeros(2), np.zeros(2)], "none")
+    >>> w.tolist(), x.tolist()
+    ([1.0, nan], [0.0, nan])
+    """
+    if len(components) != 4:
+        raise ValueError(f"a quaternion has 4 components, got {len(components)}")
+    n = len(components[0])
+    if any(len(c) != n for c in components):
+        raise ValueError(f"quaternion components of different lengths: {[len(c) for c in components]}")
+
+    def fill(a: int, b: int, rows: FloatArray) -> None:
+        for i, c in enumerate(components):
+            rows[:, i] = c[a:b]
+
+    return _quaternions(fill, n, convert, chunk)
+
+
+def euler_quaternion_columns(
+    angles: Sequence[tuple[float, np.ndarray]], convert: str, *, chunk: int = CHUNK_ROWS
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`quaternion_columns` of :func:`~rotequil_logs.frames.euler_zyx_to_quat`, chunk by chunk.
+
+    Bit for bit the unchunked ``euler_zyx_to_quat(s_r * roll, s_p * pitch, s_y * yaw)``
+    (each angle cast to float64 and multiplied by its sign), normalised and converted
+    as :func:`quaternion_columns` does, with only the four outputs at full length.
+
+    Parameters
+    ----------
+    angles : sequence of three (float, numpy.ndarray)
+        ``(sign, radians)`` of roll, pitch and yaw, of one length n.
+    convert : {"ned_frd_to_enu_flu", "none"}
+        Frame change of the quaternions.
+    chunk : int
+        Rows per chunk.
+
+    Returns
+    -------
+    tuple of four numpy.ndarray
+        ``qw, qx, qy, qz`` (n,) float64, NaN on bad rows.
+
+    Raises
+    ------
+    ValueError
+        The angles are not three or not of one length.
+    """
+    if len(angles) != 3:
+        raise ValueError(f"Euler angles are 3 (roll, pitch, yaw), got {len(angles)}")
+    n = len(angles[0][1])
+    if any(len(v) != n for _, v in angles):
+        raise ValueError(f"Euler angles of different lengths: {[len(v) for _, v in angles]}")
+    rows = max(1, min(int(chunk), n))
+    return _quaternions(_euler_rows(angles, [np.empty(rows) for _ in range(10)]), n, convert, rows)
+
+
+def _quaternions(
+    fill: Callable[[int, int, FloatArray], None], n: int, convert: str, chunk: int
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The chunk loop of :func:`quaternion_columns`: ``fill(start, stop, rows)`` writes float64 rows."""
+    convert_into = _QUAT_CONVERSIONS[convert]
+    out = (np.empty(n), np.empty(n), np.empty(n), np.empty(n))
+    if n == 0:
+        return out
+    rows = max(1, min(int(chunk), n))
+    scratch = _QuatChunks(rows)
+    # only bad rows (not finite, ~0) can overflow or divide by zero, and they become NaN below
+    with np.errstate(all="ignore"):
+        for a in range(0, n, rows):
+            b = min(a + rows, n)
+            k = b - a
+            fill(a, b, scratch.q[:k])
+            q, bad = scratch.normalise(k)
+            dest = tuple(c[a:b] for c in out)
+            convert_into(q, dest, scratch)
+            for c in dest:
+                np.copyto(c, np.nan, where=bad)
+    return out
+
+
+def _euler_rows(
+    angles: Sequence[tuple[float, np.ndarray]], scratch: list[FloatArray]
+) -> Callable[[int, int, FloatArray], None]:
+    """A ``fill`` for :func:`quaternion_columns`: rows of :func:`~rotequil_logs.frames.euler_zyx_to_quat`.
+
+    ``angles`` are ``(sign, values)`` of roll, pitch and yaw; the rows are the
+    frames function's ``sign * float64(values) / 2``, cosines, sines and
+    products, in its order, on each chunk.
+    """
+
+    def fill(a: int, b: int, rows: FloatArray) -> None:
+        k = b - a
+        r, p, y, c0, s0, c1, s1, c2, s2, t = (buf[:k] for buf in scratch)
+        for buf, (sign, values) in zip((r, p, y), angles, strict=True):
+            buf[...] = values[a:b]
+            np.multiply(sign, buf, out=buf)
+            np.divide(buf, 2, out=buf)
+        for ang, c, s in ((r, c0, s0), (p, c1, s1), (y, c2, s2)):
+            np.cos(ang, out=c)
+            np.sin(ang, out=s)
+        cr, sr, cp, sp, cy, sy = c0, s0, c1, s1, c2, s2
+        col = r  # the angles are no longer needed: r is a second scratch
+        for i, (x0, x1, x2, op, z0, z1, z2) in enumerate(
+            (
+                (cr, cp, cy, np.add, sr, sp, sy),
+                (sr, cp, cy, np.subtract, cr, sp, sy),
+                (cr, sp, cy, np.add, sr, cp, sy),
+                (cr, cp, sy, np.subtract, sr, sp, cy),
+            )
+        ):
+            np.multiply(x0, x1, out=col)
+            np.multiply(col, x2, out=col)
+            np.multiply(z0, z1, out=t)
+            np.multiply(t, z2, out=t)
+            op(col, t, out=rows[:, i])
+
+    return fill
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,6 +350,36 @@ class TopicTable:
         return f"{self.name}[{self.instance}]"
 
 
+class _SelectedFields(Mapping[str, np.ndarray]):
+    """A table's fields restricted to selected samples, each field selected when first read.
+
+    The mapping reads a few fields of a topic: selecting only those saves a
+    copy of every other field of every instance.
+    """
+
+    __slots__ = ("_done", "_fields", "_sel")
+
+    def __init__(self, fields: Mapping[str, np.ndarray], sel: npt.NDArray[np.bool_]) -> None:
+        self._fields = fields
+        self._sel = sel
+        self._done: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        got = self._done.get(key)
+        if got is None:
+            got = self._done[key] = self._fields[key][self._sel]
+        return got
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._fields)
+
+    def __len__(self) -> int:
+        return len(self._fields)
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._fields
+
+
 def split_instances(
     name: str,
     t_s: FloatArray,
@@ -141,6 +391,8 @@ def split_instances(
     """One table per finite value of a per-sample instance column (``BAT.Inst``, ``BATTERY_STATUS.id``).
 
     Samples whose instance is NaN belong to no table; tables come in increasing instance order.
+    A table's fields are its samples of ``fields``, each selected when first read
+    (the mapping reads a few of them).
     """
     out = []
     for value in np.unique(instances[np.isfinite(instances)]):
@@ -150,7 +402,7 @@ def split_instances(
                 name=name,
                 instance=int(value),
                 t_s=t_s[sel],
-                fields={k: v[sel] for k, v in fields.items()},
+                fields=_SelectedFields(fields, sel),
                 type=type,
             )
         )
@@ -178,27 +430,49 @@ class _Column:
             s += f" + {self.offset:g}"
         return s
 
-    def compute(self, raw: np.ndarray) -> FloatArray:
+    def compute(self, raw: np.ndarray, *, chunk: int = CHUNK_ROWS) -> FloatArray:
+        """The canonical column of a source field: float64, scaled, offset, NaN where missing.
+
+        Only the output is allocated at full length: the float64 values that
+        ``missing``, ``valid_min``, ``valid_max`` and ``equals`` compare are cast
+        chunk by chunk into a reused scratch (the same comparisons on the same
+        float64 values as casting the whole field first).
+        """
         out: FloatArray
         checked = bool(self.missing) or self.valid_min is not None or self.valid_max is not None
-        if self.equals is not None or checked:
-            v: np.ndarray = np.asarray(raw, dtype=np.float64)
-        else:  # nothing compares the float64 values: cast inside the multiplication, no copy
-            v = raw
-        if self.equals is not None:
-            out = (v == self.equals).astype(np.float64)
-        else:
-            out = np.multiply(v, self.scale, dtype=np.float64)
+        if self.equals is None:  # the cast happens inside the multiplication: only the output is new
+            out = np.multiply(raw, self.scale, dtype=np.float64)
             out += self.offset
-        if checked:
-            bad = np.zeros(v.shape, dtype=bool)
+            if not checked:
+                return out
+        else:
+            out = np.empty(len(raw))
+        n = len(raw)
+        rows = max(1, min(int(chunk), n))
+        v = np.empty(rows)
+        bad = np.empty(rows, dtype=bool)
+        hit = np.empty(rows, dtype=bool)
+        for a in range(0, n, rows):
+            b = min(a + rows, n)
+            k = b - a
+            vk, badk, hitk, outk = v[:k], bad[:k], hit[:k], out[a:b]
+            vk[...] = raw[a:b]
+            if self.equals is not None:
+                np.equal(vk, self.equals, out=hitk)
+                outk[...] = hitk
+            if not checked:
+                continue
+            badk.fill(False)
             for m in self.missing:
-                bad |= v == m
+                np.equal(vk, m, out=hitk)
+                badk |= hitk
             if self.valid_min is not None:
-                bad |= v < self.valid_min
+                np.less(vk, self.valid_min, out=hitk)
+                badk |= hitk
             if self.valid_max is not None:
-                bad |= v > self.valid_max
-            out[bad] = np.nan
+                np.greater(vk, self.valid_max, out=hitk)
+                badk |= hitk
+            np.copyto(outk, np.nan, where=badk)
         return out
 
 
@@ -342,30 +616,23 @@ def _stream_from(
         values = c.compute(raw)
         cols[c.name] = values
         fields[c.name] = prefix + c.expr()
-    q: npt.NDArray[np.float64] | None = None
-    conv = "none"
+    quat: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
     if rule.quaternion is not None:
         qf, conv = rule.quaternion
         if all(prefix + f in table.fields for f in qf):
-            q = np.stack([np.asarray(table.fields[prefix + f], dtype=np.float64) for f in qf], axis=-1)
+            quat = quaternion_columns([table.fields[prefix + f] for f in qf], conv)
             fields["q"] = f"{conv}({', '.join(prefix + f for f in qf)})"
-    if q is None and rule.euler is not None:
+    if quat is None and rule.euler is not None:
         ef, conv = rule.euler
         names = [prefix + f.lstrip("-") for f in ef]
         if all(n in table.fields for n in names):
-            roll, pitch, yaw = (
-                (-1.0 if f.startswith("-") else 1.0) * np.asarray(table.fields[n], dtype=np.float64)
-                for f, n in zip(ef, names, strict=True)
-            )
-            q = euler_zyx_to_quat(roll, pitch, yaw)
+            angles = [
+                (-1.0 if f.startswith("-") else 1.0, table.fields[n]) for f, n in zip(ef, names, strict=True)
+            ]
+            quat = euler_quaternion_columns(angles, conv)
             fields["q"] = f"{conv}(euler_zyx({', '.join(prefix + f for f in ef)}))"
-    if q is not None:
-        norm = np.linalg.norm(q, axis=-1, keepdims=True)
-        bad = ~np.isfinite(norm[:, 0]) | (norm[:, 0] < 1e-6)
-        q /= np.where(bad[:, None], 1.0, norm)  # q is this function's own array
-        for qname, col in zip(("qw", "qx", "qy", "qz"), _QUAT_CONVERSIONS[conv](q), strict=True):
-            col[bad] = np.nan
-            cols[qname] = col
+    if quat is not None:
+        cols.update(zip(("qw", "qx", "qy", "qz"), quat, strict=True))
     if not cols:
         return None
     return Stream(
