@@ -22,6 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "euler_zyx_rows",
     "euler_zyx_to_quat",
     "ned_frd_to_enu_flu",
     "ned_to_enu",
@@ -109,6 +110,12 @@ def yaw_deg(q: npt.ArrayLike) -> npt.NDArray[np.float64]:
     return np.asarray(np.degrees(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))), dtype=np.float64)
 
 
+#: Rows per chunk of :func:`euler_zyx_to_quat` on long arrays (scratch that stays in cache).
+_CHUNK_ROWS = 8192
+#: Scratch buffers :func:`euler_zyx_rows` uses: three angles, six cosines and sines, one product.
+EULER_SCRATCH_BUFFERS = 10
+
+
 def euler_zyx_to_quat(
     roll: npt.ArrayLike, pitch: npt.ArrayLike, yaw: npt.ArrayLike
 ) -> npt.NDArray[np.float64]:
@@ -135,16 +142,70 @@ def euler_zyx_to_quat(
     >>> np.round(rotate(q, np.array([1.0, 0.0, 0.0])), 12) + 0.0
     array([0., 1., 0.])
     """
-    r = np.asarray(roll, dtype=np.float64) / 2
-    p = np.asarray(pitch, dtype=np.float64) / 2
-    y = np.asarray(yaw, dtype=np.float64) / 2
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.stack(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ],
-        axis=-1,
-    )
+    shape = np.broadcast_shapes(np.shape(roll), np.shape(pitch), np.shape(yaw))
+    if len(shape) != 1:  # scalars and n-d arrays: the formula on whole arrays
+        r = np.asarray(roll, dtype=np.float64) / 2
+        p = np.asarray(pitch, dtype=np.float64) / 2
+        y = np.asarray(yaw, dtype=np.float64) / 2
+        cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+        return np.stack(
+            [
+                cr * cp * cy + sr * sp * sy,
+                sr * cp * cy - cr * sp * sy,
+                cr * sp * cy + sr * cp * sy,
+                cr * cp * sy - sr * sp * cy,
+            ],
+            axis=-1,
+        )
+    # one axis: the same operations chunk by chunk into the (n, 4) result, with reused scratch
+    n = shape[0]
+    angles = [np.broadcast_to(np.asarray(v), shape) for v in (roll, pitch, yaw)]
+    out = np.empty((n, 4))
+    rows = max(1, min(_CHUNK_ROWS, n))
+    scratch = [np.empty(rows) for _ in range(EULER_SCRATCH_BUFFERS)]
+    for a in range(0, n, rows):
+        b = min(a + rows, n)
+        r, p, y = (buf[: b - a] for buf in scratch[:3])
+        for buf, v in zip((r, p, y), angles, strict=True):
+            buf[...] = v[a:b]
+        euler_zyx_rows(r, p, y, out[a:b], scratch)
+    return out
+
+
+def euler_zyx_rows(
+    roll: npt.NDArray[np.float64],
+    pitch: npt.NDArray[np.float64],
+    yaw: npt.NDArray[np.float64],
+    rows: npt.NDArray[np.float64],
+    scratch: list[npt.NDArray[np.float64]],
+) -> None:
+    """:func:`euler_zyx_to_quat` of one chunk, written into ``rows`` (k, 4) with no allocation.
+
+    ``roll``, ``pitch`` and ``yaw`` are contiguous float64 buffers of k angles
+    (radians); they are halved in place. ``scratch`` holds at least
+    ``EULER_SCRATCH_BUFFERS`` float64 buffers of k or more elements, of which the first
+    three may be the angle buffers themselves. The operations are those of the
+    whole-array formula, in its order, so the rows are bit for bit its rows.
+    """
+    k = len(roll)
+    c0, s0, c1, s1, c2, s2, t = (buf[:k] for buf in scratch[3:EULER_SCRATCH_BUFFERS])
+    for ang in (roll, pitch, yaw):
+        np.divide(ang, 2, out=ang)
+    for ang, c, s in ((roll, c0, s0), (pitch, c1, s1), (yaw, c2, s2)):
+        np.cos(ang, out=c)
+        np.sin(ang, out=s)
+    cr, sr, cp, sp, cy, sy = c0, s0, c1, s1, c2, s2
+    col = roll  # the angles are no longer needed
+    for i, (x0, x1, x2, op, z0, z1, z2) in enumerate(
+        (
+            (cr, cp, cy, np.add, sr, sp, sy),
+            (sr, cp, cy, np.subtract, cr, sp, sy),
+            (cr, sp, cy, np.add, sr, cp, sy),
+            (cr, cp, sy, np.subtract, sr, sp, cy),
+        )
+    ):
+        np.multiply(x0, x1, out=col)
+        np.multiply(col, x2, out=col)
+        np.multiply(z0, z1, out=t)
+        np.multiply(t, z2, out=t)
+        op(col, t, out=rows[:, i])

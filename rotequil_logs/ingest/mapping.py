@@ -56,7 +56,7 @@ import numpy.typing as npt
 
 from ..config import ColumnSpec, StreamRule, parse_toml, read_toml, validate_mapping
 from ..errors import ConfigError
-from ..frames import Q_FLU_TO_FRD, Q_NED_TO_ENU
+from ..frames import EULER_SCRATCH_BUFFERS, Q_FLU_TO_FRD, Q_NED_TO_ENU, euler_zyx_rows
 from ..streams import FloatArray, Provenance, Stream
 
 __all__ = [
@@ -254,7 +254,9 @@ def euler_quaternion_columns(
     if any(len(v) != n for _, v in angles):
         raise ValueError(f"Euler angles of different lengths: {[len(v) for _, v in angles]}")
     rows = max(1, min(int(chunk), n))
-    return _quaternions(_euler_rows(angles, [np.empty(rows) for _ in range(10)]), n, convert, rows)
+    return _quaternions(
+        _euler_rows(angles, [np.empty(rows) for _ in range(EULER_SCRATCH_BUFFERS)]), n, convert, rows
+    )
 
 
 def _quaternions(
@@ -292,30 +294,11 @@ def _euler_rows(
     """
 
     def fill(a: int, b: int, rows: FloatArray) -> None:
-        k = b - a
-        r, p, y, c0, s0, c1, s1, c2, s2, t = (buf[:k] for buf in scratch)
+        r, p, y = (buf[: b - a] for buf in scratch[:3])
         for buf, (sign, values) in zip((r, p, y), angles, strict=True):
             buf[...] = values[a:b]
             np.multiply(sign, buf, out=buf)
-            np.divide(buf, 2, out=buf)
-        for ang, c, s in ((r, c0, s0), (p, c1, s1), (y, c2, s2)):
-            np.cos(ang, out=c)
-            np.sin(ang, out=s)
-        cr, sr, cp, sp, cy, sy = c0, s0, c1, s1, c2, s2
-        col = r  # the angles are no longer needed: r is a second scratch
-        for i, (x0, x1, x2, op, z0, z1, z2) in enumerate(
-            (
-                (cr, cp, cy, np.add, sr, sp, sy),
-                (sr, cp, cy, np.subtract, cr, sp, sy),
-                (cr, sp, cy, np.add, sr, cp, sy),
-                (cr, cp, sy, np.subtract, sr, sp, cy),
-            )
-        ):
-            np.multiply(x0, x1, out=col)
-            np.multiply(col, x2, out=col)
-            np.multiply(z0, z1, out=t)
-            np.multiply(t, z2, out=t)
-            op(col, t, out=rows[:, i])
+        euler_zyx_rows(r, p, y, rows, scratch)
 
     return fill
 
@@ -430,50 +413,79 @@ class _Column:
             s += f" + {self.offset:g}"
         return s
 
+    @property
+    def checked(self) -> bool:
+        """Whether values are compared (``missing``, ``valid_min``, ``valid_max``)."""
+        return bool(self.missing) or self.valid_min is not None or self.valid_max is not None
+
+    def compute_into(self, raw: np.ndarray, out: FloatArray, scratch: _ColumnScratch) -> None:
+        """One chunk of :meth:`compute`: source values ``raw`` into the float64 slice ``out`` (same length)."""
+        k = len(out)
+        if self.equals is None:  # the cast happens inside the multiplication
+            np.multiply(raw, self.scale, out=out, dtype=np.float64)
+            np.add(out, self.offset, out=out)
+            if not self.checked:
+                return
+        v = scratch.v[:k]
+        v[...] = raw
+        hit = scratch.hit[:k]
+        if self.equals is not None:
+            np.equal(v, self.equals, out=hit)
+            out[...] = hit
+            if not self.checked:
+                return
+        bad = scratch.bad[:k]
+        bad.fill(False)
+        for m in self.missing:
+            np.equal(v, m, out=hit)
+            bad |= hit
+        if self.valid_min is not None:
+            np.less(v, self.valid_min, out=hit)
+            bad |= hit
+        if self.valid_max is not None:
+            np.greater(v, self.valid_max, out=hit)
+            bad |= hit
+        np.copyto(out, np.nan, where=bad)
+
     def compute(self, raw: np.ndarray, *, chunk: int = CHUNK_ROWS) -> FloatArray:
         """The canonical column of a source field: float64, scaled, offset, NaN where missing.
 
-        Only the output is allocated at full length: the float64 values that
-        ``missing``, ``valid_min``, ``valid_max`` and ``equals`` compare are cast
-        chunk by chunk into a reused scratch (the same comparisons on the same
-        float64 values as casting the whole field first).
+        Bit for bit ``float64(raw) * scale + offset`` (or ``float64(raw) == equals``
+        as 1.0/0.0), then NaN where ``missing``, ``valid_min`` or ``valid_max`` say
+        so, compared on the float64 values. Only the output is allocated at full
+        length; the work goes chunk by chunk through a reused scratch.
         """
-        out: FloatArray
-        checked = bool(self.missing) or self.valid_min is not None or self.valid_max is not None
-        if self.equals is None:  # the cast happens inside the multiplication: only the output is new
-            out = np.multiply(raw, self.scale, dtype=np.float64)
-            out += self.offset
-            if not checked:
-                return out
-        else:
-            out = np.empty(len(raw))
-        n = len(raw)
-        rows = max(1, min(int(chunk), n))
-        v = np.empty(rows)
-        bad = np.empty(rows, dtype=bool)
-        hit = np.empty(rows, dtype=bool)
-        for a in range(0, n, rows):
-            b = min(a + rows, n)
-            k = b - a
-            vk, badk, hitk, outk = v[:k], bad[:k], hit[:k], out[a:b]
-            vk[...] = raw[a:b]
-            if self.equals is not None:
-                np.equal(vk, self.equals, out=hitk)
-                outk[...] = hitk
-            if not checked:
-                continue
-            badk.fill(False)
-            for m in self.missing:
-                np.equal(vk, m, out=hitk)
-                badk |= hitk
-            if self.valid_min is not None:
-                np.less(vk, self.valid_min, out=hitk)
-                badk |= hitk
-            if self.valid_max is not None:
-                np.greater(vk, self.valid_max, out=hitk)
-                badk |= hitk
-            np.copyto(outk, np.nan, where=badk)
-        return out
+        return _compute_columns([(self, raw)], len(raw), chunk)[0]
+
+
+class _ColumnScratch:
+    """Reused per-chunk buffers of :meth:`_Column.compute_into`."""
+
+    __slots__ = ("bad", "hit", "v")
+
+    def __init__(self, rows: int) -> None:
+        self.v = np.empty(rows)
+        self.bad = np.empty(rows, dtype=bool)
+        self.hit = np.empty(rows, dtype=bool)
+
+
+def _compute_columns(
+    pairs: Sequence[tuple[_Column, np.ndarray]], n: int, chunk: int = CHUNK_ROWS
+) -> list[FloatArray]:
+    """Several columns of one table (each source field of length ``n``), chunk by chunk.
+
+    The outer loop runs over chunks and the inner one over columns, so the
+    chunk of a record array that holds every field is read from memory once
+    and stays in cache while each of its columns is converted.
+    """
+    outs = [np.empty(n) for _ in pairs]
+    rows = max(1, min(int(chunk), n))
+    scratch = _ColumnScratch(rows)
+    for a in range(0, n, rows):
+        b = min(a + rows, n)
+        for (col, raw), out in zip(pairs, outs, strict=True):
+            col.compute_into(raw[a:b], out[a:b], scratch)
+    return outs
 
 
 @dataclass(frozen=True, slots=True)
@@ -609,12 +621,16 @@ def _stream_from(
     cols: dict[str, FloatArray] = {}
     fields: dict[str, str] = {}
     t = table.t_s
-    for c in rule.columns:
-        raw = table.fields.get(prefix + c.field)
-        if raw is None:
-            continue
-        values = c.compute(raw)
-        cols[c.name] = values
+    present = [(c, raw) for c in rule.columns if (raw := table.fields.get(prefix + c.field)) is not None]
+    lengths = {len(raw) for _, raw in present}
+    # columns of one length in one chunked pass (the source record array is read once)
+    values = (
+        _compute_columns(present, lengths.pop())
+        if len(lengths) == 1
+        else [c.compute(raw) for c, raw in present]
+    )
+    for (c, _), v in zip(present, values, strict=True):
+        cols[c.name] = v
         fields[c.name] = prefix + c.expr()
     quat: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
     if rule.quaternion is not None:

@@ -60,6 +60,23 @@ def _reference(q: np.ndarray, convert: str) -> np.ndarray:
     return out
 
 
+def _euler_reference(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """q_z(yaw) ⊗ q_y(pitch) ⊗ q_x(roll) written out on whole float64 arrays."""
+    r = np.asarray(roll, dtype=np.float64) / 2
+    p = np.asarray(pitch, dtype=np.float64) / 2
+    y = np.asarray(yaw, dtype=np.float64) / 2
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.stack(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ],
+        axis=-1,
+    )
+
+
 def _with_specials(rng: np.random.Generator, a: np.ndarray, share: float = 0.15) -> np.ndarray:
     idx = rng.integers(0, a.size, size=max(1, int(a.size * share)))
     with np.errstate(over="ignore"):  # 1e300 is inf in float32
@@ -97,6 +114,28 @@ def test_euler_quaternion_columns_equal_the_whole_array_formula(n: int, convert:
         got = euler_quaternion_columns(list(zip(signs, angles, strict=True)), convert, chunk=chunk)
         for i in range(4):
             _assert_bits(got[i], want[:, i])
+
+
+@pytest.mark.parametrize("n", [1, 2, CHUNK_ROWS - 1, CHUNK_ROWS, CHUNK_ROWS + 1, 2 * CHUNK_ROWS + 3])
+def test_euler_zyx_to_quat_chunks_equal_the_whole_array_formula(n: int) -> None:
+    rng = np.random.default_rng(200 + n)
+    roll, pitch, yaw = (_with_specials(rng, rng.uniform(-7.0, 7.0, size=n)) for _ in range(3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        want = _euler_reference(roll, pitch, yaw)
+        got = euler_zyx_to_quat(roll, pitch, yaw)
+        _assert_bits(got, want)
+        _assert_bits(
+            euler_zyx_to_quat(roll.astype(np.float32), 0.25, yaw[::-1]),
+            _euler_reference(roll.astype(np.float32), np.full(n, 0.25), yaw[::-1]),
+        )
+        _assert_bits(euler_zyx_to_quat(list(roll), pitch, 1), _euler_reference(roll, pitch, np.ones(n)))
+        # n-d and scalar angles keep the whole-array formula and its shapes
+        assert euler_zyx_to_quat(0.1, 0.2, 0.3).shape == (4,)
+        _assert_bits(
+            euler_zyx_to_quat(roll[:1, None], pitch[:1, None], 0.5),
+            _euler_reference(roll[:1, None], pitch[:1, None], np.full((1, 1), 0.5)),
+        )
 
 
 @settings(max_examples=60, deadline=None)
@@ -202,3 +241,43 @@ def test_split_instances_selects_each_instance() -> None:
     assert sorted(tables[0].fields) == ["a", "b"] and len(tables[0].fields) == 2
     assert tables[2].fields["b"].tolist() == [-7.5]
     assert "c" not in tables[2].fields
+
+
+def test_mapping_builds_reference_columns_from_strided_record_fields() -> None:
+    """Columns read from one record array (strided views, as the fast ULog decoder gives them)."""
+    rng = np.random.default_rng(11)
+    n = 3 * CHUNK_ROWS + 17
+    rec = np.zeros(n, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("pad", "u1"), ("vx", "<f4")])
+    rec["pad"] = 7
+    for k in ("x", "y", "z", "vx"):
+        rec[k] = _with_specials(rng, rng.normal(size=n).astype(np.float32), 0.1)
+    bat = np.zeros(n // 5, dtype=[("voltage_v", "<f4"), ("current_a", "<f4"), ("connected", "u1")])
+    bat["voltage_v"] = rng.choice([0.0, 0.0005, 16.1, -0.0, np.nan], size=bat.size)
+    bat["current_a"] = rng.choice([-1.0, 3.5, 0.0, np.inf], size=bat.size)
+    bat["connected"] = rng.integers(0, 2, size=bat.size)
+    tables = [
+        TopicTable(
+            "vehicle_local_position", 0, np.arange(n) / 50.0, {k: rec[k] for k in ("x", "y", "z", "vx")}
+        ),
+        TopicTable(
+            "battery_status", 0, np.arange(bat.size) / 10.0, {k: bat[k] for k in bat.dtype.names or ()}
+        ),
+    ]
+    streams = apply_mapping(load_mapping("ulog"), tables, source="x.ulg", sha256="0" * 64)
+    pos = streams["local_position"]
+    assert list(pos.columns) == ["x_m", "y_m", "z_m", "vy_m_s"]
+    _assert_bits(pos["x_m"], np.asarray(rec["y"], dtype=np.float64) * 1.0 + 0.0)
+    _assert_bits(pos["z_m"], np.asarray(rec["z"], dtype=np.float64) * -1.0 + 0.0)
+    _assert_bits(pos["vy_m_s"], np.asarray(rec["vx"], dtype=np.float64) * 1.0 + 0.0)
+    b = streams["battery[0]"]
+    v = np.asarray(bat["voltage_v"], dtype=np.float64)
+    _assert_bits(b["voltage_v"], np.where(v < 0.001, np.nan, v + 0.0))
+    i = np.asarray(bat["current_a"], dtype=np.float64)
+    _assert_bits(b["current_a"], np.where(i == -1.0, np.nan, i + 0.0))
+    _assert_bits(b["connected"], np.asarray(bat["connected"], dtype=np.float64))
+
+
+def test_columns_of_different_lengths_are_refused_by_the_stream() -> None:
+    table = TopicTable("vehicle_local_position", 0, np.arange(5.0), {"x": np.zeros(5), "y": np.zeros(4)})
+    with pytest.raises(ValueError, match="samples"):
+        apply_mapping(load_mapping("ulog"), [table], source="x.ulg", sha256="0" * 64)
