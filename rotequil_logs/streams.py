@@ -210,7 +210,7 @@ class Stream:
 
     def valid_columns(self) -> list[str]:
         """Columns with at least one finite value."""
-        return [c for c, v in self.columns.items() if np.isfinite(v).any()]
+        return [c for c, v in self.columns.items() if _any_finite(v)]
 
     def to_pandas(self) -> pd.DataFrame:
         """Return the stream as a DataFrame with a ``t_s`` column."""
@@ -362,6 +362,25 @@ class FlightLog:
             "warnings": list(self.warnings),
             "details": dict(self.details),
         }
+
+
+#: Values per step of :func:`_any_finite`: it stops at the first chunk holding a finite value.
+_FINITE_CHUNK = 1 << 14
+
+
+def _any_finite(v: npt.ArrayLike) -> bool:
+    """``numpy.isfinite(v).any()``, chunk by chunk with one small buffer, stopping at the first finite value."""
+    a = np.asarray(v)
+    if a.ndim != 1 or a.size <= _FINITE_CHUNK or a.dtype.kind != "f":
+        return bool(np.isfinite(a).any())
+    buf = np.empty(_FINITE_CHUNK, dtype=bool)
+    for start in range(0, a.size, _FINITE_CHUNK):
+        part = a[start : start + _FINITE_CHUNK]
+        hit = buf[: part.size]
+        np.isfinite(part, out=hit)
+        if hit.any():
+            return True
+    return False
 
 
 def _finite_or_none(x: float) -> float | None:

@@ -176,7 +176,7 @@ def ordered_mask(t: object) -> Any:
 
     a = np.asarray(t)
     n = a.size
-    if n < 2:
+    if n < 2 or _non_decreasing(a):  # the common case: nothing to drop, and both rules agree
         return np.ones(n, dtype=bool)
     # one running-extremum buffer serves both rules; the masks are written in place
     extreme = np.empty_like(a)
@@ -187,3 +187,23 @@ def ordered_mask(t: object) -> Any:
     too_early = np.ones(n, dtype=bool)
     np.greater_equal(a[1:], extreme[:-1], out=too_early[1:])
     return too_late if np.count_nonzero(too_late) >= np.count_nonzero(too_early) else too_early
+
+
+#: Samples per step of :func:`_non_decreasing` (a small reused comparison buffer).
+_CHECK_CHUNK = 1 << 16
+
+
+def _non_decreasing(a: Any) -> bool:
+    """True when the 1-D array ``a`` never decreases (NaN anywhere makes it False), checked chunk by chunk."""
+    import numpy as np
+
+    n = a.size
+    rows = min(_CHECK_CHUNK, n - 1)
+    ok = np.empty(rows, dtype=bool)
+    for start in range(0, n - 1, rows):
+        stop = min(start + rows, n - 1)
+        step = ok[: stop - start]
+        np.greater_equal(a[start + 1 : stop + 1], a[start:stop], out=step)
+        if not step.all():
+            return False
+    return True

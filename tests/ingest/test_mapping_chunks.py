@@ -29,7 +29,9 @@ from rotequil_logs.ingest.mapping import (
     quaternion_columns,
     split_instances,
 )
+from rotequil_logs.streams import Provenance, Stream
 
+PROV = Provenance(source="x", sha256="0" * 64, topic="x[0]")
 SPECIALS = np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, 1e-300, -1e300, 1e300, 5e-7, -1e-8, 1.0, -1.0])
 CONVERSIONS = ("ned_frd_to_enu_flu", "none")
 SIZES = (1, 2, 3, 7, CHUNK_ROWS - 1, CHUNK_ROWS, CHUNK_ROWS + 1, 2 * CHUNK_ROWS + 5)
@@ -281,3 +283,56 @@ def test_columns_of_different_lengths_are_refused_by_the_stream() -> None:
     table = TopicTable("vehicle_local_position", 0, np.arange(5.0), {"x": np.zeros(5), "y": np.zeros(4)})
     with pytest.raises(ValueError, match="samples"):
         apply_mapping(load_mapping("ulog"), [table], source="x.ulg", sha256="0" * 64)
+
+
+@pytest.mark.parametrize("where", [None, 0, 16383, 16384, 16385, 50_000 - 1])
+def test_valid_columns_find_a_finite_value_anywhere(where: int | None) -> None:
+    """``Stream.valid_columns`` stops at the first finite chunk; a lone finite value in any chunk counts."""
+    n = 50_000
+    v = np.full(n, np.nan)
+    v[::3] = np.inf
+    if where is not None:
+        v[where] = -0.0
+    s = Stream(
+        "x", np.arange(n, dtype=np.float64), {"a": v, "b": v.astype(np.float32), "c": np.zeros(n)}, PROV
+    )
+    want = [c for c, col in s.columns.items() if np.isfinite(col).any()]
+    assert s.valid_columns() == want
+    assert ("a" in want) == (where is not None)
+
+
+def test_mapping_allocates_little_beyond_its_outputs() -> None:
+    """Peak memory of apply_mapping (numpy allocations, as tracemalloc sees them): outputs plus scratch.
+
+    A generous bound: the outputs plus 8 MB. Whole-array temporaries (a stacked
+    (n, 4) quaternion, its norm, the frame change's products) would add more
+    than 30 MB here.
+    """
+    import tracemalloc
+
+    n = 400_000
+    rng = np.random.default_rng(9)
+    att = np.zeros(n, dtype=[("t", "<u8"), *((f"q[{i}]", "<f4") for i in range(4))])
+    for i in range(4):
+        att[f"q[{i}]"] = rng.normal(size=n)
+    pos = np.zeros(n, dtype=[(k, "<f4") for k in ("x", "y", "z", "vx", "vy", "vz")])
+    bat = np.zeros(n // 4, dtype=[("voltage_v", "<f4"), ("current_a", "<f4"), ("remaining", "<f4")])
+    bat["current_a"] = rng.choice([-1.0, 5.0], size=bat.size)
+    t, tb = np.arange(n) / 100.0, np.arange(bat.size) / 25.0
+    tables = [
+        TopicTable("vehicle_attitude", 0, t, {f"q[{i}]": att[f"q[{i}]"] for i in range(4)}),
+        TopicTable("vehicle_local_position", 0, t, {k: pos[k] for k in pos.dtype.names or ()}),
+        TopicTable("battery_status", 0, tb, {k: bat[k] for k in bat.dtype.names or ()}),
+    ]
+    mapping = load_mapping("ulog")
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        tracemalloc.reset_peak()
+        streams = apply_mapping(mapping, tables, source="x.ulg", sha256="0" * 64)
+        peak = tracemalloc.get_traced_memory()[1] - before
+    finally:
+        tracemalloc.stop()
+    outputs = sum(c.nbytes for s in streams.values() for c in s.columns.values())
+    assert outputs == (4 + 6) * n * 8 + 3 * bat.size * 8
+    assert peak <= outputs + 8 * 2**20, f"peak {peak / 2**20:.1f} MB for {outputs / 2**20:.1f} MB of outputs"

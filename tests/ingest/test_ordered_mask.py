@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rotequil_logs.ingest import base
 from rotequil_logs.ingest.base import ordered_mask
 
 
@@ -36,3 +38,17 @@ def test_ordered_mask_accepts_a_list_and_views() -> None:
     assert ordered_mask(a[1:-1]).tolist() == _reference(a[1:-1].tolist())
     assert ordered_mask(a[::2]).tolist() == _reference(a[::2].tolist())
     assert ordered_mask([3]).tolist() == [True]
+
+
+@pytest.mark.parametrize("chunk", [1, 2, 3, 7])
+def test_ordered_mask_chunk_boundaries(monkeypatch: pytest.MonkeyPatch, chunk: int) -> None:
+    """The sortedness check runs chunk by chunk: a decrease or a NaN on any boundary is seen."""
+    monkeypatch.setattr(base, "_CHECK_CHUNK", chunk)
+    rng = np.random.default_rng(chunk)
+    for _ in range(400):
+        t = np.cumsum(rng.integers(0, 3, size=int(rng.integers(2, 20)))).tolist()
+        if rng.random() < 0.7:
+            t[int(rng.integers(0, len(t)))] = int(rng.integers(-5, 60))
+        assert ordered_mask(np.array(t)).tolist() == _reference(t)
+    with_nan = np.array([1.0, 2.0, np.nan, 3.0, 4.0])
+    assert not ordered_mask(with_nan).all()
