@@ -21,6 +21,8 @@ measurements per log, nothing asserted:
   its minor faults and peak RSS, and the time and minor faults of the
   ``apply_mapping`` call inside it. On this kind of VM fresh memory costs
   about 10 ms per MB in page faults, so these are the numbers users see.
+  For a ULog the adapter's big steps (reading, pyulog + fast decoding,
+  ``ordered_mask``) are timed too and shown for each tree's fastest run.
 
 Times are ``time.perf_counter``; faults are ``resource.getrusage().ru_minflt``
 (and ``ru_stime``, the system time they cost).
@@ -84,12 +86,51 @@ def _instrument(calls: list[dict[str, Any]], keep_args: bool) -> None:
         mod.apply_mapping = timed  # type: ignore[attr-defined]
 
 
+#: ULog adapter steps timed in a fresh process: (owner, attribute, label).
+_ULOG_STEPS = (
+    ("pathlib.Path", "read_bytes", "read the file"),
+    ("rotequil_logs.ingest.ulog.ULogReader", "_parse", "pyulog definitions + fast decode"),
+    ("rotequil_logs.ingest.ulog", "_monotonic", "ordered_mask (per topic)"),
+)
+
+
+def _instrument_steps(steps: dict[str, list[float]]) -> None:
+    """Wrap the ULog adapter's big steps to record time and minor faults (absent ones are skipped)."""
+    import importlib
+
+    for owner, attr, label in _ULOG_STEPS:
+        mod_name, _, cls = owner.rpartition(".")
+        try:
+            mod = importlib.import_module(owner)
+            obj: Any = mod
+        except ImportError:
+            obj = getattr(importlib.import_module(mod_name), cls, None)
+        inner = getattr(obj, attr, None)
+        if inner is None:
+            continue
+
+        def timed(*args: Any, _inner: Any = inner, _label: str = label, **kwargs: Any) -> Any:
+            f0, _ = _usage()
+            t0 = time.perf_counter()
+            out = _inner(*args, **kwargs)
+            f1, _ = _usage()
+            acc = steps.setdefault(_label, [0.0, 0.0])
+            acc[0] += time.perf_counter() - t0
+            acc[1] += f1 - f0
+            return out
+
+        setattr(obj, attr, timed)
+
+
 def child(path: Path) -> dict[str, Any]:
-    """One fresh-process run: ``open_log`` with its ``apply_mapping`` calls timed."""
+    """One fresh-process run: ``open_log`` with its ``apply_mapping`` calls (and ULog steps) timed."""
     from rotequil_logs.ingest import open_log
 
     calls: list[dict[str, Any]] = []
     _instrument(calls, keep_args=False)
+    steps: dict[str, list[float]] = {}
+    if path.suffix.lower() == ".ulg":
+        _instrument_steps(steps)
     f0, s0 = _usage()
     t0 = time.perf_counter()
     log = open_log(path)
@@ -104,6 +145,7 @@ def child(path: Path) -> dict[str, Any]:
         "mapping_minflt": sum(c["minflt"] for c in calls),
         "mapping_sys_s": sum(c["sys_s"] for c in calls),
         "streams": len(log.streams),
+        "steps": steps,
     }
 
 
@@ -202,6 +244,9 @@ def fresh(path: Path, baseline: Path | None, repeat: int) -> None:
         t = min(r["open_log_s"] for r in runs)
         m = min(r["mapping_s"] for r in runs)
         print(f"  {name:9s} best: open_log {t:.3f} s, apply_mapping {m:.3f} s")
+        fastest = min(runs, key=lambda r: r["open_log_s"])
+        for label, (sec, faults) in fastest["steps"].items():
+            print(f"  {name:9s}   in its fastest run: {label:34s} {sec:6.3f} s  minflt {faults:6.0f}")
 
 
 def main(argv: list[str] | None = None) -> int:
