@@ -2,11 +2,14 @@
 
 Run::
 
-    python benchmarks/bench_formats.py --formats ulog --size-mb 100 --repeat 1 --no-ingest --keep /tmp/hm
-    python benchmarks/bench_mapping.py /tmp/hm/ulog/big.ulg [--baseline /path/to/old/checkout] [--repeat 3]
+    git archive 832e061 | tar -x -C /tmp/base        # a baseline checkout (optional)
+    python benchmarks/bench_mapping.py --generate /tmp/hm [--baseline /tmp/base] [--repeat 3]
+    python benchmarks/bench_mapping.py LOG... [--baseline /tmp/base] [--repeat 3]
 
-Any log ``open_log`` reads can be given (a DataFlash ``.bin``, an MCAP...). Two
-measurements per log, nothing asserted:
+``--generate DIR`` writes (or reuses) ``bench_formats.py``'s simulated logs,
+``DIR/ulog/big.ulg`` (100 MB, about 10 s) and ``DIR/dataflash/big.bin`` (30 MB,
+about 30 s), and measures them. Any log ``open_log`` reads can be given
+instead (an MCAP, a tlog...). Two measurements per log, nothing asserted:
 
 * **in one process, alternating**: ``open_log`` runs once with every adapter's
   ``apply_mapping`` captured; then the captured tables go through the current
@@ -249,9 +252,32 @@ def fresh(path: Path, baseline: Path | None, repeat: int) -> None:
             print(f"  {name:9s}   in its fastest run: {label:34s} {sec:6.3f} s  minflt {faults:6.0f}")
 
 
+#: Simulated logs of ``--generate``: format -> (file under DIR/format, MB).
+_GENERATED = {"ulog": ("big.ulg", 100.0), "dataflash": ("big.bin", 30.0)}
+
+
+def _generate(root: Path) -> list[Path]:
+    """``bench_formats.py``'s simulated logs under ``root``, written where missing."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_formats
+
+    paths = []
+    for fmt, (name, mb) in _GENERATED.items():
+        path = root / fmt / name
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            t = time.perf_counter()
+            made = bench_formats.MAKERS[fmt](path.parent, mb)
+            print(f"{fmt}: generated {made} in {time.perf_counter() - t:.1f} s")
+            path = made
+        paths.append(path)
+    return paths
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("logs", type=Path, nargs="+", help="log files (e.g. bench_formats.py --keep output)")
+    ap.add_argument("logs", type=Path, nargs="*", help="log files (e.g. bench_formats.py --keep output)")
+    ap.add_argument("--generate", type=Path, default=None, help="write or reuse the simulated logs here")
     ap.add_argument("--baseline", type=Path, default=None, help="a checkout of the code to compare with")
     ap.add_argument("--repeat", type=int, default=3, help="rounds of each measurement")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
@@ -260,6 +286,10 @@ def main(argv: list[str] | None = None) -> int:
     if a.child:
         print(json.dumps(child(a.logs[0])))
         return 0
+    if a.generate is not None:
+        a.logs = [*a.logs, *_generate(a.generate)]
+    if not a.logs:
+        ap.error("give log files or --generate DIR")
     missing = [p for p in a.logs if not p.exists()]
     if missing or (a.baseline is not None and not (a.baseline / "rotequil_logs").is_dir()):
         print(f"missing input: {', '.join(map(str, missing)) or a.baseline}", file=sys.stderr)
