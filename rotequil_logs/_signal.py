@@ -19,7 +19,11 @@ __all__ = ["default_gap_s", "median_dt", "moving_average", "resample", "uniform_
 
 def median_dt(t: FloatArray) -> float:
     """Median positive sample interval of ``t`` (s); 0.1 s for fewer than two samples."""
-    d = np.diff(t)
+    return _median_step(np.diff(t))
+
+
+def _median_step(d: FloatArray) -> float:
+    """Median of the positive entries of ``d`` (s); 0.1 s when there is none."""
     d = d[d > 0]
     return float(np.median(d)) if d.size else 0.1
 
@@ -50,17 +54,44 @@ def resample(t: FloatArray, y: FloatArray, grid: FloatArray, *, max_gap_s: float
         Longest interval bridged, s; default :func:`default_gap_s` of ``t``.
     """
     ok = np.isfinite(t) & np.isfinite(y)
-    t, y = t[ok], y[ok]
-    out = np.full(grid.shape, np.nan)
+    if not ok.all():
+        t, y = t[ok], y[ok]
     if t.size < 2:
+        return np.full(grid.shape, np.nan)
+    d = np.diff(t)
+    gap = max(0.5, 5.0 * _median_step(d)) if max_gap_s is None else max_gap_s
+    gaps = np.flatnonzero(d > gap)
+    if (d < 0).any():  # times out of order (a damaged log): each grid point's own interval
+        idx = np.clip(np.searchsorted(t, grid, side="right"), 1, t.size - 1)
+        sel = (grid >= t[0]) & (grid <= t[-1]) & ((t[idx] - t[idx - 1]) <= gap)
+        out = np.full(grid.shape, np.nan)
+        out[sel] = np.interp(grid[sel], t, y)
         return out
-    gap = default_gap_s(t) if max_gap_s is None else max_gap_s
-    inside = (grid >= t[0]) & (grid <= t[-1])
+    # outside [t[0], t[-1]] (and at a NaN time) NaN; inside, linear interpolation, then NaN
+    # on every grid point whose interval [t[k], t[k+1]) is longer than ``gap``
+    out = np.interp(grid, t, y, left=np.nan, right=np.nan)
+    if gaps.size == 0:
+        return out
+    if gaps.size <= _FEW_GAPS and _ascending(grid):
+        starts = np.searchsorted(grid, t[gaps], side="left")
+        ends = np.searchsorted(grid, t[gaps + 1], side="left")
+        for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+            out[a:b] = np.nan
+        if gaps[-1] == t.size - 2:  # the last sample ends a gap: it is not bridged either
+            out[grid == t[-1]] = np.nan
+        return out
     idx = np.clip(np.searchsorted(t, grid, side="right"), 1, t.size - 1)
-    bridged = (t[idx] - t[idx - 1]) <= gap
-    sel = inside & bridged
-    out[sel] = np.interp(grid[sel], t, y)
+    out[(t[idx] - t[idx - 1]) > gap] = np.nan
     return out
+
+
+#: Up to this many gaps, :func:`resample` blanks them by slicing a sorted grid.
+_FEW_GAPS = 64
+
+
+def _ascending(a: FloatArray) -> bool:
+    """True when ``a`` is non-decreasing and holds no NaN."""
+    return bool(a.size < 2 or (a[1:] >= a[:-1]).all())
 
 
 def moving_average(y: FloatArray, n: int) -> FloatArray:
@@ -73,17 +104,36 @@ def moving_average(y: FloatArray, n: int) -> FloatArray:
         n += 1
     if n == 1 or y.size == 0:
         return y.copy()
-    ok = np.isfinite(y)
-    v = np.where(ok, y, 0.0)
-    cs = np.concatenate(([0.0], np.cumsum(v)))
-    cn = np.concatenate(([0], np.cumsum(ok.astype(np.int64))))
+    m = y.size
     h = n // 2
-    i = np.arange(y.size)
-    lo = np.clip(i - h, 0, y.size)
-    hi = np.clip(i + h + 1, 0, y.size)
-    s = cs[hi] - cs[lo]
-    c = (cn[hi] - cn[lo]).astype(np.float64)
+    ok = np.isfinite(y)
+    cs = np.empty(m + 1)
+    cs[0] = 0.0
+    np.cumsum(np.where(ok, y, 0.0), out=cs[1:])
+    # window of sample i: [max(i - h, 0), min(i + h + 1, m)); full windows are slices of the running sum
+    out = np.empty(m)
+    full = max(0, m - 2 * h)  # samples h .. m - h - 1
+    if full:
+        np.subtract(cs[n:], cs[: m + 1 - n], out=out[h : h + full])
+    edge = np.concatenate((np.arange(min(h, m)), np.arange(max(h + full, min(h, m)), m)))
+    lo = np.maximum(edge - h, 0)
+    hi = np.minimum(edge + h + 1, m)
+    out[edge] = cs[hi] - cs[lo]
+    if ok.all():
+        count = np.full(m, float(n))
+        count[edge] = (hi - lo).astype(np.float64)
+        out /= count
+        return out
+    cn = np.empty(m + 1, dtype=np.int64)
+    cn[0] = 0
+    np.cumsum(ok, out=cn[1:])
+    count = np.empty(m)
+    if full:
+        np.subtract(cn[n:], cn[: m + 1 - n], out=count[h : h + full], casting="unsafe")
+    count[edge] = cn[hi] - cn[lo]
+    length = np.full(m, float(n))
+    length[edge] = hi - lo
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = s / c
-    out[c < 0.5 * (hi - lo)] = np.nan
+        out /= count
+    out[count < 0.5 * length] = np.nan
     return out

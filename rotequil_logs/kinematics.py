@@ -239,55 +239,125 @@ def _unwrap(theta: FloatArray) -> FloatArray:
     return out
 
 
-def _circle_fit(xy: FloatArray, n: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+#: Samples per block of the circle fit's sliding sums (a few hundred kB of buffers, reused).
+CIRCLE_BLOCK = 16384
+
+_N_SUMS = 9  # w, x, y, xx, yy, xy, z, xz, yz with z = x² + y²
+
+
+def _circle_fit(
+    xy: FloatArray, n: int, *, block: int = CIRCLE_BLOCK
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """Sliding (centred, ``n`` samples) least-squares circle through ``xy``.
 
-    Returns centre x and y (m), radius (m), roundness (ratio of the smaller to
-    the larger spread of the window's positions: 1 for a full circle, 0 for a
-    line) and spread (RMS distance of the window's positions from their mean, m).
+    The circle ``x² + y² = u0 x + u1 y + u2`` minimising the squared residuals
+    (Kåsa's algebraic fit) in each window of ``n`` samples centred on a sample
+    (clipped at the ends), NaN positions left out.
+
+    Parameters
+    ----------
+    xy : numpy.ndarray
+        Horizontal positions, shape (m, 2), m.
+    n : int
+        Window length, samples.
+    block : int
+        Samples computed at a time: the window sums come from running sums over
+        one block (plus the half windows beside it) in small reused buffers,
+        and each window's 3×3 normal equations are solved in closed form
+        (Cramer's rule), so nothing of shape (m, 9) or (m, 3, 3) is built.
+
+    Returns
+    -------
+    centre_x, centre_y, radius : numpy.ndarray
+        The circle's centre (m) and radius (m), NaN where a window has fewer
+        than ``max(8, n // 2)`` valid positions or its equations are singular.
+    roundness : numpy.ndarray
+        Ratio of the smaller to the larger spread of the window's positions
+        (1 for a full circle, 0 for a line).
+    spread : numpy.ndarray
+        RMS distance of the window's positions from their mean, m.
     """
     m = xy.shape[0]
-    nan = np.full(m, np.nan)
-    ok = np.isfinite(xy).all(axis=1)
-    if ok.sum() < max(8, n // 2):
-        return nan, nan.copy(), nan.copy(), nan.copy(), nan.copy()
-    x0, y0 = float(np.mean(xy[ok, 0])), float(np.mean(xy[ok, 1]))
-    x = np.where(ok, xy[:, 0] - x0, 0.0)
-    y = np.where(ok, xy[:, 1] - y0, 0.0)
-    w = ok.astype(np.float64)
-    z = x * x + y * y
-    terms = np.stack([w, x, y, x * x, y * y, x * y, z, x * z, y * z])
-    cs = np.concatenate((np.zeros((terms.shape[0], 1)), np.cumsum(terms, axis=1)), axis=1)
-    h = n // 2
-    i = np.arange(m)
-    lo, hi = np.clip(i - h, 0, m), np.clip(i + h + 1, 0, m)
-    S = cs[:, hi] - cs[:, lo]
-    N, Sx, Sy, Sxx, Syy, Sxy, Sz, Sxz, Syz = S
-    A = np.empty((m, 3, 3))
-    A[:, 0] = np.stack([Sxx, Sxy, Sx], axis=1)
-    A[:, 1] = np.stack([Sxy, Syy, Sy], axis=1)
-    A[:, 2] = np.stack([Sx, Sy, N], axis=1)
-    rhs = np.stack([Sxz, Syz, Sz], axis=1)
-    det = np.linalg.det(A)
-    good = (max(8, n // 2) <= N) & np.isfinite(det) & (np.abs(det) > 1e-12)
-    cx, cy, r, roundness, spread = nan.copy(), nan.copy(), nan.copy(), nan.copy(), nan.copy()
-    if not good.any():
+    cx, cy, r, roundness, spread = (np.full(m, np.nan) for _ in range(5))
+    ok: BoolArray = np.all(np.isfinite(xy), axis=1)
+    n_min = max(8, n // 2)
+    if ok.sum() < n_min:
         return cx, cy, r, roundness, spread
-    u = np.linalg.solve(A[good], rhs[good][:, :, None])[:, :, 0]
-    a, b = u[:, 0] / 2.0, u[:, 1] / 2.0
-    r2 = u[:, 2] + a * a + b * b
-    # roundness: ratio of the spreads of the window's positions (1 for a full circle, 0 for a line)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mx, my = Sx[good] / N[good], Sy[good] / N[good]
-        vxx = Sxx[good] / N[good] - mx * mx
-        vyy = Syy[good] / N[good] - my * my
-        vxy = Sxy[good] / N[good] - mx * my
-        tr, dd = vxx + vyy, np.sqrt(np.maximum(0.0, (vxx - vyy) ** 2 + 4 * vxy * vxy))
-        ratio = np.sqrt(np.clip((tr - dd) / (tr + dd), 0.0, 1.0))
-    cx[good], cy[good] = a + x0, b + y0
-    r[good] = np.sqrt(np.where(r2 > 0, r2, np.nan))
-    roundness[good] = ratio
-    spread[good] = np.sqrt(np.maximum(tr, 0.0))
+    x0, y0 = float(np.mean(xy[ok, 0])), float(np.mean(xy[ok, 1]))
+    h = n // 2
+    block = max(1, int(block))
+    width = min(m, block + 2 * h) + 1
+    # running sums of the nine terms over [lo, j) for one block; row k of `cs` is term k.
+    # Each block restarts from the running total at its first needed sample (`carry`), so the
+    # sums are the same additions in the same order as one running sum over the whole log.
+    cs = np.empty((_N_SUMS, width))
+    carry = np.zeros(_N_SUMS)
+    for c0 in range(0, m, block):
+        c1 = min(c0 + block, m)
+        a, b = max(c0 - h, 0), min(c1 + h, m)  # samples any window of the block touches
+        k = b - a
+        buf = cs[:, : k + 1]
+        buf[:, 0] = carry
+        w, x, y, xx, yy, xy_, z, xz, yz = buf[:, 1:]
+        oks = ok[a:b]
+        np.copyto(w, oks)
+        x.fill(0.0)
+        y.fill(0.0)
+        np.subtract(xy[a:b, 0], x0, out=x, where=oks)
+        np.subtract(xy[a:b, 1], y0, out=y, where=oks)
+        np.multiply(x, x, out=xx)
+        np.multiply(y, y, out=yy)
+        np.multiply(x, y, out=xy_)
+        np.add(xx, yy, out=z)
+        np.multiply(x, z, out=xz)
+        np.multiply(y, z, out=yz)
+        np.cumsum(buf, axis=1, out=buf)
+        i = np.arange(c0, c1)
+        lo = np.maximum(i - h, 0) - a
+        hi = np.minimum(i + h + 1, m) - a
+        N, Sx, Sy, Sxx, Syy, Sxy, Sz, Sxz, Syz = buf[:, hi] - buf[:, lo]
+        nxt = max(c1 - h, 0)  # where the next block's sums start
+        if c1 < m:
+            carry = buf[:, nxt - a].copy()
+        # A = [[Sxx, Sxy, Sx], [Sxy, Syy, Sy], [Sx, Sy, N]] is symmetric: cofactors, determinant, Cramer
+        c11 = Syy * N - Sy * Sy
+        c12 = Sx * Sy - Sxy * N
+        c13 = Sxy * Sy - Syy * Sx
+        c22 = Sxx * N - Sx * Sx
+        c23 = Sxy * Sx - Sxx * Sy
+        c33 = Sxx * Syy - Sxy * Sxy
+        det = Sxx * c11 + Sxy * c12 + Sx * c13
+        good = (n_min <= N) & np.isfinite(det) & (np.abs(det) > 1e-12)
+        if not good.any():
+            continue
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u0 = (c11 * Sxz + c12 * Syz + c13 * Sz) / det
+            u1 = (c12 * Sxz + c22 * Syz + c23 * Sz) / det
+            u2 = (c13 * Sxz + c23 * Syz + c33 * Sz) / det
+            # one step of iterative refinement: Cramer's rule alone loses digits where the
+            # window's positions hardly spread (standing still); the residual step recovers them
+            r0 = Sxz - (Sxx * u0 + Sxy * u1 + Sx * u2)
+            r1 = Syz - (Sxy * u0 + Syy * u1 + Sy * u2)
+            r2 = Sz - (Sx * u0 + Sy * u1 + N * u2)
+            u0 += (c11 * r0 + c12 * r1 + c13 * r2) / det
+            u1 += (c12 * r0 + c22 * r1 + c23 * r2) / det
+            u2 += (c13 * r0 + c23 * r1 + c33 * r2) / det
+            ca, cb = u0 / 2.0, u1 / 2.0
+            r2 = u2 + ca * ca + cb * cb
+            # roundness: ratio of the spreads of the window's positions (1 for a full circle, 0 for a line)
+            mx, my = Sx / N, Sy / N
+            vxx = Sxx / N - mx * mx
+            vyy = Syy / N - my * my
+            vxy = Sxy / N - mx * my
+            tr, dd = vxx + vyy, np.sqrt(np.maximum(0.0, (vxx - vyy) ** 2 + 4 * vxy * vxy))
+            ratio = np.sqrt(np.clip((tr - dd) / (tr + dd), 0.0, 1.0))
+            rad = np.sqrt(np.where(r2 > 0, r2, np.nan))
+        sl = slice(c0, c1)
+        np.copyto(cx[sl], ca + x0, where=good)
+        np.copyto(cy[sl], cb + y0, where=good)
+        np.copyto(r[sl], rad, where=good)
+        np.copyto(roundness[sl], ratio, where=good)
+        np.copyto(spread[sl], np.sqrt(np.maximum(tr, 0.0)), where=good)
     return cx, cy, r, roundness, spread
 
 

@@ -442,8 +442,9 @@ def _still_at(z: FloatArray, g: float, h: float, part: slice) -> bool:
 
 
 def _ground_level(z: FloatArray, t: FloatArray, t0: float, t1: float) -> float:
-    sel = (t >= t0) & (t <= t1)
-    return _median(z[sel])
+    """Median of ``z`` over ``t0 <= t <= t1`` (``t`` ascending, the grid)."""
+    a, b = np.searchsorted(t, t0, side="left"), np.searchsorted(t, t1, side="right")
+    return _median(z[a:b])
 
 
 def segment(
