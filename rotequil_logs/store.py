@@ -74,6 +74,7 @@ import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Literal, get_args
 
 import numpy as np
@@ -1270,7 +1271,18 @@ def _write_parquet(path: Path, stream: Stream) -> None:
             ),
         }
     )
-    pq.write_table(table, path, compression="zstd")
+    pq.write_table(table, path, **_PARQUET_OPTIONS)
+
+
+#: How stream files are written: zstd at level 1 over byte-stream-split floats (each value's
+#: bytes regrouped by significance, which zstd compresses far better: 25 MB instead of 43 MB for
+#: the 187 MB of float64 of a 100 MB ULog), and no dictionary pages (float samples are almost all
+#: distinct, so building a dictionary was most of the write time and then discarded).
+#: DuckDB, pyarrow and parquet-mr 1.12+ (Spark 3.2+) read these files; files written with the
+#: earlier options (zstd, dictionary) read the same way.
+_PARQUET_OPTIONS: Mapping[str, Any] = MappingProxyType(
+    {"compression": "zstd", "compression_level": 1, "use_dictionary": False, "use_byte_stream_split": True}
+)
 
 
 def _read_parquet(path: Path, name: str) -> Stream:

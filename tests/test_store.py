@@ -327,6 +327,36 @@ def test_extra_streams_are_stored_and_counted(tmp_path: Path) -> None:
     np.testing.assert_allclose(p["power_w"], b["voltage_v"] * b["current_a"])
 
 
+def test_streams_come_back_bit_for_bit_through_the_store_and_duckdb(tmp_path: Path) -> None:
+    log = make_log(tmp_path / "logs", "bits", n=5000)
+    rng = np.random.default_rng(5)
+    special = np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, 5e-324, -1e308, 1.0 / 3.0])
+    values = rng.normal(0.0, 1e3, 5000)
+    values[: special.size] = special
+    values[4000:4100] = 7.25  # a constant stretch
+    t = np.arange(5000, dtype=np.float64) * 0.02
+    odd = Stream(
+        "kinematics",
+        t,
+        {"beta_deg": values, "flag": (values > 0).astype(np.float64)},
+        log.streams["attitude"].provenance,
+    )
+    store = Store(tmp_path / "s")
+    fid = store.put(log, vehicle="quad1", summary=summary_for(log, "m"), extra_streams={"kinematics": odd})
+    back = store.load_stream(fid, "kinematics")
+    assert back.t_s.tobytes() == t.tobytes()
+    assert back["beta_deg"].tobytes() == values.tobytes()  # NaN, infinities, -0.0 and subnormals included
+    assert back["flag"].tobytes() == odd["flag"].tobytes()
+    folder = tmp_path / "s" / "flights" / store.flights()[0]["directory"]
+    with duckdb.connect() as con:
+        rows = con.execute(
+            f"SELECT t_s, beta_deg FROM read_parquet('{folder / 'kinematics.parquet'}')"
+        ).fetchall()
+    got = np.array([r[1] for r in rows], dtype=np.float64)
+    assert np.array_equal([r[0] for r in rows], t) and np.array_equal(got, values, equal_nan=True)
+    assert np.array_equal(np.signbit(got), np.signbit(values))
+
+
 # ---------------------------------------------------------------------- replacement and sweeping
 
 
