@@ -28,9 +28,16 @@ def _num(x: Any, fmt: str) -> str:
     return "-" if x is None else format(x, fmt)
 
 
+#: At most this many window rows in the human table (the first and last halves); ``--json`` and
+#: the store hold every window. A long log of repeated hovers has hundreds, and rich takes about
+#: 2 ms per row to lay out.
+MAX_WINDOW_ROWS = 40
+
+
 def _print_phases_and_windows(flights: list[dict[str, Any]]) -> None:
     """Phases (one line per flight) and a table of windows, on stderr."""
     from rich.table import Table
+    from rich.text import Text
 
     for f in flights:
         phases = "  ".join(f"{p['name']} {p['start_s']:.1f}–{p['end_s']:.1f}" for p in f["phases"])
@@ -44,6 +51,13 @@ def _print_phases_and_windows(flights: list[dict[str, Any]]) -> None:
             markup=False,
             highlight=False,
         )
+    rows = [(f, w) for f in flights for w in f["windows"]]
+    if not rows:
+        return
+    shown = rows
+    if len(rows) > MAX_WINDOW_ROWS:
+        half = MAX_WINDOW_ROWS // 2
+        shown = [*rows[:half], None, *rows[-half:]]
     table = Table(
         "flight",
         "vehicle",
@@ -58,28 +72,32 @@ def _print_phases_and_windows(flights: list[dict[str, Any]]) -> None:
         "model W",
         "ratio",
         title="windows: propulsion power (T: from thrust, no current logged) against the model",
+        caption=None
+        if shown is rows
+        else f"{MAX_WINDOW_ROWS} of {len(rows)} windows shown; ingest --json and the store hold all of them",
     )
-    rows = 0
-    for f in flights:
-        for w in f["windows"]:
-            ci = w["power_ci95_w"]
-            table.add_row(
-                f["name"],
-                f["vehicle"],
-                f"{w['start_s']:.1f}–{w['end_s']:.1f}",
-                _num(w["power_mean_w"], ".2f") + (" (T)" if w["power_source"] == "thrust" else ""),
-                "-" if ci is None else f"{ci[0]:.1f}–{ci[1]:.1f}",
-                _num(w["n_eff"], ".0f"),
-                _num(w["beta_mean_deg"], ".2f"),
-                w["beta_source"],
-                _num(w["omega_mean_rad_s"], ".3f"),
-                _num(w["tilt_mean_deg"], ".2f"),
-                _num(w["model_power_w"], ".2f"),
-                _num(w["measured_over_model"], ".3f"),
-            )
-            rows += 1
-    if rows:
-        err_console.print(table)
+    for row in shown:
+        if row is None:
+            table.add_row("…", "", f"{len(rows) - MAX_WINDOW_ROWS} more", *[""] * 9)
+            continue
+        f, w = row
+        ci = w["power_ci95_w"]
+        cells = (
+            f["name"],
+            f["vehicle"],
+            f"{w['start_s']:.1f}–{w['end_s']:.1f}",
+            _num(w["power_mean_w"], ".2f") + (" (T)" if w["power_source"] == "thrust" else ""),
+            "-" if ci is None else f"{ci[0]:.1f}–{ci[1]:.1f}",
+            _num(w["n_eff"], ".0f"),
+            _num(w["beta_mean_deg"], ".2f"),
+            w["beta_source"],
+            _num(w["omega_mean_rad_s"], ".3f"),
+            _num(w["tilt_mean_deg"], ".2f"),
+            _num(w["model_power_w"], ".2f"),
+            _num(w["measured_over_model"], ".3f"),
+        )
+        table.add_row(*(Text(c) for c in cells))  # plain text: no markup to parse in a flight name
+    err_console.print(table)
 
 
 def _parse_offsets(offsets: list[str]) -> dict[str, float]:

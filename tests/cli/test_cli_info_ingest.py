@@ -180,3 +180,52 @@ def test_damaged_ulog_reads_up_to_the_damage_with_warning(known: Path, tmp_path:
     assert "lost" in w
     assert 0 < doc["duration_s"] < 20.0
     assert doc["streams"]["battery[0]"]["samples"] < len(KNOWN.t_battery_s)
+
+
+def _window_doc(k: int) -> dict[str, object]:
+    return {
+        "start_s": 100.0 * k,
+        "end_s": 100.0 * k + 20.0,
+        "power_mean_w": 80.0 + k,
+        "power_source": "current",
+        "power_ci95_w": [79.0 + k, 81.0 + k],
+        "n_eff": 30.0,
+        "beta_mean_deg": 45.0,
+        "beta_source": "circle",
+        "omega_mean_rad_s": 2.4,
+        "tilt_mean_deg": 1.5,
+        "model_power_w": 55.0,
+        "measured_over_model": 1.5,
+    }
+
+
+def test_a_long_windows_table_shows_its_ends_and_says_how_many_are_left_out(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import io
+
+    from rich.console import Console
+
+    from rotequil_logs.cli import ingest as ingest_cli
+
+    out = io.StringIO()
+    monkeypatch.setattr(ingest_cli, "err_console", Console(file=out, width=200, highlight=False))
+    flight = {
+        "name": "[bold]hostile[/bold]",
+        "vehicle": "quad1",
+        "phases": [{"name": "hover", "start_s": 0.0, "end_s": 10.0}],
+        "alignment": [{"source": "a.ulg", "offset_s": 0.0, "method": "primary", "confidence": 1.0}],
+        "windows": [_window_doc(k) for k in range(100)],
+    }
+    ingest_cli._print_phases_and_windows([flight])
+    text = out.getvalue()
+    assert "0.0–20.0" in text and "9900.0–9920.0" in text  # the first and the last window
+    assert "1900.0–1920.0" in text and "8000.0–8020.0" in text  # the 20th and the 20th from the end
+    assert "2000.0–2020.0" not in text and "7900.0–7920.0" not in text
+    assert "60 more" in text and "40 of 100 windows shown" in text
+    assert "[bold]hostile[/bold]" in text  # a name is text, never markup
+    out.truncate(0)
+    out.seek(0)
+    flight["windows"] = flight["windows"][:40]
+    ingest_cli._print_phases_and_windows([flight])
+    assert "3900.0–3920.0" in out.getvalue() and "more" not in out.getvalue()
