@@ -54,7 +54,7 @@ def _print_phases_and_windows(flights: list[dict[str, Any]]) -> None:
     rows = [(f, w) for f in flights for w in f["windows"]]
     if not rows:
         return
-    shown = rows
+    shown: list[tuple[dict[str, Any], dict[str, Any]] | None] = list(rows)
     if len(rows) > MAX_WINDOW_ROWS:
         half = MAX_WINDOW_ROWS // 2
         shown = [*rows[:half], None, *rows[-half:]]
@@ -73,7 +73,7 @@ def _print_phases_and_windows(flights: list[dict[str, Any]]) -> None:
         "ratio",
         title="windows: propulsion power (T: from thrust, no current logged) against the model",
         caption=None
-        if shown is rows
+        if len(rows) <= MAX_WINDOW_ROWS
         else f"{MAX_WINDOW_ROWS} of {len(rows)} windows shown; ingest --json and the store hold all of them",
     )
     for row in shown:
