@@ -24,8 +24,8 @@ def median_dt(t: FloatArray) -> float:
 
 def _median_step(d: FloatArray) -> float:
     """Median of the positive entries of ``d`` (s); 0.1 s when there is none."""
-    d = d[d > 0]
-    return float(np.median(d)) if d.size else 0.1
+    d = d[d > 0]  # a copy, so the median may reorder it
+    return float(np.median(d, overwrite_input=True)) if d.size else 0.1
 
 
 def default_gap_s(t: FloatArray) -> float:
@@ -72,11 +72,17 @@ def resample(t: FloatArray, y: FloatArray, grid: FloatArray, *, max_gap_s: float
     out = np.interp(grid, t, y, left=np.nan, right=np.nan)
     if gaps.size == 0:
         return out
-    if gaps.size <= _FEW_GAPS and _ascending(grid):
+    if _ascending(grid):  # the grid points inside each gap are one slice of the grid
         starts = np.searchsorted(grid, t[gaps], side="left")
         ends = np.searchsorted(grid, t[gaps + 1], side="left")
-        for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
-            out[a:b] = np.nan
+        if gaps.size <= _FEW_GAPS:
+            for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+                out[a:b] = np.nan
+        else:  # +1 where a gap's slice starts, -1 where it ends: inside a gap where the sum is positive
+            marks = np.zeros(grid.size + 1, dtype=np.int32)
+            np.add.at(marks, starts, 1)
+            np.add.at(marks, ends, -1)
+            out[np.cumsum(marks[:-1]) > 0] = np.nan
         if gaps[-1] == t.size - 2:  # the last sample ends a gap: it is not bridged either
             out[grid == t[-1]] = np.nan
         return out
@@ -85,8 +91,8 @@ def resample(t: FloatArray, y: FloatArray, grid: FloatArray, *, max_gap_s: float
     return out
 
 
-#: Up to this many gaps, :func:`resample` blanks them by slicing a sorted grid.
-_FEW_GAPS = 64
+#: Up to this many gaps, :func:`resample` blanks them one slice of the grid at a time.
+_FEW_GAPS = 256
 
 
 def _ascending(a: FloatArray) -> bool:

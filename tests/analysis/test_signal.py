@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -89,7 +90,7 @@ def _naive_resample(t: Arr, y: Arr, grid: Arr, gap: float) -> Arr:
     for j, g in enumerate(grid.tolist()):
         if not ts[0] <= g <= ts[-1]:
             continue
-        k = max(i for i in range(len(ts) - 1) if ts[i] <= g)  # the interval [t_k, t_k+1] holding g
+        k = min(bisect.bisect_right(ts, g) - 1, len(ts) - 2)  # the interval [t_k, t_k+1] holding g
         if ts[k + 1] - ts[k] > gap:
             continue
         out[j] = ys[k] + (ys[k + 1] - ys[k]) * (g - ts[k]) / (ts[k + 1] - ts[k])
@@ -127,11 +128,12 @@ def test_resample_equals_a_per_point_loop(
     assert np.allclose(got[~np.isnan(got)], want[~np.isnan(want)], rtol=1e-12, atol=1e-12)
 
 
-def test_resample_blanks_many_gaps_and_the_last_sample_after_a_gap() -> None:
+@pytest.mark.parametrize("n_gaps", [3, 80, 400])
+def test_resample_blanks_many_gaps_and_the_last_sample_after_a_gap(n_gaps: int) -> None:
     t = np.concatenate([np.arange(0.0, 10.0, 0.1), [20.0], 20.0 + np.arange(1, 200) * 0.1])
-    t = np.concatenate([t, *(t[-1] + 5.0 * k + np.arange(2) * 0.1 for k in range(1, 80)), [t[-1] + 500.0]])
+    t = np.concatenate([t, *(t[-1] + 5.0 * k + np.arange(2) * 0.1 for k in range(1, n_gaps)), [t[-1] + 5e3]])
     y = np.sin(t)
-    grid = np.arange(-1.0, t[-1] + 1.0, 0.05)
+    grid = np.arange(-1.0, t[-1] + 1.0, 0.05 if n_gaps < 100 else 0.5)
     grid = np.concatenate([grid, [t[-1]]])
     want = _naive_resample(t, y, grid, 0.5)
     for g in (grid, np.sort(grid)[::-1].copy()):
