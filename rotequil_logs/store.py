@@ -1251,9 +1251,11 @@ def _write_parquet(path: Path, stream: Stream) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    arrays = {"t_s": pa.array(stream.t_s, type=pa.float64())}
-    arrays.update({c: pa.array(v, type=pa.float64()) for c, v in stream.columns.items()})
-    table = pa.table(arrays)
+    names = ["t_s", *stream.columns]
+    table = pa.Table.from_arrays(
+        [_float64_array(pa, stream.t_s), *(_float64_array(pa, v) for v in stream.columns.values())],
+        names=names,
+    )
     prov = stream.provenance
     table = table.replace_schema_metadata(
         {
@@ -1283,6 +1285,16 @@ def _write_parquet(path: Path, stream: Stream) -> None:
 _PARQUET_OPTIONS: Mapping[str, Any] = MappingProxyType(
     {"compression": "zstd", "compression_level": 1, "use_dictionary": False, "use_byte_stream_split": True}
 )
+
+
+def _float64_array(pa: Any, values: Any) -> Any:
+    """A float64 Arrow array over ``values``' own memory (no copy when it is contiguous float64).
+
+    ``pyarrow.array`` would first import pandas to check for a Series (about 0.3 s of every
+    ``ingest``); an array over the buffer needs no such check.
+    """
+    arr = np.ascontiguousarray(values, dtype=np.float64)
+    return pa.Array.from_buffers(pa.float64(), arr.size, [None, pa.py_buffer(arr)])
 
 
 def _read_parquet(path: Path, name: str) -> Stream:
