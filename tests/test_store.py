@@ -605,3 +605,24 @@ def test_a_reading_block_answers_like_single_reads_and_holds_writers_back(tmp_pa
     assert got == expected
     put_flight(root, "c", "v1")
     assert len(Store(root).flights()) == 3
+
+
+def test_writing_a_flight_does_not_import_pandas(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent(
+        f"""
+        import sys
+        from pathlib import Path
+        sys.path.insert(0, {str(Path(__file__).resolve().parents[1])!r})
+        from tests.test_store import put_flight
+        put_flight(Path({str(tmp_path / "s")!r}), "a", "v1", extra=True)
+        print("pandas" in sys.modules)
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.strip() == "False"  # pandas costs 0.3-0.5 s to import; the write path needs none of it
