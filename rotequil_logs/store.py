@@ -632,7 +632,13 @@ class Store:
             "warnings": list(log.warnings),
             "streams": {s.name: _stream_file(s.name) for s in streams.values()},
         }
-        doc_text = json.dumps(_clean(doc), indent=1, allow_nan=False)
+        # summary_doc is clean already; compact JSON keeps to the json module's C encoder (any
+        # indent switches to its pure-Python one: 0.3 s for a log of a few hundred windows)
+        doc_text = json.dumps(
+            {k: v if k == "summary" else _clean(v) for k, v in doc.items()},
+            allow_nan=False,
+            separators=(",", ":"),
+        )
 
         flights = self.flights_dir
         final = flights / directory
