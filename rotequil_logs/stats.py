@@ -60,6 +60,7 @@ __all__ = [
     "integrate",
     "integrated_autocorr_time",
     "mean_ci",
+    "mean_ci_given_mean",
     "runs",
     "time_weighted_mean",
     "window_stats",
@@ -661,11 +662,69 @@ def mean_ci(
     st = window_stats(t, v, [[start_s, end_s]], gap_s=gap)
     if not st.covered_s[0] > 0:
         return None
+    return mean_ci_given_mean(
+        t,
+        v,
+        start_s,
+        end_s,
+        float(st.mean[0]),
+        gap_s=gap,
+        method=method,
+        confidence=confidence,
+        dt_s=dt_s,
+        n_boot=n_boot,
+        seed=seed,
+    )
+
+
+def mean_ci_given_mean(
+    t_s: FloatArray,
+    y: FloatArray,
+    start_s: float,
+    end_s: float,
+    mean: float,
+    *,
+    gap_s: float,
+    method: CiMethod = "n_eff",
+    confidence: float = 0.95,
+    dt_s: float | None = None,
+    n_boot: int = 2000,
+    seed: int = 0,
+) -> MeanCI | None:
+    """:func:`mean_ci` of a window whose time-weighted mean is known already.
+
+    :func:`rotequil_logs.windows.compute_windows` has every window's mean from one
+    :func:`window_stats` call over all windows (the same numbers a one-window call
+    gives), so each window's interval does not compute it again.
+
+    Parameters
+    ----------
+    t_s, y : numpy.ndarray
+        Samples of one stream, float64 (s; any unit U), NaN = missing.
+    start_s, end_s : float
+        The window, s.
+    mean : float
+        Its time-weighted mean (U), from :func:`window_stats` with ``gap_s``, over a
+        window that data cover for some time (``covered_s > 0``).
+    gap_s : float
+        Longest interval joined, s.
+    method, confidence, dt_s, n_boot, seed
+        As for :func:`mean_ci`.
+
+    Returns
+    -------
+    MeanCI or None
+        None when the window holds fewer than two joined samples.
+    """
+    if method not in CI_METHODS:
+        raise ValueError(f"method must be one of {', '.join(CI_METHODS)}; got {method!r}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1); got {confidence}")
+    t, v, gap = t_s, y, float(gap_s)
     grid, owner, step = _uniform_grid(t, v, start_s, end_s, gap, dt_s)
     n = int(grid.size)
     if n < 2:
         return None
-    mean = float(st.mean[0])
     var = float(np.var(grid))
     tau = 1.0 if method == "iid" else integrated_autocorr_time(grid, run_id=owner)
     if method == "block_bootstrap":

@@ -40,7 +40,15 @@ from .model.params import SystemParams
 from .model.power import actuator_disk_power_w, vehicle_power_w
 from .options import WindowOptions
 from .results import Phase, Window
-from .stats import CiMethod, MeanCI, WindowStatsArrays, gap_threshold_s, mean_ci, window_stats
+from .stats import (
+    CI_METHODS,
+    CiMethod,
+    MeanCI,
+    WindowStatsArrays,
+    gap_threshold_s,
+    mean_ci_given_mean,
+    window_stats,
+)
 from .streams import FlightLog, FloatArray, Stream
 from .vocab import BetaSource, PhaseName, PowerSource
 
@@ -300,6 +308,8 @@ def compute_windows(
     list of Window
         One per :class:`WindowSpan` of :func:`window_edges`, in time order.
     """
+    if ci_method not in CI_METHODS:
+        raise ValueError(f"method must be one of {', '.join(CI_METHODS)}; got {ci_method!r}")
     spans = window_edges(phases, options, duration_s=log.duration_s)
     if not spans:
         return []
@@ -310,6 +320,7 @@ def compute_windows(
     if pstream is not None and power is not None:
         p_gap = gap_threshold_s(pstream.t_s)
         p_stats = window_stats(pstream.t_s, power, edges, gap_s=p_gap)
+        p_t, p_y = np.asarray(pstream.t_s, dtype=np.float64), np.asarray(power, dtype=np.float64)
     battery = primary_battery(log)
     elec = _stats(battery, "power_w", edges) if source == "electrical" else None
     volt = _stats(battery, "voltage_v", edges)
@@ -354,7 +365,10 @@ def compute_windows(
             vmin = _finite(float(p_stats.min[i]))
             vmax = _finite(float(p_stats.max[i]))
             energy = float(p_stats.integral[i]) if covered > 0 else None
-            ci = mean_ci(pstream.t_s, power, span.start_s, span.end_s, gap_s=p_gap, method=ci_method)
+            if covered > 0:  # what mean_ci would check first, with the same window_stats numbers
+                ci = mean_ci_given_mean(
+                    p_t, p_y, span.start_s, span.end_s, float(p_stats.mean[i]), gap_s=p_gap, method=ci_method
+                )
             if source == "thrust":
                 notes.append(
                     "power is the actuator-disk power of the logged collective thrust (thrust.thrust_n), "
