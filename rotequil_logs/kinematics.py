@@ -312,10 +312,12 @@ def _circle_fit(
         np.multiply(x, z, out=xz)
         np.multiply(y, z, out=yz)
         np.cumsum(buf, axis=1, out=buf)
-        i = np.arange(c0, c1)
-        lo = np.maximum(i - h, 0) - a
-        hi = np.minimum(i + h + 1, m) - a
-        N, Sx, Sy, Sxx, Syy, Sxy, Sz, Sxz, Syz = buf[:, hi] - buf[:, lo]
+        if c0 >= h and c1 + h <= m:  # no window of the block is clipped: two slices of the sums
+            sums = buf[:, 2 * h + 1 : 2 * h + 1 + (c1 - c0)] - buf[:, : c1 - c0]
+        else:
+            i = np.arange(c0, c1)
+            sums = buf[:, np.minimum(i + h + 1, m) - a] - buf[:, np.maximum(i - h, 0) - a]
+        N, Sx, Sy, Sxx, Syy, Sxy, Sz, Sxz, Syz = sums
         nxt = max(c1 - h, 0)  # where the next block's sums start
         if c1 < m:
             carry = buf[:, nxt - a].copy()
