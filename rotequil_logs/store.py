@@ -281,6 +281,45 @@ def _insert_rows(con: Any, table: str, columns: Sequence[str], rows: Sequence[Se
         con.execute(_insert_sql(table, columns, len(part)), [v for row in part for v in row])
 
 
+def _column_types(table: str) -> dict[str, str]:
+    """Column name -> DuckDB type of one of :data:`_TABLES`, from its ``CREATE TABLE`` text."""
+    body = _TABLES[table].split("(", 1)[1].rsplit(")", 1)[0]
+    return {(w := line.split())[0]: w[1].rstrip(",") for line in body.splitlines() if line.strip()}
+
+
+def _insert_columns(con: Any, table: str, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
+    """Insert many rows through numpy columns that DuckDB scans in one statement.
+
+    Binding thousands of parameters costs DuckDB about 0.4 ms per row of the windows table;
+    a scan of numpy arrays takes a few ms for all of them. DOUBLE columns travel as float64
+    with NaN for NULL (the rows hold finite floats or None, :func:`_num`), turned back into
+    NULL by the ``SELECT``; text and JSON columns as object arrays (None is NULL).
+    """
+    if not rows:
+        return
+    types = _column_types(table)
+    data: dict[str, Any] = {}
+    select = []
+    for j, c in enumerate(columns):
+        values = [r[j] for r in rows]
+        kind = types[c]
+        if kind == "DOUBLE":
+            data[c] = np.array([np.nan if v is None else v for v in values], dtype=np.float64)
+            select.append(f"CASE WHEN isnan({c}) THEN NULL ELSE {c} END")
+        elif kind in ("INTEGER", "BIGINT"):
+            data[c] = np.array(values, dtype=np.int64)
+            select.append(c)
+        else:
+            data[c] = np.array(values, dtype=object)
+            select.append(c)
+    view = f"_rows_{table}"
+    con.register(view, data)
+    try:
+        con.execute(f"INSERT INTO {table} ({', '.join(columns)}) SELECT {', '.join(select)} FROM {view}")
+    finally:
+        con.unregister(view)
+
+
 class Store:
     """A result store rooted at a directory.
 
@@ -723,13 +762,13 @@ class Store:
                     )
                     if cal_row is not None:
                         _insert_rows(con, "calibrations", _CALIBRATION_COLUMNS, [list(cal_row)])
-                    _insert_rows(
+                    _insert_columns(
                         con,
                         "phases",
                         _PHASE_COLUMNS,
                         [[fid, i, p.name, float(p.start_s), float(p.end_s)] for i, p in enumerate(phases)],
                     )
-                    _insert_rows(
+                    _insert_columns(
                         con,
                         "windows",
                         _WINDOW_COLUMNS,
