@@ -1098,6 +1098,15 @@ def _num(value: Any) -> float | None:
 
 def _clean(obj: Any) -> Any:
     """A JSON-ready copy: numpy scalars as Python numbers, non-finite floats as None, tuples as lists."""
+    kind = type(obj)  # the exact built-in types first: ABC isinstance checks cost most of the walk
+    if kind is float:
+        return obj if math.isfinite(obj) else None
+    if kind is str or kind is int or kind is bool or obj is None:
+        return obj
+    if kind is dict:
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if kind is list or kind is tuple:
+        return [_clean(v) for v in obj]
     if isinstance(obj, Mapping):
         return {str(k): _clean(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
