@@ -167,13 +167,28 @@ def _runs(mask: BoolArray) -> list[tuple[int, int]]:
 
 def _median(x: FloatArray) -> float:
     f = x[np.isfinite(x)]
-    return float(np.median(f)) if f.size else float("nan")
+    return _median_of(f) if f.size else float("nan")
+
+
+def _median_of(f: FloatArray) -> float:
+    """``numpy.median`` of a non-empty array without NaN, the same number with less overhead.
+
+    The median is the middle order statistic (the mean of the two middle ones for an even
+    size, summed then halved as ``numpy.median`` does); segmentation takes thousands of
+    medians of short stretches, where ``numpy.median``'s own bookkeeping is most of the cost.
+    """
+    n = f.size
+    k = n // 2
+    if n % 2:
+        return float(np.partition(f, k)[k])
+    p = np.partition(f, (k - 1, k))
+    return float((p[k - 1] + p[k]) / 2.0)
 
 
 def _noise(y: FloatArray) -> float:
     """White-noise level of ``y`` from the median absolute first difference."""
     d = np.diff(y[np.isfinite(y)])
-    return float(1.4826 * np.median(np.abs(d)) / np.sqrt(2.0)) if d.size >= 4 else 0.0
+    return float(1.4826 * _median_of(np.abs(d)) / np.sqrt(2.0)) if d.size >= 4 else 0.0
 
 
 def _edge(
@@ -438,7 +453,7 @@ def _still_at(z: FloatArray, g: float, h: float, part: slice) -> bool:
     """True when ``z[part]`` sits still (range below h/3) within h/3 of the ground level ``g``."""
     seg = z[part]
     seg = seg[np.isfinite(seg)]
-    return bool(seg.size >= 4 and np.ptp(seg) < h / 3 and abs(float(np.median(seg)) - g) < h / 3)
+    return bool(seg.size >= 4 and np.ptp(seg) < h / 3 and abs(_median_of(seg) - g) < h / 3)
 
 
 def _ground_level(z: FloatArray, t: FloatArray, t0: float, t1: float) -> float:

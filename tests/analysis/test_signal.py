@@ -164,3 +164,12 @@ def test_moving_average_equals_a_per_point_loop(y: list[float], n: int) -> None:
     got = moving_average(arr, n)
     assert np.array_equal(np.isnan(got), np.isnan(want))
     assert np.allclose(got[~np.isnan(got)], want[~np.isnan(want)], rtol=1e-9, atol=1e-9)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=50))
+def test_segmentation_median_is_numpys_median(values: list[float]) -> None:
+    from rotequil_logs.segment import _median_of
+
+    arr = np.array(values, dtype=np.float64)
+    assert _median_of(arr.copy()) == float(np.median(arr))
