@@ -97,6 +97,7 @@ class _Signals:
     w: FloatArray  # smoothed omega (NaN where unknown)
     wl: FloatArray
     dw: FloatArray
+    alt_ok: BoolArray  # steady altitude: |vz| below steady_vz_m_s (rule 4)
 
 
 @dataclass(frozen=True, slots=True)
@@ -249,16 +250,17 @@ def _signals(
     w = moving_average(w_raw, n)
     wl = moving_average(w_raw, nl)
     dw = np.gradient(w, dt) if w.size > 1 else np.zeros_like(w)
-    return _Signals(grid, z, zl, vz, w, wl, dw)
+    with np.errstate(invalid="ignore"):
+        alt_ok = np.abs(vz) < opt.steady_vz_m_s
+    return _Signals(grid, z, zl, vz, w, wl, dw, alt_ok)
 
 
 def _steady(sig: _Signals, opt: SegmentationOptions) -> tuple[BoolArray, BoolArray]:
     """Steady hover samples (rule 4) and which of them rotate."""
     with np.errstate(invalid="ignore"):
-        alt_ok = np.abs(sig.vz) < opt.steady_vz_m_s
         rotating = np.abs(sig.w) > opt.rotating_omega_rad_s
         w_ok = ~rotating | (np.abs(sig.dw) < opt.steady_omega_frac * np.abs(sig.w))
-    return alt_ok & w_ok, rotating
+    return sig.alt_ok & w_ok, rotating
 
 
 def _hovers(
@@ -337,8 +339,7 @@ def _flight_phases(
         out.append(("transit" if mid_end else "landing", t_b))
         return out
     is_rot = [abs(h.w) > opt.rotating_omega_rad_s for h in hovers]
-    with np.errstate(invalid="ignore"):
-        alt_ok = np.abs(sig.vz) < opt.steady_vz_m_s
+    alt_ok = sig.alt_ok
 
     def when(i: int | None, default: int) -> float:
         return float(t[i if i is not None else default])
