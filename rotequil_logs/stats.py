@@ -261,6 +261,36 @@ def _sum_by(owner: IntArray, weights: FloatArray, n: int) -> FloatArray:
     return np.asarray(np.bincount(owner, weights=weights, minlength=n), dtype=np.float64)
 
 
+def _segments(
+    t: FloatArray, v: FloatArray, a: FloatArray, b: FloatArray, s_hi: IntArray, gap: float
+) -> tuple[IntArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The joined segments of windows [a, b): owner, clipped length, end values, covered time, integral.
+
+    ``s_hi`` is ``searchsorted(t, b, "left")``. The first part of :func:`window_stats`, alone
+    for the callers that want only an integral and the time it covers.
+    """
+    n = t.size
+    # segments k (between samples k and k+1) with t[k+1] > a and t[k] < b
+    k_lo = np.maximum(np.searchsorted(t, a, side="right").astype(np.int64) - 1, 0)
+    k_hi = np.minimum(s_hi, max(n - 1, 0))
+    k, owner = _ranges(k_lo, k_hi)
+    t0, t1 = t[k], t[k + 1]
+    y0, y1 = v[k], v[k + 1]
+    dt = t1 - t0
+    ok = np.isfinite(y0) & np.isfinite(y1) & (dt <= gap) & (dt > 0)
+    wa, wb = a[owner], b[owner]
+    c0 = np.maximum(t0, wa)
+    c1 = np.minimum(t1, wb)
+    length = np.where(ok, np.maximum(c1 - c0, 0.0), 0.0)
+    slope = np.divide(y1 - y0, dt, out=np.zeros_like(dt), where=ok)
+    y0z = np.where(ok, y0, 0.0)
+    v0 = y0z + slope * np.where(ok, c0 - t0, 0.0)
+    v1 = y0z + slope * np.where(ok, c1 - t0, 0.0)
+    covered = _sum_by(owner, length, a.size)
+    integral = _sum_by(owner, 0.5 * (v0 + v1) * length, a.size)
+    return owner, length, v0, v1, covered, integral
+
+
 def window_stats(
     t_s: npt.ArrayLike,
     y: npt.ArrayLike,
@@ -308,28 +338,8 @@ def window_stats(
     a, b = _edges(edges_s)
     n_win = a.size
     gap = gap_threshold_s(t) if gap_s is None else float(gap_s)
-    n = t.size
-    # samples inside [a, b) for count, min and max
-    s_lo = np.searchsorted(t, a, side="left").astype(np.int64)
     s_hi = np.searchsorted(t, b, side="left").astype(np.int64)
-    # segments k (between samples k and k+1) with t[k+1] > a and t[k] < b
-    k_lo = np.maximum(np.searchsorted(t, a, side="right").astype(np.int64) - 1, 0)
-    k_hi = np.minimum(s_hi, max(n - 1, 0))
-    k, owner = _ranges(k_lo, k_hi)
-    t0, t1 = t[k], t[k + 1]
-    y0, y1 = v[k], v[k + 1]
-    dt = t1 - t0
-    ok = np.isfinite(y0) & np.isfinite(y1) & (dt <= gap) & (dt > 0)
-    wa, wb = a[owner], b[owner]
-    c0 = np.maximum(t0, wa)
-    c1 = np.minimum(t1, wb)
-    length = np.where(ok, np.maximum(c1 - c0, 0.0), 0.0)
-    slope = np.divide(y1 - y0, dt, out=np.zeros_like(dt), where=ok)
-    y0z = np.where(ok, y0, 0.0)
-    v0 = y0z + slope * np.where(ok, c0 - t0, 0.0)
-    v1 = y0z + slope * np.where(ok, c1 - t0, 0.0)
-    covered = _sum_by(owner, length, n_win)
-    integral = _sum_by(owner, 0.5 * (v0 + v1) * length, n_win)
+    owner, length, v0, v1, covered, integral = _segments(t, v, a, b, s_hi, gap)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = np.where(covered > 0, integral / covered, np.nan)
     m = np.where(covered > 0, mean, 0.0)[owner]
@@ -338,6 +348,7 @@ def window_stats(
     with np.errstate(invalid="ignore", divide="ignore"):
         std = np.where(covered > 0, np.sqrt(np.maximum(sq / covered, 0.0)), np.nan)
     # sample statistics over [a, b)
+    s_lo = np.searchsorted(t, a, side="left").astype(np.int64)
     si, sowner = _ranges(s_lo, s_hi)
     sv = v[si]
     fin = np.isfinite(sv)
@@ -448,8 +459,10 @@ def _integral_and_span(
     hi = np.inf if t_end_s is None else float(t_end_s)
     if hi <= lo:
         return 0.0, 0.0
-    s = window_stats(t, v, [[lo, hi]], gap_s=gap)
-    return float(s.integral[0]), float(s.covered_s[0])
+    a, b = _edges([[lo, hi]])
+    s_hi = np.searchsorted(t, b, side="left").astype(np.int64)
+    _, _, _, _, covered, integral = _segments(t, v, a, b, s_hi, float(gap))
+    return float(integral[0]), float(covered[0])
 
 
 # --- uncertainty of a window's mean -------------------------------------------------------------
