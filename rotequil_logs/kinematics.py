@@ -461,12 +461,13 @@ def formation_kinematics(
         theta = resample(tb, _unwrap(np.where(b_radius >= 0.05 * ell, b_theta, np.nan)), grid)
     elif vpos is not None:
         tb = vpos.t_s
-        v = _xyz(vpos, tb)
-        n = max(8, round(CIRCLE_WINDOW_S / median_dt(tb)))
-        fx, fy, fr, round_, spread = _circle_fit(v[:, :2], n)
+        v = np.column_stack([resample(tb, vpos[c], tb) for c in ("x_m", "y_m")])  # the circle is horizontal
+        step = median_dt(tb)
+        n = max(8, round(CIRCLE_WINDOW_S / step))
+        fx, fy, fr, round_, spread = _circle_fit(v, n)
         with np.errstate(invalid="ignore"):
             valid = (round_ > 0.3) & (fr < ell) & (spread > np.maximum(0.05 * ell, 0.2 * fr))
-        valid = _long_runs(valid, round(2 * CIRCLE_WINDOW_S / median_dt(tb)))  # sustained circling only
+        valid = _long_runs(valid, round(2 * CIRCLE_WINDOW_S / step))  # sustained circling only
         if valid.any():
             b_cx, b_cy, b_radius = (np.where(valid, x, np.nan) for x in (fx, fy, fr))
             cx, cy, radius = (resample(tb, x, grid) for x in (b_cx, b_cy, b_radius))
