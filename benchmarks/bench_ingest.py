@@ -6,13 +6,24 @@ Run: ``python benchmarks/bench_ingest.py [LOG ...]`` (default: every log in
 library (pyulog, pymavlink, mcap, rosbags), and the time ratio ours/reference.
 Without its inputs (a named log missing, or no logs in the default folder) it
 says which and exits with code 2 instead of printing an empty table.
-Not a test: nothing here asserts on time.
+
+``python benchmarks/bench_ingest.py --stages LOG [--repeat N]`` instead breaks
+one log's ``ingest`` into its stages, in this process after imports and in the
+order :func:`rotequil_logs.pipeline.process_flight` runs them (reading,
+calibration, kinematics, segmentation, windows, summary, then the store into a
+temporary directory): wall and CPU seconds, MB of fresh memory faulted in
+(minor page faults, which cost time on a VM that returns freed memory to its
+host) and the peak RSS so far; wall and CPU are the best of ``--repeat`` runs,
+faults and RSS the first run's. Between the summary and the store,
+``process_flight`` builds the stored result again (untimed; its peak shows in
+the store's RSS). Not a test: nothing here asserts on time.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+import itertools
 import sys
 import time
 import tracemalloc
@@ -125,6 +136,79 @@ def main(paths: list[Path]) -> None:
         )
 
 
+def stages(path: Path, repeat: int = 1) -> None:
+    """Print the per-stage breakdown of one log's ``ingest`` (module docstring)."""
+    import resource
+    import tempfile
+
+    from rotequil_logs import flight as flight_mod
+    from rotequil_logs.calibration import apply_to_log, identity_calibration
+    from rotequil_logs.ingest import open_log
+    from rotequil_logs.kinematics import formation_kinematics
+    from rotequil_logs.model.params import SystemParams
+    from rotequil_logs.pipeline import ProcessOptions, process_flight, store_flight
+    from rotequil_logs.segment import segment
+    from rotequil_logs.store import Store
+    from rotequil_logs.windows import compute_windows
+
+    def usage() -> tuple[float, float, int, float]:
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return time.perf_counter(), r.ru_utime + r.ru_stime, r.ru_minflt, r.ru_maxrss / 1024
+
+    opts, system = ProcessOptions(), SystemParams()
+    best: dict[str, tuple[float, float, float, float]] = {}
+    order: list[str] = []
+    for _ in range(repeat):
+        laps: list[tuple[str, tuple[float, float, int, float]]] = [("", usage())]
+        lap = laps.append
+        log = open_log(path)
+        lap(("read (open_log)", usage()))
+        cal = identity_calibration("vehicle")
+        calibrated = apply_to_log(log, cal)
+        lap(("calibrate", usage()))
+        kin = formation_kinematics(
+            calibrated, vehicle="vehicle", params=system, smooth_s=opts.segmentation.smooth_s
+        )
+        lap((f"kinematics ({kin.beta_source})", usage()))
+        phases = segment(calibrated, kinematics=kin, options=opts.segmentation)
+        lap((f"segment ({len(phases)} phases)", usage()))
+        windows = compute_windows(
+            calibrated,
+            phases,
+            kinematics=kin.stream,
+            options=opts.window,
+            params=system,
+            beta_ref_deg=None,
+            beta_source=kin.beta_source,
+        )
+        lap((f"windows ({len(windows)})", usage()))
+        flight_mod.flight_summary(calibrated, vehicle="vehicle", calibration=cal, warnings=[])
+        lap(("summary", usage()))
+        del calibrated, kin, phases, windows  # process_flight builds them again, for the store
+        result = process_flight([log], options=opts)  # what ingest stores (not a stage: not shown)
+        laps.append(("", usage()))
+        with tempfile.TemporaryDirectory() as tmp:
+            store_flight(Store(Path(tmp) / "store"), result)
+            lap(("store (Parquet + catalog)", usage()))
+        for (_, (w0, c0, f0, _)), (name, (w1, c1, f1, rss)) in itertools.pairwise(laps):
+            if not name:
+                continue
+            faulted = (f1 - f0) * resource.getpagesize() / 2**20
+            if name not in best:  # fresh memory and peak RSS: the first run's
+                order.append(name)
+                best[name] = (w1 - w0, c1 - c0, faulted, rss)
+            w, c, f, r = best[name]
+            best[name] = (min(w, w1 - w0), min(c, c1 - c0), f, r)
+        del log, result
+    print(
+        f"{path.name}: {size_mb(path):.1f} MB; wall and cpu best of {repeat}, faults and RSS of the first run"
+    )
+    print(f"{'stage':32} {'wall s':>8} {'cpu s':>8} {'faulted MB':>11} {'peak RSS so far MB':>19}")
+    for name in order:
+        w, c, f, rss = best[name]
+        print(f"{name:32} {w:8.3f} {c:8.3f} {f:11.1f} {rss:19.0f}")
+
+
 DEFAULT_ROOT = REPO.parent / "shared" / "real_logs"
 
 
@@ -136,6 +220,21 @@ def default_logs(root: Path = DEFAULT_ROOT) -> list[Path]:
 
 
 if __name__ == "__main__":
+    if sys.argv[1:2] == ["--stages"]:
+        args = sys.argv[2:]
+        n = 1
+        if "--repeat" in args:
+            i = args.index("--repeat")
+            n = int(args[i + 1])
+            del args[i : i + 2]
+        logs = [Path(a) for a in args]
+        problem = missing_inputs(logs, default_root=None) if logs else "bench_ingest: --stages needs a LOG."
+        if problem:
+            print(problem, file=sys.stderr)
+            sys.exit(EXIT_MISSING_INPUT)
+        for log_path in logs:
+            stages(log_path, n)
+        sys.exit(0)
     named = [Path(a) for a in sys.argv[1:]]
     chosen = named or default_logs()
     problem = missing_inputs(chosen, default_root=None if named else DEFAULT_ROOT)

@@ -49,3 +49,28 @@ def test_default_folder_missing_or_empty(tmp_path: Path) -> None:
     out = _run(Path(script), cwd=tmp_path)
     assert out.returncode == 2 and out.stdout == ""
     assert f"no logs to measure: {root} holds no .ulg" in out.stderr
+
+
+def test_stages_breaks_one_ingest_into_its_stages(tmp_path: Path, real_logs: Path) -> None:
+    out = _run(SCRIPT, "--stages", str(real_logs / "ulog" / "sample.ulg"), cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    names = [line.split("  ")[0] for line in lines[2:]]
+    assert [n.split(" (")[0] for n in names] == [
+        "read",
+        "calibrate",
+        "kinematics",
+        "segment",
+        "windows",
+        "summary",
+        "store",
+    ]
+    assert list(tmp_path.iterdir()) == []  # the store went to a temporary directory
+
+
+def test_stages_without_a_log(tmp_path: Path) -> None:
+    out = _run(SCRIPT, "--stages", cwd=tmp_path)
+    assert out.returncode == 2 and out.stdout == ""
+    assert "--stages needs a LOG" in out.stderr
+    out = _run(SCRIPT, "--stages", str(tmp_path / "nope.ulg"), cwd=tmp_path)
+    assert out.returncode == 2 and "no such log" in out.stderr
