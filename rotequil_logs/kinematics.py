@@ -363,6 +363,40 @@ def _circle_fit(
     return cx, cy, r, roundness, spread
 
 
+def _circle_kinematics(
+    vpos: Stream, grid: FloatArray, ell: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    """Centre x, y, radius, angle about the centre and β on ``grid`` from the vehicle's circle.
+
+    None where the vehicle never circles long enough (``beta_source = "circle"``, module
+    docstring). A function of its own so that its full-length temporaries (the fit on the
+    native samples) are gone before the rest of the kinematics runs.
+    """
+    tb = vpos.t_s
+    v = np.column_stack([resample(tb, vpos[c], tb) for c in ("x_m", "y_m")])  # the circle is horizontal
+    step = median_dt(tb)
+    n = max(8, round(CIRCLE_WINDOW_S / step))
+    b_cx, b_cy, b_radius, round_, spread = _circle_fit(v, n)
+    with np.errstate(invalid="ignore"):
+        valid = (round_ > 0.3) & (b_radius < ell) & (spread > np.maximum(0.05 * ell, 0.2 * b_radius))
+    del round_, spread
+    valid = _long_runs(valid, round(2 * CIRCLE_WINDOW_S / step))  # sustained circling only
+    if not valid.any():
+        return None
+    np.logical_not(valid, out=valid)
+    for x in (b_cx, b_cy, b_radius):
+        x[valid] = np.nan
+    del valid
+    cx, cy, radius = (resample(tb, x, grid) for x in (b_cx, b_cy, b_radius))
+    del b_radius
+    np.subtract(v[:, 1], b_cy, out=b_cy)
+    np.subtract(v[:, 0], b_cx, out=b_cx)
+    theta = resample(tb, _unwrap(np.arctan2(b_cy, b_cx)), grid)
+    del v, b_cx, b_cy
+    beta = np.degrees(np.arcsin(np.clip(radius / ell, 0.0, 1.0)))
+    return cx, cy, radius, theta, beta
+
+
 def formation_kinematics(
     log: FlightLog,
     *,
@@ -421,7 +455,9 @@ def formation_kinematics(
     grid = uniform_grid(0.0, max(log.duration_s, dt), dt)
     m = grid.size
     nan = np.full(m, np.nan)
-    beta, cx, cy, radius, theta = nan.copy(), nan.copy(), nan.copy(), nan.copy(), nan.copy()
+    # placeholders share one all-NaN array (never written in place) until a branch measures them;
+    # the stream gets its own copy of any column still unmeasured
+    beta, cx, cy, radius, theta = nan, nan, nan, nan, nan
     source: BetaSource = "none"
     other = payload if _has_xyz(payload) else partner_pos
     if vpos is not None and other is not None:
@@ -460,19 +496,9 @@ def formation_kinematics(
         beta, cx, cy, radius = (resample(tb, x, grid) for x in (b_beta, b_cx, b_cy, b_radius))
         theta = resample(tb, _unwrap(np.where(b_radius >= 0.05 * ell, b_theta, np.nan)), grid)
     elif vpos is not None:
-        tb = vpos.t_s
-        v = np.column_stack([resample(tb, vpos[c], tb) for c in ("x_m", "y_m")])  # the circle is horizontal
-        step = median_dt(tb)
-        n = max(8, round(CIRCLE_WINDOW_S / step))
-        fx, fy, fr, round_, spread = _circle_fit(v, n)
-        with np.errstate(invalid="ignore"):
-            valid = (round_ > 0.3) & (fr < ell) & (spread > np.maximum(0.05 * ell, 0.2 * fr))
-        valid = _long_runs(valid, round(2 * CIRCLE_WINDOW_S / step))  # sustained circling only
-        if valid.any():
-            b_cx, b_cy, b_radius = (np.where(valid, x, np.nan) for x in (fx, fy, fr))
-            cx, cy, radius = (resample(tb, x, grid) for x in (b_cx, b_cy, b_radius))
-            theta = resample(tb, _unwrap(np.arctan2(v[:, 1] - b_cy, v[:, 0] - b_cx)), grid)
-            beta = np.degrees(np.arcsin(np.clip(radius / ell, 0.0, 1.0)))
+        circle = _circle_kinematics(vpos, grid, ell)
+        if circle is not None:
+            cx, cy, radius, theta, beta = circle
             source = "circle"
             covered = float(np.isfinite(beta).mean())
             if covered < 0.95:
@@ -488,10 +514,13 @@ def formation_kinematics(
     if own is not None and np.isfinite(omega).any() and not np.isfinite(omega).all():
         omega = _fill_turn_rate(omega, _rate(_heading(own, grid), dt, smooth_s), round(CIRCLE_WINDOW_S / dt))
     speed = np.abs(omega) * radius
-    tilt = nan.copy()
+    del theta
+    tilt = nan
     if att is not None:
         q = [resample(att.t_s, att[c], grid) for c in ("qw", "qx", "qy", "qz")]
         tilt = tilt_deg(*q)
+        del q
+    beta, cx, cy, tilt = (x.copy() if x is nan else x for x in (beta, cx, cy, tilt))
     fields = {
         "beta_deg": {
             "mocap": "angle of vehicle - pose[payload] from vertical",
