@@ -8,13 +8,15 @@ where fewer than half of the window's samples are valid.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
-__all__ = ["default_gap_s", "median_dt", "moving_average", "resample", "uniform_grid"]
+__all__ = ["default_gap_s", "median_dt", "moving_average", "resample", "resample_many", "uniform_grid"]
 
 
 def median_dt(t: FloatArray) -> float:
@@ -53,42 +55,90 @@ def resample(t: FloatArray, y: FloatArray, grid: FloatArray, *, max_gap_s: float
     max_gap_s : float, optional
         Longest interval bridged, s; default :func:`default_gap_s` of ``t``.
     """
-    ok = np.isfinite(t) & np.isfinite(y)
-    if not ok.all():
-        t, y = t[ok], y[ok]
-    if t.size < 2:
-        return np.full(grid.shape, np.nan)
-    d = np.diff(t)
-    gap = max(0.5, 5.0 * _median_step(d)) if max_gap_s is None else max_gap_s
-    gaps = np.flatnonzero(d > gap)
-    if (d < 0).any():  # times out of order (a damaged log): each grid point's own interval
-        idx = np.clip(np.searchsorted(t, grid, side="right"), 1, t.size - 1)
-        sel = (grid >= t[0]) & (grid <= t[-1]) & ((t[idx] - t[idx - 1]) <= gap)
-        out = np.full(grid.shape, np.nan)
-        out[sel] = np.interp(grid[sel], t, y)
-        return out
-    # outside [t[0], t[-1]] (and at a NaN time) NaN; inside, linear interpolation, then NaN
-    # on every grid point whose interval [t[k], t[k+1]) is longer than ``gap``
-    out = np.interp(grid, t, y, left=np.nan, right=np.nan)
-    if gaps.size == 0:
-        return out
-    if _ascending(grid):  # the grid points inside each gap are one slice of the grid
-        starts = np.searchsorted(grid, t[gaps], side="left")
-        ends = np.searchsorted(grid, t[gaps + 1], side="left")
-        if gaps.size <= _FEW_GAPS:
-            for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
-                out[a:b] = np.nan
-        else:  # +1 where a gap's slice starts, -1 where it ends: inside a gap where the sum is positive
+    return resample_many(t, [y], grid, max_gap_s=max_gap_s)[0]
+
+
+def resample_many(
+    t: FloatArray, ys: Sequence[FloatArray], grid: FloatArray, *, max_gap_s: float | None = None
+) -> list[FloatArray]:
+    """:func:`resample` of several columns of one stream, sharing the work on ``t``.
+
+    Columns with the same missing samples (usually all of them) share the sample
+    interval, the gaps and the grid points they blank, which :func:`resample`
+    would find again for each; the numbers are :func:`resample`'s.
+    """
+    t_ok = np.isfinite(t)
+    out: list[FloatArray] = []
+    shared: tuple[BoolArray, _Knots] | None = None
+    for y in ys:
+        ok = t_ok & np.isfinite(y)
+        if shared is None or not np.array_equal(ok, shared[0]):
+            shared = (ok, _Knots(t, ok, grid, max_gap_s))
+        out.append(shared[1].values(y))
+    return out
+
+
+class _Knots:
+    """The times of one stream's valid samples and the grid points that none of them bridge."""
+
+    __slots__ = ("blank", "grid", "ok", "sel", "t")
+
+    def __init__(self, t: FloatArray, ok: BoolArray, grid: FloatArray, max_gap_s: float | None) -> None:
+        self.ok: BoolArray | None = None if ok.all() else ok
+        self.t = t if self.ok is None else t[ok]
+        self.grid = grid
+        self.sel: BoolArray | None = None  # unsorted times: the grid points that are bridged
+        self.blank: list[slice] | BoolArray | None = None  # sorted times: what to blank after interp
+        t = self.t
+        if t.size < 2:
+            return
+        d = np.diff(t)
+        gap = max(0.5, 5.0 * _median_step(d)) if max_gap_s is None else max_gap_s
+        gaps = np.flatnonzero(d > gap)
+        if (d < 0).any():  # times out of order (a damaged log): each grid point's own interval
+            idx = np.clip(np.searchsorted(t, grid, side="right"), 1, t.size - 1)
+            self.sel = (grid >= t[0]) & (grid <= t[-1]) & ((t[idx] - t[idx - 1]) <= gap)
+            return
+        if gaps.size == 0:
+            self.blank = []
+            return
+        if _ascending(grid):  # the grid points inside each gap are one slice of the grid
+            starts = np.searchsorted(grid, t[gaps], side="left")
+            ends = np.searchsorted(grid, t[gaps + 1], side="left")
+            if gaps.size <= _FEW_GAPS and gaps[-1] != t.size - 2:
+                self.blank = [slice(a, b) for a, b in zip(starts.tolist(), ends.tolist(), strict=True)]
+                return
+            # +1 where a gap's slice starts, -1 where it ends: inside a gap where the sum is positive
             marks = np.zeros(grid.size + 1, dtype=np.int32)
             np.add.at(marks, starts, 1)
             np.add.at(marks, ends, -1)
-            out[np.cumsum(marks[:-1]) > 0] = np.nan
-        if gaps[-1] == t.size - 2:  # the last sample ends a gap: it is not bridged either
-            out[grid == t[-1]] = np.nan
+            mask = np.cumsum(marks[:-1]) > 0
+            if gaps[-1] == t.size - 2:  # the last sample ends a gap: it is not bridged either
+                mask |= grid == t[-1]
+            self.blank = mask
+            return
+        idx = np.clip(np.searchsorted(t, grid, side="right"), 1, t.size - 1)
+        self.blank = (t[idx] - t[idx - 1]) > gap
+
+    def values(self, y: FloatArray) -> FloatArray:
+        """``y`` (one value per sample of the stream) on the grid."""
+        t, grid = self.t, self.grid
+        if t.size < 2:
+            return np.full(grid.shape, np.nan)
+        yy = y if self.ok is None else y[self.ok]
+        if self.sel is not None:
+            out = np.full(grid.shape, np.nan)
+            out[self.sel] = np.interp(grid[self.sel], t, yy)
+            return out
+        # outside [t[0], t[-1]] (and at a NaN time) NaN; inside, linear interpolation, then NaN
+        # on every grid point whose interval [t[k], t[k+1]) is longer than the gap
+        out = np.interp(grid, t, yy, left=np.nan, right=np.nan)
+        if isinstance(self.blank, list):
+            for s in self.blank:
+                out[s] = np.nan
+        elif self.blank is not None:
+            out[self.blank] = np.nan
         return out
-    idx = np.clip(np.searchsorted(t, grid, side="right"), 1, t.size - 1)
-    out[(t[idx] - t[idx - 1]) > gap] = np.nan
-    return out
 
 
 #: Up to this many gaps, :func:`resample` blanks them one slice of the grid at a time.

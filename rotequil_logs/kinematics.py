@@ -73,7 +73,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._signal import BoolArray, FloatArray, median_dt, moving_average, resample, uniform_grid
+from ._signal import BoolArray, FloatArray, median_dt, moving_average, resample, resample_many, uniform_grid
 from .model.params import SystemParams
 from .streams import FlightLog, Provenance, Stream
 from .vocab import BetaSource
@@ -163,7 +163,7 @@ def tilt_deg(qw: FloatArray, qx: FloatArray, qy: FloatArray, qz: FloatArray) -> 
 
 
 def _xyz(s: Stream, grid: FloatArray) -> FloatArray:
-    return np.column_stack([resample(s.t_s, s[c], grid) for c in ("x_m", "y_m", "z_m")])
+    return np.column_stack(resample_many(s.t_s, [s[c] for c in ("x_m", "y_m", "z_m")], grid))
 
 
 def _has_xyz(s: Stream | None) -> bool:
@@ -373,7 +373,7 @@ def _circle_kinematics(
     native samples) are gone before the rest of the kinematics runs.
     """
     tb = vpos.t_s
-    v = np.column_stack([resample(tb, vpos[c], tb) for c in ("x_m", "y_m")])  # the circle is horizontal
+    v = np.column_stack(resample_many(tb, [vpos["x_m"], vpos["y_m"]], tb))  # the circle is horizontal
     step = median_dt(tb)
     n = max(8, round(CIRCLE_WINDOW_S / step))
     b_cx, b_cy, b_radius, round_, spread = _circle_fit(v, n)
@@ -387,7 +387,7 @@ def _circle_kinematics(
     for x in (b_cx, b_cy, b_radius):
         x[valid] = np.nan
     del valid
-    cx, cy, radius = (resample(tb, x, grid) for x in (b_cx, b_cy, b_radius))
+    cx, cy, radius = resample_many(tb, [b_cx, b_cy, b_radius], grid)
     del b_radius
     np.subtract(v[:, 1], b_cy, out=b_cy)
     np.subtract(v[:, 0], b_cx, out=b_cx)
@@ -493,7 +493,7 @@ def formation_kinematics(
             b_radius = 0.5 * np.hypot(r[:, 0], r[:, 1])
             source = "vehicles"
         b_theta = np.arctan2(r[:, 1], r[:, 0])
-        beta, cx, cy, radius = (resample(tb, x, grid) for x in (b_beta, b_cx, b_cy, b_radius))
+        beta, cx, cy, radius = resample_many(tb, [b_beta, b_cx, b_cy, b_radius], grid)
         theta = resample(tb, _unwrap(np.where(b_radius >= 0.05 * ell, b_theta, np.nan)), grid)
     elif vpos is not None:
         circle = _circle_kinematics(vpos, grid, ell)
@@ -517,7 +517,7 @@ def formation_kinematics(
     del theta
     tilt = nan
     if att is not None:
-        q = [resample(att.t_s, att[c], grid) for c in ("qw", "qx", "qy", "qz")]
+        q = resample_many(att.t_s, [att[c] for c in ("qw", "qx", "qy", "qz")], grid)
         tilt = tilt_deg(*q)
         del q
     beta, cx, cy, tilt = (x.copy() if x is nan else x for x in (beta, cx, cy, tilt))

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rotequil_logs._signal import moving_average, resample
+from rotequil_logs._signal import moving_average, resample, resample_many
 from rotequil_logs.kinematics import _circle_fit
 
 Arr = npt.NDArray[np.float64]
@@ -173,3 +173,19 @@ def test_segmentation_median_is_numpys_median(values: list[float]) -> None:
 
     arr = np.array(values, dtype=np.float64)
     assert _median_of(arr.copy()) == float(np.median(arr))
+
+
+def test_resample_many_is_resample_of_each_column() -> None:
+    rng = np.random.default_rng(11)
+    t = np.cumsum(rng.uniform(0.01, 0.05, 3000))
+    t[1000:] += 2.0  # a gap
+    cols = [rng.normal(size=t.size) for _ in range(4)]
+    cols[2][::7] = np.nan  # its own missing samples
+    cols[3][2990:] = np.nan
+    grid = np.arange(-1.0, t[-1] + 1.0, 0.02)
+    for g in (grid, grid[::-1].copy()):
+        many = resample_many(t, cols, g)
+        for y, got in zip(cols, many, strict=True):
+            assert got.tobytes() == resample(t, y, g).tobytes()
+            want = _naive_resample(t, y, g, max(0.5, 5.0 * float(np.median(np.diff(t[np.isfinite(y)])))))
+            assert np.array_equal(np.isnan(got), np.isnan(want))
