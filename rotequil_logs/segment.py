@@ -97,6 +97,7 @@ class _Signals:
     w: FloatArray  # smoothed omega (NaN where unknown)
     wl: FloatArray
     dw: FloatArray
+    alt_ok: BoolArray  # steady altitude: |vz| below steady_vz_m_s (rule 4)
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,13 +168,28 @@ def _runs(mask: BoolArray) -> list[tuple[int, int]]:
 
 def _median(x: FloatArray) -> float:
     f = x[np.isfinite(x)]
-    return float(np.median(f)) if f.size else float("nan")
+    return _median_of(f) if f.size else float("nan")
+
+
+def _median_of(f: FloatArray) -> float:
+    """``numpy.median`` of a non-empty array without NaN, the same number with less overhead.
+
+    The median is the middle order statistic (the mean of the two middle ones for an even
+    size, summed then halved as ``numpy.median`` does); segmentation takes thousands of
+    medians of short stretches, where ``numpy.median``'s own bookkeeping is most of the cost.
+    """
+    n = f.size
+    k = n // 2
+    if n % 2:
+        return float(np.partition(f, k)[k])
+    p = np.partition(f, (k - 1, k))
+    return float((p[k - 1] + p[k]) / 2.0)
 
 
 def _noise(y: FloatArray) -> float:
     """White-noise level of ``y`` from the median absolute first difference."""
     d = np.diff(y[np.isfinite(y)])
-    return float(1.4826 * np.median(np.abs(d)) / np.sqrt(2.0)) if d.size >= 4 else 0.0
+    return float(1.4826 * _median_of(np.abs(d)) / np.sqrt(2.0)) if d.size >= 4 else 0.0
 
 
 def _edge(
@@ -234,16 +250,17 @@ def _signals(
     w = moving_average(w_raw, n)
     wl = moving_average(w_raw, nl)
     dw = np.gradient(w, dt) if w.size > 1 else np.zeros_like(w)
-    return _Signals(grid, z, zl, vz, w, wl, dw)
+    with np.errstate(invalid="ignore"):
+        alt_ok = np.abs(vz) < opt.steady_vz_m_s
+    return _Signals(grid, z, zl, vz, w, wl, dw, alt_ok)
 
 
 def _steady(sig: _Signals, opt: SegmentationOptions) -> tuple[BoolArray, BoolArray]:
     """Steady hover samples (rule 4) and which of them rotate."""
     with np.errstate(invalid="ignore"):
-        alt_ok = np.abs(sig.vz) < opt.steady_vz_m_s
         rotating = np.abs(sig.w) > opt.rotating_omega_rad_s
         w_ok = ~rotating | (np.abs(sig.dw) < opt.steady_omega_frac * np.abs(sig.w))
-    return alt_ok & w_ok, rotating
+    return sig.alt_ok & w_ok, rotating
 
 
 def _hovers(
@@ -322,8 +339,7 @@ def _flight_phases(
         out.append(("transit" if mid_end else "landing", t_b))
         return out
     is_rot = [abs(h.w) > opt.rotating_omega_rad_s for h in hovers]
-    with np.errstate(invalid="ignore"):
-        alt_ok = np.abs(sig.vz) < opt.steady_vz_m_s
+    alt_ok = sig.alt_ok
 
     def when(i: int | None, default: int) -> float:
         return float(t[i if i is not None else default])
@@ -438,12 +454,13 @@ def _still_at(z: FloatArray, g: float, h: float, part: slice) -> bool:
     """True when ``z[part]`` sits still (range below h/3) within h/3 of the ground level ``g``."""
     seg = z[part]
     seg = seg[np.isfinite(seg)]
-    return bool(seg.size >= 4 and np.ptp(seg) < h / 3 and abs(float(np.median(seg)) - g) < h / 3)
+    return bool(seg.size >= 4 and np.ptp(seg) < h / 3 and abs(_median_of(seg) - g) < h / 3)
 
 
 def _ground_level(z: FloatArray, t: FloatArray, t0: float, t1: float) -> float:
-    sel = (t >= t0) & (t <= t1)
-    return _median(z[sel])
+    """Median of ``z`` over ``t0 <= t <= t1`` (``t`` ascending, the grid)."""
+    a, b = np.searchsorted(t, t0, side="left"), np.searchsorted(t, t1, side="right")
+    return _median(z[a:b])
 
 
 def segment(

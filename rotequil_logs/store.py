@@ -74,6 +74,7 @@ import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Literal, get_args
 
 import numpy as np
@@ -278,6 +279,45 @@ def _insert_rows(con: Any, table: str, columns: Sequence[str], rows: Sequence[Se
     for k in range(0, len(rows), chunk):
         part = rows[k : k + chunk]
         con.execute(_insert_sql(table, columns, len(part)), [v for row in part for v in row])
+
+
+def _column_types(table: str) -> dict[str, str]:
+    """Column name -> DuckDB type of one of :data:`_TABLES`, from its ``CREATE TABLE`` text."""
+    body = _TABLES[table].split("(", 1)[1].rsplit(")", 1)[0]
+    return {(w := line.split())[0]: w[1].rstrip(",") for line in body.splitlines() if line.strip()}
+
+
+def _insert_columns(con: Any, table: str, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
+    """Insert many rows through numpy columns that DuckDB scans in one statement.
+
+    Binding thousands of parameters costs DuckDB about 0.4 ms per row of the windows table;
+    a scan of numpy arrays takes a few ms for all of them. DOUBLE columns travel as float64
+    with NaN for NULL (the rows hold finite floats or None, :func:`_num`), turned back into
+    NULL by the ``SELECT``; text and JSON columns as object arrays (None is NULL).
+    """
+    if not rows:
+        return
+    types = _column_types(table)
+    data: dict[str, Any] = {}
+    select = []
+    for j, c in enumerate(columns):
+        values = [r[j] for r in rows]
+        kind = types[c]
+        if kind == "DOUBLE":
+            data[c] = np.array([np.nan if v is None else v for v in values], dtype=np.float64)
+            select.append(f"CASE WHEN isnan({c}) THEN NULL ELSE {c} END")
+        elif kind in ("INTEGER", "BIGINT"):
+            data[c] = np.array(values, dtype=np.int64)
+            select.append(c)
+        else:
+            data[c] = np.array(values, dtype=object)
+            select.append(c)
+    view = f"_rows_{table}"
+    con.register(view, data)
+    try:
+        con.execute(f"INSERT INTO {table} ({', '.join(columns)}) SELECT {', '.join(select)} FROM {view}")
+    finally:
+        con.unregister(view)
 
 
 class Store:
@@ -631,7 +671,13 @@ class Store:
             "warnings": list(log.warnings),
             "streams": {s.name: _stream_file(s.name) for s in streams.values()},
         }
-        doc_text = json.dumps(_clean(doc), indent=1, allow_nan=False)
+        # summary_doc is clean already; compact JSON keeps to the json module's C encoder (any
+        # indent switches to its pure-Python one: 0.3 s for a log of a few hundred windows)
+        doc_text = json.dumps(
+            {k: v if k == "summary" else _clean(v) for k, v in doc.items()},
+            allow_nan=False,
+            separators=(",", ":"),
+        )
 
         flights = self.flights_dir
         final = flights / directory
@@ -716,13 +762,13 @@ class Store:
                     )
                     if cal_row is not None:
                         _insert_rows(con, "calibrations", _CALIBRATION_COLUMNS, [list(cal_row)])
-                    _insert_rows(
+                    _insert_columns(
                         con,
                         "phases",
                         _PHASE_COLUMNS,
                         [[fid, i, p.name, float(p.start_s), float(p.end_s)] for i, p in enumerate(phases)],
                     )
-                    _insert_rows(
+                    _insert_columns(
                         con,
                         "windows",
                         _WINDOW_COLUMNS,
@@ -1052,6 +1098,15 @@ def _num(value: Any) -> float | None:
 
 def _clean(obj: Any) -> Any:
     """A JSON-ready copy: numpy scalars as Python numbers, non-finite floats as None, tuples as lists."""
+    kind = type(obj)  # the exact built-in types first: ABC isinstance checks cost most of the walk
+    if kind is float:
+        return obj if math.isfinite(obj) else None
+    if kind is str or kind is int or kind is bool or obj is None:
+        return obj
+    if kind is dict:
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if kind is list or kind is tuple:
+        return [_clean(v) for v in obj]
     if isinstance(obj, Mapping):
         return {str(k): _clean(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
@@ -1250,9 +1305,11 @@ def _write_parquet(path: Path, stream: Stream) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    arrays = {"t_s": pa.array(stream.t_s, type=pa.float64())}
-    arrays.update({c: pa.array(v, type=pa.float64()) for c, v in stream.columns.items()})
-    table = pa.table(arrays)
+    names = ["t_s", *stream.columns]
+    table = pa.Table.from_arrays(
+        [_float64_array(pa, stream.t_s), *(_float64_array(pa, v) for v in stream.columns.values())],
+        names=names,
+    )
     prov = stream.provenance
     table = table.replace_schema_metadata(
         {
@@ -1270,7 +1327,28 @@ def _write_parquet(path: Path, stream: Stream) -> None:
             ),
         }
     )
-    pq.write_table(table, path, compression="zstd")
+    pq.write_table(table, path, **_PARQUET_OPTIONS)
+
+
+#: How stream files are written: zstd at level 1 over byte-stream-split floats (each value's
+#: bytes regrouped by significance, which zstd compresses far better: 25 MB instead of 43 MB for
+#: the 187 MB of float64 of a 100 MB ULog), and no dictionary pages (float samples are almost all
+#: distinct, so building a dictionary was most of the write time and then discarded).
+#: DuckDB, pyarrow and parquet-mr 1.12+ (Spark 3.2+) read these files; files written with the
+#: earlier options (zstd, dictionary) read the same way.
+_PARQUET_OPTIONS: Mapping[str, Any] = MappingProxyType(
+    {"compression": "zstd", "compression_level": 1, "use_dictionary": False, "use_byte_stream_split": True}
+)
+
+
+def _float64_array(pa: Any, values: Any) -> Any:
+    """A float64 Arrow array over ``values``' own memory (no copy when it is contiguous float64).
+
+    ``pyarrow.array`` would first import pandas to check for a Series (about 0.3 s of every
+    ``ingest``); an array over the buffer needs no such check.
+    """
+    arr = np.ascontiguousarray(values, dtype=np.float64)
+    return pa.Array.from_buffers(pa.float64(), arr.size, [None, pa.py_buffer(arr)])
 
 
 def _read_parquet(path: Path, name: str) -> Stream:

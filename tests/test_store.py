@@ -327,6 +327,36 @@ def test_extra_streams_are_stored_and_counted(tmp_path: Path) -> None:
     np.testing.assert_allclose(p["power_w"], b["voltage_v"] * b["current_a"])
 
 
+def test_streams_come_back_bit_for_bit_through_the_store_and_duckdb(tmp_path: Path) -> None:
+    log = make_log(tmp_path / "logs", "bits", n=5000)
+    rng = np.random.default_rng(5)
+    special = np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, 5e-324, -1e308, 1.0 / 3.0])
+    values = rng.normal(0.0, 1e3, 5000)
+    values[: special.size] = special
+    values[4000:4100] = 7.25  # a constant stretch
+    t = np.arange(5000, dtype=np.float64) * 0.02
+    odd = Stream(
+        "kinematics",
+        t,
+        {"beta_deg": values, "flag": (values > 0).astype(np.float64)},
+        log.streams["attitude"].provenance,
+    )
+    store = Store(tmp_path / "s")
+    fid = store.put(log, vehicle="quad1", summary=summary_for(log, "m"), extra_streams={"kinematics": odd})
+    back = store.load_stream(fid, "kinematics")
+    assert back.t_s.tobytes() == t.tobytes()
+    assert back["beta_deg"].tobytes() == values.tobytes()  # NaN, infinities, -0.0 and subnormals included
+    assert back["flag"].tobytes() == odd["flag"].tobytes()
+    folder = tmp_path / "s" / "flights" / store.flights()[0]["directory"]
+    with duckdb.connect() as con:
+        rows = con.execute(
+            f"SELECT t_s, beta_deg FROM read_parquet('{folder / 'kinematics.parquet'}')"
+        ).fetchall()
+    got = np.array([r[1] for r in rows], dtype=np.float64)
+    assert np.array_equal([r[0] for r in rows], t) and np.array_equal(got, values, equal_nan=True)
+    assert np.array_equal(np.signbit(got), np.signbit(values))
+
+
 # ---------------------------------------------------------------------- replacement and sweeping
 
 
@@ -575,3 +605,24 @@ def test_a_reading_block_answers_like_single_reads_and_holds_writers_back(tmp_pa
     assert got == expected
     put_flight(root, "c", "v1")
     assert len(Store(root).flights()) == 3
+
+
+def test_writing_a_flight_does_not_import_pandas(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent(
+        f"""
+        import sys
+        from pathlib import Path
+        sys.path.insert(0, {str(Path(__file__).resolve().parents[1])!r})
+        from tests.test_store import put_flight
+        put_flight(Path({str(tmp_path / "s")!r}), "a", "v1", extra=True)
+        print("pandas" in sys.modules)
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.strip() == "False"  # pandas costs 0.3-0.5 s to import; the write path needs none of it
