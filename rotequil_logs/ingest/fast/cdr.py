@@ -50,8 +50,8 @@ _PRIM: Mapping[str, str] = {
 }
 _STAMP_SEC = "\0stamp.sec"
 _STAMP_NSEC = "\0stamp.nsec"
-#: Messages decoded per gather, to bound the temporary index arrays.
-_BATCH = 1 << 16
+_U2 = np.dtype("<u2")
+_U4 = np.dtype("<u4")
 
 
 class UnsupportedLayoutError(Exception):
@@ -274,16 +274,32 @@ def _compile_field(defs: Mapping[str, Any], name: str, desc: Any, ops: list[_Op]
 # ----------------------------------------------------------------------------- decoding
 
 
-def _u32(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
-    b = buf[pos[:, None] + np.arange(4)]
-    return np.ascontiguousarray(b).view("<u4")[:, 0].astype(np.int64)
+def _records(buf: np.ndarray, dtype: np.dtype[Any]) -> np.ndarray:
+    """``buf`` seen as one (unaligned) record of ``dtype`` starting at every byte: no copy."""
+    count = int(buf.size) - dtype.itemsize + 1
+    if count <= 0:
+        return np.zeros(0, dtype=dtype)
+    return np.ndarray((count,), dtype=dtype, buffer=buf, strides=(1,))
+
+
+def _gather(buf: np.ndarray, pos: np.ndarray, dtype: np.dtype[Any]) -> np.ndarray:
+    """The record of ``dtype`` at each byte position ``pos`` of ``buf`` (one copy of ``itemsize`` bytes each)."""
+    if pos.size == 0:
+        return np.zeros(0, dtype=dtype)
+    return _records(buf, dtype)[pos]
+
+
+def _u32_at(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    return _gather(buf, pos, _U4).astype(np.int64)
 
 
 @dataclass(frozen=True, slots=True)
 class _Grid:
-    """Messages of one length stored back to back: the buffer seen as an (n, length) matrix."""
+    """Messages of one length stored back to back from ``start``: ``count`` rows of ``length`` bytes."""
 
-    mat: np.ndarray
+    start: int
+    count: int
+    length: int
     hdr: int  # bytes before the payload (the CDR encapsulation header)
 
 
@@ -294,18 +310,24 @@ def _grid(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, hdr: int) ->
     length = int(lengths[0])
     if length <= 0 or not bool((lengths == length).all()) or not bool((np.diff(starts) == length).all()):
         return None
-    s0 = int(starts[0])
-    return _Grid(mat=buf[s0 : s0 + n * length].reshape(n, length), hdr=hdr)
+    return _Grid(start=int(starts[0]), count=n, length=length, hdr=hdr)
 
 
-def _take(buf: np.ndarray, base: np.ndarray, off: np.ndarray, width: int, grid: _Grid | None) -> np.ndarray:
-    """``width`` bytes at payload offset ``off`` of every message, as an (n, width) contiguous array."""
-    if grid is not None and off.size:
+def _take(
+    buf: np.ndarray, base: np.ndarray, off: np.ndarray, dtype: np.dtype[Any], grid: _Grid | None
+) -> np.ndarray:
+    """The record of ``dtype`` at payload offset ``off`` of every message (a strided view on a grid)."""
+    if grid is not None and off.size == grid.count:
         o = int(off[0])
         if bool((off == o).all()):
-            c = grid.hdr + o
-            return np.ascontiguousarray(grid.mat[:, c : c + width])
-    return np.ascontiguousarray(buf[(base + off)[:, None] + np.arange(width, dtype=np.int64)])
+            return np.ndarray(
+                (grid.count,),
+                dtype=dtype,
+                buffer=buf,
+                offset=grid.start + grid.hdr + o,
+                strides=(grid.length,),
+            )
+    return _gather(buf, base + off, dtype)
 
 
 def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> Decoded | None:
@@ -334,10 +356,8 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
     if cdr:
         if n and (int(lengths.min()) < 4):
             return None
-        if n:
-            enc = buf[starts[:, None] + np.arange(2)]
-            if not (bool((enc[:, 0] == 0).all()) and bool((enc[:, 1] == 1).all())):
-                return None  # big-endian or another encapsulation
+        if n and not bool((_gather(buf, starts, _U2) == 0x0100).all()):
+            return None  # big-endian or another encapsulation
         base = starts + 4
         end = starts + lengths
     else:
@@ -374,11 +394,7 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
             off = (off + 3) & ~3
         if n and bool((base + off + 4 > end).any()):
             return None
-        count = (
-            _take(buf, base, off, 4, grid).view("<u4")[:, 0].astype(np.int64)
-            if n
-            else np.zeros(0, dtype=np.int64)
-        )
+        count = _take(buf, base, off, _U4, grid).astype(np.int64)
         off = off + 4
         if isinstance(op, _String):
             if cdr and n and bool((count < 1).any()):
@@ -388,11 +404,11 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
             if n and not _ascii_ok(buf, base + off, count, terminated=cdr):
                 return None
             if op.key is not None:
-                text = buf.tobytes()
+                mv = buf.data
                 cut = 1 if cdr else 0
                 values = np.empty(n, dtype=object)
                 values[:] = [
-                    text[p : p + c - cut].decode("ascii")
+                    str(mv[p : p + c - cut], "ascii")
                     for p, c in zip((base + off).tolist(), count.tolist(), strict=True)
                 ]
                 out[op.key] = values
@@ -411,8 +427,7 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
                     col = np.full(n, np.nan)
                     idx = np.nonzero(has)[0]
                     if idx.size:
-                        pos = base[idx] + off[idx] + k * size
-                        vals = np.ascontiguousarray(buf[pos[:, None] + np.arange(size)]).view(op.dtype)[:, 0]
+                        vals = _gather(buf, base[idx] + off[idx] + k * size, op.dtype)
                         col[idx] = (vals != 0) if op.is_bool else vals
                     out[f"{op.key}[{k}]"] = col
             off = off + count * size
@@ -469,6 +484,7 @@ def _fixed_run(
 ) -> np.ndarray | None:
     n = int(off.size)
     residues = (off & 7) if cdr else np.zeros(n, dtype=np.int64)
+    groups = np.unique(residues).tolist() if n else []
     new_off = off.copy()
     cols: dict[str, np.ndarray] = {}
     for o in run:
@@ -479,8 +495,9 @@ def _fixed_run(
                 cols[f"{o.key}[{k}]"] = np.empty(n)
         else:
             cols[o.key] = np.empty(n) if not o.key.startswith("\0") else np.empty(n, dtype=np.int64)
-    for r in np.unique(residues).tolist() if n else []:
-        sel = np.nonzero(residues == r)[0] if cdr else np.arange(n)
+    for r in groups:
+        whole = len(groups) == 1
+        sel = slice(None) if whole else np.nonzero(residues == r)[0]
         offs, length = _layout(run, int(r), cdr)
         start = base[sel] + off[sel]
         if bool((start + length > end[sel]).any()):
@@ -499,24 +516,16 @@ def _fixed_run(
                 "itemsize": hi - lo,
             }
         )
-        whole = grid is not None and sel.size == n
-        for b0 in range(0, sel.size, _BATCH):
-            part = sel[b0 : b0 + _BATCH]
-            if whole and grid is not None:
-                rows = _Grid(mat=grid.mat[b0 : b0 + _BATCH], hdr=grid.hdr)
-                block = _take(buf, base[part], off[part] + lo, hi - lo, rows)
+        rec = _take(buf, base[sel], off[sel] + lo, dt, grid if whole else None)
+        for k, (o, _fo) in enumerate(kept):
+            v = rec[f"f{k}"]
+            assert o.key is not None
+            if o.array:
+                for e in range(o.count):
+                    ve = v[:, e]
+                    cols[f"{o.key}[{e}]"][sel] = (ve != 0) if o.is_bool else ve
             else:
-                block = _take(buf, base[part], off[part] + lo, hi - lo, None)
-            rec = block.view(dt)[:, 0]
-            for k, (o, _fo) in enumerate(kept):
-                v = rec[f"f{k}"]
-                assert o.key is not None
-                if o.array:
-                    for e in range(o.count):
-                        ve = v[:, e]
-                        cols[f"{o.key}[{e}]"][part] = (ve != 0) if o.is_bool else ve
-                else:
-                    cols[o.key][part] = (v != 0) if o.is_bool else v
+                cols[o.key][sel] = (v != 0) if o.is_bool else v
         if not cdr:
             break
     out.update(cols)
