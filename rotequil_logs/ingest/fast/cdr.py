@@ -286,7 +286,8 @@ def _gather(buf: np.ndarray, pos: np.ndarray, dtype: np.dtype[Any]) -> np.ndarra
     """The record of ``dtype`` at each byte position ``pos`` of ``buf`` (one copy of ``itemsize`` bytes each)."""
     if pos.size == 0:
         return np.zeros(0, dtype=dtype)
-    return _records(buf, dtype)[pos]
+    out: np.ndarray = _records(buf, dtype)[pos]
+    return out
 
 
 def _u32_at(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
