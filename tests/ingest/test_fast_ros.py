@@ -219,3 +219,76 @@ def test_fallbacks_are_logged(tmp_path: Path, caplog: pytest.LogCaptureFixture) 
     with caplog.at_level(logging.DEBUG, logger="rotequil_logs.ingest.fast"):
         assert open_log(cut, engine="fast").warnings
     assert any("fast MCAP path not used" in r.getMessage() for r in caplog.records)
+
+
+def _rewrite_bag(src: Path, dst: Path, *, compression: str = "none", edit: object = None) -> Path:
+    """``src`` rewritten in small chunks, its battery topic split over two connections (alternating).
+
+    ``edit(i, raw)`` may replace the serialised bytes of the i-th battery message.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag1 import Writer
+
+    with AnyReader([src]) as r:
+        conns = list(r.connections)
+        msgs = [(c, t, bytes(raw)) for c, t, raw in r.messages()]
+    w = Writer(dst)
+    if compression != "none":
+        w.set_compression(Writer.CompressionFormat[compression.upper()])
+    w.chunk_threshold = 16 * 1024
+    with w:
+        out = {
+            c.id: w.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, md5sum=c.digest) for c in conns
+        }
+        battery = next(c for c in conns if c.msgtype.endswith("BatteryState"))
+        second = w.add_connection(
+            battery.topic,
+            battery.msgtype,
+            msgdef=battery.msgdef.data,
+            md5sum=battery.digest,
+            callerid="/other",
+        )
+        k = 0
+        for c, t, raw in msgs:
+            if c.id == battery.id:
+                if callable(edit):
+                    raw = edit(k, raw)
+                w.write(second if k % 3 == 1 else out[c.id], t, raw)
+                k += 1
+            else:
+                w.write(out[c.id], t, raw)
+    return dst
+
+
+@pytest.mark.parametrize("compression", ["none", "lz4", "bz2"])
+def test_bag_two_connections_small_chunks_identical(
+    tmp_path: Path, simulated: dict[str, Path], compression: str
+) -> None:
+    """One topic over two connections in many chunks, plain and compressed: merged by time as rosbags does."""
+    bag = _rewrite_bag(simulated["ros1-0"], tmp_path / "two.bag", compression=compression)
+    lib = compare(bag)
+    assert lib is not None and len(lib.streams["battery[0]"]) > 100
+
+
+@pytest.mark.parametrize("kind", ["longer", "shorter", "huge-sequence"])
+def test_bag_one_unclean_message_late_identical(
+    tmp_path: Path, simulated: dict[str, Path], kind: str, caplog: pytest.LogCaptureFixture
+) -> None:
+    """A battery message deep in the bag that the bulk decoder refuses: the topic goes to rosbags, results equal."""
+
+    def edit(i: int, raw: bytes) -> bytes:
+        if i != 200:
+            return raw
+        if kind == "longer":
+            return raw + b"\0\0\0\0"
+        if kind == "shorter":
+            return raw[:-3]
+        # header (seq, stamp, frame_id), 7 float32, 4 uint8: then the length of cell_voltage
+        at = 16 + int.from_bytes(raw[12:16], "little") + 28 + 4
+        return raw[:at] + (1 << 20).to_bytes(4, "little") + raw[at + 4 :]
+
+    bag = _rewrite_bag(simulated["ros1-0"], tmp_path / f"{kind}.bag", edit=edit)
+    with caplog.at_level(logging.DEBUG, logger="rotequil_logs.ingest.fast"):
+        lib = compare(bag)
+    assert lib is not None and "battery[0]" in lib.streams
+    assert any("not clean for the bulk decoder" in r.getMessage() for r in caplog.records)

@@ -27,8 +27,8 @@ import numpy as np
 
 from ..base import describe_error
 from ..ros_common import RosCollector
-from .cdr import Plan, UnsupportedLayoutError, compile_plan
-from .common import Bulk, bulk_decodable, kept_strings, mapped_file, sha256_of
+from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode
+from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of
 
 __all__ = ["FastBag", "read_bag1_fast"]
 
@@ -167,41 +167,19 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
             except UnsupportedLayoutError as why:
                 log.debug("%s: %s not bulk-decodable (%s); rosbags decodes it", path.name, c.msgtype, why)
         plans[key] = plan
-    # decompressed chunks, one at a time; messages located and checked
-    chunk_cache: dict[int, np.ndarray] = {}
-    located: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]] = {}
-    by_chunk: dict[int, list[tuple[int, np.ndarray]]] = {}
-    for conn, items in per_conn.items():
-        for pos, arr in items:
-            by_chunk.setdefault(pos, []).append((conn, arr))
-    for pos in sorted(by_chunk):
-        ch = chunks[pos]
-        raw = buf[ch.datapos : ch.datapos + ch.datasize]
-        if raw.size != ch.datasize:
-            raise _FallbackError("the bag is cut inside a chunk")
+    order_chunks = _chunks_in_order(per_conn)
+    slow: set[tuple[str, str]] = {key for key, plan in plans.items() if plan is None}
+    while True:
         try:
-            data = np.frombuffer(ch.decompressor(raw.tobytes()), dtype=np.uint8)
-        except Exception as err:  # bz2 / lz4 errors on damaged data
-            raise _FallbackError(f"a chunk does not decompress ({err})") from err
-        chunk_cache.clear()
-        for conn, arr in by_chunk[pos]:
-            times = arr["sec"].astype(np.int64) * 1_000_000_000 + arr["nsec"].astype(np.int64)
-            offs = arr["offset"].astype(np.int64)
-            starts, lengths = _locate(data, offs, conn, arr)
-            key = (conn_by_id[conn].topic, conn_by_id[conn].msgtype)
-            if plans.get(key) is not None or key in plans:
-                part = Bulk(topic=key[0], msgtype=key[1], plan=plans[key] or _EMPTY)
-                part.extend(data, starts, lengths, times)
-                located.setdefault(conn, []).append(
-                    (
-                        part.parts[0] if part.parts else np.zeros(0, np.uint8),
-                        part.lengths[0],
-                        times,
-                        np.zeros(0),
-                    )
-                )
-            else:
-                located.setdefault(conn, []).append((np.zeros(0, np.uint8), lengths, times, np.zeros(0)))
+            decoded, located = _walk_chunks(buf, chunks, order_chunks, conn_by_id, plans, slow)
+        except _UncleanError as why:
+            # a message of this topic is not clean for the bulk decoder: rosbags decodes it, from the start
+            log.debug(
+                "%s: %s (%s) is not clean for the bulk decoder; rosbags decodes it", path.name, *why.key
+            )
+            slow.add(why.key)
+            continue
+        break
 
     def feed() -> None:
         # one key (topic, type) may be published by several connections: rosbags merges them by time
@@ -209,6 +187,9 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
         for c in connections:
             keys.setdefault((c.topic, c.msgtype), []).append(c.id)
         for key, ids in keys.items():
+            if key in plans and key not in slow:
+                _feed_decoded(collector, key, [decoded.get(cid, []) for cid in ids])
+                continue
             pieces = [p for cid in ids for p in located.get(cid, [])]
             if not pieces:
                 continue
@@ -233,26 +214,141 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
             if len(bufs) == 1 and bufs[0][3]:
                 # one connection, already in time order: its bytes as they are
                 b, _st, ln, _same = bufs[0]
-                final = Bulk(topic=key[0], msgtype=key[1], plan=plans[key] or _EMPTY)
+                final = Bulk(topic=key[0], msgtype=key[1], plan=_EMPTY)
                 final.parts, final.lengths, final.log_ns = [b], [ln], [t_all]
-                if plans[key] is not None and final.finish(collector):
-                    continue
-                log.debug("%s: %s (%s) is decoded by rosbags", path.name, key[0], key[1])
-                _library(collector, store, key, final)
-                continue
-            merged = Bulk(topic=key[0], msgtype=key[1], plan=plans[key] or _EMPTY)
-            for (b, st, ln, _same), t in zip(bufs, times, strict=True):
-                merged.extend(b, st, ln, t)
-            order = np.argsort(t_all, kind="stable")
-            mbuf, mst, mln = merged.messages()
-            final = Bulk(topic=key[0], msgtype=key[1], plan=plans[key] or _EMPTY)
-            final.extend(mbuf, mst[order], mln[order], t_all[order])
-            if plans[key] is not None and final.finish(collector):
-                continue
+            else:
+                merged = Bulk(topic=key[0], msgtype=key[1], plan=_EMPTY)
+                for (b, st, ln, _same), t in zip(bufs, times, strict=True):
+                    merged.extend(b, st, ln, t)
+                order = np.argsort(t_all, kind="stable")
+                mbuf, mst, mln = merged.messages()
+                final = Bulk(topic=key[0], msgtype=key[1], plan=_EMPTY)
+                final.extend(mbuf, mst[order], mln[order], t_all[order])
             log.debug("%s: %s (%s) is decoded by rosbags", path.name, key[0], key[1])
             _library(collector, store, key, final)
 
     return feed
+
+
+class _UncleanError(Exception):
+    """A message of ``key`` is not clean for the bulk decoder."""
+
+    def __init__(self, key: tuple[str, str]) -> None:
+        super().__init__(key)
+        self.key = key
+
+
+def _chunks_in_order(
+    per_conn: dict[int, list[tuple[int, np.ndarray]]],
+) -> list[tuple[int, list[tuple[int, np.ndarray]]]]:
+    by_chunk: dict[int, list[tuple[int, np.ndarray]]] = {}
+    for conn, items in per_conn.items():
+        for pos, arr in items:
+            by_chunk.setdefault(pos, []).append((conn, arr))
+    return [(pos, by_chunk[pos]) for pos in sorted(by_chunk)]
+
+
+def _walk_chunks(
+    buf: np.ndarray,
+    chunks: dict[int, Any],
+    order: list[tuple[int, list[tuple[int, np.ndarray]]]],
+    conn_by_id: dict[int, Any],
+    plans: dict[tuple[str, str], Plan | None],
+    slow: set[tuple[str, str]],
+) -> tuple[
+    dict[int, list[tuple[Decoded, np.ndarray]]], dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]
+]:
+    """Each chunk once, in file order: messages located and checked; bulk topics decoded where they lie.
+
+    Returns
+    -------
+    decoded : dict
+        Per connection of a bulk-decoded topic: (decoded messages, log times) per chunk.
+    located : dict
+        Per connection of any other topic: (message bytes back to back, lengths, log times) per
+        chunk (no bytes for a topic that is only counted).
+
+    Raises
+    ------
+    _UncleanError
+        A message of a bulk-decoded topic is not clean (the caller hands that topic to rosbags).
+    """
+    from rosbags.rosbag1.reader import Compression, decompressors
+
+    plain = decompressors[Compression.NONE.value]
+    decoded: dict[int, list[tuple[Decoded, np.ndarray]]] = {}
+    located: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+    for pos, entries in order:
+        ch = chunks[pos]
+        raw = buf[ch.datapos : ch.datapos + ch.datasize]
+        if raw.size != ch.datasize:
+            raise _FallbackError("the bag is cut inside a chunk")
+        if ch.decompressor is plain:
+            data = raw  # an uncompressed chunk: its bytes where they are mapped
+        else:
+            try:
+                data = np.frombuffer(ch.decompressor(raw.tobytes()), dtype=np.uint8)
+            except Exception as err:  # bz2 / lz4 errors on damaged data
+                raise _FallbackError(f"a chunk does not decompress ({err})") from err
+        for conn, arr in entries:
+            times = arr["sec"].astype(np.int64) * 1_000_000_000 + arr["nsec"].astype(np.int64)
+            offs = arr["offset"].astype(np.int64)
+            starts, lengths = _locate(data, offs, conn, arr)
+            key = (conn_by_id[conn].topic, conn_by_id[conn].msgtype)
+            plan = plans.get(key)
+            if plan is not None and key not in slow:
+                try:
+                    dec = decode(plan, data, starts, lengths)
+                except (IndexError, ValueError) as err:  # a layout check missed: rosbags decides
+                    log.debug("%s (%s): bulk decoding failed (%s)", key[0], key[1], err)
+                    dec = None
+                if dec is None:
+                    raise _UncleanError(key)
+                decoded.setdefault(conn, []).append((dec, times))
+            elif key in plans:
+                part = Bulk(topic=key[0], msgtype=key[1], plan=_EMPTY)
+                part.extend(data, starts, lengths, times)
+                located.setdefault(conn, []).append(
+                    (part.parts[0] if part.parts else np.zeros(0, np.uint8), part.lengths[0], times)
+                )
+            else:
+                located.setdefault(conn, []).append((np.zeros(0, np.uint8), lengths, times))
+    return decoded, located
+
+
+def _feed_decoded(
+    collector: RosCollector, key: tuple[str, str], per_conn: list[list[tuple[Decoded, np.ndarray]]]
+) -> None:
+    """Hand a bulk-decoded topic to ``collector`` in rosbags' order.
+
+    Each connection's messages are sorted by log time (stable: rosbags sorts
+    each connection's index), then the connections are merged by time (stable).
+    """
+    pieces: list[Decoded] = []
+    perms: list[np.ndarray] = []
+    t_sorted: list[np.ndarray] = []
+    n = 0
+    for cp in per_conn:
+        if not cp:
+            continue
+        t = np.concatenate([tt for _d, tt in cp])
+        o = np.argsort(t, kind="stable")
+        perms.append(o + n)
+        t_sorted.append(t[o])
+        pieces.extend(d for d, _tt in cp)
+        n += int(t.size)
+    if not pieces:
+        return
+    perm = np.concatenate(perms)
+    t_all = np.concatenate(t_sorted)
+    if len(perms) > 1:
+        o = np.argsort(t_all, kind="stable")
+        perm, t_all = perm[o], t_all[o]
+    stamps, fields = concat_decoded(pieces)
+    if not bool((perm == np.arange(n)).all()):
+        stamps = stamps[perm]
+        fields = {k: v[perm] for k, v in fields.items()}
+    collector.add_columns(key[0], key[1], t_all, stamps, fields)
 
 
 _EMPTY = Plan(typename="", wire="ros1", ops=())
