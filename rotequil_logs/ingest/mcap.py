@@ -84,6 +84,36 @@ def _json_decoder_factory() -> Any:
     return JsonDecoderFactory()
 
 
+def _ros1_decoder_factory() -> Any:
+    """mcap-ros1-support's decoder factory, imported the first time a ``ros1`` channel asks for it."""
+    from mcap.decoder import DecoderFactory
+
+    class LazyRos1DecoderFactory(DecoderFactory):
+        """Decode ``ros1``-encoded messages (``mcap_ros1`` is imported on first use: it is slow to import)."""
+
+        def __init__(self) -> None:
+            self._real: Any = None
+
+        def decoder_for(self, message_encoding: str, schema: Any) -> Callable[[bytes], Any] | None:
+            if message_encoding != "ros1":
+                return None  # as mcap_ros1's factory answers for any other encoding
+            if self._real is None:
+                from mcap_ros1.decoder import DecoderFactory as Ros1DecoderFactory
+
+                self._real = Ros1DecoderFactory()
+            decoder: Callable[[bytes], Any] | None = self._real.decoder_for(message_encoding, schema)
+            return decoder
+
+    return LazyRos1DecoderFactory()
+
+
+def decoder_factories() -> list[Any]:
+    """The decoders the reference walk tries, in order: ROS 2 (CDR), ROS 1, JSON."""
+    from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
+
+    return [Ros2DecoderFactory(), _ros1_decoder_factory(), _json_decoder_factory()]
+
+
 def scan_mcap(path: Path, collector: RosCollector) -> McapScan:
     """Walk an MCAP file record by record, feeding every message to ``collector``.
 
@@ -106,11 +136,9 @@ def scan_mcap(path: Path, collector: RosCollector) -> McapScan:
     """
     from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Schema
     from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
-    from mcap_ros1.decoder import DecoderFactory as Ros1DecoderFactory
-    from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
     scan = McapScan(file_bytes=path.stat().st_size)
-    factories = [Ros2DecoderFactory(), Ros1DecoderFactory(), _json_decoder_factory()]
+    factories = decoder_factories()
     schemas: dict[int, Any] = {}
     channels: dict[int, Any] = {}
     decoders: dict[int, Callable[[bytes], Any] | None] = {}

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ..mcap import MAGIC, MAX_CHUNK_BYTES, McapScan, _add, _json_decoder_factory
+from ..mcap import MAGIC, MAX_CHUNK_BYTES, McapScan, _add, decoder_factories
 from ..ros_common import RosCollector
 from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode
 from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of
@@ -158,7 +158,7 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
         plan_of[key] = plan
     for key, plan in plan_of.items():
         bulks[key] = Bulk(topic=key[0], msgtype=key[1], plan=plan) if plan is not None else None
-    slow: dict[tuple[str, str], list[tuple[int, int, bytes]]] = {k: [] for k, b in bulks.items() if b is None}
+    slow: dict[tuple[str, str], list[tuple[int, bytes]]] = {k: [] for k, b in bulks.items() if b is None}
     counted: dict[int, list[np.ndarray]] = {}
     decoded: dict[tuple[str, str], list[tuple[Decoded, np.ndarray]]] = {}
     found: list[tuple[str, Any]] = []
@@ -186,8 +186,7 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
         data_start = offsets + 31
         data_len = rec_len - 22
         n_total += int(offsets.size)
-        for cid in np.unique(cids).tolist():
-            sel = cids == cid
+        for cid, sel in _by_channel(cids):
             if cid not in channels:
                 continue  # the reference walk skips messages of unknown channels
             want = wanted.get(cid)
@@ -197,22 +196,17 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
             key = want
             bulk = bulks[key]
             if bulk is not None:
-                # decoded where the chunk lies: only the wanted fields' bytes are touched
+                # decoded where the chunk lies (in cache after its CRC): only the wanted fields' bytes are read
                 dec = decode(bulk.plan, chunk, data_start[sel], data_len[sel])
                 if dec is None:
                     raise _FallbackError(f"a message of {key[0]} is not clean for the bulk decoder")
                 decoded.setdefault(key, []).append((dec, log_ns[sel]))
             else:
-                raw = chunk.tobytes()
-                for o, s, ln, t in zip(
-                    offsets[sel].tolist(),
-                    data_start[sel].tolist(),
-                    data_len[sel].tolist(),
-                    log_ns[sel].tolist(),
-                    strict=True,
+                mv = chunk.data
+                for s, ln, t in zip(
+                    data_start[sel].tolist(), data_len[sel].tolist(), log_ns[sel].tolist(), strict=True
                 ):
-                    slow[key].append((o, t, raw[s : s + ln]))
-                    del o
+                    slow[key].append((t, bytes(mv[s : s + ln])))
     _check_definitions(found, summary)
     if n_total != int(summary.statistics.message_count):
         raise _FallbackError(
@@ -226,10 +220,7 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
     def feed() -> None:
         for cid, parts in counted.items():
             collector.add_counted(channels[cid].topic, msgtypes[cid], np.concatenate(parts))
-        from mcap_ros1.decoder import DecoderFactory as Ros1DecoderFactory
-        from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
-
-        factories = [Ros2DecoderFactory(), Ros1DecoderFactory(), _json_decoder_factory()]
+        factories: list[Any] = []
         decoders: dict[int, Any] = {}
         key_channel = {key: cid for cid, key in wanted.items()}
         for key, bulk in bulks.items():
@@ -243,10 +234,20 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
                 continue
             ch = channels[key_channel[key]]
             log.debug("%s: %s (%s) is decoded by the library", path.name, key[0], key[1])
-            for _o, t, data in slow.get(key, []):
+            if slow.get(key) and not factories:
+                factories = decoder_factories()
+            for t, data in slow.get(key, []):
                 _add(collector, scan, ch, schemas.get(ch.schema_id), _Msg(t, data), factories, decoders)
 
     return scan, feed
+
+
+def _by_channel(cids: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    """(channel id, positions in ``cids``) per channel, ascending; positions keep their order."""
+    grp = np.argsort(cids, kind="stable")
+    ordered = cids[grp]
+    cuts = np.flatnonzero(ordered[1:] != ordered[:-1]) + 1
+    return [(int(cids[p[0]]), p) for p in np.split(grp, cuts)]
 
 
 @dataclass(frozen=True, slots=True)
@@ -256,7 +257,7 @@ class _Msg:
 
 
 def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
-    """The decompressed records of one chunk, checked against its chunk index."""
+    """The decompressed records of one chunk (a view of ``buf`` when uncompressed), checked against its index."""
     start = int(ci.chunk_start_offset)
     if start + 9 + 8 * 3 + 4 + 4 > size or int(buf[start]) != _OP_CHUNK:
         raise _FallbackError("a chunk index does not point at a chunk")
