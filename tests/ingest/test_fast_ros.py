@@ -292,3 +292,23 @@ def test_bag_one_unclean_message_late_identical(
         lib = compare(bag)
     assert lib is not None and "battery[0]" in lib.streams
     assert any("not clean for the bulk decoder" in r.getMessage() for r in caplog.records)
+
+
+def test_mcap_with_ros1_messages_identical(tmp_path: Path, simulated: dict[str, Path]) -> None:
+    """ROS 1 messages in MCAP (``ros1``/``ros1msg``): decoded by mcap-ros1-support on both engines."""
+    from mcap.writer import Writer
+    from rosbags.highlevel import AnyReader
+
+    dst = tmp_path / "ros1.mcap"
+    with AnyReader([simulated["ros1-0"]]) as r, dst.open("wb") as fout:
+        w = Writer(fout)
+        w.start(profile="ros1", library="test")
+        ids: dict[int, int] = {}
+        for c in r.connections:
+            sid = w.register_schema(c.msgtype.replace("/msg/", "/"), "ros1msg", c.msgdef.data.encode())
+            ids[c.id] = w.register_channel(c.topic, "ros1", sid)
+        for c, t, raw in r.messages():
+            w.add_message(ids[c.id], t, bytes(raw), t)
+        w.finish()  # type: ignore[no-untyped-call]
+    lib = compare(dst)
+    assert lib is not None and len(lib.streams["battery[0]"]) > 100
