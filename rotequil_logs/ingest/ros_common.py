@@ -443,13 +443,48 @@ _DERIVED: Mapping[str, Callable[[dict[str, np.ndarray], int], None]] = {
 
 
 @dataclass(slots=True)
+class _Times:
+    """int64 times (ns) in the order they were added: whole arrays from the bulk paths, single
+    values from the message-by-message ones (kept as a list until an array is needed)."""
+
+    parts: list[np.ndarray] = field(default_factory=list)
+    tail: list[int] = field(default_factory=list)
+    n: int = 0
+
+    def append(self, t: int) -> None:
+        self.tail.append(t)
+        self.n += 1
+
+    def extend(self, ts: np.ndarray) -> None:
+        if ts.size:
+            self._flush()
+            self.parts.append(np.asarray(ts, dtype=np.int64))
+            self.n += int(ts.size)
+
+    def _flush(self) -> None:
+        if self.tail:
+            self.parts.append(np.asarray(self.tail, dtype=np.int64))
+            self.tail = []
+
+    def array(self) -> np.ndarray:
+        """All times as one int64 array (not to be modified)."""
+        self._flush()
+        if len(self.parts) != 1:
+            self.parts = [np.concatenate(self.parts) if self.parts else np.zeros(0, dtype=np.int64)]
+        return self.parts[0]
+
+    def __len__(self) -> int:
+        return self.n
+
+
+@dataclass(slots=True)
 class _Topic:
     name: str
     type: str
     decode: bool
-    log_ns: list[int] = field(default_factory=list)
-    row_log_ns: list[int] = field(default_factory=list)
-    row_stamp_ns: list[int] = field(default_factory=list)
+    log_ns: _Times = field(default_factory=_Times)
+    row_log_ns: _Times = field(default_factory=_Times)
+    row_stamp_ns: _Times = field(default_factory=_Times)
     rows: list[dict[str, float | str]] = field(default_factory=list)
     columns: dict[str, np.ndarray] | None = None  # bulk-decoded rows (ingest.fast), instead of ``rows``
     failures: int = 0
@@ -575,16 +610,16 @@ class RosCollector:
         tp = self._topic(topic, msgtype)
         if tp.rows or tp.columns is not None:
             raise ValueError(f"{topic}: add_columns after other decoded messages of the topic")
-        tp.log_ns.extend(log_ns.tolist())
-        tp.row_log_ns.extend(log_ns.tolist())
-        tp.row_stamp_ns.extend(stamp_ns.tolist())
+        tp.log_ns.extend(log_ns)
+        tp.row_log_ns.extend(log_ns)
+        tp.row_stamp_ns.extend(stamp_ns)
         tp.columns = columns
 
     def add_counted(self, topic: str, msgtype: str, log_ns: np.ndarray) -> None:
         """Record many messages of a topic that are counted only, not decoded (:mod:`.fast`)."""
         ok = self._sane_many(log_ns)
         if bool(ok.any()):
-            self._topic(topic, msgtype).log_ns.extend(log_ns[ok].tolist())
+            self._topic(topic, msgtype).log_ns.extend(log_ns[ok])
 
     def failed(self, topic: str, msgtype: str, log_ns: int, error: BaseException | str) -> None:
         """Record a message that could not be decoded (it still counts)."""
@@ -668,7 +703,7 @@ class RosCollector:
                 f"{name}: {self.n_bad_time:,} messages have a log time before 1970 or after 2100 "
                 "(damaged records) and were left out."
             )
-        every = np.concatenate([np.asarray(t.log_ns, dtype=np.int64) for t in with_msgs])
+        every = np.concatenate([t.log_ns.array() for t in with_msgs])
         if np.median(every) > _EPOCH_2000_NS and (every < _EPOCH_2000_NS).any():
             # a few times near zero in a recording of dates: unset or damaged stamps, not times
             n_early = int((every < _EPOCH_2000_NS).sum())
@@ -682,15 +717,15 @@ class RosCollector:
             )
         unordered = 0
         for tp in with_msgs:
-            arrival = np.asarray(tp.log_ns, dtype=np.int64)
-            unordered += int((~ordered_mask(arrival)).sum()) + int(arrival.size - np.unique(arrival).size)
+            arrival = tp.log_ns.array()
+            unordered += int((~ordered_mask(arrival)).sum()) + _repeats(arrival)
         if unordered:
             warn.append(
                 f"{name}: {unordered:,} messages arrive out of time order or repeat the log time of another "
                 "message of their topic; each topic was sorted by time."
             )
-        t0 = min(min(t.log_ns) for t in with_msgs)
-        t_end = max(max(t.log_ns) for t in with_msgs)
+        t0 = min(int(t.log_ns.array().min()) for t in with_msgs)
+        t_end = max(int(t.log_ns.array().max()) for t in with_msgs)
 
         topics = self._topic_infos(with_msgs)
         for tp in with_msgs:
@@ -775,7 +810,7 @@ class RosCollector:
             grouped.setdefault(tp.name, []).append(tp)
         infos = []
         for topic, tps in sorted(grouped.items()):
-            times = np.concatenate([np.asarray(t.log_ns, dtype=np.int64) for t in tps])
+            times = np.concatenate([t.log_ns.array() for t in tps])
             n = int(times.size)
             span = float(times.max() - times.min()) / 1e9 if n > 1 else 0.0
             types = sorted({t.type for t in tps})
@@ -796,8 +831,8 @@ class RosCollector:
         built: list[_Built] = []
         for tp in decoded:
             norm = normalise_type(tp.type)
-            log = np.asarray(tp.row_log_ns, dtype=np.int64)
-            stamp = np.asarray(tp.row_stamp_ns, dtype=np.int64)
+            log = tp.row_log_ns.array()
+            stamp = tp.row_stamp_ns.array()
             t_ns = log
             if (stamp > 0).all():
                 off = np.abs(stamp - log) / 1e9
@@ -809,7 +844,8 @@ class RosCollector:
                 offsets[tp.name] = float(np.median(np.abs(stamp[stamp > 0] - log[stamp > 0]) / 1e9))
             order = np.argsort(t_ns, kind="stable")
             if tp.columns is not None:
-                fields, labels = _bulk_columns(tp.columns, order)
+                in_order = order.size < 2 or bool((order[1:] - order[:-1] == 1).all())
+                fields, labels = _bulk_columns(tp.columns, None if in_order else order)
             else:
                 fields, labels = _columns([tp.rows[i] for i in order])
             n = len(order)
@@ -848,15 +884,31 @@ class RosCollector:
 
 def _drop_before(tp: _Topic, limit_ns: int) -> None:
     """Remove a topic's messages logged before ``limit_ns`` (counts and decoded rows alike)."""
-    tp.log_ns = [t for t in tp.log_ns if t >= limit_ns]
-    keep = [k for k, t in enumerate(tp.row_log_ns) if t >= limit_ns]
-    if len(keep) != len(tp.row_log_ns):
+    every = tp.log_ns.array()
+    tp.log_ns = _Times()
+    tp.log_ns.extend(every[every >= limit_ns])
+    rows = tp.row_log_ns.array()
+    keep = np.flatnonzero(rows >= limit_ns)
+    if keep.size != rows.size:
         if tp.columns is not None:
             tp.columns = {name: v[keep] for name, v in tp.columns.items()}
         else:
-            tp.rows = [tp.rows[k] for k in keep]
-        tp.row_stamp_ns = [tp.row_stamp_ns[k] for k in keep]
-        tp.row_log_ns = [tp.row_log_ns[k] for k in keep]
+            tp.rows = [tp.rows[k] for k in keep.tolist()]
+        stamps = tp.row_stamp_ns.array()
+        tp.row_stamp_ns, tp.row_log_ns = _Times(), _Times()
+        tp.row_stamp_ns.extend(stamps[keep])
+        tp.row_log_ns.extend(rows[keep])
+
+
+def _repeats(t: np.ndarray) -> int:
+    """How many values of ``t`` repeat an earlier one (``t.size`` minus its distinct values)."""
+    if t.size < 2:
+        return 0
+    d = np.diff(t)
+    if bool((d >= 0).all()):
+        return int(np.count_nonzero(d == 0))
+    st = np.sort(t)
+    return int(np.count_nonzero(st[1:] == st[:-1]))
 
 
 def _stamp_ns(stamp: Any) -> int:
@@ -864,20 +916,20 @@ def _stamp_ns(stamp: Any) -> int:
 
 
 def _bulk_columns(
-    columns: Mapping[str, np.ndarray], order: np.ndarray
+    columns: Mapping[str, np.ndarray], order: np.ndarray | None
 ) -> tuple[dict[str, np.ndarray], dict[str, dict[int, str]]]:
-    """Bulk-decoded columns in time order; string columns coded as :func:`_columns` codes them."""
+    """Bulk-decoded columns in time order (``order`` None: already in order, the arrays are taken
+    as they are); string columns coded as :func:`_columns` codes them."""
     fields: dict[str, np.ndarray] = {}
     labels: dict[str, dict[int, str]] = {}
     for k, v in columns.items():
+        w = v if order is None else v[order]
         if v.dtype == object:
             codes: dict[str, int] = {}
-            fields[k] = np.array(
-                [codes.setdefault(x, len(codes)) for x in v[order].tolist()], dtype=np.float64
-            )
+            fields[k] = np.array([codes.setdefault(x, len(codes)) for x in w.tolist()], dtype=np.float64)
             labels[k] = {c: s for s, c in codes.items()}
         else:
-            fields[k] = v[order]
+            fields[k] = w
     return fields, labels
 
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..ros_common import MAX_FLAT_ARRAY
 
-__all__ = ["Decoded", "Plan", "UnsupportedLayoutError", "Wire", "compile_plan", "decode"]
+__all__ = ["Decoded", "Plan", "UnsupportedLayoutError", "Wire", "compile_plan", "decode", "gather"]
 
 #: Wire format: ``cdr`` (ROS 2, XCDR1 little-endian, aligned) or ``ros1`` (packed).
 Wire = Literal["cdr", "ros1"]
@@ -282,16 +282,12 @@ def _records(buf: np.ndarray, dtype: np.dtype[Any]) -> np.ndarray:
     return np.ndarray((count,), dtype=dtype, buffer=buf, strides=(1,))
 
 
-def _gather(buf: np.ndarray, pos: np.ndarray, dtype: np.dtype[Any]) -> np.ndarray:
+def gather(buf: np.ndarray, pos: np.ndarray, dtype: np.dtype[Any]) -> np.ndarray:
     """The record of ``dtype`` at each byte position ``pos`` of ``buf`` (one copy of ``itemsize`` bytes each)."""
     if pos.size == 0:
         return np.zeros(0, dtype=dtype)
     out: np.ndarray = _records(buf, dtype)[pos]
     return out
-
-
-def _u32_at(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
-    return _gather(buf, pos, _U4).astype(np.int64)
 
 
 @dataclass(frozen=True, slots=True)
@@ -328,7 +324,7 @@ def _take(
                 offset=grid.start + grid.hdr + o,
                 strides=(grid.length,),
             )
-    return _gather(buf, base + off, dtype)
+    return gather(buf, base + off, dtype)
 
 
 def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> Decoded | None:
@@ -357,7 +353,7 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
     if cdr:
         if n and (int(lengths.min()) < 4):
             return None
-        if n and not bool((_gather(buf, starts, _U2) == 0x0100).all()):
+        if n and not bool((gather(buf, starts, _U2) == 0x0100).all()):
             return None  # big-endian or another encapsulation
         base = starts + 4
         end = starts + lengths
@@ -428,7 +424,7 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
                     col = np.full(n, np.nan)
                     idx = np.nonzero(has)[0]
                     if idx.size:
-                        vals = _gather(buf, base[idx] + off[idx] + k * size, op.dtype)
+                        vals = gather(buf, base[idx] + off[idx] + k * size, op.dtype)
                         col[idx] = (vals != 0) if op.is_bool else vals
                     out[f"{op.key}[{k}]"] = col
             off = off + count * size
@@ -484,8 +480,14 @@ def _fixed_run(
     grid: _Grid | None = None,
 ) -> np.ndarray | None:
     n = int(off.size)
-    residues = (off & 7) if cdr else np.zeros(n, dtype=np.int64)
-    groups = np.unique(residues).tolist() if n else []
+    residues = off & 7
+    if not n:
+        groups: list[int] = []
+    elif not cdr:
+        groups = [0]  # packed: no alignment, one layout
+    else:
+        r0 = int(residues[0])
+        groups = [r0] if bool((residues == r0).all()) else np.unique(residues).tolist()
     new_off = off.copy()
     cols: dict[str, np.ndarray] = {}
     for o in run:

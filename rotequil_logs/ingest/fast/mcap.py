@@ -34,7 +34,7 @@ import numpy as np
 
 from ..mcap import MAGIC, MAX_CHUNK_BYTES, McapScan, _add, decoder_factories
 from ..ros_common import RosCollector
-from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode
+from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode, gather
 from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of
 
 __all__ = ["FastScan", "scan_mcap_fast"]
@@ -73,8 +73,7 @@ def _u(buf: np.ndarray, pos: int, n: int) -> int:
 
 
 def _gather(buf: np.ndarray, pos: np.ndarray, dtype: str) -> np.ndarray:
-    size = np.dtype(dtype).itemsize
-    return np.ascontiguousarray(buf[pos[:, None] + np.arange(size)]).view(dtype)[:, 0]
+    return gather(buf, pos, np.dtype(dtype))
 
 
 def scan_mcap_fast(path: Path, collector: RosCollector) -> FastScan | None:

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..base import describe_error
 from ..ros_common import RosCollector
-from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode
+from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode, gather
 from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of
 
 __all__ = ["FastBag", "read_bag1_fast"]
@@ -410,7 +410,7 @@ def _locate(data: np.ndarray, offs: np.ndarray, conn: int, arr: np.ndarray) -> t
         raise _FallbackError("a message header has an unexpected layout")
     if layout.get("conn", (0, 0))[1] != 4 or layout.get("time", (0, 0))[1] != 8:
         raise _FallbackError("a message header has an unexpected layout")
-    hdr = data[(offs + 4)[:, None] + np.arange(h0)]
+    hdr = gather(data, offs + 4, np.dtype((np.void, h0))).view(np.uint8).reshape(-1, h0)
     if not bool((hdr[:, const] == np.frombuffer(head, np.uint8)[const]).all()):
         raise _FallbackError("a message header differs from the others")
     op = hdr[:, layout["op"][0]]
@@ -430,4 +430,4 @@ def _locate(data: np.ndarray, offs: np.ndarray, conn: int, arr: np.ndarray) -> t
 
 
 def _u32(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(buf[pos[:, None] + np.arange(4)]).view("<u4")[:, 0].astype(np.int64)
+    return gather(buf, pos, np.dtype("<u4")).astype(np.int64)
