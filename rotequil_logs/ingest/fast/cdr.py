@@ -22,7 +22,7 @@ that topic with the library, message by message.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -99,6 +99,81 @@ class Plan:
     typename: str
     wire: Wire
     ops: tuple[_Op, ...]
+    steps: tuple[_Step, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "steps", _steps(self.ops, self.wire))
+
+
+@dataclass(frozen=True, slots=True)
+class _RunLayout:
+    """Where a run of fixed fields lies when it starts at one CDR alignment residue."""
+
+    length: int  # bytes the run takes
+    lo: int  # offset of its first kept byte
+    dtype: np.dtype[Any] | None  # the kept fields as one (unaligned) record; None: nothing kept
+
+
+@dataclass(frozen=True, slots=True)
+class _Run:
+    """Consecutive fixed fields, with their layouts precomputed per alignment residue."""
+
+    layouts: tuple[_RunLayout, ...]  # by residue 0..7 (CDR), one layout (ROS 1)
+    outs: tuple[tuple[str, int, str, bool], ...]  # (record field, element or -1, output key, bool)
+    int_keys: frozenset[str]  # output keys kept as int64 (the header stamp)
+
+
+_Step = _Run | _String | _Seq
+
+
+def _steps(ops: tuple[_Op, ...], wire: Wire) -> tuple[_Step, ...]:
+    steps: list[_Step] = []
+    i = 0
+    while i < len(ops):
+        op = ops[i]
+        if not isinstance(op, _Prim):
+            steps.append(op)
+            i += 1
+            continue
+        run: list[_Prim] = []
+        while i < len(ops) and isinstance(ops[i], _Prim):
+            nxt = ops[i]
+            assert isinstance(nxt, _Prim)
+            run.append(nxt)
+            i += 1
+        steps.append(_compile_run(run, wire == "cdr"))
+    return tuple(steps)
+
+
+def _compile_run(run: list[_Prim], cdr: bool) -> _Run:
+    layouts = []
+    for residue in range(8 if cdr else 1):
+        offs, length = _layout(run, residue, cdr)
+        kept = [(o, fo) for o, fo in zip(run, offs, strict=True) if o.key is not None]
+        if not kept:
+            layouts.append(_RunLayout(length=length, lo=0, dtype=None))
+            continue
+        lo = min(fo for _, fo in kept)
+        hi = max(fo + o.dtype.itemsize * o.count for o, fo in kept)
+        dt = np.dtype(
+            {
+                "names": [f"f{k}" for k in range(len(kept))],
+                "formats": [(o.dtype, (o.count,)) if o.array else o.dtype for o, _ in kept],
+                "offsets": [fo - lo for _, fo in kept],
+                "itemsize": hi - lo,
+            }
+        )
+        layouts.append(_RunLayout(length=length, lo=lo, dtype=dt))
+    outs: list[tuple[str, int, str, bool]] = []
+    kept_ops = [o for o in run if o.key is not None]
+    for k, o in enumerate(kept_ops):
+        assert o.key is not None
+        if o.array:
+            outs.extend((f"f{k}", e, f"{o.key}[{e}]", o.is_bool) for e in range(o.count))
+        else:
+            outs.append((f"f{k}", -1, o.key, o.is_bool))
+    ints = frozenset(o.key for o in kept_ops if o.key is not None and not o.array and o.key.startswith("\0"))
+    return _Run(layouts=tuple(layouts), outs=tuple(outs), int_keys=ints)
 
 
 @dataclass(frozen=True, slots=True)
@@ -366,26 +441,17 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
     stamp_sec = np.zeros(n, dtype=np.int64)
     stamp_nsec = np.zeros(n, dtype=np.int64)
     have_stamp = False
-    ops = plan.ops
-    i = 0
-    while i < len(ops):
-        op = ops[i]
-        if isinstance(op, _Prim):
-            j = i
-            while j < len(ops) and isinstance(ops[j], _Prim):
-                j += 1
-            run = [o for o in ops[i:j] if isinstance(o, _Prim)]
-            moved = _fixed_run(run, buf, base, end, off, cdr, out, grid)
+    for op in plan.steps:
+        if isinstance(op, _Run):
+            moved = _fixed_run(op, buf, base, end, off, cdr, out, grid)
             if moved is None:
                 return None
             off = moved
-            for o in run:
-                if o.key == _STAMP_SEC:
-                    stamp_sec = out.pop(_STAMP_SEC).astype(np.int64)
-                    have_stamp = True
-                elif o.key == _STAMP_NSEC:
-                    stamp_nsec = out.pop(_STAMP_NSEC).astype(np.int64)
-            i = j
+            if _STAMP_SEC in op.int_keys:
+                stamp_sec = out.pop(_STAMP_SEC)
+                have_stamp = True
+            if _STAMP_NSEC in op.int_keys:
+                stamp_nsec = out.pop(_STAMP_NSEC)
             continue
         if cdr:
             off = (off + 3) & ~3
@@ -428,7 +494,6 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
                         col[idx] = (vals != 0) if op.is_bool else vals
                     out[f"{op.key}[{k}]"] = col
             off = off + count * size
-        i += 1
     if n:
         final = base + off
         if cdr:
@@ -470,7 +535,7 @@ def _layout(run: list[_Prim], residue: int, cdr: bool) -> tuple[list[int], int]:
 
 
 def _fixed_run(
-    run: list[_Prim],
+    run: _Run,
     buf: np.ndarray,
     base: np.ndarray,
     end: np.ndarray,
@@ -489,46 +554,28 @@ def _fixed_run(
         r0 = int(residues[0])
         groups = [r0] if bool((residues == r0).all()) else np.unique(residues).tolist()
     new_off = off.copy()
-    cols: dict[str, np.ndarray] = {}
-    for o in run:
-        if o.key is None:
-            continue
-        if o.array:
-            for k in range(o.count):
-                cols[f"{o.key}[{k}]"] = np.empty(n)
-        else:
-            cols[o.key] = np.empty(n) if not o.key.startswith("\0") else np.empty(n, dtype=np.int64)
+    cols = {
+        key: np.empty(n, dtype=np.int64 if key in run.int_keys else np.float64)
+        for _f, _e, key, _b in run.outs
+    }
+    whole = len(groups) == 1
     for r in groups:
-        whole = len(groups) == 1
         sel = slice(None) if whole else np.nonzero(residues == r)[0]
-        offs, length = _layout(run, int(r), cdr)
+        lay = run.layouts[r]
         start = base[sel] + off[sel]
-        if bool((start + length > end[sel]).any()):
+        if bool((start + lay.length > end[sel]).any()):
             return None
-        new_off[sel] = off[sel] + length
-        kept = [(o, fo) for o, fo in zip(run, offs, strict=True) if o.key is not None]
-        if not kept:
+        new_off[sel] = off[sel] + lay.length
+        if lay.dtype is None:
             continue
-        lo = min(fo for _, fo in kept)
-        hi = max(fo + o.dtype.itemsize * o.count for o, fo in kept)
-        dt = np.dtype(
-            {
-                "names": [f"f{k}" for k in range(len(kept))],
-                "formats": [(o.dtype, (o.count,)) if o.array else o.dtype for o, _ in kept],
-                "offsets": [fo - lo for _, fo in kept],
-                "itemsize": hi - lo,
-            }
-        )
-        rec = _take(buf, base[sel], off[sel] + lo, dt, grid if whole else None)
-        for k, (o, _fo) in enumerate(kept):
-            v = rec[f"f{k}"]
-            assert o.key is not None
-            if o.array:
-                for e in range(o.count):
-                    ve = v[:, e]
-                    cols[f"{o.key}[{e}]"][sel] = (ve != 0) if o.is_bool else ve
-            else:
-                cols[o.key][sel] = (v != 0) if o.is_bool else v
+        rec = _take(buf, base[sel], off[sel] + lay.lo, lay.dtype, grid if whole else None)
+        fields: dict[str, np.ndarray] = {}
+        for fname, e, key, is_bool in run.outs:
+            v = fields.get(fname)
+            if v is None:
+                v = fields[fname] = rec[fname]
+            ve = v if e < 0 else v[:, e]
+            cols[key][sel] = (ve != 0) if is_bool else ve
         if not cdr:
             break
     out.update(cols)
