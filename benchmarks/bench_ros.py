@@ -1,6 +1,10 @@
 """ROS-side ingest speed: MCAP (uncompressed, zstd), ROS 1 bag and ROS 2 sqlite3 bag, fast vs reference.
 
-Run: ``python benchmarks/bench_ros.py [--size-mb 100] [--only mcap,mcap-zstd,ros1,ros2] [--no-campaign]``.
+Run: ``python benchmarks/bench_ros.py [--size-mb 100] [--only mcap,mcap-zstd,ros1,ros2] [--no-campaign]``
+(``--methods``: which of raw, reference, library, fast; ``--repeat N``: best of N per method, the
+methods alternated; ``--workdir DIR``: generate the logs there once and reuse them on later runs;
+``--baseline CHECKOUT``: also time ``fast`` with another checkout's package, as ``baseline``,
+alternated with this one's, for a before/after in the same run).
 
 1. Logs: the project's simulator flies one rotating formation flight
    (``simulate_flight`` + ``export_flight``, 60 s hover) and writes it as MCAP,
@@ -70,6 +74,19 @@ def _messages_of(path: Path, fmt: str) -> tuple[list[Any], list[tuple[str, str, 
         for c, t, raw in r.messages():
             msgs.append((c.topic, c.msgtype, str(c.id), t, bytes(raw)))
     return conns, msgs
+
+
+def _logs(workdir: Path, size_mb: float) -> dict[str, Path]:
+    """The generated logs in ``workdir``: reused when a previous run left them there (same size)."""
+    stamp = workdir / "bench-ros.json"
+    if stamp.is_file():
+        saved = json.loads(stamp.read_text())
+        if saved.get("size_mb") == size_mb and all(Path(p).exists() for p in saved["files"].values()):
+            return {k: Path(p) for k, p in saved["files"].items()}
+    workdir.mkdir(parents=True, exist_ok=True)
+    files = generate(workdir, size_mb)
+    stamp.write_text(json.dumps({"size_mb": size_mb, "files": {k: str(p) for k, p in files.items()}}))
+    return files
 
 
 def generate(out: Path, size_mb: float) -> dict[str, Path]:
@@ -239,6 +256,7 @@ def one(method: str, path: Path, kind: str) -> dict[str, Any]:
         import rotequil_logs.ingest.mcap
         import rotequil_logs.ingest.rosbag  # noqa: F401
     rss0 = _peak_rss_mb()
+    cpu = time.process_time()
     t = time.perf_counter()
     n = 0
     if method == "raw":
@@ -250,7 +268,13 @@ def one(method: str, path: Path, kind: str) -> dict[str, Any]:
         log = open_log(path, engine=method)  # type: ignore[arg-type]
         n = sum(len(s) for s in log.streams.values())
     dt = time.perf_counter() - t
-    return {"seconds": dt, "n": n, "peak_rss_mb": _peak_rss_mb(), "rss_before_mb": rss0}
+    return {
+        "seconds": dt,
+        "cpu_seconds": time.process_time() - cpu,
+        "n": n,
+        "peak_rss_mb": _peak_rss_mb(),
+        "rss_before_mb": rss0,
+    }
 
 
 def _count_messages(path: Path, kind: str) -> int:
@@ -267,10 +291,10 @@ def _size(path: Path) -> int:
     )
 
 
-def _sub(args: list[str]) -> dict[str, Any]:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
+def _sub(args: list[str], repo: Path = REPO) -> dict[str, Any]:
+    env = {**os.environ, "PYTHONPATH": str(repo)}
     out = subprocess.run(
-        [sys.executable, __file__, *args], capture_output=True, text=True, env=env, check=True, cwd=REPO
+        [sys.executable, __file__, *args], capture_output=True, text=True, env=env, check=True, cwd=repo
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -299,6 +323,9 @@ def main(argv: list[str] | None = None) -> int:
         "--only", default="mcap,mcap-zstd,ros1,ros2", help="comma-separated: mcap,mcap-zstd,ros1,ros2"
     )
     ap.add_argument("--methods", default="raw,reference,library,fast")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per method, best kept (default 1)")
+    ap.add_argument("--workdir", type=Path, help="generate the logs here once and reuse them (kept)")
+    ap.add_argument("--baseline", type=Path, help="another checkout: its fast path is timed too")
     ap.add_argument("--no-campaign", action="store_true")
     ap.add_argument("--one", nargs=3, metavar=("METHOD", "PATH", "KIND"), help=argparse.SUPPRESS)
     ap.add_argument("--campaign-jobs", type=int, help=argparse.SUPPRESS)
@@ -314,20 +341,32 @@ def main(argv: list[str] | None = None) -> int:
     )
     with tempfile.TemporaryDirectory(prefix="bench-ros-") as tmp:
         t = time.perf_counter()
-        files = {k: v for k, v in generate(Path(tmp), a.size_mb).items() if k in a.only.split(",")}
-        print(f"generated {len(files)} logs in {time.perf_counter() - t:.1f} s")
-        hdr = f"{'file':10} {'MB':>6} {'msgs':>8} {'method':10} {'s':>7} {'MB/s':>7} {'msg/s':>10} {'RSS MB':>7} {'ref/this':>8}"
+        files = {k: v for k, v in _logs(a.workdir or Path(tmp), a.size_mb).items() if k in a.only.split(",")}
+        print(f"logs ready in {time.perf_counter() - t:.1f} s")
+        hdr = (
+            f"{'file':10} {'MB':>6} {'msgs':>8} {'method':10} {'s':>7} {'cpu s':>7} {'MB/s':>7} {'msg/s':>10} "
+            f"{'RSS MB':>7} {'ref/this':>8}"
+        )
         print(hdr)
         for kind, path in files.items():
             mb = _size(path) / 1e6
             n_msgs = _count_messages(path, kind)
-            res = {m: _sub(["--one", m, str(path), kind]) for m in a.methods.split(",")}
+            methods = [(m, REPO, m) for m in a.methods.split(",")]
+            if a.baseline is not None:
+                methods.append(("baseline", a.baseline.resolve(), "fast"))
+            res: dict[str, dict[str, Any]] = {}
+            for _ in range(max(1, a.repeat)):
+                for label, repo, m in methods:
+                    r = _sub(["--one", m, str(path), kind], repo if label == "baseline" else REPO)
+                    if label not in res or r["seconds"] < res[label]["seconds"]:
+                        res[label] = r
             ref = res.get("reference", {}).get("seconds")
             for m, r in res.items():
                 s = r["seconds"]
                 ratio = f"{ref / s:8.1f}" if ref else ""
                 print(
-                    f"{kind:10} {mb:6.1f} {n_msgs:8d} {m:10} {s:7.3f} {mb / s:7.1f} {n_msgs / s:10.0f} "
+                    f"{kind:10} {mb:6.1f} {n_msgs:8d} {m:10} {s:7.3f} {r['cpu_seconds']:7.3f} {mb / s:7.1f} "
+                    f"{n_msgs / s:10.0f} "
                     f"{r['peak_rss_mb']:7.0f} {ratio}"
                 )
     if not a.no_campaign:
