@@ -255,6 +255,10 @@ def one(method: str, path: Path, kind: str) -> dict[str, Any]:
         import rotequil_logs.ingest.fast.rosbag1
         import rotequil_logs.ingest.mcap
         import rotequil_logs.ingest.rosbag  # noqa: F401
+        from rotequil_logs.ingest import READERS, get_reader
+
+        for name in READERS:  # open_log sniffs with every adapter in turn: their imports come first too
+            get_reader(name)
     rss0 = _peak_rss_mb()
     cpu = time.process_time()
     t = time.perf_counter()

@@ -511,6 +511,13 @@ def _ascii_ok(buf: np.ndarray, pos: np.ndarray, count: np.ndarray, *, terminated
     total = int(count.sum())
     if total == 0:
         return True
+    c0 = int(count[0])
+    if c0 > 0 and bool((count == c0).all()):
+        # one length (the usual frame_id): the strings as an (n, length) byte matrix
+        mat = gather(buf, pos, np.dtype((np.void, c0))).view(np.uint8).reshape(-1, c0)
+        if terminated and bool((mat[:, -1] != 0).any()):
+            return False
+        return bool((mat < 0x80).all())
     cum = np.cumsum(count) - count
     idx = np.repeat(pos - cum, count) + np.arange(total, dtype=np.int64)
     chars = buf[idx]
