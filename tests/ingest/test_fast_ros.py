@@ -312,3 +312,57 @@ def test_mcap_with_ros1_messages_identical(tmp_path: Path, simulated: dict[str, 
         w.finish()  # type: ignore[no-untyped-call]
     lib = compare(dst)
     assert lib is not None and len(lib.streams["battery[0]"]) > 100
+
+
+def _definitions(paths: list[Path]) -> list[tuple[str, str]]:
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    defs: list[tuple[str, str]] = []
+    for p in paths:
+        if p.suffix == ".mcap":
+            with p.open("rb") as fh:
+                summary = make_reader(fh).get_summary()
+            assert summary is not None
+            defs += [
+                (s.data.decode(), s.name) for s in summary.schemas.values() if s.encoding.endswith("msg")
+            ]
+        else:
+            with AnyReader([p]) as r:
+                defs += [(c.msgdef.data, c.msgtype) for c in r.connections if c.msgdef.data]
+    return defs
+
+
+def test_sectioned_definition_parse_is_rosbags_parse(real_logs: Path) -> None:
+    """Definitions parsed section by section (each once per file) give what one rosbags parse gives."""
+    from rosbags.typesys import get_types_from_msg
+
+    from rotequil_logs.ingest.fast.common import types_from_msg
+
+    defs = _definitions([real_logs / r for r in REAL if not r.startswith("ros2/")] + SAMPLE_LOGS[:2])
+    assert len(defs) > 20
+    sep = "=" * 80
+    header = next(t for t, n in defs if "MSG: std_msgs/Header" in t)
+    odd = [
+        (header.replace("MSG: std_msgs/Header", "std_msgs/Header"), "pkg/msg/NoSectionName"),
+        (
+            header.replace("MSG: std_msgs/Header\n", "MSG: std_msgs/Header\nnot a field line !\n"),
+            "pkg/msg/Bad",
+        ),
+        (header + f"\n{sep}\n", "pkg/msg/TrailingSeparator"),
+        ("float64 x\n", "pkg/msg/NoSections"),
+    ]
+    cache: dict[tuple[str, str], dict[str, object]] = {}
+    for text, name in defs + odd:
+        try:
+            want: object = get_types_from_msg(text, name)
+        except Exception as err:
+            want = (type(err), str(err))
+        try:
+            got: object = types_from_msg(text, name, cache)
+        except Exception as err:
+            got = (type(err), str(err))
+        assert got == want, name
+        if isinstance(want, dict):
+            assert isinstance(got, dict) and list(got) == list(want), name
+    assert len(cache) < sum(t.count(sep) + 1 for t, _ in defs)  # shared sections were parsed once

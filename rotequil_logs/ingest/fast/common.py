@@ -6,17 +6,27 @@ from __future__ import annotations
 import hashlib
 import logging
 import mmap
+import re
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ..ros_common import _LOG_TYPES, _STRING_FIELDS, RosCollector, normalise_type
 from .cdr import Decoded, Plan, decode
 
-__all__ = ["Bulk", "bulk_decodable", "concat_decoded", "kept_strings", "mapped_file", "sha256_of"]
+__all__ = [
+    "Bulk",
+    "bulk_decodable",
+    "concat_decoded",
+    "kept_strings",
+    "mapped_file",
+    "sha256_of",
+    "types_from_msg",
+]
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +53,44 @@ def mapped_file(path: Path) -> Iterator[np.ndarray]:
         finally:
             with suppress(BufferError):  # a view still alive (an exception traceback); the GC closes it
                 mm.close()
+
+
+_SEPARATOR = "\n" + "=" * 80 + "\n"
+_SECTION = re.compile(r"MSG: ([A-Za-z0-9/_]+)[ \t]*\n")
+
+
+def types_from_msg(text: str, name: str, cache: dict[tuple[str, str], dict[str, Any]]) -> dict[str, Any]:
+    """``rosbags.typesys.get_types_from_msg(text, name)``, each section of the definition parsed once.
+
+    A message definition repeats its dependencies (``std_msgs/Header``...) after
+    ``=====`` separator lines, and the definitions of one file repeat them
+    again; rosbags parses the sections independently of each other, so each
+    distinct section is parsed once per file (``cache``, owned by the caller)
+    and the results are merged in order, as one parse would give them. A
+    section that does not parse alone, or a definition that does not split
+    cleanly, is parsed whole (rosbags then raises what it raises).
+    """
+    from rosbags.typesys import get_types_from_msg
+
+    pieces = f"MSG: {name}\n{text}".split(_SEPARATOR)
+    sections: list[tuple[str, str]] = []
+    for k, piece in enumerate(pieces):
+        m = _SECTION.match(piece)
+        if m is None:
+            return get_types_from_msg(text, name)
+        body = piece[m.end() :] + ("\n" if k < len(pieces) - 1 else "")
+        sections.append((m.group(1), body))
+    out: dict[str, Any] = {}
+    for key in sections:
+        got = cache.get(key)
+        if got is None:
+            try:
+                got = get_types_from_msg(key[1], key[0])
+            except Exception:  # rosbags' parser: the whole definition decides what happens
+                return get_types_from_msg(text, name)
+            cache[key] = got
+        out.update(got)
+    return out
 
 
 def sha256_of(buf: np.ndarray) -> str:

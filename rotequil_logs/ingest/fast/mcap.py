@@ -35,7 +35,7 @@ import numpy as np
 from ..mcap import MAGIC, MAX_CHUNK_BYTES, McapScan, _add, decoder_factories
 from ..ros_common import RosCollector
 from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode, gather
-from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of
+from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of, types_from_msg
 
 __all__ = ["FastScan", "scan_mcap_fast"]
 
@@ -106,17 +106,17 @@ def scan_mcap_fast(path: Path, collector: RosCollector) -> FastScan | None:
     return FastScan(scan=scan, sha256=digest)
 
 
-def _plan_for(channel: Any, schema: Any, cache: dict[int, Plan | None]) -> Plan | None:
+def _plan_for(
+    channel: Any, schema: Any, cache: dict[int, Plan | None], sections: dict[tuple[str, str], dict[str, Any]]
+) -> Plan | None:
     if schema is None:
         return None
     if schema.id in cache:
         return cache[schema.id]
     plan = None
     if channel.message_encoding == "cdr" and schema.encoding == "ros2msg" and bulk_decodable(schema.name):
-        from rosbags.typesys import get_types_from_msg
-
         try:
-            types = get_types_from_msg(schema.data.decode(), schema.name)
+            types = types_from_msg(schema.data.decode(), schema.name, sections)
             plan = compile_plan(types, schema.name, "cdr", keep_strings=kept_strings(schema.name))
         except UnsupportedLayoutError as why:
             log.debug("%s: not bulk-decodable (%s); the library decodes it", schema.name, why)
@@ -150,8 +150,9 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
     plans: dict[int, Plan | None] = {}
     bulks: dict[tuple[str, str], Bulk | None] = {}  # None: this key is decoded by the library
     plan_of: dict[tuple[str, str], Plan | None] = {}
+    sections: dict[tuple[str, str], dict[str, Any]] = {}
     for cid, key in wanted.items():
-        plan = _plan_for(channels[cid], schemas.get(channels[cid].schema_id), plans)
+        plan = _plan_for(channels[cid], schemas.get(channels[cid].schema_id), plans, sections)
         if key in plan_of and plan_of[key] != plan:
             plan = None
         plan_of[key] = plan

@@ -28,7 +28,7 @@ import numpy as np
 from ..base import describe_error
 from ..ros_common import RosCollector
 from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode, gather
-from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of
+from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of, types_from_msg
 
 __all__ = ["FastBag", "read_bag1_fast"]
 
@@ -93,12 +93,13 @@ def _reader_class() -> Any:
 
 def _typestore(connections: list[Any]) -> Any:
     """The type store ``AnyReader`` would build for these connections (same registrations, same checks)."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from rosbags.typesys import Stores, get_typestore
 
     typs: dict[str, Any] = {}
     digests: dict[str, str] = {}
+    sections: dict[tuple[str, str], dict[str, Any]] = {}
     for c in connections:
-        typs.update(get_types_from_msg(c.msgdef.data, c.msgtype))
+        typs.update(types_from_msg(c.msgdef.data, c.msgtype, sections))
         if c.digest:
             digests[c.msgtype] = c.digest
     store = get_typestore(Stores.EMPTY)
