@@ -11,6 +11,8 @@ alternated with this one's, for a before/after in the same run).
    ROS 1 bag and ROS 2 sqlite3 bag; each recording is then tiled in time
    (the serialised messages repeated, shifted by the flight's length, with the
    format's own writer) until the file is about ``--size-mb`` MB (default 100).
+   ``--mix mavros`` adds the IMU, ``/tf`` and GPS topics a real mavros recording
+   also carries (:func:`_mavros_mix`).
    Everything is written under a temporary directory, removed at the end.
 2. On each file, each in a fresh process (so peak RSS is its own), after imports:
    ``raw`` reads the file's bytes (the floor); ``reference`` extracts the
@@ -44,6 +46,7 @@ WANTED_TYPES = (
     "sensor_msgs/msg/BatteryState",
     "geometry_msgs/msg/PoseStamped",
     "nav_msgs/msg/Odometry",
+    "sensor_msgs/msg/Imu",  # only in --mix mavros
 )
 
 
@@ -76,29 +79,94 @@ def _messages_of(path: Path, fmt: str) -> tuple[list[Any], list[tuple[str, str, 
     return conns, msgs
 
 
-def _logs(workdir: Path, size_mb: float) -> dict[str, Path]:
-    """The generated logs in ``workdir``: reused when a previous run left them there (same size)."""
+def _logs(workdir: Path, size_mb: float, mix: str) -> dict[str, Path]:
+    """The generated logs in ``workdir``: reused when a previous run left them there (same size and mix)."""
     stamp = workdir / "bench-ros.json"
     if stamp.is_file():
         saved = json.loads(stamp.read_text())
-        if saved.get("size_mb") == size_mb and all(Path(p).exists() for p in saved["files"].values()):
+        same = saved.get("size_mb") == size_mb and saved.get("mix", "sim") == mix
+        if same and all(Path(p).exists() for p in saved["files"].values()):
             return {k: Path(p) for k, p in saved["files"].items()}
     workdir.mkdir(parents=True, exist_ok=True)
-    files = generate(workdir, size_mb)
-    stamp.write_text(json.dumps({"size_mb": size_mb, "files": {k: str(p) for k, p in files.items()}}))
+    files = generate(workdir, size_mb, mix)
+    stamp.write_text(
+        json.dumps({"size_mb": size_mb, "mix": mix, "files": {k: str(p) for k, p in files.items()}})
+    )
     return files
 
 
-def generate(out: Path, size_mb: float) -> dict[str, Path]:
-    """Simulated logs tiled to about ``size_mb`` MB each (see the module docstring)."""
+def _mavros_mix(flight: Any, ros_version: int) -> list[Any]:
+    """The simulator's mavros topics plus what a real mavros recording also carries.
+
+    Added (each from the simulated vehicle): ``/quad1/mavros/imu/data``
+    (``sensor_msgs/Imu``, 50 Hz: mapped to attitude), ``/tf``
+    (``tf2_msgs/TFMessage``, one transform, 50 Hz: a sequence of messages, only
+    counted) and ``/quad1/mavros/global_position/global`` (``sensor_msgs/NavSatFix``,
+    5 Hz: not mapped, only counted).
+    """
+    from rotequil_logs.sim import ros_writers as ros
+    from rotequil_logs.sim.export_formats import ros_vehicle_messages, vehicle_view
+
+    msgs = ros_vehicle_messages(flight, "quad1", ros_version=ros_version)  # type: ignore[arg-type]
+    view = vehicle_view(flight, "quad1")
+    fast = view.every(50.0)
+    for j, ns in zip(fast.tolist(), view.utc_ns(view.t_s[fast]).tolist(), strict=True):
+        q, pos = view.attitude_q[j], view.position_m[j]
+        imu = ros.imu(ns, q, view.rates_flu_rad_s[j], [0.0, 0.0, 9.81], frame_id="base_link")
+        msgs.append(ros.RosMessage("/quad1/mavros/imu/data", "sensor_msgs/msg/Imu", ns, imu))
+        transform = {
+            "header": ros.header(ns, "map"),
+            "child_frame_id": "base_link",
+            "transform": {
+                "translation": {"x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2])},
+                "rotation": {"w": float(q[0]), "x": float(q[1]), "y": float(q[2]), "z": float(q[3])},
+            },
+        }
+        msgs.append(ros.RosMessage("/tf", "tf2_msgs/msg/TFMessage", ns, {"transforms": [transform]}))
+    slow = view.every(5.0)
+    for j, ns in zip(slow.tolist(), view.utc_ns(view.t_s[slow]).tolist(), strict=True):
+        fix = {
+            "header": ros.header(ns, "gps"),
+            "latitude": 47.397742 + float(view.position_m[j][1]) / 111_320.0,
+            "longitude": 8.545594 + float(view.position_m[j][0]) / 75_000.0,
+            "altitude": 488.0 + float(view.position_m[j][2]),
+            "position_covariance": [0.0] * 9,
+            "position_covariance_type": 2,
+        }
+        msgs.append(
+            ros.RosMessage("/quad1/mavros/global_position/global", "sensor_msgs/msg/NavSatFix", ns, fix)
+        )
+    return sorted(msgs, key=lambda m: m.log_time_ns)
+
+
+def generate(out: Path, size_mb: float, mix: str = "sim") -> dict[str, Path]:
+    """Simulated logs tiled to about ``size_mb`` MB each (see the module docstring).
+
+    ``mix``: ``sim``, the simulator's export (battery, pose, odometry, state,
+    extended state, rosout); ``mavros``, the same plus IMU, ``/tf`` and GPS
+    topics (:func:`_mavros_mix`).
+    """
     from rotequil_logs.sim.export import export_flight
     from rotequil_logs.sim.flight import simulate_flight
 
     flight = simulate_flight("rotating", 60.0, hover_s=60.0, seed=3, name="bench")
     small: dict[str, Path] = {}
-    for fmt in ("mcap", "ros1", "ros2"):
-        res = export_flight(flight, out / f"small_{fmt}", format=fmt, vehicles=["quad1"])
-        small[fmt] = Path(res.logs[0].path)
+    if mix == "mavros":
+        from rotequil_logs.sim import ros_writers as ros
+
+        for fmt in ("mcap", "ros1", "ros2"):
+            (out / f"small_{fmt}").mkdir(parents=True, exist_ok=True)
+        defs = {"tf2_msgs/msg/TFMessage": "geometry_msgs/TransformStamped[] transforms\n"}
+        msgs2 = _mavros_mix(flight, 2)
+        small["mcap"] = ros.write_mcap_ros2(out / "small_mcap" / "mix.mcap", msgs2, definitions=defs)
+        small["ros1"] = ros.write_ros1_bag(
+            out / "small_ros1" / "mix.bag", _mavros_mix(flight, 1), definitions=defs
+        )
+        small["ros2"] = ros.write_ros2_bag(out / "small_ros2" / "mix", msgs2, definitions=defs)
+    else:
+        for fmt in ("mcap", "ros1", "ros2"):
+            res = export_flight(flight, out / f"small_{fmt}", format=fmt, vehicles=["quad1"])
+            small[fmt] = Path(res.logs[0].path)
     files: dict[str, Path] = {}
     target = int(size_mb * 1e6)
     for name, compression in (("mcap", "none"), ("mcap-zstd", "zstd")):
@@ -327,6 +395,12 @@ def main(argv: list[str] | None = None) -> int:
         "--only", default="mcap,mcap-zstd,ros1,ros2", help="comma-separated: mcap,mcap-zstd,ros1,ros2"
     )
     ap.add_argument("--methods", default="raw,reference,library,fast")
+    ap.add_argument(
+        "--mix",
+        choices=("sim", "mavros"),
+        default="sim",
+        help="topics: the simulator's export (sim) or also IMU, /tf and GPS as mavros records them",
+    )
     ap.add_argument("--repeat", type=int, default=1, help="runs per method, best kept (default 1)")
     ap.add_argument("--workdir", type=Path, help="generate the logs here once and reuse them (kept)")
     ap.add_argument("--baseline", type=Path, help="another checkout: its fast path is timed too")
@@ -345,7 +419,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     with tempfile.TemporaryDirectory(prefix="bench-ros-") as tmp:
         t = time.perf_counter()
-        files = {k: v for k, v in _logs(a.workdir or Path(tmp), a.size_mb).items() if k in a.only.split(",")}
+        files = {
+            k: v for k, v in _logs(a.workdir or Path(tmp), a.size_mb, a.mix).items() if k in a.only.split(",")
+        }
         print(f"logs ready in {time.perf_counter() - t:.1f} s")
         hdr = (
             f"{'file':10} {'MB':>6} {'msgs':>8} {'method':10} {'s':>7} {'cpu s':>7} {'MB/s':>7} {'msg/s':>10} "
