@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import rotequil_logs.ingest.mcap as mcap_mod
 import rotequil_logs.ingest.rosbag as rosbag_mod
@@ -366,3 +368,29 @@ def test_sectioned_definition_parse_is_rosbags_parse(real_logs: Path) -> None:
         if isinstance(want, dict):
             assert isinstance(got, dict) and list(got) == list(want), name
     assert len(cache) < sum(t.count(sep) + 1 for t, _ in defs)  # shared sections were parsed once
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.integers(min_value=0, max_value=40), max_size=60),
+    st.lists(st.integers(min_value=0, max_value=2), max_size=4),
+)
+def test_collector_times_and_repeats(values: list[int], cuts: list[int]) -> None:
+    """Times added one by one and in arrays keep their order; repeats are size minus distinct values."""
+    from rotequil_logs.ingest.ros_common import _repeats, _Times
+
+    times = _Times()
+    i = 0
+    for k, c in enumerate([*cuts, len(values)]):
+        step = values[i : i + c + 1] if k < len(cuts) else values[i:]
+        if k % 2:
+            times.extend(np.asarray(step, dtype=np.int64))
+        else:
+            for v in step:
+                times.append(v)
+        i += len(step)
+    assert len(times) == len(values)
+    assert times.array().tolist() == values
+    arr = np.asarray(values, dtype=np.int64)
+    assert _repeats(arr) == arr.size - np.unique(arr).size
+    assert _repeats(np.sort(arr)) == arr.size - np.unique(arr).size

@@ -140,8 +140,9 @@ def _query(con: Any, reader: Any, collector: RosCollector) -> Any:
             if plan is not None:
                 lengths = np.fromiter(map(len, datas), dtype=np.int64, count=len(datas))
                 bulk = Bulk(topic=conn.topic, msgtype=conn.msgtype, plan=plan)
-                buf = np.frombuffer(b"".join(datas), dtype=np.uint8)
-                bulk.extend(buf, np.cumsum(lengths) - lengths, lengths, t)
+                # the messages back to back, as Bulk holds them: no second copy
+                bulk.parts = [np.frombuffer(b"".join(datas), dtype=np.uint8)]
+                bulk.lengths, bulk.log_ns = [lengths], [np.asarray(t, dtype=np.int64)]
                 if bulk.finish(collector):
                     continue
                 log.debug(
