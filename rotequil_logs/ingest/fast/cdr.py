@@ -52,6 +52,8 @@ _STAMP_SEC = "\0stamp.sec"
 _STAMP_NSEC = "\0stamp.nsec"
 _U2 = np.dtype("<u2")
 _U4 = np.dtype("<u4")
+_I8 = np.dtype(np.int64)
+_F8 = np.dtype(np.float64)
 
 
 class UnsupportedLayoutError(Exception):
@@ -561,11 +563,10 @@ def _fixed_run(
         r0 = int(residues[0])
         groups = [r0] if bool((residues == r0).all()) else np.unique(residues).tolist()
     new_off = off.copy()
-    cols = {
-        key: np.empty(n, dtype=np.int64 if key in run.int_keys else np.float64)
-        for _f, _e, key, _b in run.outs
-    }
     whole = len(groups) == 1
+    cols: dict[str, np.ndarray] = {}
+    if not whole:
+        cols = {key: np.empty(n, dtype=_target(run, key)) for _f, _e, key, _b in run.outs}
     for r in groups:
         sel = slice(None) if whole else np.nonzero(residues == r)[0]
         lay = run.layouts[r]
@@ -575,15 +576,46 @@ def _fixed_run(
         new_off[sel] = off[sel] + lay.length
         if lay.dtype is None:
             continue
-        rec = _take(buf, base[sel], off[sel] + lay.lo, lay.dtype, grid if whole else None)
+        view = _take_view(buf, off[sel] + lay.lo, lay.dtype, grid if whole else None)
+        records = _records(buf, lay.dtype) if view is None else view
+        pos = None if view is not None else start + lay.lo
         fields: dict[str, np.ndarray] = {}
         for fname, e, key, is_bool in run.outs:
             v = fields.get(fname)
             if v is None:
-                v = fields[fname] = rec[fname]
+                # one field of every message: its bytes only (a view on a grid)
+                v = fields[fname] = records[fname] if pos is None else records[fname][pos]
             ve = v if e < 0 else v[:, e]
-            cols[key][sel] = (ve != 0) if is_bool else ve
+            if not whole:
+                cols[key][sel] = (ve != 0) if is_bool else ve
+            elif is_bool:
+                cols[key] = (ve != 0).astype(np.float64)
+            elif pos is not None and e < 0 and ve.dtype == _target(run, key):
+                cols[key] = ve  # gathered just now: already the column
+            else:
+                cols[key] = ve.astype(_target(run, key))
         if not cdr:
             break
     out.update(cols)
     return new_off
+
+
+def _target(run: _Run, key: str) -> np.dtype[Any]:
+    return _I8 if key in run.int_keys else _F8
+
+
+def _take_view(
+    buf: np.ndarray, off: np.ndarray, dtype: np.dtype[Any], grid: _Grid | None
+) -> np.ndarray | None:
+    """The records at payload offset ``off`` as a strided view when the messages lie on ``grid`` at one offset."""
+    if grid is not None and off.size == grid.count:
+        o = int(off[0])
+        if bool((off == o).all()):
+            return np.ndarray(
+                (grid.count,),
+                dtype=dtype,
+                buffer=buf,
+                offset=grid.start + grid.hdr + o,
+                strides=(grid.length,),
+            )
+    return None
