@@ -135,9 +135,18 @@ def test_simulated_logs_identical(simulated: dict[str, Path]) -> None:
         assert lib is not None and lib.streams
 
 
+@pytest.mark.parametrize("batch", [8192, 7])
 @pytest.mark.parametrize("compression", ["none", "lz4", "zstd"])
-def test_mcap_chunk_compressions_identical(tmp_path: Path, compression: str) -> None:
-    """The sample MCAP rewritten with uncompressed, lz4 and zstd chunks (small chunks: many of them)."""
+def test_mcap_chunk_compressions_identical(
+    tmp_path: Path, compression: str, batch: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The sample MCAP rewritten with uncompressed, lz4 and zstd chunks (small chunks: many of them).
+
+    ``batch``: messages of uncompressed chunks decoded together (7: almost every chunk on its own).
+    """
+    import rotequil_logs.ingest.fast.mcap as fast_mcap
+
+    monkeypatch.setattr(fast_mcap, "_DECODE_BATCH", batch)
     from mcap.reader import make_reader
     from mcap.writer import CompressionType, Writer
 

@@ -41,6 +41,8 @@ __all__ = ["FastScan", "scan_mcap_fast"]
 
 log = logging.getLogger(__name__)
 
+#: Messages of one topic in uncompressed chunks decoded together (bounds the bytes out of cache).
+_DECODE_BATCH = 8192
 _OP_MESSAGE = 0x05
 _OP_CHUNK = 0x06
 _OP_MESSAGE_INDEX = 0x07
@@ -164,8 +166,10 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
     found: list[tuple[str, Any]] = []
     _top_level(buf, size, found)
     n_total = 0
+    pending: dict[tuple[str, str], list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+    waiting: dict[tuple[str, str], int] = {}
     for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        chunk = _chunk_bytes(buf, ci, size)
+        chunk, at = _chunk_bytes(buf, ci, size)
         cids, offsets = _message_index(buf, ci, size)
         if offsets.size == 0:
             continue
@@ -195,7 +199,15 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
                 continue
             key = want
             bulk = bulks[key]
-            if bulk is not None:
+            if bulk is not None and at >= 0:
+                # an uncompressed chunk: its messages are decoded where they lie in the mapped file, a few
+                # chunks at a time (the bytes are still in cache, and small topics are decoded in one go)
+                pending.setdefault(key, []).append((data_start[sel] + at, data_len[sel], log_ns[sel]))
+                waiting[key] = waiting.get(key, 0) + int(data_start[sel].size)
+                if waiting[key] >= _DECODE_BATCH:
+                    _flush(bulk.plan, key, buf, pending, waiting, decoded)
+            elif bulk is not None:
+                _flush(bulk.plan, key, buf, pending, waiting, decoded)  # keep the messages in order
                 # decoded where the chunk lies (in cache after its CRC): only the wanted fields' bytes are read
                 dec = decode(bulk.plan, chunk, data_start[sel], data_len[sel])
                 if dec is None:
@@ -207,6 +219,10 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
                     data_start[sel].tolist(), data_len[sel].tolist(), log_ns[sel].tolist(), strict=True
                 ):
                     slow[key].append((t, bytes(mv[s : s + ln])))
+    for key in list(pending):
+        b = bulks[key]
+        assert b is not None
+        _flush(b.plan, key, buf, pending, waiting, decoded)
     _check_definitions(found, summary)
     if n_total != int(summary.statistics.message_count):
         raise _FallbackError(
@@ -242,6 +258,26 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
     return scan, feed
 
 
+def _flush(
+    plan: Plan,
+    key: tuple[str, str],
+    buf: np.ndarray,
+    pending: dict[tuple[str, str], list[tuple[np.ndarray, np.ndarray, np.ndarray]]],
+    waiting: dict[tuple[str, str], int],
+    decoded: dict[tuple[str, str], list[tuple[Decoded, np.ndarray]]],
+) -> None:
+    """Decode the messages of ``key`` waiting in uncompressed chunks (positions in the mapped file)."""
+    parts = pending.pop(key, None)
+    waiting.pop(key, None)
+    if not parts:
+        return
+    starts, lengths, times = (np.concatenate(x) for x in zip(*parts, strict=True))
+    dec = decode(plan, buf, starts, lengths)
+    if dec is None:
+        raise _FallbackError(f"a message of {key[0]} is not clean for the bulk decoder")
+    decoded.setdefault(key, []).append((dec, times))
+
+
 def _by_channel(cids: np.ndarray) -> list[tuple[int, np.ndarray]]:
     """(channel id, positions in ``cids``) per channel, ascending; positions keep their order."""
     grp = np.argsort(cids, kind="stable")
@@ -256,8 +292,16 @@ class _Msg:
     data: bytes
 
 
-def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
-    """The decompressed records of one chunk (a view of ``buf`` when uncompressed), checked against its index."""
+def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> tuple[np.ndarray, int]:
+    """The decompressed records of one chunk, checked against its index.
+
+    Returns
+    -------
+    records : numpy.ndarray
+        The chunk's records (a view of ``buf`` when the chunk is uncompressed).
+    at : int
+        Where ``records`` starts in ``buf`` when it is such a view, else -1.
+    """
     start = int(ci.chunk_start_offset)
     if start + 9 + 8 * 3 + 4 + 4 > size or int(buf[start]) != _OP_CHUNK:
         raise _FallbackError("a chunk index does not point at a chunk")
@@ -291,7 +335,7 @@ def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
             plain = buf[q + 8 : q + 8 + dlen]
             if plain.size != usize or (ucrc and zlib.crc32(plain.data) != ucrc):
                 raise _FallbackError("an uncompressed chunk's size or CRC does not match")
-            return plain
+            return plain, q + 8
         else:
             raise _FallbackError(f"chunk compression {compression!r}")
     except _FallbackError:
@@ -303,7 +347,7 @@ def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
         raise _FallbackError("a chunk's size disagrees with its header")
     if ucrc and zlib.crc32(raw) != ucrc:
         raise _FallbackError("a chunk's CRC does not match")
-    return out
+    return out, -1
 
 
 def _message_index(buf: np.ndarray, ci: Any, size: int) -> tuple[np.ndarray, np.ndarray]:
