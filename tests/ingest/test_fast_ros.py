@@ -271,11 +271,18 @@ def _rewrite_bag(src: Path, dst: Path, *, compression: str = "none", edit: objec
     return dst
 
 
+@pytest.mark.parametrize("batch", [8192, 7])
 @pytest.mark.parametrize("compression", ["none", "lz4", "bz2"])
 def test_bag_two_connections_small_chunks_identical(
-    tmp_path: Path, simulated: dict[str, Path], compression: str
+    tmp_path: Path, simulated: dict[str, Path], compression: str, batch: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """One topic over two connections in many chunks, plain and compressed: merged by time as rosbags does."""
+    """One topic over two connections in many chunks, plain and compressed: merged by time as rosbags does.
+
+    ``batch``: messages of uncompressed chunks decoded together (7: almost every chunk on its own).
+    """
+    import rotequil_logs.ingest.fast.rosbag1 as fast_bag
+
+    monkeypatch.setattr(fast_bag, "_DECODE_BATCH", batch)
     bag = _rewrite_bag(simulated["ros1-0"], tmp_path / "two.bag", compression=compression)
     lib = compare(bag)
     assert lib is not None and len(lib.streams["battery[0]"]) > 100
@@ -283,7 +290,11 @@ def test_bag_two_connections_small_chunks_identical(
 
 @pytest.mark.parametrize("kind", ["longer", "shorter", "huge-sequence"])
 def test_bag_one_unclean_message_late_identical(
-    tmp_path: Path, simulated: dict[str, Path], kind: str, caplog: pytest.LogCaptureFixture
+    tmp_path: Path,
+    simulated: dict[str, Path],
+    kind: str,
+    caplog: pytest.LogCaptureFixture,
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """A battery message deep in the bag that the bulk decoder refuses: the topic goes to rosbags, results equal."""
 
@@ -298,6 +309,9 @@ def test_bag_one_unclean_message_late_identical(
         at = 16 + int.from_bytes(raw[12:16], "little") + 28 + 4
         return raw[:at] + (1 << 20).to_bytes(4, "little") + raw[at + 4 :]
 
+    import rotequil_logs.ingest.fast.rosbag1 as fast_bag
+
+    monkeypatch.setattr(fast_bag, "_DECODE_BATCH", 50)  # the bad message is in a later batch
     bag = _rewrite_bag(simulated["ros1-0"], tmp_path / f"{kind}.bag", edit=edit)
     with caplog.at_level(logging.DEBUG, logger="rotequil_logs.ingest.fast"):
         lib = compare(bag)

@@ -34,6 +34,8 @@ __all__ = ["FastBag", "read_bag1_fast"]
 
 log = logging.getLogger(__name__)
 
+#: Messages of one connection in uncompressed chunks decoded together.
+_DECODE_BATCH = 8192
 _INDEX_DTYPE = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
 
 
@@ -279,6 +281,18 @@ def _walk_chunks(
     plain = decompressors[Compression.NONE.value]
     decoded: dict[int, list[tuple[Decoded, np.ndarray]]] = {}
     located: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+    # messages of uncompressed chunks, by connection, waiting to be decoded where they lie in ``buf``
+    pending: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+
+    def flush(conn: int) -> None:
+        parts = pending.pop(conn, None)
+        if parts:
+            s, n, t = (np.concatenate(x) for x in zip(*parts, strict=True))
+            key = (conn_by_id[conn].topic, conn_by_id[conn].msgtype)
+            plan = plans[key]
+            assert plan is not None
+            decoded.setdefault(conn, []).append((_decode_or_raise(plan, key, buf, s, n), t))
+
     for pos, entries in order:
         ch = chunks[pos]
         raw = buf[ch.datapos : ch.datapos + ch.datasize]
@@ -297,15 +311,16 @@ def _walk_chunks(
             starts, lengths = _locate(data, offs, conn, arr)
             key = (conn_by_id[conn].topic, conn_by_id[conn].msgtype)
             plan = plans.get(key)
-            if plan is not None and key not in slow:
-                try:
-                    dec = decode(plan, data, starts, lengths)
-                except (IndexError, ValueError) as err:  # a layout check missed: rosbags decides
-                    log.debug("%s (%s): bulk decoding failed (%s)", key[0], key[1], err)
-                    dec = None
-                if dec is None:
-                    raise _UncleanError(key)
-                decoded.setdefault(conn, []).append((dec, times))
+            if plan is not None and key not in slow and data is raw:
+                # several chunks per decode: positions in the mapped file
+                pending.setdefault(conn, []).append((starts + ch.datapos, lengths, times))
+                if sum(int(p[0].size) for p in pending[conn]) >= _DECODE_BATCH:
+                    flush(conn)
+            elif plan is not None and key not in slow:
+                flush(conn)  # keep the connection's messages in order
+                decoded.setdefault(conn, []).append(
+                    (_decode_or_raise(plan, key, data, starts, lengths), times)
+                )
             elif key in plans:
                 part = Bulk(topic=key[0], msgtype=key[1], plan=_EMPTY)
                 part.extend(data, starts, lengths, times)
@@ -314,7 +329,22 @@ def _walk_chunks(
                 )
             else:
                 located.setdefault(conn, []).append((np.zeros(0, np.uint8), lengths, times))
+    for conn in list(pending):
+        flush(conn)
     return decoded, located
+
+
+def _decode_or_raise(
+    plan: Plan, key: tuple[str, str], buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray
+) -> Decoded:
+    try:
+        dec = decode(plan, buf, starts, lengths)
+    except (IndexError, ValueError) as err:  # a layout check missed: rosbags decides
+        log.debug("%s (%s): bulk decoding failed (%s)", key[0], key[1], err)
+        dec = None
+    if dec is None:
+        raise _UncleanError(key)
+    return dec
 
 
 def _feed_decoded(
