@@ -1,12 +1,18 @@
 """ROS-side ingest speed: MCAP (uncompressed, zstd), ROS 1 bag and ROS 2 sqlite3 bag, fast vs reference.
 
-Run: ``python benchmarks/bench_ros.py [--size-mb 100] [--only mcap,mcap-zstd,ros1,ros2] [--no-campaign]``.
+Run: ``python benchmarks/bench_ros.py [--size-mb 100] [--only mcap,mcap-zstd,ros1,ros2] [--no-campaign]``
+(``--methods``: which of raw, reference, library, fast; ``--repeat N``: best of N per method, the
+methods alternated; ``--workdir DIR``: generate the logs there once and reuse them on later runs;
+``--baseline CHECKOUT``: also time ``fast`` with another checkout's package, as ``baseline``,
+alternated with this one's, for a before/after in the same run).
 
 1. Logs: the project's simulator flies one rotating formation flight
    (``simulate_flight`` + ``export_flight``, 60 s hover) and writes it as MCAP,
    ROS 1 bag and ROS 2 sqlite3 bag; each recording is then tiled in time
    (the serialised messages repeated, shifted by the flight's length, with the
    format's own writer) until the file is about ``--size-mb`` MB (default 100).
+   ``--mix mavros`` adds the IMU, ``/tf`` and GPS topics a real mavros recording
+   also carries (:func:`_mavros_mix`).
    Everything is written under a temporary directory, removed at the end.
 2. On each file, each in a fresh process (so peak RSS is its own), after imports:
    ``raw`` reads the file's bytes (the floor); ``reference`` extracts the
@@ -40,6 +46,7 @@ WANTED_TYPES = (
     "sensor_msgs/msg/BatteryState",
     "geometry_msgs/msg/PoseStamped",
     "nav_msgs/msg/Odometry",
+    "sensor_msgs/msg/Imu",  # only in --mix mavros
 )
 
 
@@ -72,16 +79,94 @@ def _messages_of(path: Path, fmt: str) -> tuple[list[Any], list[tuple[str, str, 
     return conns, msgs
 
 
-def generate(out: Path, size_mb: float) -> dict[str, Path]:
-    """Simulated logs tiled to about ``size_mb`` MB each (see the module docstring)."""
+def _logs(workdir: Path, size_mb: float, mix: str) -> dict[str, Path]:
+    """The generated logs in ``workdir``: reused when a previous run left them there (same size and mix)."""
+    stamp = workdir / "bench-ros.json"
+    if stamp.is_file():
+        saved = json.loads(stamp.read_text())
+        same = saved.get("size_mb") == size_mb and saved.get("mix", "sim") == mix
+        if same and all(Path(p).exists() for p in saved["files"].values()):
+            return {k: Path(p) for k, p in saved["files"].items()}
+    workdir.mkdir(parents=True, exist_ok=True)
+    files = generate(workdir, size_mb, mix)
+    stamp.write_text(
+        json.dumps({"size_mb": size_mb, "mix": mix, "files": {k: str(p) for k, p in files.items()}})
+    )
+    return files
+
+
+def _mavros_mix(flight: Any, ros_version: int) -> list[Any]:
+    """The simulator's mavros topics plus what a real mavros recording also carries.
+
+    Added (each from the simulated vehicle): ``/quad1/mavros/imu/data``
+    (``sensor_msgs/Imu``, 50 Hz: mapped to attitude), ``/tf``
+    (``tf2_msgs/TFMessage``, one transform, 50 Hz: a sequence of messages, only
+    counted) and ``/quad1/mavros/global_position/global`` (``sensor_msgs/NavSatFix``,
+    5 Hz: not mapped, only counted).
+    """
+    from rotequil_logs.sim import ros_writers as ros
+    from rotequil_logs.sim.export_formats import ros_vehicle_messages, vehicle_view
+
+    msgs = ros_vehicle_messages(flight, "quad1", ros_version=ros_version)  # type: ignore[arg-type]
+    view = vehicle_view(flight, "quad1")
+    fast = view.every(50.0)
+    for j, ns in zip(fast.tolist(), view.utc_ns(view.t_s[fast]).tolist(), strict=True):
+        q, pos = view.attitude_q[j], view.position_m[j]
+        imu = ros.imu(ns, q, view.rates_flu_rad_s[j], [0.0, 0.0, 9.81], frame_id="base_link")
+        msgs.append(ros.RosMessage("/quad1/mavros/imu/data", "sensor_msgs/msg/Imu", ns, imu))
+        transform = {
+            "header": ros.header(ns, "map"),
+            "child_frame_id": "base_link",
+            "transform": {
+                "translation": {"x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2])},
+                "rotation": {"w": float(q[0]), "x": float(q[1]), "y": float(q[2]), "z": float(q[3])},
+            },
+        }
+        msgs.append(ros.RosMessage("/tf", "tf2_msgs/msg/TFMessage", ns, {"transforms": [transform]}))
+    slow = view.every(5.0)
+    for j, ns in zip(slow.tolist(), view.utc_ns(view.t_s[slow]).tolist(), strict=True):
+        fix = {
+            "header": ros.header(ns, "gps"),
+            "latitude": 47.397742 + float(view.position_m[j][1]) / 111_320.0,
+            "longitude": 8.545594 + float(view.position_m[j][0]) / 75_000.0,
+            "altitude": 488.0 + float(view.position_m[j][2]),
+            "position_covariance": [0.0] * 9,
+            "position_covariance_type": 2,
+        }
+        msgs.append(
+            ros.RosMessage("/quad1/mavros/global_position/global", "sensor_msgs/msg/NavSatFix", ns, fix)
+        )
+    return sorted(msgs, key=lambda m: m.log_time_ns)
+
+
+def generate(out: Path, size_mb: float, mix: str = "sim") -> dict[str, Path]:
+    """Simulated logs tiled to about ``size_mb`` MB each (see the module docstring).
+
+    ``mix``: ``sim``, the simulator's export (battery, pose, odometry, state,
+    extended state, rosout); ``mavros``, the same plus IMU, ``/tf`` and GPS
+    topics (:func:`_mavros_mix`).
+    """
     from rotequil_logs.sim.export import export_flight
     from rotequil_logs.sim.flight import simulate_flight
 
     flight = simulate_flight("rotating", 60.0, hover_s=60.0, seed=3, name="bench")
     small: dict[str, Path] = {}
-    for fmt in ("mcap", "ros1", "ros2"):
-        res = export_flight(flight, out / f"small_{fmt}", format=fmt, vehicles=["quad1"])
-        small[fmt] = Path(res.logs[0].path)
+    if mix == "mavros":
+        from rotequil_logs.sim import ros_writers as ros
+
+        for fmt in ("mcap", "ros1", "ros2"):
+            (out / f"small_{fmt}").mkdir(parents=True, exist_ok=True)
+        defs = {"tf2_msgs/msg/TFMessage": "geometry_msgs/TransformStamped[] transforms\n"}
+        msgs2 = _mavros_mix(flight, 2)
+        small["mcap"] = ros.write_mcap_ros2(out / "small_mcap" / "mix.mcap", msgs2, definitions=defs)
+        small["ros1"] = ros.write_ros1_bag(
+            out / "small_ros1" / "mix.bag", _mavros_mix(flight, 1), definitions=defs
+        )
+        small["ros2"] = ros.write_ros2_bag(out / "small_ros2" / "mix", msgs2, definitions=defs)
+    else:
+        for fmt in ("mcap", "ros1", "ros2"):
+            res = export_flight(flight, out / f"small_{fmt}", format=fmt, vehicles=["quad1"])
+            small[fmt] = Path(res.logs[0].path)
     files: dict[str, Path] = {}
     target = int(size_mb * 1e6)
     for name, compression in (("mcap", "none"), ("mcap-zstd", "zstd")):
@@ -238,7 +323,12 @@ def one(method: str, path: Path, kind: str) -> dict[str, Any]:
         import rotequil_logs.ingest.fast.rosbag1
         import rotequil_logs.ingest.mcap
         import rotequil_logs.ingest.rosbag  # noqa: F401
+        from rotequil_logs.ingest import READERS, get_reader
+
+        for name in READERS:  # open_log sniffs with every adapter in turn: their imports come first too
+            get_reader(name)
     rss0 = _peak_rss_mb()
+    cpu = time.process_time()
     t = time.perf_counter()
     n = 0
     if method == "raw":
@@ -250,7 +340,13 @@ def one(method: str, path: Path, kind: str) -> dict[str, Any]:
         log = open_log(path, engine=method)  # type: ignore[arg-type]
         n = sum(len(s) for s in log.streams.values())
     dt = time.perf_counter() - t
-    return {"seconds": dt, "n": n, "peak_rss_mb": _peak_rss_mb(), "rss_before_mb": rss0}
+    return {
+        "seconds": dt,
+        "cpu_seconds": time.process_time() - cpu,
+        "n": n,
+        "peak_rss_mb": _peak_rss_mb(),
+        "rss_before_mb": rss0,
+    }
 
 
 def _count_messages(path: Path, kind: str) -> int:
@@ -267,10 +363,10 @@ def _size(path: Path) -> int:
     )
 
 
-def _sub(args: list[str]) -> dict[str, Any]:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
+def _sub(args: list[str], repo: Path = REPO) -> dict[str, Any]:
+    env = {**os.environ, "PYTHONPATH": str(repo)}
     out = subprocess.run(
-        [sys.executable, __file__, *args], capture_output=True, text=True, env=env, check=True, cwd=REPO
+        [sys.executable, __file__, *args], capture_output=True, text=True, env=env, check=True, cwd=repo
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -299,6 +395,15 @@ def main(argv: list[str] | None = None) -> int:
         "--only", default="mcap,mcap-zstd,ros1,ros2", help="comma-separated: mcap,mcap-zstd,ros1,ros2"
     )
     ap.add_argument("--methods", default="raw,reference,library,fast")
+    ap.add_argument(
+        "--mix",
+        choices=("sim", "mavros"),
+        default="sim",
+        help="topics: the simulator's export (sim) or also IMU, /tf and GPS as mavros records them",
+    )
+    ap.add_argument("--repeat", type=int, default=1, help="runs per method, best kept (default 1)")
+    ap.add_argument("--workdir", type=Path, help="generate the logs here once and reuse them (kept)")
+    ap.add_argument("--baseline", type=Path, help="another checkout: its fast path is timed too")
     ap.add_argument("--no-campaign", action="store_true")
     ap.add_argument("--one", nargs=3, metavar=("METHOD", "PATH", "KIND"), help=argparse.SUPPRESS)
     ap.add_argument("--campaign-jobs", type=int, help=argparse.SUPPRESS)
@@ -314,20 +419,34 @@ def main(argv: list[str] | None = None) -> int:
     )
     with tempfile.TemporaryDirectory(prefix="bench-ros-") as tmp:
         t = time.perf_counter()
-        files = {k: v for k, v in generate(Path(tmp), a.size_mb).items() if k in a.only.split(",")}
-        print(f"generated {len(files)} logs in {time.perf_counter() - t:.1f} s")
-        hdr = f"{'file':10} {'MB':>6} {'msgs':>8} {'method':10} {'s':>7} {'MB/s':>7} {'msg/s':>10} {'RSS MB':>7} {'ref/this':>8}"
+        files = {
+            k: v for k, v in _logs(a.workdir or Path(tmp), a.size_mb, a.mix).items() if k in a.only.split(",")
+        }
+        print(f"logs ready in {time.perf_counter() - t:.1f} s")
+        hdr = (
+            f"{'file':10} {'MB':>6} {'msgs':>8} {'method':10} {'s':>7} {'cpu s':>7} {'MB/s':>7} {'msg/s':>10} "
+            f"{'RSS MB':>7} {'ref/this':>8}"
+        )
         print(hdr)
         for kind, path in files.items():
             mb = _size(path) / 1e6
             n_msgs = _count_messages(path, kind)
-            res = {m: _sub(["--one", m, str(path), kind]) for m in a.methods.split(",")}
+            methods = [(m, REPO, m) for m in a.methods.split(",")]
+            if a.baseline is not None:
+                methods.append(("baseline", a.baseline.resolve(), "fast"))
+            res: dict[str, dict[str, Any]] = {}
+            for _ in range(max(1, a.repeat)):
+                for label, repo, m in methods:
+                    r = _sub(["--one", m, str(path), kind], repo if label == "baseline" else REPO)
+                    if label not in res or r["seconds"] < res[label]["seconds"]:
+                        res[label] = r
             ref = res.get("reference", {}).get("seconds")
             for m, r in res.items():
                 s = r["seconds"]
                 ratio = f"{ref / s:8.1f}" if ref else ""
                 print(
-                    f"{kind:10} {mb:6.1f} {n_msgs:8d} {m:10} {s:7.3f} {mb / s:7.1f} {n_msgs / s:10.0f} "
+                    f"{kind:10} {mb:6.1f} {n_msgs:8d} {m:10} {s:7.3f} {r['cpu_seconds']:7.3f} {mb / s:7.1f} "
+                    f"{n_msgs / s:10.0f} "
                     f"{r['peak_rss_mb']:7.0f} {ratio}"
                 )
     if not a.no_campaign:

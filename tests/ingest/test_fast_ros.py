@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import rotequil_logs.ingest.mcap as mcap_mod
 import rotequil_logs.ingest.rosbag as rosbag_mod
@@ -133,9 +135,18 @@ def test_simulated_logs_identical(simulated: dict[str, Path]) -> None:
         assert lib is not None and lib.streams
 
 
+@pytest.mark.parametrize("batch", [8192, 7])
 @pytest.mark.parametrize("compression", ["none", "lz4", "zstd"])
-def test_mcap_chunk_compressions_identical(tmp_path: Path, compression: str) -> None:
-    """The sample MCAP rewritten with uncompressed, lz4 and zstd chunks (small chunks: many of them)."""
+def test_mcap_chunk_compressions_identical(
+    tmp_path: Path, compression: str, batch: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The sample MCAP rewritten with uncompressed, lz4 and zstd chunks (small chunks: many of them).
+
+    ``batch``: messages of uncompressed chunks decoded together (7: almost every chunk on its own).
+    """
+    import rotequil_logs.ingest.fast.mcap as fast_mcap
+
+    monkeypatch.setattr(fast_mcap, "_DECODE_BATCH", batch)
     from mcap.reader import make_reader
     from mcap.writer import CompressionType, Writer
 
@@ -219,3 +230,190 @@ def test_fallbacks_are_logged(tmp_path: Path, caplog: pytest.LogCaptureFixture) 
     with caplog.at_level(logging.DEBUG, logger="rotequil_logs.ingest.fast"):
         assert open_log(cut, engine="fast").warnings
     assert any("fast MCAP path not used" in r.getMessage() for r in caplog.records)
+
+
+def _rewrite_bag(src: Path, dst: Path, *, compression: str = "none", edit: object = None) -> Path:
+    """``src`` rewritten in small chunks, its battery topic split over two connections (alternating).
+
+    ``edit(i, raw)`` may replace the serialised bytes of the i-th battery message.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag1 import Writer
+
+    with AnyReader([src]) as r:
+        conns = list(r.connections)
+        msgs = [(c, t, bytes(raw)) for c, t, raw in r.messages()]
+    w = Writer(dst)
+    if compression != "none":
+        w.set_compression(Writer.CompressionFormat[compression.upper()])
+    w.chunk_threshold = 16 * 1024
+    with w:
+        out = {
+            c.id: w.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, md5sum=c.digest) for c in conns
+        }
+        battery = next(c for c in conns if c.msgtype.endswith("BatteryState"))
+        second = w.add_connection(
+            battery.topic,
+            battery.msgtype,
+            msgdef=battery.msgdef.data,
+            md5sum=battery.digest,
+            callerid="/other",
+        )
+        k = 0
+        for c, t, raw in msgs:
+            if c.id == battery.id:
+                if callable(edit):
+                    raw = edit(k, raw)
+                w.write(second if k % 3 == 1 else out[c.id], t, raw)
+                k += 1
+            else:
+                w.write(out[c.id], t, raw)
+    return dst
+
+
+@pytest.mark.parametrize("batch", [8192, 7])
+@pytest.mark.parametrize("compression", ["none", "lz4", "bz2"])
+def test_bag_two_connections_small_chunks_identical(
+    tmp_path: Path, simulated: dict[str, Path], compression: str, batch: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """One topic over two connections in many chunks, plain and compressed: merged by time as rosbags does.
+
+    ``batch``: messages of uncompressed chunks decoded together (7: almost every chunk on its own).
+    """
+    import rotequil_logs.ingest.fast.rosbag1 as fast_bag
+
+    monkeypatch.setattr(fast_bag, "_DECODE_BATCH", batch)
+    bag = _rewrite_bag(simulated["ros1-0"], tmp_path / "two.bag", compression=compression)
+    lib = compare(bag)
+    assert lib is not None and len(lib.streams["battery[0]"]) > 100
+
+
+@pytest.mark.parametrize("kind", ["longer", "shorter", "huge-sequence"])
+def test_bag_one_unclean_message_late_identical(
+    tmp_path: Path,
+    simulated: dict[str, Path],
+    kind: str,
+    caplog: pytest.LogCaptureFixture,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A battery message deep in the bag that the bulk decoder refuses: the topic goes to rosbags, results equal."""
+
+    def edit(i: int, raw: bytes) -> bytes:
+        if i != 200:
+            return raw
+        if kind == "longer":
+            return raw + b"\0\0\0\0"
+        if kind == "shorter":
+            return raw[:-3]
+        # header (seq, stamp, frame_id), 7 float32, 4 uint8: then the length of cell_voltage
+        at = 16 + int.from_bytes(raw[12:16], "little") + 28 + 4
+        return raw[:at] + (1 << 20).to_bytes(4, "little") + raw[at + 4 :]
+
+    import rotequil_logs.ingest.fast.rosbag1 as fast_bag
+
+    monkeypatch.setattr(fast_bag, "_DECODE_BATCH", 50)  # the bad message is in a later batch
+    bag = _rewrite_bag(simulated["ros1-0"], tmp_path / f"{kind}.bag", edit=edit)
+    with caplog.at_level(logging.DEBUG, logger="rotequil_logs.ingest.fast"):
+        lib = compare(bag)
+    assert lib is not None and "battery[0]" in lib.streams
+    assert any("not clean for the bulk decoder" in r.getMessage() for r in caplog.records)
+
+
+def test_mcap_with_ros1_messages_identical(tmp_path: Path, simulated: dict[str, Path]) -> None:
+    """ROS 1 messages in MCAP (``ros1``/``ros1msg``): decoded by mcap-ros1-support on both engines."""
+    from mcap.writer import Writer
+    from rosbags.highlevel import AnyReader
+
+    dst = tmp_path / "ros1.mcap"
+    with AnyReader([simulated["ros1-0"]]) as r, dst.open("wb") as fout:
+        w = Writer(fout)
+        w.start(profile="ros1", library="test")
+        ids: dict[int, int] = {}
+        for c in r.connections:
+            sid = w.register_schema(c.msgtype.replace("/msg/", "/"), "ros1msg", c.msgdef.data.encode())
+            ids[c.id] = w.register_channel(c.topic, "ros1", sid)
+        for c, t, raw in r.messages():
+            w.add_message(ids[c.id], t, bytes(raw), t)
+        w.finish()  # type: ignore[no-untyped-call]
+    lib = compare(dst)
+    assert lib is not None and len(lib.streams["battery[0]"]) > 100
+
+
+def _definitions(paths: list[Path]) -> list[tuple[str, str]]:
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    defs: list[tuple[str, str]] = []
+    for p in paths:
+        if p.suffix == ".mcap":
+            with p.open("rb") as fh:
+                summary = make_reader(fh).get_summary()
+            assert summary is not None
+            defs += [
+                (s.data.decode(), s.name) for s in summary.schemas.values() if s.encoding.endswith("msg")
+            ]
+        else:
+            with AnyReader([p]) as r:
+                defs += [(c.msgdef.data, c.msgtype) for c in r.connections if c.msgdef.data]
+    return defs
+
+
+def test_sectioned_definition_parse_is_rosbags_parse(real_logs: Path) -> None:
+    """Definitions parsed section by section (each once per file) give what one rosbags parse gives."""
+    from rosbags.typesys import get_types_from_msg
+
+    from rotequil_logs.ingest.fast.common import types_from_msg
+
+    defs = _definitions([real_logs / r for r in REAL if not r.startswith("ros2/")] + SAMPLE_LOGS[:2])
+    assert len(defs) > 20
+    sep = "=" * 80
+    header = next(t for t, n in defs if "MSG: std_msgs/Header" in t)
+    odd = [
+        (header.replace("MSG: std_msgs/Header", "std_msgs/Header"), "pkg/msg/NoSectionName"),
+        (
+            header.replace("MSG: std_msgs/Header\n", "MSG: std_msgs/Header\nnot a field line !\n"),
+            "pkg/msg/Bad",
+        ),
+        (header + f"\n{sep}\n", "pkg/msg/TrailingSeparator"),
+        ("float64 x\n", "pkg/msg/NoSections"),
+    ]
+    cache: dict[tuple[str, str], dict[str, object]] = {}
+    for text, name in defs + odd:
+        try:
+            want: object = get_types_from_msg(text, name)
+        except Exception as err:
+            want = (type(err), str(err))
+        try:
+            got: object = types_from_msg(text, name, cache)
+        except Exception as err:
+            got = (type(err), str(err))
+        assert got == want, name
+        if isinstance(want, dict):
+            assert isinstance(got, dict) and list(got) == list(want), name
+    assert len(cache) < sum(t.count(sep) + 1 for t, _ in defs)  # shared sections were parsed once
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.integers(min_value=0, max_value=40), max_size=60),
+    st.lists(st.integers(min_value=0, max_value=2), max_size=4),
+)
+def test_collector_times_and_repeats(values: list[int], cuts: list[int]) -> None:
+    """Times added one by one and in arrays keep their order; repeats are size minus distinct values."""
+    from rotequil_logs.ingest.ros_common import _repeats, _Times
+
+    times = _Times()
+    i = 0
+    for k, c in enumerate([*cuts, len(values)]):
+        step = values[i : i + c + 1] if k < len(cuts) else values[i:]
+        if k % 2:
+            times.extend(np.asarray(step, dtype=np.int64))
+        else:
+            for v in step:
+                times.append(v)
+        i += len(step)
+    assert len(times) == len(values)
+    assert times.array().tolist() == values
+    arr = np.asarray(values, dtype=np.int64)
+    assert _repeats(arr) == arr.size - np.unique(arr).size
+    assert _repeats(np.sort(arr)) == arr.size - np.unique(arr).size

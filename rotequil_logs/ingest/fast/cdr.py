@@ -22,14 +22,14 @@ that topic with the library, message by message.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
 from ..ros_common import MAX_FLAT_ARRAY
 
-__all__ = ["Decoded", "Plan", "UnsupportedLayoutError", "Wire", "compile_plan", "decode"]
+__all__ = ["Decoded", "Plan", "UnsupportedLayoutError", "Wire", "compile_plan", "decode", "gather"]
 
 #: Wire format: ``cdr`` (ROS 2, XCDR1 little-endian, aligned) or ``ros1`` (packed).
 Wire = Literal["cdr", "ros1"]
@@ -50,8 +50,10 @@ _PRIM: Mapping[str, str] = {
 }
 _STAMP_SEC = "\0stamp.sec"
 _STAMP_NSEC = "\0stamp.nsec"
-#: Messages decoded per gather, to bound the temporary index arrays.
-_BATCH = 1 << 16
+_U2 = np.dtype("<u2")
+_U4 = np.dtype("<u4")
+_I8 = np.dtype(np.int64)
+_F8 = np.dtype(np.float64)
 
 
 class UnsupportedLayoutError(Exception):
@@ -99,6 +101,81 @@ class Plan:
     typename: str
     wire: Wire
     ops: tuple[_Op, ...]
+    steps: tuple[_Step, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "steps", _steps(self.ops, self.wire))
+
+
+@dataclass(frozen=True, slots=True)
+class _RunLayout:
+    """Where a run of fixed fields lies when it starts at one CDR alignment residue."""
+
+    length: int  # bytes the run takes
+    lo: int  # offset of its first kept byte
+    dtype: np.dtype[Any] | None  # the kept fields as one (unaligned) record; None: nothing kept
+
+
+@dataclass(frozen=True, slots=True)
+class _Run:
+    """Consecutive fixed fields, with their layouts precomputed per alignment residue."""
+
+    layouts: tuple[_RunLayout, ...]  # by residue 0..7 (CDR), one layout (ROS 1)
+    outs: tuple[tuple[str, int, str, bool], ...]  # (record field, element or -1, output key, bool)
+    int_keys: frozenset[str]  # output keys kept as int64 (the header stamp)
+
+
+_Step = _Run | _String | _Seq
+
+
+def _steps(ops: tuple[_Op, ...], wire: Wire) -> tuple[_Step, ...]:
+    steps: list[_Step] = []
+    i = 0
+    while i < len(ops):
+        op = ops[i]
+        if not isinstance(op, _Prim):
+            steps.append(op)
+            i += 1
+            continue
+        run: list[_Prim] = []
+        while i < len(ops) and isinstance(ops[i], _Prim):
+            nxt = ops[i]
+            assert isinstance(nxt, _Prim)
+            run.append(nxt)
+            i += 1
+        steps.append(_compile_run(run, wire == "cdr"))
+    return tuple(steps)
+
+
+def _compile_run(run: list[_Prim], cdr: bool) -> _Run:
+    layouts = []
+    for residue in range(8 if cdr else 1):
+        offs, length = _layout(run, residue, cdr)
+        kept = [(o, fo) for o, fo in zip(run, offs, strict=True) if o.key is not None]
+        if not kept:
+            layouts.append(_RunLayout(length=length, lo=0, dtype=None))
+            continue
+        lo = min(fo for _, fo in kept)
+        hi = max(fo + o.dtype.itemsize * o.count for o, fo in kept)
+        dt = np.dtype(
+            {
+                "names": [f"f{k}" for k in range(len(kept))],
+                "formats": [(o.dtype, (o.count,)) if o.array else o.dtype for o, _ in kept],
+                "offsets": [fo - lo for _, fo in kept],
+                "itemsize": hi - lo,
+            }
+        )
+        layouts.append(_RunLayout(length=length, lo=lo, dtype=dt))
+    outs: list[tuple[str, int, str, bool]] = []
+    kept_ops = [o for o in run if o.key is not None]
+    for k, o in enumerate(kept_ops):
+        assert o.key is not None
+        if o.array:
+            outs.extend((f"f{k}", e, f"{o.key}[{e}]", o.is_bool) for e in range(o.count))
+        else:
+            outs.append((f"f{k}", -1, o.key, o.is_bool))
+    ints = frozenset(o.key for o in kept_ops if o.key is not None and not o.array and o.key.startswith("\0"))
+    return _Run(layouts=tuple(layouts), outs=tuple(outs), int_keys=ints)
 
 
 @dataclass(frozen=True, slots=True)
@@ -274,16 +351,29 @@ def _compile_field(defs: Mapping[str, Any], name: str, desc: Any, ops: list[_Op]
 # ----------------------------------------------------------------------------- decoding
 
 
-def _u32(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
-    b = buf[pos[:, None] + np.arange(4)]
-    return np.ascontiguousarray(b).view("<u4")[:, 0].astype(np.int64)
+def _records(buf: np.ndarray, dtype: np.dtype[Any]) -> np.ndarray:
+    """``buf`` seen as one (unaligned) record of ``dtype`` starting at every byte: no copy."""
+    count = int(buf.size) - dtype.itemsize + 1
+    if count <= 0:
+        return np.zeros(0, dtype=dtype)
+    return np.ndarray((count,), dtype=dtype, buffer=buf, strides=(1,))
+
+
+def gather(buf: np.ndarray, pos: np.ndarray, dtype: np.dtype[Any]) -> np.ndarray:
+    """The record of ``dtype`` at each byte position ``pos`` of ``buf`` (one copy of ``itemsize`` bytes each)."""
+    if pos.size == 0:
+        return np.zeros(0, dtype=dtype)
+    out: np.ndarray = _records(buf, dtype)[pos]
+    return out
 
 
 @dataclass(frozen=True, slots=True)
 class _Grid:
-    """Messages of one length stored back to back: the buffer seen as an (n, length) matrix."""
+    """Messages of one length stored back to back from ``start``: ``count`` rows of ``length`` bytes."""
 
-    mat: np.ndarray
+    start: int
+    count: int
+    length: int
     hdr: int  # bytes before the payload (the CDR encapsulation header)
 
 
@@ -294,18 +384,24 @@ def _grid(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, hdr: int) ->
     length = int(lengths[0])
     if length <= 0 or not bool((lengths == length).all()) or not bool((np.diff(starts) == length).all()):
         return None
-    s0 = int(starts[0])
-    return _Grid(mat=buf[s0 : s0 + n * length].reshape(n, length), hdr=hdr)
+    return _Grid(start=int(starts[0]), count=n, length=length, hdr=hdr)
 
 
-def _take(buf: np.ndarray, base: np.ndarray, off: np.ndarray, width: int, grid: _Grid | None) -> np.ndarray:
-    """``width`` bytes at payload offset ``off`` of every message, as an (n, width) contiguous array."""
-    if grid is not None and off.size:
+def _take(
+    buf: np.ndarray, base: np.ndarray, off: np.ndarray, dtype: np.dtype[Any], grid: _Grid | None
+) -> np.ndarray:
+    """The record of ``dtype`` at payload offset ``off`` of every message (a strided view on a grid)."""
+    if grid is not None and off.size == grid.count:
         o = int(off[0])
         if bool((off == o).all()):
-            c = grid.hdr + o
-            return np.ascontiguousarray(grid.mat[:, c : c + width])
-    return np.ascontiguousarray(buf[(base + off)[:, None] + np.arange(width, dtype=np.int64)])
+            return np.ndarray(
+                (grid.count,),
+                dtype=dtype,
+                buffer=buf,
+                offset=grid.start + grid.hdr + o,
+                strides=(grid.length,),
+            )
+    return gather(buf, base + off, dtype)
 
 
 def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> Decoded | None:
@@ -334,10 +430,8 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
     if cdr:
         if n and (int(lengths.min()) < 4):
             return None
-        if n:
-            enc = buf[starts[:, None] + np.arange(2)]
-            if not (bool((enc[:, 0] == 0).all()) and bool((enc[:, 1] == 1).all())):
-                return None  # big-endian or another encapsulation
+        if n and not bool((gather(buf, starts, _U2) == 0x0100).all()):
+            return None  # big-endian or another encapsulation
         base = starts + 4
         end = starts + lengths
     else:
@@ -349,36 +443,23 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
     stamp_sec = np.zeros(n, dtype=np.int64)
     stamp_nsec = np.zeros(n, dtype=np.int64)
     have_stamp = False
-    ops = plan.ops
-    i = 0
-    while i < len(ops):
-        op = ops[i]
-        if isinstance(op, _Prim):
-            j = i
-            while j < len(ops) and isinstance(ops[j], _Prim):
-                j += 1
-            run = [o for o in ops[i:j] if isinstance(o, _Prim)]
-            moved = _fixed_run(run, buf, base, end, off, cdr, out, grid)
+    for op in plan.steps:
+        if isinstance(op, _Run):
+            moved = _fixed_run(op, buf, base, end, off, cdr, out, grid)
             if moved is None:
                 return None
             off = moved
-            for o in run:
-                if o.key == _STAMP_SEC:
-                    stamp_sec = out.pop(_STAMP_SEC).astype(np.int64)
-                    have_stamp = True
-                elif o.key == _STAMP_NSEC:
-                    stamp_nsec = out.pop(_STAMP_NSEC).astype(np.int64)
-            i = j
+            if _STAMP_SEC in op.int_keys:
+                stamp_sec = out.pop(_STAMP_SEC)
+                have_stamp = True
+            if _STAMP_NSEC in op.int_keys:
+                stamp_nsec = out.pop(_STAMP_NSEC)
             continue
         if cdr:
             off = (off + 3) & ~3
         if n and bool((base + off + 4 > end).any()):
             return None
-        count = (
-            _take(buf, base, off, 4, grid).view("<u4")[:, 0].astype(np.int64)
-            if n
-            else np.zeros(0, dtype=np.int64)
-        )
+        count = _take(buf, base, off, _U4, grid).astype(np.int64)
         off = off + 4
         if isinstance(op, _String):
             if cdr and n and bool((count < 1).any()):
@@ -388,11 +469,11 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
             if n and not _ascii_ok(buf, base + off, count, terminated=cdr):
                 return None
             if op.key is not None:
-                text = buf.tobytes()
+                mv = buf.data
                 cut = 1 if cdr else 0
                 values = np.empty(n, dtype=object)
                 values[:] = [
-                    text[p : p + c - cut].decode("ascii")
+                    str(mv[p : p + c - cut], "ascii")
                     for p, c in zip((base + off).tolist(), count.tolist(), strict=True)
                 ]
                 out[op.key] = values
@@ -411,12 +492,10 @@ def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray)
                     col = np.full(n, np.nan)
                     idx = np.nonzero(has)[0]
                     if idx.size:
-                        pos = base[idx] + off[idx] + k * size
-                        vals = np.ascontiguousarray(buf[pos[:, None] + np.arange(size)]).view(op.dtype)[:, 0]
+                        vals = gather(buf, base[idx] + off[idx] + k * size, op.dtype)
                         col[idx] = (vals != 0) if op.is_bool else vals
                     out[f"{op.key}[{k}]"] = col
             off = off + count * size
-        i += 1
     if n:
         final = base + off
         if cdr:
@@ -434,6 +513,13 @@ def _ascii_ok(buf: np.ndarray, pos: np.ndarray, count: np.ndarray, *, terminated
     total = int(count.sum())
     if total == 0:
         return True
+    c0 = int(count[0])
+    if c0 > 0 and bool((count == c0).all()):
+        # one length (the usual frame_id): the strings as an (n, length) byte matrix
+        mat = gather(buf, pos, np.dtype((np.void, c0))).view(np.uint8).reshape(-1, c0)
+        if terminated and bool((mat[:, -1] != 0).any()):
+            return False
+        return bool((mat < 0x80).all())
     cum = np.cumsum(count) - count
     idx = np.repeat(pos - cum, count) + np.arange(total, dtype=np.int64)
     chars = buf[idx]
@@ -458,7 +544,7 @@ def _layout(run: list[_Prim], residue: int, cdr: bool) -> tuple[list[int], int]:
 
 
 def _fixed_run(
-    run: list[_Prim],
+    run: _Run,
     buf: np.ndarray,
     base: np.ndarray,
     end: np.ndarray,
@@ -468,56 +554,68 @@ def _fixed_run(
     grid: _Grid | None = None,
 ) -> np.ndarray | None:
     n = int(off.size)
-    residues = (off & 7) if cdr else np.zeros(n, dtype=np.int64)
+    residues = off & 7
+    if not n:
+        groups: list[int] = []
+    elif not cdr:
+        groups = [0]  # packed: no alignment, one layout
+    else:
+        r0 = int(residues[0])
+        groups = [r0] if bool((residues == r0).all()) else np.unique(residues).tolist()
     new_off = off.copy()
+    whole = len(groups) == 1
     cols: dict[str, np.ndarray] = {}
-    for o in run:
-        if o.key is None:
-            continue
-        if o.array:
-            for k in range(o.count):
-                cols[f"{o.key}[{k}]"] = np.empty(n)
-        else:
-            cols[o.key] = np.empty(n) if not o.key.startswith("\0") else np.empty(n, dtype=np.int64)
-    for r in np.unique(residues).tolist() if n else []:
-        sel = np.nonzero(residues == r)[0] if cdr else np.arange(n)
-        offs, length = _layout(run, int(r), cdr)
+    if not whole:
+        cols = {key: np.empty(n, dtype=_target(run, key)) for _f, _e, key, _b in run.outs}
+    for r in groups:
+        sel = slice(None) if whole else np.nonzero(residues == r)[0]
+        lay = run.layouts[r]
         start = base[sel] + off[sel]
-        if bool((start + length > end[sel]).any()):
+        if bool((start + lay.length > end[sel]).any()):
             return None
-        new_off[sel] = off[sel] + length
-        kept = [(o, fo) for o, fo in zip(run, offs, strict=True) if o.key is not None]
-        if not kept:
+        new_off[sel] = off[sel] + lay.length
+        if lay.dtype is None:
             continue
-        lo = min(fo for _, fo in kept)
-        hi = max(fo + o.dtype.itemsize * o.count for o, fo in kept)
-        dt = np.dtype(
-            {
-                "names": [f"f{k}" for k in range(len(kept))],
-                "formats": [(o.dtype, (o.count,)) if o.array else o.dtype for o, _ in kept],
-                "offsets": [fo - lo for _, fo in kept],
-                "itemsize": hi - lo,
-            }
-        )
-        whole = grid is not None and sel.size == n
-        for b0 in range(0, sel.size, _BATCH):
-            part = sel[b0 : b0 + _BATCH]
-            if whole and grid is not None:
-                rows = _Grid(mat=grid.mat[b0 : b0 + _BATCH], hdr=grid.hdr)
-                block = _take(buf, base[part], off[part] + lo, hi - lo, rows)
+        view = _take_view(buf, off[sel] + lay.lo, lay.dtype, grid if whole else None)
+        records = _records(buf, lay.dtype) if view is None else view
+        pos = None if view is not None else start + lay.lo
+        fields: dict[str, np.ndarray] = {}
+        for fname, e, key, is_bool in run.outs:
+            v = fields.get(fname)
+            if v is None:
+                # one field of every message: its bytes only (a view on a grid)
+                v = fields[fname] = records[fname] if pos is None else records[fname][pos]
+            ve = v if e < 0 else v[:, e]
+            if not whole:
+                cols[key][sel] = (ve != 0) if is_bool else ve
+            elif is_bool:
+                cols[key] = (ve != 0).astype(np.float64)
+            elif pos is not None and e < 0 and ve.dtype == _target(run, key):
+                cols[key] = ve  # gathered just now: already the column
             else:
-                block = _take(buf, base[part], off[part] + lo, hi - lo, None)
-            rec = block.view(dt)[:, 0]
-            for k, (o, _fo) in enumerate(kept):
-                v = rec[f"f{k}"]
-                assert o.key is not None
-                if o.array:
-                    for e in range(o.count):
-                        ve = v[:, e]
-                        cols[f"{o.key}[{e}]"][part] = (ve != 0) if o.is_bool else ve
-                else:
-                    cols[o.key][part] = (v != 0) if o.is_bool else v
+                cols[key] = ve.astype(_target(run, key))
         if not cdr:
             break
     out.update(cols)
     return new_off
+
+
+def _target(run: _Run, key: str) -> np.dtype[Any]:
+    return _I8 if key in run.int_keys else _F8
+
+
+def _take_view(
+    buf: np.ndarray, off: np.ndarray, dtype: np.dtype[Any], grid: _Grid | None
+) -> np.ndarray | None:
+    """The records at payload offset ``off`` as a strided view when the messages lie on ``grid`` at one offset."""
+    if grid is not None and off.size == grid.count:
+        o = int(off[0])
+        if bool((off == o).all()):
+            return np.ndarray(
+                (grid.count,),
+                dtype=dtype,
+                buffer=buf,
+                offset=grid.start + grid.hdr + o,
+                strides=(grid.length,),
+            )
+    return None

@@ -32,15 +32,17 @@ from typing import Any
 
 import numpy as np
 
-from ..mcap import MAGIC, MAX_CHUNK_BYTES, McapScan, _add, _json_decoder_factory
+from ..mcap import MAGIC, MAX_CHUNK_BYTES, McapScan, _add, decoder_factories
 from ..ros_common import RosCollector
-from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode
-from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of
+from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode, gather
+from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of, types_from_msg
 
 __all__ = ["FastScan", "scan_mcap_fast"]
 
 log = logging.getLogger(__name__)
 
+#: Messages of one topic in uncompressed chunks decoded together (bounds the bytes out of cache).
+_DECODE_BATCH = 8192
 _OP_MESSAGE = 0x05
 _OP_CHUNK = 0x06
 _OP_MESSAGE_INDEX = 0x07
@@ -73,8 +75,7 @@ def _u(buf: np.ndarray, pos: int, n: int) -> int:
 
 
 def _gather(buf: np.ndarray, pos: np.ndarray, dtype: str) -> np.ndarray:
-    size = np.dtype(dtype).itemsize
-    return np.ascontiguousarray(buf[pos[:, None] + np.arange(size)]).view(dtype)[:, 0]
+    return gather(buf, pos, np.dtype(dtype))
 
 
 def scan_mcap_fast(path: Path, collector: RosCollector) -> FastScan | None:
@@ -107,17 +108,17 @@ def scan_mcap_fast(path: Path, collector: RosCollector) -> FastScan | None:
     return FastScan(scan=scan, sha256=digest)
 
 
-def _plan_for(channel: Any, schema: Any, cache: dict[int, Plan | None]) -> Plan | None:
+def _plan_for(
+    channel: Any, schema: Any, cache: dict[int, Plan | None], sections: dict[tuple[str, str], dict[str, Any]]
+) -> Plan | None:
     if schema is None:
         return None
     if schema.id in cache:
         return cache[schema.id]
     plan = None
     if channel.message_encoding == "cdr" and schema.encoding == "ros2msg" and bulk_decodable(schema.name):
-        from rosbags.typesys import get_types_from_msg
-
         try:
-            types = get_types_from_msg(schema.data.decode(), schema.name)
+            types = types_from_msg(schema.data.decode(), schema.name, sections)
             plan = compile_plan(types, schema.name, "cdr", keep_strings=kept_strings(schema.name))
         except UnsupportedLayoutError as why:
             log.debug("%s: not bulk-decodable (%s); the library decodes it", schema.name, why)
@@ -151,21 +152,24 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
     plans: dict[int, Plan | None] = {}
     bulks: dict[tuple[str, str], Bulk | None] = {}  # None: this key is decoded by the library
     plan_of: dict[tuple[str, str], Plan | None] = {}
+    sections: dict[tuple[str, str], dict[str, Any]] = {}
     for cid, key in wanted.items():
-        plan = _plan_for(channels[cid], schemas.get(channels[cid].schema_id), plans)
+        plan = _plan_for(channels[cid], schemas.get(channels[cid].schema_id), plans, sections)
         if key in plan_of and plan_of[key] != plan:
             plan = None
         plan_of[key] = plan
     for key, plan in plan_of.items():
         bulks[key] = Bulk(topic=key[0], msgtype=key[1], plan=plan) if plan is not None else None
-    slow: dict[tuple[str, str], list[tuple[int, int, bytes]]] = {k: [] for k, b in bulks.items() if b is None}
+    slow: dict[tuple[str, str], list[tuple[int, bytes]]] = {k: [] for k, b in bulks.items() if b is None}
     counted: dict[int, list[np.ndarray]] = {}
     decoded: dict[tuple[str, str], list[tuple[Decoded, np.ndarray]]] = {}
     found: list[tuple[str, Any]] = []
     _top_level(buf, size, found)
     n_total = 0
+    pending: dict[tuple[str, str], list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+    waiting: dict[tuple[str, str], int] = {}
     for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        chunk = _chunk_bytes(buf, ci, size)
+        chunk, at = _chunk_bytes(buf, ci, size)
         cids, offsets = _message_index(buf, ci, size)
         if offsets.size == 0:
             continue
@@ -186,8 +190,7 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
         data_start = offsets + 31
         data_len = rec_len - 22
         n_total += int(offsets.size)
-        for cid in np.unique(cids).tolist():
-            sel = cids == cid
+        for cid, sel in _by_channel(cids):
             if cid not in channels:
                 continue  # the reference walk skips messages of unknown channels
             want = wanted.get(cid)
@@ -196,23 +199,30 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
                 continue
             key = want
             bulk = bulks[key]
-            if bulk is not None:
-                # decoded where the chunk lies: only the wanted fields' bytes are touched
+            if bulk is not None and at >= 0:
+                # an uncompressed chunk: its messages are decoded where they lie in the mapped file, a few
+                # chunks at a time (the bytes are still in cache, and small topics are decoded in one go)
+                pending.setdefault(key, []).append((data_start[sel] + at, data_len[sel], log_ns[sel]))
+                waiting[key] = waiting.get(key, 0) + int(data_start[sel].size)
+                if waiting[key] >= _DECODE_BATCH:
+                    _flush(bulk.plan, key, buf, pending, waiting, decoded)
+            elif bulk is not None:
+                _flush(bulk.plan, key, buf, pending, waiting, decoded)  # keep the messages in order
+                # decoded where the chunk lies (in cache after its CRC): only the wanted fields' bytes are read
                 dec = decode(bulk.plan, chunk, data_start[sel], data_len[sel])
                 if dec is None:
                     raise _FallbackError(f"a message of {key[0]} is not clean for the bulk decoder")
                 decoded.setdefault(key, []).append((dec, log_ns[sel]))
             else:
-                raw = chunk.tobytes()
-                for o, s, ln, t in zip(
-                    offsets[sel].tolist(),
-                    data_start[sel].tolist(),
-                    data_len[sel].tolist(),
-                    log_ns[sel].tolist(),
-                    strict=True,
+                mv = chunk.data
+                for s, ln, t in zip(
+                    data_start[sel].tolist(), data_len[sel].tolist(), log_ns[sel].tolist(), strict=True
                 ):
-                    slow[key].append((o, t, raw[s : s + ln]))
-                    del o
+                    slow[key].append((t, bytes(mv[s : s + ln])))
+    for key in list(pending):
+        b = bulks[key]
+        assert b is not None
+        _flush(b.plan, key, buf, pending, waiting, decoded)
     _check_definitions(found, summary)
     if n_total != int(summary.statistics.message_count):
         raise _FallbackError(
@@ -226,10 +236,7 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
     def feed() -> None:
         for cid, parts in counted.items():
             collector.add_counted(channels[cid].topic, msgtypes[cid], np.concatenate(parts))
-        from mcap_ros1.decoder import DecoderFactory as Ros1DecoderFactory
-        from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
-
-        factories = [Ros2DecoderFactory(), Ros1DecoderFactory(), _json_decoder_factory()]
+        factories: list[Any] = []
         decoders: dict[int, Any] = {}
         key_channel = {key: cid for cid, key in wanted.items()}
         for key, bulk in bulks.items():
@@ -243,10 +250,40 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
                 continue
             ch = channels[key_channel[key]]
             log.debug("%s: %s (%s) is decoded by the library", path.name, key[0], key[1])
-            for _o, t, data in slow.get(key, []):
+            if slow.get(key) and not factories:
+                factories = decoder_factories()
+            for t, data in slow.get(key, []):
                 _add(collector, scan, ch, schemas.get(ch.schema_id), _Msg(t, data), factories, decoders)
 
     return scan, feed
+
+
+def _flush(
+    plan: Plan,
+    key: tuple[str, str],
+    buf: np.ndarray,
+    pending: dict[tuple[str, str], list[tuple[np.ndarray, np.ndarray, np.ndarray]]],
+    waiting: dict[tuple[str, str], int],
+    decoded: dict[tuple[str, str], list[tuple[Decoded, np.ndarray]]],
+) -> None:
+    """Decode the messages of ``key`` waiting in uncompressed chunks (positions in the mapped file)."""
+    parts = pending.pop(key, None)
+    waiting.pop(key, None)
+    if not parts:
+        return
+    starts, lengths, times = (np.concatenate(x) for x in zip(*parts, strict=True))
+    dec = decode(plan, buf, starts, lengths)
+    if dec is None:
+        raise _FallbackError(f"a message of {key[0]} is not clean for the bulk decoder")
+    decoded.setdefault(key, []).append((dec, times))
+
+
+def _by_channel(cids: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    """(channel id, positions in ``cids``) per channel, ascending; positions keep their order."""
+    grp = np.argsort(cids, kind="stable")
+    ordered = cids[grp]
+    cuts = np.flatnonzero(ordered[1:] != ordered[:-1]) + 1
+    return [(int(cids[p[0]]), p) for p in np.split(grp, cuts)]
 
 
 @dataclass(frozen=True, slots=True)
@@ -255,8 +292,16 @@ class _Msg:
     data: bytes
 
 
-def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
-    """The decompressed records of one chunk, checked against its chunk index."""
+def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> tuple[np.ndarray, int]:
+    """The decompressed records of one chunk, checked against its index.
+
+    Returns
+    -------
+    records : numpy.ndarray
+        The chunk's records (a view of ``buf`` when the chunk is uncompressed).
+    at : int
+        Where ``records`` starts in ``buf`` when it is such a view, else -1.
+    """
     start = int(ci.chunk_start_offset)
     if start + 9 + 8 * 3 + 4 + 4 > size or int(buf[start]) != _OP_CHUNK:
         raise _FallbackError("a chunk index does not point at a chunk")
@@ -290,7 +335,7 @@ def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
             plain = buf[q + 8 : q + 8 + dlen]
             if plain.size != usize or (ucrc and zlib.crc32(plain.data) != ucrc):
                 raise _FallbackError("an uncompressed chunk's size or CRC does not match")
-            return plain
+            return plain, q + 8
         else:
             raise _FallbackError(f"chunk compression {compression!r}")
     except _FallbackError:
@@ -302,7 +347,7 @@ def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> np.ndarray:
         raise _FallbackError("a chunk's size disagrees with its header")
     if ucrc and zlib.crc32(raw) != ucrc:
         raise _FallbackError("a chunk's CRC does not match")
-    return out
+    return out, -1
 
 
 def _message_index(buf: np.ndarray, ci: Any, size: int) -> tuple[np.ndarray, np.ndarray]:
