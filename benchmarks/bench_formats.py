@@ -1,6 +1,7 @@
 """Throughput of the binary autopilot readers on large simulated logs, against their reference libraries.
 
-Run: ``python benchmarks/bench_formats.py [--size-mb 100] [--formats ulog,dataflash,tlog] [--keep DIR]``
+Run: ``python benchmarks/bench_formats.py [--size-mb 100] [--formats ulog,dataflash,tlog]
+[--ulog-kind sim|real|both] [--skip METHOD,...] [--keep DIR]``
 
 For each format, the project's simulator flies one short mission; its
 vehicle log content is repeated end to end, every repetition shifted by the
@@ -8,6 +9,22 @@ mission's duration (so the times keep increasing), and written with the
 project's own writers until the file reaches about ``--size-mb`` MB (default
 100). The logs are generated under a temporary directory (removed at the
 end unless ``--keep`` names one) and never committed.
+
+Two kinds of ULog (``--ulog-kind``, default ``sim``):
+
+* ``sim`` (``ulog/big.ulg``, rows ``ulog``): the simulator's topics, every one
+  of them mapped to a canonical stream: the worst case for the fast path,
+  which decodes and converts everything;
+* ``real`` (``ulog/real.ulg``, rows ``ulog-real``): the content of a real PX4
+  log, ``../shared/real_logs/ulog/sample_px4_events.ulg`` (1.5 MB, 69 topics),
+  tiled at byte level by :func:`tile_ulog`: header and definitions once, the
+  subscriptions once, then the data section's messages repeated with their
+  timestamps shifted copy by copy. As in a real flight log, the mapped topics
+  (battery, ESC, attitude, local position, status) are a small share of the
+  bytes (about 12 %) and most topics are decoded for nothing but their counts.
+  A 1 GB file is written in a few seconds.
+
+``both`` runs both.
 
 Then, on the same file and each in a fresh process (so peak RSS is that
 method's own; times after imports, best of ``--repeat``):
@@ -93,6 +110,115 @@ def make_ulog(out: Path, size_mb: float) -> Path:
         info=spec["info"],
         messages=spec["messages"],
     )
+
+
+#: The real PX4 log whose content ``--ulog-kind real`` tiles (69 topics; battery and ESC among them).
+REAL_ULOG = REPO.parent / "shared" / "real_logs" / "ulog" / "sample_px4_events.ulg"
+_TILE_BATCH = 32 << 20  # bytes of tiled data section built and written at once
+
+
+def _ulog_messages(data: bytes) -> list[tuple[int, int, int]]:
+    """(offset, type byte, payload size) of every message of a ULog, walked over the 3-byte headers."""
+    import struct
+
+    unpack = struct.Struct("<HB").unpack_from
+    out = []
+    pos = 16
+    while pos + 3 <= len(data):
+        size, mtype = unpack(data, pos)
+        if pos + 3 + size > len(data):
+            raise ValueError(f"message at byte {pos} runs past the end of the file")
+        out.append((pos, mtype, size))
+        pos += 3 + size
+    return out
+
+
+def tile_ulog(src: Path, out: Path, copies: int) -> Path:
+    """Write ``out``: the real ULog ``src`` with its data section repeated ``copies`` times, at byte level.
+
+    The file header, flag bits and definitions section are copied once, then
+    the data section's subscriptions (``A``) once, then ``copies`` copies of
+    the data section's other messages (data, logging, sync, dropouts,
+    parameter changes) in their order. Copy ``i`` has every data message's
+    ``timestamp`` (at its subscription's timestamp offset) and every logging
+    message's timestamp shifted by ``i`` times the log's span (plus 1 ms), so
+    times keep increasing; zero timestamps (published before the clock ran)
+    stay zero. Info messages of the data section (``I``, ``M``: a real log
+    writes them once) are kept in the first copy only. Written with numpy,
+    about ``_TILE_BATCH`` bytes at a time.
+    """
+    from pyulog import ULog
+
+    data = src.read_bytes()
+    msgs = _ulog_messages(data)
+    ends_defs = [o for o, t, _ in msgs if t in b"ALC"]
+    if not ends_defs:
+        raise ValueError(f"{src}: no data section")
+    first = ends_defs[0]
+    flags = next((o for o, t, _ in msgs if t == ord("B")), None)
+    if flags is not None and data[flags + 3 + 8] & 1:
+        raise ValueError(f"{src}: has appended data; tiling it is not supported")
+    formats = ULog(str(src), parse_header_only=True).message_formats
+    header = ULog._MessageHeader()
+    ts_offset: dict[int, int] = {}  # msg_id -> byte offset of timestamp in the D payload (after msg_id)
+    subs = bytearray()
+    body = {True: bytearray(), False: bytearray()}  # first copy (with I/M) / the others
+    stamps: dict[bool, list[int]] = {True: [], False: []}  # offsets of uint64 timestamps in body
+    for o, t, size in msgs:
+        if o < first:
+            continue
+        raw = data[o : o + 3 + size]
+        if t == ord("A"):
+            header.initialize(raw[:3])
+            sub = ULog._MessageAddLogged(raw[3:], header, formats)
+            ts_offset[sub.msg_id] = 2 + sub.timestamp_offset
+            subs += raw
+            continue
+        at = {ord("D"): None, ord("L"): 1, ord("C"): 3}.get(t, -1)
+        if t == ord("D"):
+            at = ts_offset[data[o + 3] | (data[o + 4] << 8)]
+        for one in (True, False) if t not in b"IM" else (True,):
+            if at is not None and at >= 0:
+                stamps[one].append(len(body[one]) + 3 + at)
+            body[one] += raw
+    arrays = {one: np.frombuffer(bytes(body[one]), dtype=np.uint8) for one in body}
+    offs = {one: np.asarray(stamps[one], dtype=np.int64) for one in body}
+
+    def u64_view(buf: np.ndarray) -> np.ndarray:
+        return np.ndarray((max(buf.size - 7, 0),), dtype="<u8", buffer=buf, strides=(1,))
+
+    vals = {one: u64_view(arrays[one])[offs[one]].copy() for one in body}
+    live = vals[True][vals[True] != 0]
+    span = int(live.max() - live.min()) + 1000 if live.size else 1000
+    with out.open("wb") as fh:
+        fh.write(data[:first])
+        fh.write(bytes(subs))
+        fh.write(arrays[True].tobytes())
+        rest, off, val = arrays[False], offs[False], vals[False]
+        per = max(1, _TILE_BATCH // max(rest.size, 1))
+        zero = val == 0
+        for i0 in range(1, copies, per):
+            m = min(per, copies - i0)
+            buf = np.tile(rest, m)
+            shifts = (np.arange(i0, i0 + m, dtype=np.uint64) * np.uint64(span))[:, None]
+            new = val[None, :] + shifts
+            new[:, zero] = 0
+            at = (np.arange(m, dtype=np.int64)[:, None] * rest.size + off[None, :]).ravel()
+            u64_view(buf)[at] = new.ravel()
+            fh.write(buf.data)
+    return out
+
+
+def make_ulog_real(out: Path, size_mb: float) -> Path:
+    """A ULog of about ``size_mb`` MB whose content is a real PX4 log's, tiled (see :func:`tile_ulog`)."""
+    if not REAL_ULOG.is_file():
+        raise SystemExit(f"{REAL_ULOG}: the real log to tile is missing (see ../shared/real_logs)")
+    data = REAL_ULOG.read_bytes()
+    msgs = _ulog_messages(data)
+    first = next(o for o, t, _ in msgs if t in b"ALC")
+    once = first + sum(3 + n for o, t, n in msgs if o >= first and t in b"AIM")
+    k = _repeats(len(data) - once, size_mb - once / 1e6)
+    return tile_ulog(REAL_ULOG, out / "real.ulg", k)
 
 
 def make_dataflash(out: Path, size_mb: float) -> Path:
@@ -283,33 +409,62 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=2, help="timed runs per method (best is kept)")
     ap.add_argument("--keep", type=Path, default=None, help="write the logs here and keep them")
     ap.add_argument("--no-ingest", action="store_true", help="skip the whole-command ULog comparison")
+    ap.add_argument(
+        "--ulog-kind",
+        choices=("sim", "real", "both"),
+        default="sim",
+        help="ULog content: the simulator's (every topic mapped), a real PX4 log's tiled, or both",
+    )
+    ap.add_argument(
+        "--skip",
+        default="",
+        type=lambda text: {m.strip() for m in text.split(",") if m.strip()},
+        help="comma-separated methods not to run (raw, reference, library, fast, decode)",
+    )
     args = ap.parse_args(argv)
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]
     unknown = [f for f in formats if f not in MAKERS]
     if unknown:
         print(f"unknown format(s) {', '.join(unknown)}; choose from {', '.join(MAKERS)}", file=sys.stderr)
         return 2
+    ulog_kinds = {"sim": ["sim"], "real": ["real"], "both": ["sim", "real"]}[args.ulog_kind]
+    # (format, label, maker): the ULog may come in two kinds
+    jobs: list[tuple[str, str, Any]] = []
+    for fmt in formats:
+        if fmt != "ulog":
+            jobs.append((fmt, fmt, MAKERS[fmt]))
+            continue
+        for kind in ulog_kinds:
+            jobs.append(
+                (
+                    "ulog",
+                    "ulog" if kind == "sim" else "ulog-real",
+                    MAKERS["ulog"] if kind == "sim" else make_ulog_real,
+                )
+            )
     work = args.keep or Path(tempfile.mkdtemp(prefix="rotequil-bench-"))
     work.mkdir(parents=True, exist_ok=True)
     try:
         rows = []
-        for fmt in formats:
+        for fmt, label, maker in jobs:
             t = time.perf_counter()
             sub = work / fmt
             sub.mkdir(exist_ok=True)
-            path = MAKERS[fmt](sub, args.size_mb)
+            path = maker(sub, args.size_mb)
             size_mb = path.stat().st_size / 1e6
             print(
-                f"{fmt}: generated {path.name}, {size_mb:.1f} MB in {time.perf_counter() - t:.1f} s",
+                f"{label}: generated {path.name}, {size_mb:.1f} MB in {time.perf_counter() - t:.1f} s",
                 flush=True,
             )
             methods = ["raw", "reference", "library", "fast"] + (["decode"] if fmt != "tlog" else [])
+            methods = [m for m in methods if m not in args.skip]
             res = {m: _run_child(m, fmt, path, args.repeat) for m in methods}
-            n_msgs = res["fast"]["messages"] or res["library"]["messages"]
+            n_msgs = max(r["messages"] for r in res.values())
+            ref_s = res["reference"]["seconds"] if "reference" in res else float("nan")
             for m, r in res.items():
-                rows.append((fmt, size_mb, m, r, n_msgs, res["reference"]["seconds"]))
+                rows.append((label, size_mb, m, r, n_msgs, ref_s))
             if fmt == "ulog" and not args.no_ingest:
-                store = sub / "store"
+                store = sub / f"store-{label}"
                 ing = _whole_process(
                     [sys.executable, "-m", "rotequil_logs", "ingest", str(path), "--store", str(store)], sub
                 )
@@ -317,7 +472,7 @@ def main(argv: list[str] | None = None) -> int:
                     [sys.executable, "-c", f"from pyulog import ULog; ULog({str(path)!r})"], sub
                 )
                 print(
-                    f"ulog whole process: `rotequil-logs ingest` {ing[0]:.2f} s, peak RSS {ing[1]:.0f} MB; "
+                    f"{label} whole process: `rotequil-logs ingest` {ing[0]:.2f} s, peak RSS {ing[1]:.0f} MB; "
                     f"a whole pyulog process {ref[0]:.2f} s, peak RSS {ref[1]:.0f} MB; "
                     f"ratio {ref[0] / ing[0]:.2f}x",
                     flush=True,

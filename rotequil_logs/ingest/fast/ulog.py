@@ -197,7 +197,8 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         last0 = int(getattr(self, "_last_timestamp"))  # noqa: B009  # pyulog's untyped state
 
         def last_before(offset: int) -> int:
-            k = int(np.searchsorted(d_at, offset))
+            # a scalar of the array's own type: a Python int would make numpy cast all of d_at per call
+            k = int(np.searchsorted(d_at, d_at.dtype.type(offset)))
             return max(last0, int(running[k - 1])) if k else last0
 
         # 5. the rare messages, in order, exactly as pyulog's data reader handles them
@@ -432,7 +433,7 @@ def _walk(data: bytes, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarr
                 break
             t = data[pos + 2]
             if t == _D:
-                k = int(np.searchsorted(cand, pos))
+                k = int(np.searchsorted(cand, cand.dtype.type(pos)))  # same dtype: no cast of cand
                 if k >= cand.size or int(cand[k]) != pos:  # a size no format has: pyulog decides
                     anomaly, k = pos, -1
                 break
