@@ -13,8 +13,10 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import io
+import mmap
 import struct
-from collections.abc import Collection, Iterator, Mapping
+import sys
+from collections.abc import Callable, Collection, Iterator, Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -31,6 +33,8 @@ from .mapping import TopicTable, apply_mapping, load_mapping
 __all__ = ["Framing", "ULogReader", "scan_framing"]
 
 MAGIC = b"ULog\x01\x12\x35"
+#: A log's bytes as the reader holds them: read into memory, or a read-only map of the file.
+FileBytes = bytes | mmap.mmap
 _HEADER_LEN = 16
 # message types defined by the ULog spec (definitions and data sections)
 _KNOWN_TYPES = frozenset(b"BFIMPQALCDROSc")
@@ -71,7 +75,7 @@ class Framing:
     cut: bool
 
 
-def scan_framing(path: Path, data: bytes | None = None) -> Framing:
+def scan_framing(path: Path, data: FileBytes | None = None) -> Framing:
     """Walk the ULog message framing (sizes and types only), without decoding messages."""
     if data is None:
         data = path.read_bytes()
@@ -117,7 +121,7 @@ class _Definitions:
 _SECTION_END = frozenset(b"ALC")
 
 
-def _check_definitions(data: bytes, *, section_only: bool = False) -> _Definitions:
+def _check_definitions(data: FileBytes, *, section_only: bool = False) -> _Definitions:
     """Find formats pyulog could not flatten in bounded time and memory.
 
     pyulog flattens a subscribed format recursively, element by element; a
@@ -219,7 +223,7 @@ def _check_definitions(data: bytes, *, section_only: bool = False) -> _Definitio
     return _Definitions(bad=bad, offsets={k: v for k, v in offsets.items() if k in bad}, stop=stop)
 
 
-def _neutralise(data: bytes, defs: _Definitions) -> bytes:
+def _neutralise(data: FileBytes, defs: _Definitions) -> bytes:
     """A copy of ``data`` in which the bad formats are renamed so that no subscription matches them."""
     buf = bytearray(data)
     for spans in defs.offsets.values():
@@ -255,6 +259,106 @@ class _BudgetedFile(io.BytesIO):
         return out
 
 
+class _BudgetedView:
+    """:class:`_BudgetedFile` over a memory-mapped file: reads copy only the bytes asked for.
+
+    ``io.BytesIO`` would copy the whole map; this keeps BytesIO's position
+    rules (a relative or end seek stops at 0, a negative absolute seek is a
+    ``ValueError``) so pyulog sees the same file either way.
+    """
+
+    def __init__(self, data: FileBytes, budget: int, calls: int) -> None:
+        self._data = data
+        self._n = len(memoryview(data))
+        self._pos = 0
+        self._left = budget
+        self._calls = calls
+
+    def read(self, size: int | None = -1, /) -> bytes:
+        end = self._n if size is None or size < 0 else min(self._n, self._pos + size)
+        out = bytes(memoryview(self._data)[self._pos : end]) if end > self._pos else b""
+        self._pos += len(out)
+        self._left -= len(out)
+        self._calls -= 1
+        if self._left < 0 or self._calls < 0:
+            raise _ReadBudgetExceededError
+        return out
+
+    def seek(self, offset: int, whence: int = 0, /) -> int:
+        if offset > sys.maxsize or offset < -sys.maxsize - 1:
+            raise OverflowError("Python int too large to convert to C ssize_t")
+        if whence == 0:
+            if offset < 0:
+                raise ValueError(f"negative seek value {offset}")
+            self._pos = offset
+        elif whence == 1:
+            self._pos = max(0, self._pos + offset)
+        elif whence == 2:
+            self._pos = max(0, self._n + offset)
+        else:
+            raise ValueError(f"invalid whence ({whence}, should be 0, 1 or 2)")
+        return self._pos
+
+    def tell(self) -> int:
+        return self._pos
+
+    def close(self) -> None:
+        self._data = b""
+
+
+@contextlib.contextmanager
+def _mapped(path: Path) -> Iterator[FileBytes]:
+    """The file's bytes as a read-only memory map (its pages are faulted in only where read).
+
+    Falls back to reading the bytes where the file cannot be mapped (empty,
+    or a file system without ``mmap``).
+    """
+    with path.open("rb") as fh:
+        try:
+            mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        except (OSError, ValueError):
+            yield fh.read()
+            return
+        try:
+            yield mm
+        finally:
+            with contextlib.suppress(BufferError):  # a view of the map still alive: it goes with it
+                mm.close()
+
+
+def _page_dropper(data: FileBytes) -> Callable[[int, int], None] | None:
+    """``drop(start, stop)``: let the pages of ``data[start:stop]`` leave this process's memory.
+
+    For a read-only file map, ``MADV_DONTNEED`` unmaps the pages (the page
+    cache keeps them; a later read faults them in again). None for bytes.
+    """
+    if not isinstance(data, mmap.mmap) or not hasattr(mmap, "MADV_DONTNEED"):
+        return None
+    page = mmap.PAGESIZE
+    mm = data
+
+    def drop(start: int, stop: int) -> None:
+        lo = max(0, start - start % page)
+        hi = min(len(mm), stop)
+        if hi > lo:
+            mm.madvise(mmap.MADV_DONTNEED, lo, hi - lo)
+
+    return drop
+
+
+def _sha256(data: FileBytes, drop: Callable[[int, int], None] | None) -> str:
+    """SHA-256 of ``data``, hashed in 8 MiB pieces whose pages are released after each."""
+    h = hashlib.sha256()
+    view = memoryview(data)
+    step = 8 << 20
+    for lo in range(0, len(view), step):
+        h.update(view[lo : lo + step])
+        if drop is not None:
+            drop(lo, lo + step)
+    view.release()
+    return h.hexdigest()
+
+
 class ULogReader:
     """PX4 ULog (``.ulg``) files, read with pyulog."""
 
@@ -283,9 +387,16 @@ class ULogReader:
         CorruptLogError
             The file is not a ULog or holds no data.
         """
+        if self.engine == "library":
+            return self._read(path, path.read_bytes(), streams)
+        # the fast path maps the file: its pages are read (and released) chunk by chunk
+        with _mapped(path) as data:
+            return self._read(path, data, streams)
+
+    def _read(self, path: Path, data: FileBytes, streams: Collection[str] | None) -> FlightLog:
+        """:meth:`read` of the file's bytes ``data`` (bytes, or a read-only map of the file)."""
         warnings: list[str] = []
-        data = path.read_bytes()
-        head = data[: len(MAGIC)]
+        head = bytes(memoryview(data)[: len(MAGIC)])
         if head != MAGIC:
             raise CorruptLogError(
                 f"{path}: not a PX4 ULog (its first bytes are {head!r}, a ULog starts with {MAGIC!r}); "
@@ -328,7 +439,7 @@ class ULogReader:
         captured = ulog.captured_stdout
 
         framing = getattr(ulog, "framing", None) or scan_framing(path, data)
-        sha = hashlib.sha256(data).hexdigest()  # the bytes read above: file_sha256 of the file
+        sha = _sha256(data, _page_dropper(data))  # the bytes read above: file_sha256 of the file
         # nothing reads the file's bytes from here on: let them go before the streams are built
         del data
         if hasattr(ulog, "release_file"):
@@ -370,14 +481,13 @@ class ULogReader:
                 "the log was stopped before it recorded anything or is cut in its header."
             )
 
-        datasets = []
+        datasets: list[tuple[Any, np.ndarray]] = []
         no_time = []
         for d in ulog.data_list:
             if "timestamp" not in d.data:
                 no_time.append(f"{d.name}[{d.multi_id}]")
                 continue
-            ts_raw = np.asarray(d.data["timestamp"]).astype(np.float64)
-            datasets.append((d, ts_raw))
+            datasets.append((d, _raw_times(d.data["timestamp"])))
         if no_time:
             warnings.append(
                 f"{path.name}: {len(no_time)} topics have no timestamp field ({one_line(', '.join(no_time[:5]))}); "
@@ -385,10 +495,7 @@ class ULogReader:
             )
         n_absurd = 0
         for _, ts_raw in datasets:
-            n_absurd += int((ts_raw > _MAX_BOOT_US).sum())
-        good = [ts[(ts != _UNSET_TIMESTAMP) & (ts <= _MAX_BOOT_US)] for _, ts in datasets]
-        every = np.concatenate(good) if good else np.zeros(0)
-        del good
+            n_absurd += int(np.count_nonzero(ts_raw > _MAX_BOOT_US))
         limit = float(_MAX_BOOT_US)
         if n_absurd:
             warnings.append(
@@ -396,46 +503,65 @@ class ULogReader:
                 "(damaged messages) and were left out."
             )
         start_raw = float(ulog.start_timestamp)
-        kept_min = float(every.min()) if every.size else 0.0
-        del every
         if start_raw > limit:
             warnings.append(
                 f"{path.name}: the header start timestamp ({start_raw:.0f} us) is impossible (later than "
                 "every sample); times count from the first sample instead."
             )
-            t0 = int(kept_min)
+            t0 = int(_kept_min(ts for _, ts in datasets))
         else:
             t0 = int(start_raw)
+        timestamp_only: Collection[tuple[str, int]] = getattr(ulog, "timestamp_only", frozenset())
         tables: list[TopicTable] = []
+        has_table = False
         topics: list[TopicInfo] = []
         n_dropped = 0
         last_us = t0
-        while datasets:  # each topic's float64 timestamps freed once its table exists
+        while datasets:  # each topic's temporaries freed once its table exists
             d, ts_raw = datasets.pop(0)
             n = int(ts_raw.size)
-            sane = (ts_raw != _UNSET_TIMESTAMP) & (ts_raw <= limit)  # 0: published before the clock ran
-            ts = np.where(sane, ts_raw, 0.0).astype(np.int64)
-            span = (float(ts[sane].max()) - float(ts[sane].min())) / 1e6 if sane.sum() > 1 else 0.0
+            sane = (ts_raw != _UNSET_TIMESTAMP) & (
+                ts_raw <= _MAX_BOOT_US
+            )  # 0: published before the clock ran
+            n_sane = int(np.count_nonzero(sane))
+            # the sane timestamps as int64 (a view where all are sane and stored as uint64)
+            sv = (
+                ts_raw.view(np.int64)
+                if n_sane == n and ts_raw.dtype == np.uint64
+                else ts_raw[sane].astype(np.int64)
+            )
+            span = (float(sv.max()) - float(sv.min())) / 1e6 if n_sane > 1 else 0.0
             topics.append(
                 TopicInfo(
                     name=f"{d.name}[{d.multi_id}]", count=n, rate_hz=(n - 1) / span if span > 0 else 0.0
                 )
             )
-            ordered = _monotonic(ts[sane])
-            keep = sane.copy()
-            keep[np.flatnonzero(sane)[~ordered]] = False
-            n_dropped += int((~ordered).sum())
-            n_keep = int(np.count_nonzero(keep))
+            ordered = _monotonic(sv)
+            n_bad = int(ordered.size - np.count_nonzero(ordered))
+            n_dropped += n_bad
+            if n_bad:
+                keep = sane.copy()
+                keep[np.flatnonzero(sane)[~ordered]] = False
+                kept = sv[ordered]
+            else:
+                keep, kept = sane, sv
+            del sane, ordered
+            n_keep = int(kept.size)
+            if n_keep:
+                last_us = max(last_us, int(kept.max()))
+            has_table = True
+            if (d.name, int(d.multi_id)) in timestamp_only:
+                # decoded for its counts only (no mapping reads it): no table, and its times go now
+                d.data.clear()
+                continue
             # views of the decoded topic where every sample is kept; else masked on first use
             fields: Mapping[str, np.ndarray] = (
                 {k: v for k, v in d.data.items() if k != "timestamp"}
                 if n_keep == n
                 else _MaskedFields(d.data, keep)
             )
-            if keep.any():
-                last_us = max(last_us, int(ts[keep].max()))
             tables.append(
-                TopicTable(name=d.name, instance=int(d.multi_id), t_s=(ts[keep] - t0) / 1e6, fields=fields)
+                TopicTable(name=d.name, instance=int(d.multi_id), t_s=(kept - t0) / 1e6, fields=fields)
             )
         topics.sort(key=lambda t: t.name)
         if n_dropped:
@@ -443,7 +569,7 @@ class ULogReader:
                 f"{path.name}: {n_dropped} samples whose timestamps go backwards (damaged messages) were "
                 "left out of the canonical streams."
             )
-        if not tables:
+        if not has_table:
             raise CorruptLogError(
                 f"{path}: no topic of this ULog has a usable timestamp field; the log cannot be put on a timeline."
             )
@@ -501,7 +627,7 @@ class ULogReader:
             metadata=metadata,
         )
 
-    def _parse(self, path: Path, data: bytes, defs: _Definitions, streams: Collection[str] | None) -> Any:
+    def _parse(self, path: Path, data: FileBytes, defs: _Definitions, streams: Collection[str] | None) -> Any:
         """pyulog's ``ULog`` (or the fast path's) of ``data`` with the bad formats of ``defs`` neutralised."""
         from pyulog import ULog
         from pyulog.core import ULogException
@@ -512,7 +638,11 @@ class ULogReader:
         try:
             with contextlib.redirect_stdout(captured):
                 parsed = _neutralise(data, defs) if defs.bad else data
-                source = _BudgetedFile(parsed, budget, calls)
+                source: Any = (
+                    _BudgetedFile(parsed, budget, calls)
+                    if isinstance(parsed, bytes)
+                    else _BudgetedView(parsed, budget, calls)
+                )
                 ulog = ULog(source) if self.engine == "library" else fast_ulog(parsed, source, streams)
         except _ReadBudgetExceededError as err:
             raise CorruptLogError(
@@ -539,11 +669,16 @@ class ULogReader:
         return ulog
 
 
-def fast_ulog(data: bytes, source: Any, streams: Collection[str] | None) -> Any:
+def fast_ulog(data: FileBytes, source: Any, streams: Collection[str] | None) -> Any:
     """A pyulog ``ULog`` of ``data`` (read through ``source``) decoded by the numpy fast path (:mod:`.fast.ulog`)."""
     from .fast.ulog import FastULog, wanted_topics
 
-    return FastULog(data, log_file=source, wanted=wanted_topics(load_mapping("ulog"), streams))
+    return FastULog(
+        data,
+        log_file=source,
+        wanted=wanted_topics(load_mapping("ulog"), streams),
+        drop_pages=_page_dropper(data),
+    )
 
 
 class _MaskedFields(Mapping[str, np.ndarray]):
@@ -575,6 +710,22 @@ class _MaskedFields(Mapping[str, np.ndarray]):
         return key != "timestamp" and key in self._data
 
 
+def _raw_times(ts: Any) -> np.ndarray:
+    """A topic's timestamps as read: uint64 as they are (no copy), any other type as float64."""
+    arr = np.asarray(ts)
+    return arr if arr.dtype == np.uint64 else arr.astype(np.float64)
+
+
+def _kept_min(times: Iterator[np.ndarray]) -> float:
+    """The earliest sane timestamp (neither 0 nor beyond 100 years) of all topics, as float; 0.0 if none."""
+    best = float("inf")
+    for ts in times:
+        good = ts[(ts != _UNSET_TIMESTAMP) & (ts <= _MAX_BOOT_US)]
+        if good.size:
+            best = min(best, float(good.min()))
+    return best if best != float("inf") else 0.0
+
+
 def _monotonic(ts: np.ndarray) -> np.ndarray:
     """Samples that keep a topic's timestamps non-decreasing (drops spikes from corrupt messages).
 
@@ -583,6 +734,8 @@ def _monotonic(ts: np.ndarray) -> np.ndarray:
     jump far ahead of its previous sample. Impossible timestamps (beyond 100
     years of boot time) are removed before.
     """
+    if ts.size < 2 or bool((ts[1:] >= ts[:-1]).all()):  # already in order: both rules keep everything
+        return np.ones(ts.size, dtype=bool)
     keep: np.ndarray = ordered_mask(ts)
     return keep
 

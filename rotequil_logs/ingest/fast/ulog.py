@@ -23,6 +23,7 @@ bulk; a ``DEBUG`` log line says where and why.
 from __future__ import annotations
 
 import logging
+import mmap
 from array import array
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
@@ -47,6 +48,8 @@ _RARE = frozenset(b"IMPQALCOS")
 # message types the framing scan of the adapter accepts (ingest/ulog.py)
 _KNOWN = frozenset(b"BFIMPQALCDROSc")
 _CHUNK = 1 << 20  # candidate search in 1 MiB pieces: bounded temporaries
+_SPAN = 16 << 20  # the data section is walked and decoded in chunks of this many bytes
+_LONGEST = 3 + 0xFFFF  # the longest message (header and payload)
 _PYULOG_CAUGHT = (IndexError, KeyError, ValueError, OverflowError)
 
 
@@ -55,14 +58,18 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
 
     Parameters
     ----------
-    data : bytes
-        The whole file, read once by the caller.
+    data : bytes or mmap.mmap
+        The whole file (bytes, or a read-only memory map of it).
     log_file : file-like, optional
         What pyulog reads the header and definitions from (default: a
         ``BytesIO`` over ``data``); must hold the same bytes as ``data``.
     wanted : callable, optional
         ``wanted(topic_name)`` is True for topics whose fields are decoded;
         the others keep only ``timestamp``. All topics are decoded when None.
+    drop_pages : callable, optional
+        ``drop_pages(start, stop)`` is called once the bytes ``[start,
+        stop)`` of ``data`` have been decoded (a memory-mapped file releases
+        its pages there, so the file never needs to be resident at once).
 
     Attributes
     ----------
@@ -71,19 +78,25 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         clean enough to give it (else None: call ``scan_framing``).
     fallbacks : list of str
         Where and why pyulog's own reader took over (empty on the fast path).
+    timestamp_only : set of (str, int)
+        ``(topic, multi_id)`` of the topics decoded as their ``timestamp``
+        only (``wanted`` was False for them).
     """
 
     def __init__(
         self,
-        data: bytes,
+        data: bytes | mmap.mmap,
         *,
         log_file: Any = None,
         wanted: Callable[[str], bool] | None = None,
+        drop_pages: Callable[[int, int], None] | None = None,
     ) -> None:
         import io
 
         self._fast_data = data
         self._fast_wanted = wanted
+        self._fast_drop = drop_pages
+        self.timestamp_only: set[tuple[str, int]] = set()
         self._fast_calls = 0
         self._fast_largest = 0
         self._fast_sizes: np.ndarray | None = None
@@ -109,50 +122,168 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             self.data_start = start
         n = len(data)
         limit = n if read_until is None else min(n, int(read_until))
-
-        # 1. the walk: offsets of data messages and of the rare ones, nothing decoded
         u8 = np.frombuffer(data, dtype=np.uint8)
-        walk = _walk(data, u8, start, limit, self._size_table())
-        dpos, opos, anomaly, stop_pos = walk.dpos, walk.opos, walk.anomaly, walk.stop
-        why = "" if anomaly is None else f"message type {data[anomaly + 2]} at byte {anomaly:,}"
-
-        d_at = dpos
-        o_at = np.frombuffer(opos, dtype=np.int64) if len(opos) else np.zeros(0, dtype=np.int64)
-
-        # 2. subscriptions (A messages), in file order, with pyulog's class
+        table = self._size_table()
         header = self._MessageHeader()
-        a_pos: dict[int, int] = {}
-        for o in o_at.tolist():
-            if anomaly is not None and o >= anomaly:
-                break
-            if data[o + 2] != _A:
-                continue
-            size = data[o] | (data[o + 1] << 8)
-            header.initialize(data[o : o + 3])
-            try:
-                sub = self._MessageAddLogged(data[o + 3 : o + 3 + size], header, self._message_formats)
-            except (*_PYULOG_CAUGHT, RecursionError) as err:
-                anomaly, why = o, f"subscription pyulog cannot build at byte {o:,} ({type(err).__name__})"
-                break
-            if sub.msg_id in self._subscriptions:
-                anomaly, why = o, f"second subscription of message id {sub.msg_id} at byte {o:,}"
-                break
-            self._subscriptions[sub.msg_id] = sub
-            a_pos[sub.msg_id] = o
+        a_pos: dict[int, int] = {}  # msg_id -> offset of its subscription
+        pieces: dict[int, list[np.ndarray]] = {}  # msg_id -> its messages, chunk by chunk
+        whole: dict[int, bool] = {}  # msg_id -> pieces are whole records (else timestamps only)
+        chunks: list[tuple[int, int]] = []  # the (start, limit) of each walked chunk
+        last_run = int(getattr(self, "_last_timestamp"))  # noqa: B009  # pyulog's untyped state
+        anomaly: int | None = None
+        why = ""
+        pos = start
+        stop_pos = start
+        # the data section in chunks of about _SPAN bytes: each chunk is walked, its messages decoded
+        # and its pages of the file released before the next one (bounded memory on a mapped file)
+        while True:
+            hi = min(pos + max(_SPAN, _LONGEST), limit)  # room for at least one message
+            walk = _walk(data, u8, pos, hi, table)
+            stop_pos = walk.stop
+            anomaly = walk.anomaly
+            why = "" if anomaly is None else f"message type {data[anomaly + 2]} at byte {anomaly:,}"
+            d_at = walk.dpos
+            o_at = np.frombuffer(walk.opos, dtype=np.int64) if len(walk.opos) else np.zeros(0, dtype=np.int64)
 
-        # 3. validate the data messages against their subscriptions (vectorised)
+            # subscriptions (A messages), in file order, with pyulog's class
+            for o in o_at.tolist():
+                if anomaly is not None and o >= anomaly:
+                    break
+                if data[o + 2] != _A:
+                    continue
+                size = data[o] | (data[o + 1] << 8)
+                header.initialize(data[o : o + 3])
+                try:
+                    sub = self._MessageAddLogged(data[o + 3 : o + 3 + size], header, self._message_formats)
+                except (*_PYULOG_CAUGHT, RecursionError) as err:
+                    anomaly, why = o, f"subscription pyulog cannot build at byte {o:,} ({type(err).__name__})"
+                    break
+                if sub.msg_id in self._subscriptions:
+                    anomaly, why = o, f"second subscription of message id {sub.msg_id} at byte {o:,}"
+                    break
+                self._subscriptions[sub.msg_id] = sub
+                a_pos[sub.msg_id] = o
+
+            # validate the data messages against their subscriptions (vectorised)
+            if anomaly is not None:
+                d_at = d_at[d_at < anomaly]
+            sizes = _u16(u8, d_at)
+            ids = _u16(u8, d_at + 3)
+            first_bad = self._first_bad(d_at, sizes, ids, a_pos)
+            if first_bad is not None and (anomaly is None or first_bad[0] < anomaly):
+                anomaly, why = first_bad[0], f"{first_bad[1]} (byte {first_bad[0]:,})"
+            if anomaly is not None:
+                keep_n = int(np.searchsorted(d_at, d_at.dtype.type(anomaly)))
+                d_at, sizes, ids = d_at[:keep_n], sizes[:keep_n], ids[:keep_n]
+                o_at = o_at[o_at < anomaly]
+                for msg_id in [k for k, p in a_pos.items() if p >= anomaly]:
+                    del self._subscriptions[msg_id]
+                    del a_pos[msg_id]
+            order = np.argsort(ids, kind="stable")  # each id's messages together, in file order
+            spans = _spans(ids, order)
+
+            # timestamps of every data message, for pyulog's running last timestamp
+            ts_all = np.zeros(d_at.size, dtype=np.uint64)
+            groups: list[tuple[int, Any, np.ndarray, np.ndarray]] = []
+            for msg_id, (a, b) in spans.items():
+                sub = self._subscriptions[msg_id]
+                sel = order[a:b]
+                ts = gather(u8, "<u8", d_at[sel] + (5 + sub.timestamp_offset))
+                ts_all[sel] = ts
+                groups.append((msg_id, sub, sel, ts))
+            del order
+            running = np.maximum.accumulate(ts_all, out=ts_all) if ts_all.size else ts_all
+            last0 = last_run
+
+            # the rare messages, in order, exactly as pyulog's data reader handles them
+            for o in o_at.tolist():
+                t = data[o + 2]
+                if t == _A:
+                    continue
+                size = data[o] | (data[o + 1] << 8)
+                header.initialize(data[o : o + 3])
+                payload = data[o + 3 : o + 3 + size]
+                try:
+                    self._rare_message(t, payload, header, _last_before(d_at, running, last0, o))
+                except UnicodeDecodeError:
+                    raise
+                except _PYULOG_CAUGHT:
+                    if not getattr(self, "_file_corrupt"):  # noqa: B009
+                        print("File corruption detected while reading file data!")
+                        self._file_corrupt = True
+            if running.size:
+                last_run = max(last0, int(running[-1]))
+            del ts_all, running
+
+            # one gather per subscription into its structured dtype (or its timestamps only)
+            partial = anomaly is not None
+            if partial and not all(whole.values()):
+                self._regather(u8, chunks, pieces, whole)
+            for msg_id, sub, sel, ts in groups:
+                if msg_id not in whole:
+                    whole[msg_id] = (
+                        partial or self._fast_wanted is None or self._fast_wanted(sub.message_name)
+                    )
+                full = partial or whole[msg_id]
+                pieces.setdefault(msg_id, []).append(gather(u8, sub.dtype, d_at[sel] + 5) if full else ts)
+            del groups
+            if d_at.size or o_at.size:
+                self._fast_largest = max(
+                    self._fast_largest,
+                    int(sizes.max()) if sizes.size else 0,
+                    max((data[o] | (data[o + 1] << 8)) for o in o_at.tolist()) if o_at.size else 0,
+                )
+            chunks.append((pos, hi))
+            if self._fast_drop is not None:
+                self._fast_drop(pos, stop_pos)
+            if partial or hi >= limit or stop_pos <= pos:
+                break
+            pos = stop_pos
+        self._last_timestamp = last_run
+
         if anomaly is not None:
-            d_at = d_at[d_at < anomaly]
-        sizes = _u16(u8, d_at)
-        ids = _u16(u8, d_at + 3)
+            for msg_id, sub in self._subscriptions.items():
+                if msg_id in pieces:  # pyulog's reader appends to the buffer: whole records as bytes
+                    buf = bytearray()
+                    for block in pieces.pop(msg_id):
+                        buf += block.tobytes()
+                    sub.buffer = buf
+            self.fallbacks.append(why)
+            _LOG.debug("ULog fast path: pyulog reads on from byte %d: %s", anomaly, why)
+            fh.seek(anomaly)
+            super()._read_file_data(None, read_until)
+            return
+
+        for msg_id, sub in self._subscriptions.items():
+            blocks = pieces.pop(msg_id, [])
+            if not blocks:
+                continue
+            joined = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
+            del blocks
+            if not whole[msg_id]:
+                sub.dtype = np.dtype([("timestamp", "<u8")])
+                self.timestamp_only.add((str(sub.message_name), int(sub.multi_id)))
+            sub.buffer = joined
+        if read_until is None and self._fast_calls == 1 and not self.has_data_appended:
+            self.framing = self._framing_from(start, stop_pos)
+        fh.seek(stop_pos)
+        while self._subscriptions:
+            _, value = self._subscriptions.popitem()
+            if len(value.buffer) > 0:
+                self._data_list.append(ULog.Data(value))
+        self._data_list.sort(key=lambda ds: (ds.name, ds.multi_id))
+
+    def _first_bad(
+        self, d_at: np.ndarray, sizes: np.ndarray, ids: np.ndarray, a_pos: Mapping[int, int]
+    ) -> tuple[int, str] | None:
+        """The first data message of a chunk the bulk decoder cannot take, and why (None: all good)."""
         bad_at: list[tuple[int, str]] = []
         short = sizes < 2
         if short.any():
             i = int(np.argmax(short))
             bad_at.append((int(d_at[i]), f"data message of {int(sizes[i])} bytes at byte {int(d_at[i]):,}"))
-        order = np.argsort(ids, kind="stable")  # each id's messages together, in file order
-        spans = _spans(ids, order)
-        for msg_id, (a, b) in spans.items():
+        order = np.argsort(ids, kind="stable")
+        for msg_id, (a, b) in _spans(ids, order).items():
             sel = order[a:b]
             rows = d_at[sel]
             sub = self._subscriptions.get(msg_id)
@@ -167,92 +298,37 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             if wrong.any():
                 i = int(np.argmax(wrong))
                 bad_at.append((int(rows[i]), f"data message of {sub.message_name!r} of the wrong size"))
-        if bad_at:
-            first, reason = min(bad_at)
-            if anomaly is None or first < anomaly:
-                anomaly, why = first, f"{reason} (byte {first:,})"
-        if anomaly is not None:
-            d_at = d_at[d_at < anomaly]
-            o_at = o_at[o_at < anomaly]
-            for msg_id in [k for k, p in a_pos.items() if p >= anomaly]:
-                del self._subscriptions[msg_id]
-            ids = ids[: d_at.size]
-            sizes = sizes[: d_at.size]
-            order = order[order < d_at.size]
-            spans = _spans(ids, order)
+        return min(bad_at) if bad_at else None
 
-        # 4. timestamps of every data message, for pyulog's running last timestamp
-        ts_all = np.zeros(d_at.size, dtype=np.uint64)
-        groups: list[tuple[Any, np.ndarray, np.ndarray]] = []
-        for msg_id, sub in self._subscriptions.items():
-            if msg_id not in spans:
-                continue
-            a, b = spans[msg_id]
-            sel = order[a:b]
-            ts = gather(u8, "<u8", d_at[sel] + (5 + sub.timestamp_offset))
-            ts_all[sel] = ts
-            groups.append((sub, sel, ts))
-        del order
-        running = np.maximum.accumulate(ts_all, out=ts_all) if ts_all.size else ts_all
-        last0 = int(getattr(self, "_last_timestamp"))  # noqa: B009  # pyulog's untyped state
+    def _regather(
+        self,
+        u8: np.ndarray,
+        chunks: list[tuple[int, int]],
+        pieces: dict[int, list[np.ndarray]],
+        whole: dict[int, bool],
+    ) -> None:
+        """Whole records, from the chunks already walked, of the topics kept as timestamps only.
 
-        def last_before(offset: int) -> int:
-            # a scalar of the array's own type: a Python int would make numpy cast all of d_at per call
-            k = int(np.searchsorted(d_at, d_at.dtype.type(offset)))
-            return max(last0, int(running[k - 1])) if k else last0
-
-        # 5. the rare messages, in order, exactly as pyulog's data reader handles them
-        for o in o_at.tolist():
-            t = data[o + 2]
-            if t == _A:
-                continue
-            size = data[o] | (data[o + 1] << 8)
-            header.initialize(data[o : o + 3])
-            payload = data[o + 3 : o + 3 + size]
-            try:
-                self._rare_message(t, payload, header, last_before(o))
-            except UnicodeDecodeError:
-                raise
-            except _PYULOG_CAUGHT:
-                if not getattr(self, "_file_corrupt"):  # noqa: B009
-                    print("File corruption detected while reading file data!")
-                    self._file_corrupt = True
-        if running.size:
-            self._last_timestamp = max(last0, int(running[-1]))
-
-        # 6. one gather per subscription into its structured dtype
-        partial = anomaly is not None
-        for sub, sel, ts in groups:
-            rows = d_at[sel] + 5
-            if partial or self._fast_wanted is None or self._fast_wanted(sub.message_name):
-                block = gather(u8, sub.dtype, rows)
-                sub.buffer = bytearray(block.tobytes()) if partial else block
-            else:
-                sub.dtype = np.dtype([("timestamp", "<u8")])
-                sub.buffer = ts
-        if d_at.size or o_at.size:
-            self._fast_largest = max(
-                self._fast_largest,
-                int(sizes.max()) if sizes.size else 0,
-                max((data[o] | (data[o + 1] << 8)) for o in o_at.tolist()) if o_at.size else 0,
-            )
-
-        if partial:
-            assert anomaly is not None
-            self.fallbacks.append(why)
-            _LOG.debug("ULog fast path: pyulog reads on from byte %d: %s", anomaly, why)
-            fh.seek(anomaly)
-            super()._read_file_data(None, read_until)
-            return
-
-        if read_until is None and self._fast_calls == 1 and not self.has_data_appended:
-            self.framing = self._framing_from(start, stop_pos)
-        fh.seek(stop_pos)
-        while self._subscriptions:
-            _, value = self._subscriptions.popitem()
-            if len(value.buffer) > 0:
-                self._data_list.append(ULog.Data(value))
-        self._data_list.sort(key=lambda ds: (ds.name, ds.multi_id))
+        Before pyulog's reader takes over from a damaged message, every topic
+        needs its whole records (pyulog appends to them); the walk of each
+        chunk is repeated (it depends on the chunk's bounds only).
+        """
+        redo = {k for k, full in whole.items() if not full}
+        fresh: dict[int, list[np.ndarray]] = {k: [] for k in redo}
+        table = self._size_table()
+        for lo, hi in chunks:
+            d_at = _walk(self._fast_data, u8, lo, hi, table).dpos
+            ids = _u16(u8, d_at + 3)
+            order = np.argsort(ids, kind="stable")
+            for msg_id, (a, b) in _spans(ids, order).items():
+                if msg_id in redo:
+                    sub = self._subscriptions[msg_id]
+                    fresh[msg_id].append(gather(u8, sub.dtype, d_at[order[a:b]] + 5))
+            if self._fast_drop is not None:
+                self._fast_drop(lo, hi)
+        for k in redo:
+            pieces[k] = fresh[k]
+            whole[k] = True
 
     def _size_table(self) -> np.ndarray:
         """True at every data-message size (payload + 2) some format of the definitions can have."""
@@ -355,6 +431,17 @@ def _size_table(formats: Mapping[str, Any]) -> np.ndarray:
     return ok
 
 
+def _last_before(d_at: np.ndarray, running: np.ndarray, last0: int, offset: int) -> int:
+    """pyulog's last timestamp at byte ``offset``: the latest data message before it, else ``last0``.
+
+    ``d_at`` are the data messages' offsets (sorted), ``running`` the running
+    maximum of their timestamps.
+    """
+    # a scalar of the array's own type: a Python int would make numpy cast all of d_at per call
+    k = int(np.searchsorted(d_at, d_at.dtype.type(offset)))
+    return max(last0, int(running[k - 1])) if k else last0
+
+
 def _u16(u8: np.ndarray, at: np.ndarray) -> np.ndarray:
     """The little-endian uint16 at each offset ``at``."""
     return gather(u8, "<u2", at)
@@ -378,7 +465,7 @@ class _Walk:
     stop: int  # where the walk stopped (end of the section, a cut, or the anomaly)
 
 
-def _walk(data: bytes, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarray) -> _Walk:
+def _walk(data: bytes | mmap.mmap, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarray) -> _Walk:
     """Walk the message headers of a data section from ``start`` up to ``limit``.
 
     Data messages are chained with numpy: every offset whose type byte is
@@ -391,7 +478,7 @@ def _walk(data: bytes, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarr
     messages between data messages are walked one header at a time.
     """
     n = len(data)
-    hi = max(start, n - 2)
+    hi = max(start, min(n, limit) - 2)  # candidates only where a message could end by ``limit``
     pos_type = np.int32 if n < 2**31 - (1 << 17) else np.int64  # offsets (and ends) fit: half the memory
     pieces = []
     for lo in range(start, hi, _CHUNK):
