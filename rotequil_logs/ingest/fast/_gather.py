@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["gather"]
+__all__ = ["Growing", "gather"]
 
 
 def gather(u8: np.ndarray, dtype: npt.DTypeLike, offsets: np.ndarray) -> np.ndarray[Any, Any]:
@@ -33,3 +33,54 @@ def gather(u8: np.ndarray, dtype: npt.DTypeLike, offsets: np.ndarray) -> np.ndar
     every = np.ndarray((count,), dtype=raw, buffer=u8, offset=0, strides=(1,))
     out: np.ndarray[Any, Any] = every[offsets]
     return out if raw is dt else out.view(dt)
+
+
+class Growing:
+    """An array filled block by block at its end, without keeping the blocks (nor joining them).
+
+    The capacity is a guess made by the caller and doubled when it runs
+    out; :meth:`view` is the filled part. The unfilled rest of a large
+    allocation is never written, so it takes address space but no memory.
+
+    Parameters
+    ----------
+    dtype : dtype-like
+        Record layout.
+    capacity : int
+        Records to make room for at first.
+    """
+
+    __slots__ = ("_arr", "_n")
+
+    def __init__(self, dtype: npt.DTypeLike, capacity: int) -> None:
+        self._arr: np.ndarray[Any, Any] = np.empty(max(int(capacity), 1), dtype=dtype)
+        self._n = 0
+
+    def _room(self, m: int) -> np.ndarray[Any, Any]:
+        """The next ``m`` records' slots (growing the array if needed), counted as filled."""
+        n = self._n
+        if n + m > self._arr.size:
+            bigger = np.empty(max(2 * self._arr.size, n + m), dtype=self._arr.dtype)
+            bigger[:n] = self._arr[:n]
+            self._arr = bigger
+        self._n = n + m
+        return self._arr[n : n + m]
+
+    def append(self, block: np.ndarray) -> None:
+        """Add the records of ``block`` (of this array's dtype) at the end."""
+        self._room(block.size)[...] = block
+
+    def gather(self, u8: np.ndarray, offsets: np.ndarray) -> None:
+        """Add the records at byte ``offsets`` of ``u8`` at the end (see :func:`gather`).
+
+        The gathered block is a temporary of one chunk's size (``np.take``
+        with ``out=`` would copy the whole one-byte-strided view first).
+        """
+        self.append(gather(u8, self._arr.dtype, offsets))
+
+    def view(self) -> np.ndarray[Any, Any]:
+        """The records added so far (a view: no copy)."""
+        return self._arr[: self._n]
+
+    def __len__(self) -> int:
+        return self._n

@@ -33,7 +33,7 @@ import numpy as np
 from pyulog import ULog
 
 from ..ulog import Framing
-from ._gather import gather
+from ._gather import Growing, gather
 from ._rules import topic_filter
 
 __all__ = ["FastULog", "wanted_topics"]
@@ -126,7 +126,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         table = self._size_table()
         header = self._MessageHeader()
         a_pos: dict[int, int] = {}  # msg_id -> offset of its subscription
-        pieces: dict[int, list[np.ndarray]] = {}  # msg_id -> its messages, chunk by chunk
+        pieces: dict[int, Growing] = {}  # msg_id -> its messages so far (records or timestamps)
         whole: dict[int, bool] = {}  # msg_id -> pieces are whole records (else timestamps only)
         chunks: list[tuple[int, int]] = []  # the (start, limit) of each walked chunk
         last_run = int(getattr(self, "_last_timestamp"))  # noqa: B009  # pyulog's untyped state
@@ -225,7 +225,16 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                         partial or self._fast_wanted is None or self._fast_wanted(sub.message_name)
                     )
                 full = partial or whole[msg_id]
-                pieces.setdefault(msg_id, []).append(gather(u8, sub.dtype, d_at[sel] + 5) if full else ts)
+                if msg_id not in pieces:  # room for as many in the rest of the section, and 10 % more
+                    guess = sel.size * (limit - pos) / max(stop_pos - pos, 1)
+                    most = (limit - pos) // (5 + sub.dtype.itemsize)
+                    pieces[msg_id] = Growing(
+                        sub.dtype if full else ts.dtype, max(sel.size, min(int(1.1 * guess) + 64, most))
+                    )
+                if full:
+                    pieces[msg_id].gather(u8, d_at[sel] + 5)
+                else:
+                    pieces[msg_id].append(ts)
             del groups
             if d_at.size or o_at.size:
                 self._fast_largest = max(
@@ -244,10 +253,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         if anomaly is not None:
             for msg_id, sub in self._subscriptions.items():
                 if msg_id in pieces:  # pyulog's reader appends to the buffer: whole records as bytes
-                    buf = bytearray()
-                    for block in pieces.pop(msg_id):
-                        buf += block.tobytes()
-                    sub.buffer = buf
+                    sub.buffer = bytearray(pieces.pop(msg_id).view().tobytes())
             self.fallbacks.append(why)
             _LOG.debug("ULog fast path: pyulog reads on from byte %d: %s", anomaly, why)
             fh.seek(anomaly)
@@ -255,15 +261,12 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             return
 
         for msg_id, sub in self._subscriptions.items():
-            blocks = pieces.pop(msg_id, [])
-            if not blocks:
+            if msg_id not in pieces:
                 continue
-            joined = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
-            del blocks
             if not whole[msg_id]:
                 sub.dtype = np.dtype([("timestamp", "<u8")])
                 self.timestamp_only.add((str(sub.message_name), int(sub.multi_id)))
-            sub.buffer = joined
+            sub.buffer = pieces.pop(msg_id).view()
         if read_until is None and self._fast_calls == 1 and not self.has_data_appended:
             self.framing = self._framing_from(start, stop_pos)
         fh.seek(stop_pos)
@@ -304,7 +307,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         self,
         u8: np.ndarray,
         chunks: list[tuple[int, int]],
-        pieces: dict[int, list[np.ndarray]],
+        pieces: dict[int, Growing],
         whole: dict[int, bool],
     ) -> None:
         """Whole records, from the chunks already walked, of the topics kept as timestamps only.
@@ -314,7 +317,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         chunk is repeated (it depends on the chunk's bounds only).
         """
         redo = {k for k, full in whole.items() if not full}
-        fresh: dict[int, list[np.ndarray]] = {k: [] for k in redo}
+        fresh = {k: Growing(self._subscriptions[k].dtype, len(pieces[k])) for k in redo}
         table = self._size_table()
         for lo, hi in chunks:
             d_at = _walk(self._fast_data, u8, lo, hi, table).dpos
@@ -322,8 +325,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             order = np.argsort(ids, kind="stable")
             for msg_id, (a, b) in _spans(ids, order).items():
                 if msg_id in redo:
-                    sub = self._subscriptions[msg_id]
-                    fresh[msg_id].append(gather(u8, sub.dtype, d_at[order[a:b]] + 5))
+                    fresh[msg_id].gather(u8, d_at[order[a:b]] + 5)
             if self._fast_drop is not None:
                 self._fast_drop(lo, hi)
         for k in redo:
