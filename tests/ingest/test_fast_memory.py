@@ -13,6 +13,8 @@ import numpy as np
 
 from rotequil_logs.sim.ulog_writer import write_ulog
 
+_BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_formats.py"
+
 # VmHWM: this process's peak RSS (ru_maxrss would carry the parent's peak across exec)
 _PEAK = """
 import json, sys
@@ -59,15 +61,36 @@ def _peak(path: Path, engine: str) -> dict[str, Any]:
     return result
 
 
-def test_reading_a_50_mb_ulog_adds_under_twice_the_file_to_peak_rss(tmp_path: Path) -> None:
+def test_reading_a_50_mb_ulog_adds_under_the_file_size_to_peak_rss(tmp_path: Path) -> None:
     path = _big_ulog(tmp_path / "big.ulg", 280_000)
     size_kb = path.stat().st_size / 1024
     assert size_kb > 45_000
     fast = _peak(path, "fast")
     assert fast["streams"] == ["attitude", "battery[0]"]
-    # reading adds the file once plus the extracted streams, not a multiple of the file
-    # (pyulog's own reader adds about 3.3 times the file here: benchmarks/RESULTS.md)
-    assert fast["peak_kb"] - fast["base_kb"] < 2 * size_kb, (fast, size_kb)
+    # the file is mapped and released chunk by chunk, the unmapped topic kept as timestamps only:
+    # reading adds the extracted streams, not the file (about 0.6 times the file here; reading the
+    # whole file into memory first added 1.45 times, pyulog's own reader about 3.3 times)
+    assert fast["peak_kb"] - fast["base_kb"] < size_kb, (fast, size_kb)
+
+
+def test_reading_a_real_mix_ulog_adds_under_the_file_size_to_peak_rss(
+    real_logs: Path, tmp_path: Path
+) -> None:
+    # a real PX4 log's content repeated (benchmarks/bench_formats.py --ulog-kind real): 69 topics of
+    # small messages, the mapped ones (battery, ESC, attitude, position, status) about a quarter
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_formats", _BENCH)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    path = bench.tile_ulog(real_logs / "ulog" / "sample_px4_events.ulg", tmp_path / "mix.ulg", 40)
+    size_kb = path.stat().st_size / 1024
+    assert size_kb > 50_000
+    fast = _peak(path, "fast")
+    assert "battery[0]" in fast["streams"] and "esc[3]" in fast["streams"]
+    # about 0.6 times the file here; 2.0 times when the whole file was read into memory first
+    assert fast["peak_kb"] - fast["base_kb"] < size_kb, (fast, size_kb)
 
 
 def test_help_and_info_import_no_heavy_library() -> None:

@@ -1,6 +1,6 @@
 """ULog fast path in small chunks: the data section decoded chunk by chunk gives the library's logs.
 
-The fast path walks and decodes the data section in chunks (16 MiB in use,
+The fast path walks and decodes the data section in chunks (4 MiB in use,
 so that a mapped file never has to be resident at once); the real logs are
 smaller than one chunk, so here the chunks are made as small as they can be
 (one longest message, 64 KiB) to put many chunk boundaries, and damage found

@@ -13,6 +13,12 @@ library builds, so the adapter downstream does not know which engine ran.
 Topics that no mapping rule wants keep only their ``timestamp`` column (the
 adapter needs counts, rates and the log's duration from every topic).
 
+Memory stays bounded by what is extracted, not by the file: the data section
+is walked and decoded in chunks of about 4 MiB, each topic's records are
+gathered chunk by chunk into one growing array (no per-chunk blocks to join),
+and when the file is memory-mapped (the adapter maps it) the pages of each
+chunk are released once it is decoded, so the file is never resident at once.
+
 Anything unusual from some message on (an unknown message type, a data
 message without subscription or of the wrong size, a subscription pyulog
 cannot flatten, a second subscription of one id) hands the rest of that data
@@ -48,7 +54,7 @@ _RARE = frozenset(b"IMPQALCOS")
 # message types the framing scan of the adapter accepts (ingest/ulog.py)
 _KNOWN = frozenset(b"BFIMPQALCDROSc")
 _CHUNK = 1 << 20  # candidate search in 1 MiB pieces: bounded temporaries
-_SPAN = 16 << 20  # the data section is walked and decoded in chunks of this many bytes
+_SPAN = 4 << 20  # the data section is walked and decoded in chunks of this many bytes
 _LONGEST = 3 + 0xFFFF  # the longest message (header and payload)
 _PYULOG_CAUGHT = (IndexError, KeyError, ValueError, OverflowError)
 
