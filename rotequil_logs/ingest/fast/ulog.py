@@ -175,7 +175,9 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 d_at = d_at[d_at < anomaly]
             sizes = _u16(u8, d_at)
             ids = _u16(u8, d_at + 3)
-            first_bad = self._first_bad(d_at, sizes, ids, a_pos)
+            order = np.argsort(ids, kind="stable")  # each id's messages together, in file order
+            spans = _spans(ids, order)
+            first_bad = self._first_bad(d_at, sizes, order, spans, a_pos)
             if first_bad is not None and (anomaly is None or first_bad[0] < anomaly):
                 anomaly, why = first_bad[0], f"{first_bad[1]} (byte {first_bad[0]:,})"
             if anomaly is not None:
@@ -185,8 +187,8 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 for msg_id in [k for k, p in a_pos.items() if p >= anomaly]:
                     del self._subscriptions[msg_id]
                     del a_pos[msg_id]
-            order = np.argsort(ids, kind="stable")  # each id's messages together, in file order
-            spans = _spans(ids, order)
+                order = np.argsort(ids, kind="stable")
+                spans = _spans(ids, order)
 
             # timestamps of every data message, for pyulog's running last timestamp
             ts_all = np.zeros(d_at.size, dtype=np.uint64)
@@ -194,9 +196,10 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             for msg_id, (a, b) in spans.items():
                 sub = self._subscriptions[msg_id]
                 sel = order[a:b]
-                ts = gather(u8, "<u8", d_at[sel] + (5 + sub.timestamp_offset))
+                rows = d_at[sel] + 5  # where each message's record starts
+                ts = gather(u8, "<u8", rows + sub.timestamp_offset)
                 ts_all[sel] = ts
-                groups.append((msg_id, sub, sel, ts))
+                groups.append((msg_id, sub, rows, ts))
             del order
             running = np.maximum.accumulate(ts_all, out=ts_all) if ts_all.size else ts_all
             last0 = last_run
@@ -225,20 +228,20 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             partial = anomaly is not None
             if partial and not all(whole.values()):
                 self._regather(u8, chunks, pieces, whole)
-            for msg_id, sub, sel, ts in groups:
+            for msg_id, sub, rows, ts in groups:
                 if msg_id not in whole:
                     whole[msg_id] = (
                         partial or self._fast_wanted is None or self._fast_wanted(sub.message_name)
                     )
                 full = partial or whole[msg_id]
                 if msg_id not in pieces:  # room for as many in the rest of the section, and 10 % more
-                    guess = sel.size * (limit - pos) / max(stop_pos - pos, 1)
+                    guess = rows.size * (limit - pos) / max(stop_pos - pos, 1)
                     most = (limit - pos) // (5 + sub.dtype.itemsize)
                     pieces[msg_id] = Growing(
-                        sub.dtype if full else ts.dtype, max(sel.size, min(int(1.1 * guess) + 64, most))
+                        sub.dtype if full else ts.dtype, max(rows.size, min(int(1.1 * guess) + 64, most))
                     )
                 if full:
-                    pieces[msg_id].gather(u8, d_at[sel] + 5)
+                    pieces[msg_id].gather(u8, rows)
                 else:
                     pieces[msg_id].append(ts)
             del groups
@@ -283,25 +286,48 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         self._data_list.sort(key=lambda ds: (ds.name, ds.multi_id))
 
     def _first_bad(
-        self, d_at: np.ndarray, sizes: np.ndarray, ids: np.ndarray, a_pos: Mapping[int, int]
+        self,
+        d_at: np.ndarray,
+        sizes: np.ndarray,
+        order: np.ndarray,
+        spans: Mapping[int, tuple[int, int]],
+        a_pos: Mapping[int, int],
     ) -> tuple[int, str] | None:
-        """The first data message of a chunk the bulk decoder cannot take, and why (None: all good)."""
+        """The first data message of a chunk the bulk decoder cannot take, and why (None: all good).
+
+        ``order`` sorts the chunk's messages by id (stably) and ``spans``
+        gives each id's range in it (:func:`_spans`).
+        """
         bad_at: list[tuple[int, str]] = []
         short = sizes < 2
         if short.any():
             i = int(np.argmax(short))
             bad_at.append((int(d_at[i]), f"data message of {int(sizes[i])} bytes at byte {int(d_at[i]):,}"))
-        order = np.argsort(ids, kind="stable")
-        for msg_id, (a, b) in _spans(ids, order).items():
-            sel = order[a:b]
-            rows = d_at[sel]
+        if not spans:
+            return None
+        # each id's smallest and largest message, from one pass over the sorted sizes
+        by_id = sizes[order]
+        starts = np.fromiter((a for a, _ in spans.values()), dtype=np.int64, count=len(spans))
+        lows = np.minimum.reduceat(by_id, starts).tolist()
+        highs = np.maximum.reduceat(by_id, starts).tolist()
+        del by_id
+        for (msg_id, (a, b)), low, high in zip(spans.items(), lows, highs, strict=True):
+            first = int(d_at[order[a]])
             sub = self._subscriptions.get(msg_id)
             if sub is None:
-                bad_at.append((int(rows[0]), f"data message id {msg_id} without subscription"))
+                bad_at.append((first, f"data message id {msg_id} without subscription"))
                 continue
             if "timestamp" not in (sub.dtype.names or ()) or sub.dtype["timestamp"] != np.dtype("<u8"):
-                bad_at.append((int(rows[0]), f"topic {sub.message_name!r} without a uint64 timestamp"))
+                bad_at.append((first, f"topic {sub.message_name!r} without a uint64 timestamp"))
                 continue
+            if (
+                first >= a_pos.get(msg_id, -1)
+                and low - 2 >= sub.dtype.itemsize
+                and high - 2 <= sub.max_data_size
+            ):
+                continue  # every message of this id is good: the usual case, decided without arrays
+            sel = order[a:b]
+            rows = d_at[sel]
             body = sizes[sel].astype(np.int64) - 2
             wrong = (rows < a_pos.get(msg_id, -1)) | (body < sub.dtype.itemsize) | (body > sub.max_data_size)
             if wrong.any():
