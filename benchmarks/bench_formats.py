@@ -310,16 +310,20 @@ def _reference(fmt: str, path: Path) -> Any:
 
 
 def _decode(fmt: str, path: Path) -> Any:
-    """Our fast path's decoding only: bytes in, per-topic numpy arrays out (what pyulog's parse gives)."""
-    data = path.read_bytes()
+    """Our fast path's decoding only: file in, per-topic numpy arrays out (what pyulog's parse gives).
+
+    The ULog is memory-mapped and its pages released chunk by chunk, as the adapter reads it.
+    """
     if fmt == "ulog":
         from rotequil_logs.ingest.fast.ulog import FastULog, wanted_topics
         from rotequil_logs.ingest.mapping import load_mapping
+        from rotequil_logs.ingest.ulog import _mapped, _page_dropper
 
-        return FastULog(data, wanted=wanted_topics(load_mapping("ulog")))
+        with _mapped(path) as data:
+            return FastULog(data, wanted=wanted_topics(load_mapping("ulog")), drop_pages=_page_dropper(data))
     from rotequil_logs.ingest.fast.dataflash import read_fast
 
-    return read_fast(data)
+    return read_fast(path.read_bytes())
 
 
 def _prepare(method: str, fmt: str) -> None:

@@ -475,7 +475,9 @@ class ULogReader:
                 f"{path.name}: {len(ulog.dropouts)} logging dropouts, {total_ms} ms of data lost in total."
             )
 
-        if not ulog.data_list:
+        # topics the fast path summarised (no mapping reads them): counts and times, no samples
+        summaries: list[Any] = list(getattr(ulog, "timestamp_summaries", ()))
+        if not ulog.data_list and not summaries:
             raise CorruptLogError(
                 f"{path}: the ULog has no data messages (only {len(ulog.message_formats)} definitions); "
                 "the log was stopped before it recorded anything or is cut in its header."
@@ -493,7 +495,7 @@ class ULogReader:
                 f"{path.name}: {len(no_time)} topics have no timestamp field ({one_line(', '.join(no_time[:5]))}); "
                 "they cannot be put on the timeline and were left out."
             )
-        n_absurd = 0
+        n_absurd = sum(sm.n_absurd for sm in summaries)
         for _, ts_raw in datasets:
             n_absurd += int(np.count_nonzero(ts_raw > _MAX_BOOT_US))
         limit = float(_MAX_BOOT_US)
@@ -508,7 +510,8 @@ class ULogReader:
                 f"{path.name}: the header start timestamp ({start_raw:.0f} us) is impossible (later than "
                 "every sample); times count from the first sample instead."
             )
-            t0 = int(_kept_min(ts for _, ts in datasets))
+            firsts = [float(sm.first) for sm in summaries if sm.n_sane]
+            t0 = int(_kept_min((ts for _, ts in datasets), firsts))
         else:
             t0 = int(start_raw)
         timestamp_only: Collection[tuple[str, int]] = getattr(ulog, "timestamp_only", frozenset())
@@ -517,6 +520,17 @@ class ULogReader:
         topics: list[TopicInfo] = []
         n_dropped = 0
         last_us = t0
+        for sm in summaries:  # the same as below for a topic whose sane times never decrease
+            span = (float(sm.last) - float(sm.first)) / 1e6 if sm.n_sane > 1 else 0.0
+            n = sm.count
+            topics.append(
+                TopicInfo(
+                    name=f"{sm.name}[{sm.multi_id}]", count=n, rate_hz=(n - 1) / span if span > 0 else 0.0
+                )
+            )
+            if sm.n_sane:
+                last_us = max(last_us, sm.last)
+            has_table = True
         while datasets:  # each topic's temporaries freed once its table exists
             d, ts_raw = datasets.pop(0)
             n = int(ts_raw.size)
@@ -716,9 +730,12 @@ def _raw_times(ts: Any) -> np.ndarray:
     return arr if arr.dtype == np.uint64 else arr.astype(np.float64)
 
 
-def _kept_min(times: Iterator[np.ndarray]) -> float:
-    """The earliest sane timestamp (neither 0 nor beyond 100 years) of all topics, as float; 0.0 if none."""
-    best = float("inf")
+def _kept_min(times: Iterator[np.ndarray], firsts: Collection[float] = ()) -> float:
+    """The earliest sane timestamp (neither 0 nor beyond 100 years) of all topics, as float; 0.0 if none.
+
+    ``firsts`` are the earliest sane timestamps of topics known only by a summary.
+    """
+    best = min(firsts, default=float("inf"))
     for ts in times:
         good = ts[(ts != _UNSET_TIMESTAMP) & (ts <= _MAX_BOOT_US)]
         if good.size:

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
+from pyulog import ULog
 
 import rotequil_logs.ingest.fast.ulog as fast_ulog
 from rotequil_logs.ingest.fast.ulog import FastULog, wanted_topics
@@ -42,7 +44,20 @@ def test_clean_log_stays_on_the_fast_path_across_chunks(real_logs: Path) -> None
     ulog = FastULog(data, wanted=wanted_topics(load_mapping("ulog")))
     assert ulog.fallbacks == []
     assert ulog.framing is not None and ulog.framing.bad_offset is None
-    assert ulog.timestamp_only  # topics no mapping wants were decoded as timestamps only
+    # topics no mapping wants are summarised: counts and sane time range as pyulog's own reader has them
+    assert ulog.timestamp_summaries
+    ref = {(d.name, d.multi_id): d.data["timestamp"] for d in ULog(str(path)).data_list}
+    for sm in ulog.timestamp_summaries:
+        ts = ref[(sm.name, sm.multi_id)]
+        sane = ts[(ts != 0) & (ts <= 100 * 365 * 86_400 * 10**6)]
+        assert sm.count == ts.size
+        assert sm.n_sane == sane.size
+        if sane.size:
+            assert (sm.first, sm.last) == (int(sane.min()), int(sane.max()))
+        assert sm.ordered == bool((np.diff(sane.astype(np.int64)) >= 0).all())
+    assert {(d.name, d.multi_id) for d in ulog.data_list}.isdisjoint(
+        (sm.name, sm.multi_id) for sm in ulog.timestamp_summaries
+    )
 
 
 @pytest.mark.real_logs
@@ -73,3 +88,38 @@ def test_unknown_message_type_in_a_later_chunk_identical(
         log = assert_engines_agree(p)
     assert log is not None and log.streams
     assert any(f"from byte {pos}" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.real_logs
+def test_unmapped_topic_whose_time_goes_backwards_identical(real_logs: Path, tmp_path: Path) -> None:
+    # one message of a topic no mapping reads gets an early timestamp, in a later chunk: its summary
+    # says its times go backwards, so its timestamps are read again and dropped as the library drops them
+    src = real_logs / "ulog/sample.ulg"
+    data = bytearray(src.read_bytes())
+    ref = ULog(str(src))
+    wanted = wanted_topics(load_mapping("ulog"))
+    name = next(d.name for d in ref.data_list if not wanted(d.name) and len(d.data["timestamp"]) > 100)
+    ids: dict[int, int] = {}  # msg_id -> timestamp offset of ``name``'s subscriptions
+    pos, hit = _data_start(bytes(data)), -1
+    formats = ref.message_formats
+    while pos + 3 <= len(data):
+        size, kind = int.from_bytes(data[pos : pos + 2], "little"), data[pos + 2]
+        body = bytes(data[pos + 3 : pos + 3 + size])
+        if kind == ord("A") and body[3:].decode() == name:
+            header = ULog._MessageHeader()
+            header.initialize(bytes(data[pos : pos + 3]))
+            ids[int.from_bytes(body[1:3], "little")] = ULog._MessageAddLogged(
+                body, header, formats
+            ).timestamp_offset
+        elif kind == ord("D") and int.from_bytes(body[:2], "little") in ids and pos > len(data) * 0.6:
+            hit = pos + 5 + ids[int.from_bytes(body[:2], "little")]
+            break
+        pos += 3 + size
+    assert hit > 0
+    data[hit : hit + 8] = (1_000).to_bytes(8, "little")
+    p = tmp_path / "backwards.ulg"
+    p.write_bytes(bytes(data))
+    log = assert_engines_agree(p)
+    assert log is not None and any("go backwards" in w for w in log.warnings)
+    ulog = FastULog(bytes(data), wanted=wanted)
+    assert any(n == name for n, _ in ulog.timestamp_only)

@@ -38,11 +38,11 @@ from typing import Any
 import numpy as np
 from pyulog import ULog
 
-from ..ulog import Framing
+from ..ulog import _MAX_BOOT_US, _UNSET_TIMESTAMP, Framing, _BudgetedView
 from ._gather import Growing, gather
 from ._rules import topic_filter
 
-__all__ = ["FastULog", "wanted_topics"]
+__all__ = ["FastULog", "TimeSummary", "wanted_topics"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -68,7 +68,8 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         The whole file (bytes, or a read-only memory map of it).
     log_file : file-like, optional
         What pyulog reads the header and definitions from (default: a
-        ``BytesIO`` over ``data``); must hold the same bytes as ``data``.
+        ``BytesIO`` over bytes, a view reader over a map); must hold the
+        same bytes as ``data``.
     wanted : callable, optional
         ``wanted(topic_name)`` is True for topics whose fields are decoded;
         the others keep only ``timestamp``. All topics are decoded when None.
@@ -84,9 +85,14 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         clean enough to give it (else None: call ``scan_framing``).
     fallbacks : list of str
         Where and why pyulog's own reader took over (empty on the fast path).
+    timestamp_summaries : list of TimeSummary
+        The topics ``wanted`` was False for: no records are kept, only what
+        the adapter needs of their times (counts, first and last, order);
+        they are not in ``data_list``.
     timestamp_only : set of (str, int)
-        ``(topic, multi_id)`` of the topics decoded as their ``timestamp``
-        only (``wanted`` was False for them).
+        ``(topic, multi_id)`` of the unwanted topics whose times go
+        backwards somewhere: these are in ``data_list``, with their
+        ``timestamp`` field only.
     """
 
     def __init__(
@@ -103,13 +109,16 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         self._fast_wanted = wanted
         self._fast_drop = drop_pages
         self.timestamp_only: set[tuple[str, int]] = set()
+        self.timestamp_summaries: list[TimeSummary] = []
         self._fast_calls = 0
         self._fast_largest = 0
         self._fast_sizes: np.ndarray | None = None
         self.framing: Framing | None = None
         self.fallbacks: list[str] = []
         self.data_start: int | None = None  # where pyulog's definitions section ended
-        super().__init__(io.BytesIO(data) if log_file is None else log_file)
+        if log_file is None:  # a map is read through a view: io.BytesIO would copy all of it
+            log_file = io.BytesIO(data) if isinstance(data, bytes) else _BudgetedView(data, 1 << 62, 1 << 62)
+        super().__init__(log_file)
 
     def release_file(self) -> None:
         """Drop the reference to the file's bytes (the decoded topics do not refer to them)."""
@@ -132,7 +141,8 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         table = self._size_table()
         header = self._MessageHeader()
         a_pos: dict[int, int] = {}  # msg_id -> offset of its subscription
-        pieces: dict[int, Growing] = {}  # msg_id -> its messages so far (records or timestamps)
+        pieces: dict[int, Growing] = {}  # msg_id -> its records so far
+        summaries: dict[int, TimeSummary] = {}  # msg_id -> its times, summarised (topics not wanted)
         whole: dict[int, bool] = {}  # msg_id -> pieces are whole records (else timestamps only)
         chunks: list[tuple[int, int]] = []  # the (start, limit) of each walked chunk
         last_run = int(getattr(self, "_last_timestamp"))  # noqa: B009  # pyulog's untyped state
@@ -226,24 +236,26 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
 
             # one gather per subscription into its structured dtype (or its timestamps only)
             partial = anomaly is not None
-            if partial and not all(whole.values()):
-                self._regather(u8, chunks, pieces, whole)
+            if partial and summaries:  # pyulog's reader needs every topic's whole records
+                pieces.update(self._regather(u8, chunks, {k: s.count for k, s in summaries.items()}))
+                for k in summaries:
+                    whole[k] = True
+                summaries.clear()
             for msg_id, sub, rows, ts in groups:
                 if msg_id not in whole:
                     whole[msg_id] = (
                         partial or self._fast_wanted is None or self._fast_wanted(sub.message_name)
                     )
-                full = partial or whole[msg_id]
+                if not (partial or whole[msg_id]):  # a topic no mapping reads: its times summarised
+                    if msg_id not in summaries:
+                        summaries[msg_id] = TimeSummary(str(sub.message_name), int(sub.multi_id))
+                    summaries[msg_id].add(ts)
+                    continue
                 if msg_id not in pieces:  # room for as many in the rest of the section, and 10 % more
                     guess = rows.size * (limit - pos) / max(stop_pos - pos, 1)
                     most = (limit - pos) // (5 + sub.dtype.itemsize)
-                    pieces[msg_id] = Growing(
-                        sub.dtype if full else ts.dtype, max(rows.size, min(int(1.1 * guess) + 64, most))
-                    )
-                if full:
-                    pieces[msg_id].gather(u8, rows)
-                else:
-                    pieces[msg_id].append(ts)
+                    pieces[msg_id] = Growing(sub.dtype, max(rows.size, min(int(1.1 * guess) + 64, most)))
+                pieces[msg_id].gather(u8, rows)
             del groups
             if d_at.size or o_at.size:
                 self._fast_largest = max(
@@ -269,13 +281,18 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             super()._read_file_data(None, read_until)
             return
 
+        # a summarised topic whose times go backwards somewhere: its timestamps, read again
+        unordered = {k: s.count for k, s in summaries.items() if not s.ordered}
+        times = self._regather(u8, chunks, unordered, times=True) if unordered else {}
         for msg_id, sub in self._subscriptions.items():
-            if msg_id not in pieces:
-                continue
-            if not whole[msg_id]:
+            if msg_id in times:
                 sub.dtype = np.dtype([("timestamp", "<u8")])
                 self.timestamp_only.add((str(sub.message_name), int(sub.multi_id)))
-            sub.buffer = pieces.pop(msg_id).view()
+                sub.buffer = times.pop(msg_id).view()
+            elif msg_id in summaries:
+                self.timestamp_summaries.append(summaries.pop(msg_id))
+            elif msg_id in pieces:
+                sub.buffer = pieces.pop(msg_id).view()
         if read_until is None and self._fast_calls == 1 and not self.has_data_appended:
             self.framing = self._framing_from(start, stop_pos)
         fh.seek(stop_pos)
@@ -339,30 +356,32 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         self,
         u8: np.ndarray,
         chunks: list[tuple[int, int]],
-        pieces: dict[int, Growing],
-        whole: dict[int, bool],
-    ) -> None:
-        """Whole records, from the chunks already walked, of the topics kept as timestamps only.
+        counts: Mapping[int, int],
+        *,
+        times: bool = False,
+    ) -> dict[int, Growing]:
+        """Whole records (or timestamps), from the chunks already walked, of the summarised topics.
 
         Before pyulog's reader takes over from a damaged message, every topic
-        needs its whole records (pyulog appends to them); the walk of each
-        chunk is repeated (it depends on the chunk's bounds only).
+        needs its whole records (pyulog appends to them); a summarised topic
+        whose times go backwards needs its timestamps. The walk of each chunk
+        is repeated (it depends on the chunk's bounds only). ``counts`` gives
+        each message id's number of messages so far.
         """
-        redo = {k for k, full in whole.items() if not full}
-        fresh = {k: Growing(self._subscriptions[k].dtype, len(pieces[k])) for k in redo}
+        subs = {k: self._subscriptions[k] for k in counts}
+        fresh = {k: Growing("<u8" if times else sub.dtype, max(counts[k], 1)) for k, sub in subs.items()}
         table = self._size_table()
         for lo, hi in chunks:
             d_at = _walk(self._fast_data, u8, lo, hi, table).dpos
             ids = _u16(u8, d_at + 3)
             order = np.argsort(ids, kind="stable")
             for msg_id, (a, b) in _spans(ids, order).items():
-                if msg_id in redo:
-                    fresh[msg_id].gather(u8, d_at[order[a:b]] + 5)
+                if msg_id in fresh:
+                    rows = d_at[order[a:b]] + 5
+                    fresh[msg_id].gather(u8, rows + subs[msg_id].timestamp_offset if times else rows)
             if self._fast_drop is not None:
                 self._fast_drop(lo, hi)
-        for k in redo:
-            pieces[k] = fresh[k]
-            whole[k] = True
+        return fresh
 
     def _size_table(self) -> np.ndarray:
         """True at every data-message size (payload + 2) some format of the definitions can have."""
@@ -419,6 +438,63 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         if data[stop + 2] not in _KNOWN:
             return Framing(stop, n, stop, cut=False)
         return Framing(stop, n, stop, cut=size <= max(largest, 512))
+
+
+class TimeSummary:
+    """What the ULog adapter needs of the timestamps of a topic no mapping reads, gathered chunk by chunk.
+
+    A timestamp is *sane* when it is neither 0 (published before the clock
+    ran) nor beyond 100 years of boot time (damage), as in the adapter.
+
+    Attributes
+    ----------
+    name : str
+        Topic name.
+    multi_id : int
+        Topic instance.
+    count : int
+        Messages.
+    n_absurd : int
+        Timestamps beyond 100 years of boot time.
+    n_sane : int
+        Sane timestamps.
+    first, last : int
+        Smallest and largest sane timestamp (us; 0 when there is none).
+    ordered : bool
+        True when the sane timestamps never decrease (in file order).
+    """
+
+    __slots__ = ("_prev", "count", "first", "last", "multi_id", "n_absurd", "n_sane", "name", "ordered")
+
+    def __init__(self, name: str, multi_id: int) -> None:
+        self.name = name
+        self.multi_id = multi_id
+        self.count = 0
+        self.n_absurd = 0
+        self.n_sane = 0
+        self.first = 0
+        self.last = 0
+        self.ordered = True
+        self._prev = -1  # the last sane timestamp so far
+
+    def add(self, ts: np.ndarray) -> None:
+        """Count the next timestamps ``ts`` (uint64, in file order)."""
+        self.count += int(ts.size)
+        absurd = ts > _MAX_BOOT_US
+        n_absurd = int(np.count_nonzero(absurd))
+        self.n_absurd += n_absurd
+        zero = ts == _UNSET_TIMESTAMP
+        n_zero = int(np.count_nonzero(zero))
+        sv = ts if n_absurd + n_zero == 0 else ts[~(absurd | zero)]
+        if not sv.size:
+            return
+        lo, hi = int(sv.min()), int(sv.max())
+        self.first = lo if not self.n_sane else min(self.first, lo)
+        self.last = max(self.last, hi)
+        self.n_sane += int(sv.size)
+        if self.ordered:
+            self.ordered = int(sv[0]) >= self._prev and bool((sv[1:] >= sv[:-1]).all())
+        self._prev = int(sv[-1])
 
 
 def _size_table(formats: Mapping[str, Any]) -> np.ndarray:
