@@ -13,6 +13,12 @@ library builds, so the adapter downstream does not know which engine ran.
 Topics that no mapping rule wants keep only their ``timestamp`` column (the
 adapter needs counts, rates and the log's duration from every topic).
 
+Memory stays bounded by what is extracted, not by the file: the data section
+is walked and decoded in chunks of about 4 MiB, each topic's records are
+gathered chunk by chunk into one growing array (no per-chunk blocks to join),
+and when the file is memory-mapped (the adapter maps it) the pages of each
+chunk are released once it is decoded, so the file is never resident at once.
+
 Anything unusual from some message on (an unknown message type, a data
 message without subscription or of the wrong size, a subscription pyulog
 cannot flatten, a second subscription of one id) hands the rest of that data
@@ -23,6 +29,7 @@ bulk; a ``DEBUG`` log line says where and why.
 from __future__ import annotations
 
 import logging
+import mmap
 from array import array
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
@@ -31,11 +38,11 @@ from typing import Any
 import numpy as np
 from pyulog import ULog
 
-from ..ulog import Framing
-from ._gather import gather
+from ..ulog import _MAX_BOOT_US, _UNSET_TIMESTAMP, Framing, _BudgetedView
+from ._gather import Growing, gather
 from ._rules import topic_filter
 
-__all__ = ["FastULog", "wanted_topics"]
+__all__ = ["FastULog", "TimeSummary", "wanted_topics"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -47,6 +54,8 @@ _RARE = frozenset(b"IMPQALCOS")
 # message types the framing scan of the adapter accepts (ingest/ulog.py)
 _KNOWN = frozenset(b"BFIMPQALCDROSc")
 _CHUNK = 1 << 20  # candidate search in 1 MiB pieces: bounded temporaries
+_SPAN = 4 << 20  # the data section is walked and decoded in chunks of this many bytes
+_LONGEST = 3 + 0xFFFF  # the longest message (header and payload)
 _PYULOG_CAUGHT = (IndexError, KeyError, ValueError, OverflowError)
 
 
@@ -55,14 +64,19 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
 
     Parameters
     ----------
-    data : bytes
-        The whole file, read once by the caller.
+    data : bytes or mmap.mmap
+        The whole file (bytes, or a read-only memory map of it).
     log_file : file-like, optional
         What pyulog reads the header and definitions from (default: a
-        ``BytesIO`` over ``data``); must hold the same bytes as ``data``.
+        ``BytesIO`` over bytes, a view reader over a map); must hold the
+        same bytes as ``data``.
     wanted : callable, optional
         ``wanted(topic_name)`` is True for topics whose fields are decoded;
         the others keep only ``timestamp``. All topics are decoded when None.
+    drop_pages : callable, optional
+        ``drop_pages(start, stop)`` is called once the bytes ``[start,
+        stop)`` of ``data`` have been decoded (a memory-mapped file releases
+        its pages there, so the file never needs to be resident at once).
 
     Attributes
     ----------
@@ -71,26 +85,40 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         clean enough to give it (else None: call ``scan_framing``).
     fallbacks : list of str
         Where and why pyulog's own reader took over (empty on the fast path).
+    timestamp_summaries : list of TimeSummary
+        The topics ``wanted`` was False for: no records are kept, only what
+        the adapter needs of their times (counts, first and last, order);
+        they are not in ``data_list``.
+    timestamp_only : set of (str, int)
+        ``(topic, multi_id)`` of the unwanted topics whose times go
+        backwards somewhere: these are in ``data_list``, with their
+        ``timestamp`` field only.
     """
 
     def __init__(
         self,
-        data: bytes,
+        data: bytes | mmap.mmap,
         *,
         log_file: Any = None,
         wanted: Callable[[str], bool] | None = None,
+        drop_pages: Callable[[int, int], None] | None = None,
     ) -> None:
         import io
 
         self._fast_data = data
         self._fast_wanted = wanted
+        self._fast_drop = drop_pages
+        self.timestamp_only: set[tuple[str, int]] = set()
+        self.timestamp_summaries: list[TimeSummary] = []
         self._fast_calls = 0
         self._fast_largest = 0
         self._fast_sizes: np.ndarray | None = None
         self.framing: Framing | None = None
         self.fallbacks: list[str] = []
         self.data_start: int | None = None  # where pyulog's definitions section ended
-        super().__init__(io.BytesIO(data) if log_file is None else log_file)
+        if log_file is None:  # a map is read through a view: io.BytesIO would copy all of it
+            log_file = io.BytesIO(data) if isinstance(data, bytes) else _BudgetedView(data, 1 << 62, 1 << 62)
+        super().__init__(log_file)
 
     def release_file(self) -> None:
         """Drop the reference to the file's bytes (the decoded topics do not refer to them)."""
@@ -109,141 +137,162 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             self.data_start = start
         n = len(data)
         limit = n if read_until is None else min(n, int(read_until))
-
-        # 1. the walk: offsets of data messages and of the rare ones, nothing decoded
         u8 = np.frombuffer(data, dtype=np.uint8)
-        walk = _walk(data, u8, start, limit, self._size_table())
-        dpos, opos, anomaly, stop_pos = walk.dpos, walk.opos, walk.anomaly, walk.stop
-        why = "" if anomaly is None else f"message type {data[anomaly + 2]} at byte {anomaly:,}"
-
-        d_at = dpos
-        o_at = np.frombuffer(opos, dtype=np.int64) if len(opos) else np.zeros(0, dtype=np.int64)
-
-        # 2. subscriptions (A messages), in file order, with pyulog's class
+        table = self._size_table()
         header = self._MessageHeader()
-        a_pos: dict[int, int] = {}
-        for o in o_at.tolist():
-            if anomaly is not None and o >= anomaly:
-                break
-            if data[o + 2] != _A:
-                continue
-            size = data[o] | (data[o + 1] << 8)
-            header.initialize(data[o : o + 3])
-            try:
-                sub = self._MessageAddLogged(data[o + 3 : o + 3 + size], header, self._message_formats)
-            except (*_PYULOG_CAUGHT, RecursionError) as err:
-                anomaly, why = o, f"subscription pyulog cannot build at byte {o:,} ({type(err).__name__})"
-                break
-            if sub.msg_id in self._subscriptions:
-                anomaly, why = o, f"second subscription of message id {sub.msg_id} at byte {o:,}"
-                break
-            self._subscriptions[sub.msg_id] = sub
-            a_pos[sub.msg_id] = o
+        a_pos: dict[int, int] = {}  # msg_id -> offset of its subscription
+        pieces: dict[int, Growing] = {}  # msg_id -> its records so far
+        summaries: dict[int, TimeSummary] = {}  # msg_id -> its times, summarised (topics not wanted)
+        whole: dict[int, bool] = {}  # msg_id -> pieces are whole records (else timestamps only)
+        chunks: list[tuple[int, int]] = []  # the (start, limit) of each walked chunk
+        last_run = int(getattr(self, "_last_timestamp"))  # noqa: B009  # pyulog's untyped state
+        anomaly: int | None = None
+        why = ""
+        pos = start
+        stop_pos = start
+        # the data section in chunks of about _SPAN bytes: each chunk is walked, its messages decoded
+        # and its pages of the file released before the next one (bounded memory on a mapped file)
+        while True:
+            hi = min(pos + max(_SPAN, _LONGEST), limit)  # room for at least one message
+            walk = _walk(data, u8, pos, hi, table)
+            stop_pos = walk.stop
+            anomaly = walk.anomaly
+            why = "" if anomaly is None else f"message type {data[anomaly + 2]} at byte {anomaly:,}"
+            d_at = walk.dpos
+            o_at = np.frombuffer(walk.opos, dtype=np.int64) if len(walk.opos) else np.zeros(0, dtype=np.int64)
 
-        # 3. validate the data messages against their subscriptions (vectorised)
-        if anomaly is not None:
-            d_at = d_at[d_at < anomaly]
-        sizes = _u16(u8, d_at)
-        ids = _u16(u8, d_at + 3)
-        bad_at: list[tuple[int, str]] = []
-        short = sizes < 2
-        if short.any():
-            i = int(np.argmax(short))
-            bad_at.append((int(d_at[i]), f"data message of {int(sizes[i])} bytes at byte {int(d_at[i]):,}"))
-        order = np.argsort(ids, kind="stable")  # each id's messages together, in file order
-        spans = _spans(ids, order)
-        for msg_id, (a, b) in spans.items():
-            sel = order[a:b]
-            rows = d_at[sel]
-            sub = self._subscriptions.get(msg_id)
-            if sub is None:
-                bad_at.append((int(rows[0]), f"data message id {msg_id} without subscription"))
-                continue
-            if "timestamp" not in (sub.dtype.names or ()) or sub.dtype["timestamp"] != np.dtype("<u8"):
-                bad_at.append((int(rows[0]), f"topic {sub.message_name!r} without a uint64 timestamp"))
-                continue
-            body = sizes[sel].astype(np.int64) - 2
-            wrong = (rows < a_pos.get(msg_id, -1)) | (body < sub.dtype.itemsize) | (body > sub.max_data_size)
-            if wrong.any():
-                i = int(np.argmax(wrong))
-                bad_at.append((int(rows[i]), f"data message of {sub.message_name!r} of the wrong size"))
-        if bad_at:
-            first, reason = min(bad_at)
-            if anomaly is None or first < anomaly:
-                anomaly, why = first, f"{reason} (byte {first:,})"
-        if anomaly is not None:
-            d_at = d_at[d_at < anomaly]
-            o_at = o_at[o_at < anomaly]
-            for msg_id in [k for k, p in a_pos.items() if p >= anomaly]:
-                del self._subscriptions[msg_id]
-            ids = ids[: d_at.size]
-            sizes = sizes[: d_at.size]
-            order = order[order < d_at.size]
+            # subscriptions (A messages), in file order, with pyulog's class
+            for o in o_at.tolist():
+                if anomaly is not None and o >= anomaly:
+                    break
+                if data[o + 2] != _A:
+                    continue
+                size = data[o] | (data[o + 1] << 8)
+                header.initialize(data[o : o + 3])
+                try:
+                    sub = self._MessageAddLogged(data[o + 3 : o + 3 + size], header, self._message_formats)
+                except (*_PYULOG_CAUGHT, RecursionError) as err:
+                    anomaly, why = o, f"subscription pyulog cannot build at byte {o:,} ({type(err).__name__})"
+                    break
+                if sub.msg_id in self._subscriptions:
+                    anomaly, why = o, f"second subscription of message id {sub.msg_id} at byte {o:,}"
+                    break
+                self._subscriptions[sub.msg_id] = sub
+                a_pos[sub.msg_id] = o
+
+            # validate the data messages against their subscriptions (vectorised)
+            if anomaly is not None:
+                d_at = d_at[d_at < anomaly]
+            sizes = _u16(u8, d_at)
+            ids = _u16(u8, d_at + 3)
+            order = np.argsort(ids, kind="stable")  # each id's messages together, in file order
             spans = _spans(ids, order)
+            first_bad = self._first_bad(d_at, sizes, order, spans, a_pos)
+            if first_bad is not None and (anomaly is None or first_bad[0] < anomaly):
+                anomaly, why = first_bad[0], f"{first_bad[1]} (byte {first_bad[0]:,})"
+            if anomaly is not None:
+                keep_n = int(np.searchsorted(d_at, d_at.dtype.type(anomaly)))
+                d_at, sizes, ids = d_at[:keep_n], sizes[:keep_n], ids[:keep_n]
+                o_at = o_at[o_at < anomaly]
+                for msg_id in [k for k, p in a_pos.items() if p >= anomaly]:
+                    del self._subscriptions[msg_id]
+                    del a_pos[msg_id]
+                order = np.argsort(ids, kind="stable")
+                spans = _spans(ids, order)
 
-        # 4. timestamps of every data message, for pyulog's running last timestamp
-        ts_all = np.zeros(d_at.size, dtype=np.uint64)
-        groups: list[tuple[Any, np.ndarray, np.ndarray]] = []
-        for msg_id, sub in self._subscriptions.items():
-            if msg_id not in spans:
-                continue
-            a, b = spans[msg_id]
-            sel = order[a:b]
-            ts = gather(u8, "<u8", d_at[sel] + (5 + sub.timestamp_offset))
-            ts_all[sel] = ts
-            groups.append((sub, sel, ts))
-        del order
-        running = np.maximum.accumulate(ts_all, out=ts_all) if ts_all.size else ts_all
-        last0 = int(getattr(self, "_last_timestamp"))  # noqa: B009  # pyulog's untyped state
+            # timestamps of every data message, for pyulog's running last timestamp
+            ts_all = np.zeros(d_at.size, dtype=np.uint64)
+            groups: list[tuple[int, Any, np.ndarray, np.ndarray]] = []
+            for msg_id, (a, b) in spans.items():
+                sub = self._subscriptions[msg_id]
+                sel = order[a:b]
+                rows = d_at[sel] + 5  # where each message's record starts
+                ts = gather(u8, "<u8", rows + sub.timestamp_offset)
+                ts_all[sel] = ts
+                groups.append((msg_id, sub, rows, ts))
+            del order
+            running = np.maximum.accumulate(ts_all, out=ts_all) if ts_all.size else ts_all
+            last0 = last_run
 
-        def last_before(offset: int) -> int:
-            k = int(np.searchsorted(d_at, offset))
-            return max(last0, int(running[k - 1])) if k else last0
+            # the rare messages, in order, exactly as pyulog's data reader handles them
+            for o in o_at.tolist():
+                t = data[o + 2]
+                if t == _A:
+                    continue
+                size = data[o] | (data[o + 1] << 8)
+                header.initialize(data[o : o + 3])
+                payload = data[o + 3 : o + 3 + size]
+                try:
+                    self._rare_message(t, payload, header, _last_before(d_at, running, last0, o))
+                except UnicodeDecodeError:
+                    raise
+                except _PYULOG_CAUGHT:
+                    if not getattr(self, "_file_corrupt"):  # noqa: B009
+                        print("File corruption detected while reading file data!")
+                        self._file_corrupt = True
+            if running.size:
+                last_run = max(last0, int(running[-1]))
+            del ts_all, running
 
-        # 5. the rare messages, in order, exactly as pyulog's data reader handles them
-        for o in o_at.tolist():
-            t = data[o + 2]
-            if t == _A:
-                continue
-            size = data[o] | (data[o + 1] << 8)
-            header.initialize(data[o : o + 3])
-            payload = data[o + 3 : o + 3 + size]
-            try:
-                self._rare_message(t, payload, header, last_before(o))
-            except UnicodeDecodeError:
-                raise
-            except _PYULOG_CAUGHT:
-                if not getattr(self, "_file_corrupt"):  # noqa: B009
-                    print("File corruption detected while reading file data!")
-                    self._file_corrupt = True
-        if running.size:
-            self._last_timestamp = max(last0, int(running[-1]))
+            # one gather per subscription into its structured dtype (or its timestamps only)
+            partial = anomaly is not None
+            if partial and summaries:  # pyulog's reader needs every topic's whole records
+                pieces.update(self._regather(u8, chunks, {k: s.count for k, s in summaries.items()}))
+                for k in summaries:
+                    whole[k] = True
+                summaries.clear()
+            for msg_id, sub, rows, ts in groups:
+                if msg_id not in whole:
+                    whole[msg_id] = (
+                        partial or self._fast_wanted is None or self._fast_wanted(sub.message_name)
+                    )
+                if not (partial or whole[msg_id]):  # a topic no mapping reads: its times summarised
+                    if msg_id not in summaries:
+                        summaries[msg_id] = TimeSummary(str(sub.message_name), int(sub.multi_id))
+                    summaries[msg_id].add(ts)
+                    continue
+                if msg_id not in pieces:  # room for as many in the rest of the section, and 10 % more
+                    guess = rows.size * (limit - pos) / max(stop_pos - pos, 1)
+                    most = (limit - pos) // (5 + sub.dtype.itemsize)
+                    pieces[msg_id] = Growing(sub.dtype, max(rows.size, min(int(1.1 * guess) + 64, most)))
+                pieces[msg_id].gather(u8, rows)
+            del groups
+            if d_at.size or o_at.size:
+                self._fast_largest = max(
+                    self._fast_largest,
+                    int(sizes.max()) if sizes.size else 0,
+                    max((data[o] | (data[o + 1] << 8)) for o in o_at.tolist()) if o_at.size else 0,
+                )
+            chunks.append((pos, hi))
+            if self._fast_drop is not None:
+                self._fast_drop(pos, stop_pos)
+            if partial or hi >= limit or stop_pos <= pos:
+                break
+            pos = stop_pos
+        self._last_timestamp = last_run
 
-        # 6. one gather per subscription into its structured dtype
-        partial = anomaly is not None
-        for sub, sel, ts in groups:
-            rows = d_at[sel] + 5
-            if partial or self._fast_wanted is None or self._fast_wanted(sub.message_name):
-                block = gather(u8, sub.dtype, rows)
-                sub.buffer = bytearray(block.tobytes()) if partial else block
-            else:
-                sub.dtype = np.dtype([("timestamp", "<u8")])
-                sub.buffer = ts
-        if d_at.size or o_at.size:
-            self._fast_largest = max(
-                self._fast_largest,
-                int(sizes.max()) if sizes.size else 0,
-                max((data[o] | (data[o + 1] << 8)) for o in o_at.tolist()) if o_at.size else 0,
-            )
-
-        if partial:
-            assert anomaly is not None
+        if anomaly is not None:
+            for msg_id, sub in self._subscriptions.items():
+                if msg_id in pieces:  # pyulog's reader appends to the buffer: whole records as bytes
+                    sub.buffer = bytearray(pieces.pop(msg_id).view().tobytes())
             self.fallbacks.append(why)
             _LOG.debug("ULog fast path: pyulog reads on from byte %d: %s", anomaly, why)
             fh.seek(anomaly)
             super()._read_file_data(None, read_until)
             return
 
+        # a summarised topic whose times go backwards somewhere: its timestamps, read again
+        unordered = {k: s.count for k, s in summaries.items() if not s.ordered}
+        times = self._regather(u8, chunks, unordered, times=True) if unordered else {}
+        for msg_id, sub in self._subscriptions.items():
+            if msg_id in times:
+                sub.dtype = np.dtype([("timestamp", "<u8")])
+                self.timestamp_only.add((str(sub.message_name), int(sub.multi_id)))
+                sub.buffer = times.pop(msg_id).view()
+            elif msg_id in summaries:
+                self.timestamp_summaries.append(summaries.pop(msg_id))
+            elif msg_id in pieces:
+                sub.buffer = pieces.pop(msg_id).view()
         if read_until is None and self._fast_calls == 1 and not self.has_data_appended:
             self.framing = self._framing_from(start, stop_pos)
         fh.seek(stop_pos)
@@ -252,6 +301,87 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             if len(value.buffer) > 0:
                 self._data_list.append(ULog.Data(value))
         self._data_list.sort(key=lambda ds: (ds.name, ds.multi_id))
+
+    def _first_bad(
+        self,
+        d_at: np.ndarray,
+        sizes: np.ndarray,
+        order: np.ndarray,
+        spans: Mapping[int, tuple[int, int]],
+        a_pos: Mapping[int, int],
+    ) -> tuple[int, str] | None:
+        """The first data message of a chunk the bulk decoder cannot take, and why (None: all good).
+
+        ``order`` sorts the chunk's messages by id (stably) and ``spans``
+        gives each id's range in it (:func:`_spans`).
+        """
+        bad_at: list[tuple[int, str]] = []
+        short = sizes < 2
+        if short.any():
+            i = int(np.argmax(short))
+            bad_at.append((int(d_at[i]), f"data message of {int(sizes[i])} bytes at byte {int(d_at[i]):,}"))
+        if not spans:
+            return None
+        # each id's smallest and largest message, from one pass over the sorted sizes
+        by_id = sizes[order]
+        starts = np.fromiter((a for a, _ in spans.values()), dtype=np.int64, count=len(spans))
+        lows = np.minimum.reduceat(by_id, starts).tolist()
+        highs = np.maximum.reduceat(by_id, starts).tolist()
+        del by_id
+        for (msg_id, (a, b)), low, high in zip(spans.items(), lows, highs, strict=True):
+            first = int(d_at[order[a]])
+            sub = self._subscriptions.get(msg_id)
+            if sub is None:
+                bad_at.append((first, f"data message id {msg_id} without subscription"))
+                continue
+            if "timestamp" not in (sub.dtype.names or ()) or sub.dtype["timestamp"] != np.dtype("<u8"):
+                bad_at.append((first, f"topic {sub.message_name!r} without a uint64 timestamp"))
+                continue
+            if (
+                first >= a_pos.get(msg_id, -1)
+                and low - 2 >= sub.dtype.itemsize
+                and high - 2 <= sub.max_data_size
+            ):
+                continue  # every message of this id is good: the usual case, decided without arrays
+            sel = order[a:b]
+            rows = d_at[sel]
+            body = sizes[sel].astype(np.int64) - 2
+            wrong = (rows < a_pos.get(msg_id, -1)) | (body < sub.dtype.itemsize) | (body > sub.max_data_size)
+            if wrong.any():
+                i = int(np.argmax(wrong))
+                bad_at.append((int(rows[i]), f"data message of {sub.message_name!r} of the wrong size"))
+        return min(bad_at) if bad_at else None
+
+    def _regather(
+        self,
+        u8: np.ndarray,
+        chunks: list[tuple[int, int]],
+        counts: Mapping[int, int],
+        *,
+        times: bool = False,
+    ) -> dict[int, Growing]:
+        """Whole records (or timestamps), from the chunks already walked, of the summarised topics.
+
+        Before pyulog's reader takes over from a damaged message, every topic
+        needs its whole records (pyulog appends to them); a summarised topic
+        whose times go backwards needs its timestamps. The walk of each chunk
+        is repeated (it depends on the chunk's bounds only). ``counts`` gives
+        each message id's number of messages so far.
+        """
+        subs = {k: self._subscriptions[k] for k in counts}
+        fresh = {k: Growing("<u8" if times else sub.dtype, max(counts[k], 1)) for k, sub in subs.items()}
+        table = self._size_table()
+        for lo, hi in chunks:
+            d_at = _walk(self._fast_data, u8, lo, hi, table).dpos
+            ids = _u16(u8, d_at + 3)
+            order = np.argsort(ids, kind="stable")
+            for msg_id, (a, b) in _spans(ids, order).items():
+                if msg_id in fresh:
+                    rows = d_at[order[a:b]] + 5
+                    fresh[msg_id].gather(u8, rows + subs[msg_id].timestamp_offset if times else rows)
+            if self._fast_drop is not None:
+                self._fast_drop(lo, hi)
+        return fresh
 
     def _size_table(self) -> np.ndarray:
         """True at every data-message size (payload + 2) some format of the definitions can have."""
@@ -310,6 +440,63 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         return Framing(stop, n, stop, cut=size <= max(largest, 512))
 
 
+class TimeSummary:
+    """What the ULog adapter needs of the timestamps of a topic no mapping reads, gathered chunk by chunk.
+
+    A timestamp is *sane* when it is neither 0 (published before the clock
+    ran) nor beyond 100 years of boot time (damage), as in the adapter.
+
+    Attributes
+    ----------
+    name : str
+        Topic name.
+    multi_id : int
+        Topic instance.
+    count : int
+        Messages.
+    n_absurd : int
+        Timestamps beyond 100 years of boot time.
+    n_sane : int
+        Sane timestamps.
+    first, last : int
+        Smallest and largest sane timestamp (us; 0 when there is none).
+    ordered : bool
+        True when the sane timestamps never decrease (in file order).
+    """
+
+    __slots__ = ("_prev", "count", "first", "last", "multi_id", "n_absurd", "n_sane", "name", "ordered")
+
+    def __init__(self, name: str, multi_id: int) -> None:
+        self.name = name
+        self.multi_id = multi_id
+        self.count = 0
+        self.n_absurd = 0
+        self.n_sane = 0
+        self.first = 0
+        self.last = 0
+        self.ordered = True
+        self._prev = -1  # the last sane timestamp so far
+
+    def add(self, ts: np.ndarray) -> None:
+        """Count the next timestamps ``ts`` (uint64, in file order)."""
+        self.count += int(ts.size)
+        absurd = ts > _MAX_BOOT_US
+        n_absurd = int(np.count_nonzero(absurd))
+        self.n_absurd += n_absurd
+        zero = ts == _UNSET_TIMESTAMP
+        n_zero = int(np.count_nonzero(zero))
+        sv = ts if n_absurd + n_zero == 0 else ts[~(absurd | zero)]
+        if not sv.size:
+            return
+        lo, hi = int(sv.min()), int(sv.max())
+        self.first = lo if not self.n_sane else min(self.first, lo)
+        self.last = max(self.last, hi)
+        self.n_sane += int(sv.size)
+        if self.ordered:
+            self.ordered = int(sv[0]) >= self._prev and bool((sv[1:] >= sv[:-1]).all())
+        self._prev = int(sv[-1])
+
+
 def _size_table(formats: Mapping[str, Any]) -> np.ndarray:
     """True at every data-message size (payload + 2) a format can have, sized without flattening.
 
@@ -354,6 +541,17 @@ def _size_table(formats: Mapping[str, Any]) -> np.ndarray:
     return ok
 
 
+def _last_before(d_at: np.ndarray, running: np.ndarray, last0: int, offset: int) -> int:
+    """pyulog's last timestamp at byte ``offset``: the latest data message before it, else ``last0``.
+
+    ``d_at`` are the data messages' offsets (sorted), ``running`` the running
+    maximum of their timestamps.
+    """
+    # a scalar of the array's own type: a Python int would make numpy cast all of d_at per call
+    k = int(np.searchsorted(d_at, d_at.dtype.type(offset)))
+    return max(last0, int(running[k - 1])) if k else last0
+
+
 def _u16(u8: np.ndarray, at: np.ndarray) -> np.ndarray:
     """The little-endian uint16 at each offset ``at``."""
     return gather(u8, "<u2", at)
@@ -377,7 +575,7 @@ class _Walk:
     stop: int  # where the walk stopped (end of the section, a cut, or the anomaly)
 
 
-def _walk(data: bytes, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarray) -> _Walk:
+def _walk(data: bytes | mmap.mmap, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarray) -> _Walk:
     """Walk the message headers of a data section from ``start`` up to ``limit``.
 
     Data messages are chained with numpy: every offset whose type byte is
@@ -390,7 +588,7 @@ def _walk(data: bytes, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarr
     messages between data messages are walked one header at a time.
     """
     n = len(data)
-    hi = max(start, n - 2)
+    hi = max(start, min(n, limit) - 2)  # candidates only where a message could end by ``limit``
     pos_type = np.int32 if n < 2**31 - (1 << 17) else np.int64  # offsets (and ends) fit: half the memory
     pieces = []
     for lo in range(start, hi, _CHUNK):
@@ -432,7 +630,7 @@ def _walk(data: bytes, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarr
                 break
             t = data[pos + 2]
             if t == _D:
-                k = int(np.searchsorted(cand, pos))
+                k = int(np.searchsorted(cand, cand.dtype.type(pos)))  # same dtype: no cast of cand
                 if k >= cand.size or int(cand[k]) != pos:  # a size no format has: pyulog decides
                     anomaly, k = pos, -1
                 break
