@@ -4,10 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rotequil_logs.ingest import open_log
-from rotequil_logs.ingest.fast.dataflash import read_fast
+from rotequil_logs.ingest.fast.dataflash import _candidates, _chain, _FallbackError, read_fast
 from rotequil_logs.sim.export import export_flight
 from rotequil_logs.sim.flight import simulate_flight
 from tests.ingest.differential import assert_engines_agree, damaged_copies
@@ -99,3 +102,55 @@ def test_a_format_pymavlink_rejects_falls_back_with_stdout_clean(
     assert_engines_agree(p)
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+
+
+def _walk_byte_by_byte(data: bytes, lens: list[int]) -> tuple[list[int], int | None]:
+    """Record starts by the rule pymavlink's DFReader follows, one record at a time: from byte 0, the
+    next ``A3 95 <type>`` is a record of its type's Length; and the first type met without a Length."""
+    starts: list[int] = []
+    pos = 0
+    while True:
+        p = data.find(b"\xa3\x95", pos)
+        if p < 0 or p + 2 >= len(data):
+            return starts, None
+        length = lens[data[p + 2]]
+        if length == 0:
+            return starts, data[p + 2]
+        if p + length > len(data):
+            return starts, None
+        starts.append(p)
+        pos = p + length
+
+
+_PIECE = st.one_of(
+    st.tuples(st.sampled_from([1, 2, 3, 200]), st.binary(max_size=40)),  # a record of a type, its payload
+    st.tuples(st.just(-1), st.binary(max_size=12)),  # bytes between records
+    st.tuples(st.just(-1), st.sampled_from([b"\xa3\x95", b"\xa3\x95\x01", b"\xa3\x95\x07", b"\xa3"])),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_PIECE, max_size=60), st.integers(min_value=0, max_value=8))
+def test_record_chain_is_the_byte_by_byte_walk(pieces: list[tuple[int, bytes]], cut: int) -> None:
+    lens = [0] * 256
+    lens[1], lens[2], lens[3], lens[200] = 3, 7, 20, 41  # type 7 has no Length: undefined
+    buf = bytearray()
+    for t, payload in pieces:
+        if t < 0:
+            buf += payload
+        else:  # a record of exactly its Length, its payload random (false A3 95 pairs included)
+            buf += bytes([0xA3, 0x95, t]) + (payload + bytes(lens[t]))[: lens[t] - 3]
+    data = bytes(buf[: max(len(buf) - cut, 0)])
+    starts, undefined = _walk_byte_by_byte(data, lens)
+    u8 = np.frombuffer(data, dtype=np.uint8)
+    cand = _candidates(u8)
+    if cand.size == 0:
+        assert starts == [] and undefined is None
+        return
+    ctype = u8[cand + 2]
+    clen = np.asarray(lens, dtype=np.int64)[ctype]
+    if undefined is not None:
+        with pytest.raises(_FallbackError, match=f"undefined type {undefined} "):
+            _chain(cand, ctype, clen, len(data))
+    else:
+        assert cand[_chain(cand, ctype, clen, len(data))].tolist() == starts

@@ -25,6 +25,7 @@ then reads the whole file with pymavlink, and a ``DEBUG`` line says why.
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import io
 import logging
@@ -132,6 +133,65 @@ def _candidates(u8: np.ndarray) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
 
 
+def _chain(cand: np.ndarray, ctype: np.ndarray, clen: np.ndarray, n: int) -> slice | np.ndarray:
+    """Which candidates pymavlink's walk reads as records: their indexes, in file order.
+
+    From candidate 0, a record of Length ``L`` at offset ``p`` is followed by
+    the first candidate at or after ``p + L`` (bytes before it are skipped).
+    Where a candidate's record ends at or before the next candidate (nearly
+    everywhere) the walk simply goes on to that one, so those runs are taken
+    whole; the walk steps one candidate at a time only where a run stops: a
+    false ``A3 95`` inside a record, a type no FMT defines, a record cut by
+    the end of the file.
+
+    Parameters
+    ----------
+    cand : numpy.ndarray
+        Byte offsets of every ``A3 95`` pair with a type byte after it, ascending.
+    ctype : numpy.ndarray
+        The type byte of each candidate.
+    clen : numpy.ndarray
+        The Length (bytes) of each candidate's type; 0 for a type no FMT defines.
+    n : int
+        File size (bytes).
+
+    Returns
+    -------
+    slice or numpy.ndarray
+        The walked candidates: a slice when they are one run from the first, else indexes.
+
+    Raises
+    ------
+    _FallbackError
+        The walk reaches a record of a type no FMT defines.
+    """
+    m = cand.size
+    end = cand + clen
+    stop = np.empty(m, dtype=bool)  # where the walk does not simply go on to the next candidate
+    np.less(cand[1:], end[:-1], out=stop[:-1])
+    stop[-1] = True  # a record cut by the end of the file ends its run here or at this last candidate
+    stop |= clen == 0
+    stops = np.flatnonzero(stop).tolist()
+    pieces: list[tuple[int, int]] = []
+    i = k = 0
+    while i < m:
+        k = bisect.bisect_left(stops, i, k)
+        j = stops[k]  # the last candidate, at least, is a stop
+        if int(clen[j]) == 0:
+            raise _FallbackError(f"a record of undefined type {int(ctype[j])} at byte {int(cand[j]):,}")
+        if int(end[j]) > n:
+            pieces.append((i, j))  # pymavlink: out of data
+            break
+        pieces.append((i, j + 1))
+        i = int(np.searchsorted(cand, end[j]))
+    pieces = [(a, b) for a, b in pieces if b > a]
+    if len(pieces) == 1 and pieces[0][0] == 0:
+        return slice(0, pieces[0][1])
+    if not pieces:
+        return slice(0, 0)
+    return np.concatenate([np.arange(a, b) for a, b in pieces])
+
+
 def read_fast(data: bytes) -> FastDataFlash | None:
     """Every record of a DataFlash log, decoded in bulk; None when the library must read it.
 
@@ -178,33 +238,14 @@ def _read(data: bytes) -> FastDataFlash:
         if t != _FMT_TYPE:
             lens[t] = flen
 
-    # the chain of records
+    # the chain of records, followed a whole run at a time
     clen = lens[ctype]
-    nxt = np.searchsorted(cand, cand + np.maximum(clen, 1)).tolist()
-    lens_l = clen.tolist()
-    cand_l = cand.tolist()
-    m = len(cand_l)
-    visit = array("q")
-    add = visit.append
-    i = 0
-    while i < m:
-        length = lens_l[i]
-        if length == 0:
-            raise _FallbackError(f"a record of undefined type {int(ctype[i])} at byte {cand_l[i]:,}")
-        if cand_l[i] + length > n:
-            break  # pymavlink: out of data
-        add(i)
-        i = nxt[i]
-    vis = np.frombuffer(visit, dtype=np.int64) if len(visit) else np.zeros(0, dtype=np.int64)
-    rec = cand[vis]
-    rtype = ctype[vis]
-    rlen = clen[vis]
+    vis = _chain(cand, ctype, clen, n)
+    rec, rtype, rlen = cand[vis], ctype[vis], clen[vis]
     if rec.size == 0:
         raise _FallbackError("no complete record")
-    ends = rec + rlen
-    gaps = rec[1:] - ends[:-1]
-    skipped = int(rec[0]) + int(gaps[gaps > 0].sum())
-    consumed = int(ends[-1])
+    consumed = int(rec[-1] + rlen[-1])
+    skipped = consumed - int(rlen.sum())  # a walked record never overlaps the one before it
 
     # formats, exactly as pymavlink builds them, from the FMT records the walk met
     formats: dict[int, Any] = {}
