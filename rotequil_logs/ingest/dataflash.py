@@ -43,6 +43,7 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
+from ..config import validate_mapping
 from ..errors import ConfigError, CorruptLogError
 from ..frames import euler_zyx_to_quat
 from ..streams import FlightLog, FloatArray, LogMessage, Stream, TopicInfo
@@ -268,7 +269,10 @@ class DataFlashReader:
             topics.append(TopicInfo(name=td.name, count=len(td.rows), rate_hz=rate, type=td.name))
         topics.sort(key=lambda t: t.name)
 
-        tables, scaled, backwards = (_tables if fast is None else fast_tables)(types.values(), t0_us, cfg)
+        if fast is None:
+            tables, scaled, backwards = _tables(types.values(), t0_us, cfg)
+        else:  # only the columns something reads: float64 copies of the rest would be dropped unread
+            tables, scaled, backwards = fast_tables(types.values(), t0_us, cfg, used=used_fields(mapping))
         if backwards:
             listed = ", ".join(f"{n} {one_line(k, limit=8)}" for k, n in sorted(backwards.items())[:6])
             warnings.append(
@@ -333,11 +337,49 @@ def read_fast(data: bytes) -> Any:
     return fast_read(data)
 
 
-def fast_tables(types: Iterable[Any], t0_us: float, cfg: Mapping[str, Any]) -> Any:
-    """:func:`_tables` of the fast path's columnar types."""
+def fast_tables(
+    types: Iterable[Any], t0_us: float, cfg: Mapping[str, Any], *, used: Collection[str] | None = None
+) -> Any:
+    """:func:`_tables` of the fast path's columnar types (``used``: the columns to keep, None for all)."""
     from .fast.dataflash import tables
 
-    return tables(types, t0_us, cfg)
+    return tables(types, t0_us, cfg, used=used)
+
+
+#: Columns the adapter itself reads from the tables besides the mapping's (:func:`_start_utc`).
+_ADAPTER_FIELDS = frozenset({"GWk", "GMS", "Week", "TimeMS", "Status"})
+
+
+def used_fields(mapping: Mapping[str, Any]) -> frozenset[str] | None:
+    """Every column name that the mapping's rules and ``[[derive]]`` entries, or the adapter, can read
+    from a table; None when some rule reads columns by a pattern (``each_index``, ``sum_valid``).
+
+    Tables are consumed only by :func:`derive_tables`, :func:`~.mapping.apply_mapping` and the start
+    time search, so leaving the other columns out changes no stream.
+
+    Parameters
+    ----------
+    mapping : Mapping
+        A loaded mapping (:func:`~.mapping.load_mapping`).
+    """
+    doc = validate_mapping(mapping, source="mapping")
+    names = set(_ADAPTER_FIELDS)
+    for rule in doc.stream:
+        if rule.each_index is not None:
+            return None
+        # a leading '-' negates: the name with and without it (the engine strips one or all)
+        wanted = [spec.field for spec in rule.columns.values()]
+        for group in (rule.quaternion, rule.euler):
+            wanted.extend(() if group is None else group.fields)
+        for f in wanted:
+            names.update((f, f[1:], f.lstrip("-")) if f.startswith("-") else (f,))
+    for d in doc.derive:
+        if d.op == "sum_valid":
+            return None
+        names.update(d.fields or ())
+        if d.field is not None:
+            names.add(d.field)
+    return frozenset(names)
 
 
 def _read_all(path: Path, reader: Any) -> tuple[dict[str, _TypeData], int, int, int, int]:
@@ -452,7 +494,9 @@ def _repair_formats(data: bytes) -> tuple[bytes | None, list[str]]:
     )
 
 
-def _instance_column(td: _TypeData, cfg: Mapping[str, Any]) -> int | None:
+def instance_column(td: _TypeData, cfg: Mapping[str, Any]) -> int | None:
+    """Index of a type's instance column: its FMTU instance field, else the first of the mapping's
+    ``instance_fields`` for the type that it has; None when it has neither."""
     cols = list(td.fmt.columns)
     if td.fmt.instance_field is not None and td.fmt.instance_field in cols:
         return cols.index(td.fmt.instance_field)
@@ -477,15 +521,21 @@ def scaled_column(
     td: _TypeData, i: int, values: FloatArray, *, legacy: Mapping[str, float], scaled: dict[str, float]
 ) -> FloatArray:
     """Column ``i`` of a type in SI-ish units: its FMTU multiplier, then a legacy integer scaling
-    (``legacy_integer_scale``, recorded in ``scaled``)."""
+    (``legacy_integer_scale``, recorded in ``scaled``).
+
+    ``values`` (float64) is the caller's own array: it is scaled in place and returned.
+    """
     col, ch = td.fmt.columns[i], td.fmt.format[i]
     mult = td.fmt.msg_mults[i]
     if mult is not None:
         # as pymavlink does: divide by 1/mult for accuracy (0.01 -> / 100)
-        values = values / (1.0 / mult) if 0.0 < mult < 1.0 else values * mult
+        if 0.0 < mult < 1.0:
+            np.divide(values, 1.0 / mult, out=values)
+        else:
+            np.multiply(values, mult, out=values)
     key = f"{td.name}.{col}"
     if key in legacy and ch in _INTEGER_CHARS:
-        values = values * float(legacy[key])
+        np.multiply(values, float(legacy[key]), out=values)
         scaled[key] = float(legacy[key])
     return values
 
@@ -500,7 +550,7 @@ def type_tables(
     """The tables of one message type: one per value of its instance column, else one whose
     instance comes from a legacy numbered name (``BAT2`` is instance 1 of ``BAT`` when ``BAT`` is
     in ``numbered``), else instance 0."""
-    inst_col = _instance_column(td, cfg)
+    inst_col = instance_column(td, cfg)
     if inst_col is not None:
         return split_instances(td.name, t_s, fields, fields[td.fmt.columns[inst_col]], type=td.name)
     instance = 0

@@ -31,7 +31,7 @@ import io
 import logging
 import struct
 from array import array
-from collections.abc import Iterable, Mapping
+from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -369,7 +369,7 @@ def _rows(fmt: Any, block: np.ndarray) -> list[list[Any]]:
 
 
 def tables(
-    types: Iterable[Any], t0_us: float, cfg: Mapping[str, Any]
+    types: Iterable[Any], t0_us: float, cfg: Mapping[str, Any], *, used: Collection[str] | None = None
 ) -> tuple[list[TopicTable], dict[str, float], dict[str, int]]:
     """Numeric columns of every type, one table per instance; the legacy scalings applied; and per
     type, how many records were left out because their boot time goes backwards.
@@ -377,6 +377,18 @@ def tables(
     The columnar twin of the adapter's ``_tables``: the same columns, instance
     split, multipliers and legacy scalings, from :class:`ColumnarType` blocks
     (row-wise types go through the adapter's own function).
+
+    Parameters
+    ----------
+    types : iterable
+        The types :func:`read_fast` found.
+    t0_us : float
+        Boot time of the log's start (microseconds): ``t_s`` counts from it.
+    cfg : Mapping
+        The mapping's ``[dataflash]`` table.
+    used : collection of str, optional
+        The only column names anything reads from the tables (see the adapter's
+        ``used_fields``); the others are left out. None keeps every column.
     """
     legacy: Mapping[str, float] = cfg.get("legacy_integer_scale", {})
     numbered = tuple(cfg.get("numbered_instances", ()))
@@ -393,10 +405,15 @@ def tables(
         if len(td.fmt.msg_fmts) != len(td.fmt.columns) or not len(td.rows) or td.name == "FMT":
             continue
         keep = df.kept_records(td.name, td.t_us, backwards)
+        every = bool(keep.all())
+        inst_col = df.instance_column(td, cfg)  # type: ignore[arg-type]  # same attributes as _TypeData
         fields: dict[str, np.ndarray] = {}
         for i, ch in enumerate(td.fmt.format[: len(td.fmt.columns)]):
+            col = td.fmt.columns[i]
             if ch in df._STRING_CHARS or ch == "a":
                 continue
+            if used is not None and col not in used and i != inst_col and f"{td.name}.{col}" not in legacy:
+                continue  # no rule, derive entry or start-time search reads it
             values = df.scaled_column(
                 td,  # type: ignore[arg-type]  # same attributes as _TypeData
                 i,
@@ -404,7 +421,8 @@ def tables(
                 legacy=legacy,
                 scaled=scaled,
             )
-            fields[td.fmt.columns[i]] = values[keep]
-        t_s = (td.t_us[keep] - t0_us) / 1e6
+            fields[col] = values if every else values[keep]
+        t_s = td.t_us - t0_us if every else td.t_us[keep] - t0_us
+        t_s /= 1e6
         out.extend(df.type_tables(td, t_s, fields, cfg, numbered))  # type: ignore[arg-type]
     return out, scaled, backwards
