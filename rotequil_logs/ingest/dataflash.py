@@ -35,7 +35,7 @@ import math
 import re
 import struct
 import tempfile
-from collections.abc import Collection, Iterable, Mapping, Sequence
+from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any, ClassVar
@@ -185,10 +185,12 @@ class DataFlashReader:
 
         warnings: list[str] = []
         data = path.read_bytes()
-        repaired, notes = _repair_formats(data)
+        cand = fast_candidates(data) if self.engine == "fast" else None
+        fmt_at = None if cand is None else cand[data_types(data, cand) == _FMT_TYPE].tolist()
+        repaired, notes = _repair_formats(data, fmt_at=fmt_at)
         warnings.extend(f"{path.name}: {n}" for n in notes)
         captured = io.StringIO()
-        fast = read_fast(data) if self.engine == "fast" and repaired is None else None
+        fast = read_fast(data, cand=cand) if cand is not None and repaired is None else None
         if fast is not None:
             types, consumed, skipped, n_records, n_absurd = (
                 fast.types,
@@ -330,11 +332,24 @@ class DataFlashReader:
         )
 
 
-def read_fast(data: bytes) -> Any:
+def read_fast(data: bytes, *, cand: np.ndarray | None = None) -> Any:
     """The records decoded by the numpy fast path (:mod:`.fast.dataflash`), or None to use pymavlink."""
     from .fast.dataflash import read_fast as fast_read
 
-    return fast_read(data)
+    return fast_read(data, cand=cand)
+
+
+def fast_candidates(data: bytes) -> np.ndarray:
+    """Offsets of every ``A3 95`` pair with a type byte after it (:func:`.fast.dataflash.candidates`)."""
+    from .fast.dataflash import candidates
+
+    return candidates(data)
+
+
+def data_types(data: bytes, offsets: np.ndarray) -> np.ndarray:
+    """The type byte of the record header candidate at each offset (``A3 95 <type>``)."""
+    types: np.ndarray = np.frombuffer(data, dtype=np.uint8)[offsets + 2]
+    return types
 
 
 def fast_tables(
@@ -447,13 +462,29 @@ def _as_float(value: Any) -> float:
         return math.nan
 
 
-def _repair_formats(data: bytes) -> tuple[bytes | None, list[str]]:
+def _find_all(data: bytes, needle: bytes) -> Iterator[int]:
+    """Every offset of ``needle`` in ``data``, ascending (overlapping ones too)."""
+    pos = data.find(needle)
+    while pos >= 0:
+        yield pos
+        pos = data.find(needle, pos + 1)
+
+
+def _repair_formats(data: bytes, *, fmt_at: Iterable[int] | None = None) -> tuple[bytes | None, list[str]]:
     """Fix FMT records whose Length cannot be a record's (below 3 bytes), in a copy of ``data``.
 
     pymavlink steps from record to record by the Length of each type's FMT; a
     Length of 0 makes its indexer loop forever on the same offset. Where the
     format string is known the Length is recomputed from it; otherwise the
     record's type is marked unknown so pymavlink skips its records.
+
+    Parameters
+    ----------
+    data : bytes
+        The whole file.
+    fmt_at : iterable of int, optional
+        Every offset of ``A3 95 80`` in ``data``, ascending, when already found
+        (else they are searched for here).
 
     Returns
     -------
@@ -464,8 +495,9 @@ def _repair_formats(data: bytes) -> tuple[bytes | None, list[str]]:
 
     buf: bytearray | None = None
     notes: list[str] = []
-    pos = data.find(_FMT_HEADER)
-    while pos >= 0 and pos + _FMT_LEN <= len(data):
+    for pos in _find_all(data, _FMT_HEADER) if fmt_at is None else fmt_at:
+        if pos + _FMT_LEN > len(data):
+            break
         length = data[pos + 4]
         if length < 3:
             fmt = data[pos + 9 : pos + 25].split(b"\0", 1)[0].decode("ascii", errors="replace")
@@ -488,7 +520,6 @@ def _repair_formats(data: bytes) -> tuple[bytes | None, list[str]]:
                     f"the FMT record at byte {pos:,} gives type {data[pos + 3]} ({name!r}) a Length of {length} "
                     "bytes and an unreadable format; its records cannot be read."
                 )
-        pos = data.find(_FMT_HEADER, pos + 1)
     return (None if buf is None else bytes(buf)), notes[:5] + (
         [f"{len(notes) - 5} more FMT records were repaired the same way."] if len(notes) > 5 else []
     )

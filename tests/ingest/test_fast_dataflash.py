@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rotequil_logs.ingest import open_log
-from rotequil_logs.ingest.fast.dataflash import _candidates, _chain, _FallbackError, read_fast
+from rotequil_logs.ingest.fast.dataflash import _candidates, _chain, _FallbackError, _inherit_times, read_fast
 from rotequil_logs.sim.export import export_flight
 from rotequil_logs.sim.flight import simulate_flight
 from tests.ingest.differential import assert_engines_agree, damaged_copies
@@ -154,3 +154,22 @@ def test_record_chain_is_the_byte_by_byte_walk(pieces: list[tuple[int, bytes]], 
             _chain(cand, ctype, clen, len(data))
     else:
         assert cand[_chain(cand, ctype, clen, len(data))].tolist() == starts
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 3), st.booleans()), min_size=1, max_size=80))
+def test_inherited_times_are_those_of_the_last_record_with_its_own(records: list[tuple[int, bool]]) -> None:
+    rtype = np.asarray([t for t, _ in records], dtype=np.uint8)
+    has_own = np.asarray([ok for _, ok in records])
+    times = np.arange(len(records), dtype=np.float64) * 10.0 + 5.0
+    # expected: a plain walk in file order, the last own time carried forward (NaN before any)
+    expected, last = [], np.nan
+    for k in range(len(records)):
+        if has_own[k]:
+            last = times[k]
+        expected.append(last)
+    sels = {t: np.flatnonzero(rtype == t) for t in np.unique(rtype).tolist()}
+    own_t = {t: np.where(has_own[s], times[s], -1.0) for t, s in sels.items()}  # -1: a damaged own time
+    got = _inherit_times(rtype, sels, own_t, {t: has_own[s] for t, s in sels.items()})
+    for t, s in sels.items():
+        np.testing.assert_array_equal(got[t], np.asarray(expected)[s])

@@ -41,7 +41,7 @@ from .. import dataflash as df
 from ..mapping import TopicTable
 from ._gather import gather
 
-__all__ = ["ColumnarType", "FastDataFlash", "read_fast", "tables"]
+__all__ = ["ColumnarType", "FastDataFlash", "candidates", "read_fast", "tables"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -192,30 +192,44 @@ def _chain(cand: np.ndarray, ctype: np.ndarray, clen: np.ndarray, n: int) -> sli
     return np.concatenate([np.arange(a, b) for a, b in pieces])
 
 
-def read_fast(data: bytes) -> FastDataFlash | None:
-    """Every record of a DataFlash log, decoded in bulk; None when the library must read it.
+def candidates(data: bytes) -> np.ndarray:
+    """Byte offsets of every ``A3 95`` pair with a type byte after it (record header candidates).
 
     Parameters
     ----------
     data : bytes
         The whole file.
     """
+    return _candidates(np.frombuffer(data, dtype=np.uint8))
+
+
+def read_fast(data: bytes, *, cand: np.ndarray | None = None) -> FastDataFlash | None:
+    """Every record of a DataFlash log, decoded in bulk; None when the library must read it.
+
+    Parameters
+    ----------
+    data : bytes
+        The whole file.
+    cand : numpy.ndarray, optional
+        :func:`candidates` of ``data``, when already found.
+    """
     # pymavlink prints before it raises (DFFormat); the library path re-reads and reports it
     quiet = io.StringIO()
     try:
         with contextlib.redirect_stdout(quiet), contextlib.redirect_stderr(quiet):
-            return _read(data)
+            return _read(data, cand)
     except _FallbackError as why:
         _LOG.debug("DataFlash fast path: pymavlink reads this log: %s", why)
         return None
 
 
-def _read(data: bytes) -> FastDataFlash:
+def _read(data: bytes, cand: np.ndarray | None) -> FastDataFlash:
     from pymavlink.DFReader import DFFormat, null_term
 
     n = len(data)
     u8 = np.frombuffer(data, dtype=np.uint8)
-    cand = _candidates(u8)
+    if cand is None:
+        cand = _candidates(u8)
     if cand.size == 0:
         raise _FallbackError("no record header")
     ctype = u8[cand + 2]
@@ -249,8 +263,9 @@ def _read(data: bytes) -> FastDataFlash:
 
     # formats, exactly as pymavlink builds them, from the FMT records the walk met
     formats: dict[int, Any] = {}
-    fmt_rows = rec[rtype == _FMT_TYPE]
-    present = np.unique(rtype).tolist()
+    present = np.flatnonzero(np.bincount(rtype, minlength=256)).tolist()
+    sels = {t: np.flatnonzero(rtype == t) for t in present}  # each type's records, in file order
+    fmt_rows = rec[sels[_FMT_TYPE]] if _FMT_TYPE in sels else rec[:0]
     for t in present:
         if t == _FMT_TYPE:
             continue
@@ -275,7 +290,7 @@ def _read(data: bytes) -> FastDataFlash:
             raise _FallbackError(f"FMT at byte {p:,}: Length {flen} but the format needs {want}")
         formats[ftype] = fmt
     for t in present:
-        if t != _FMT_TYPE and (t not in seen_fmt or int(rec[np.argmax(rtype == t)]) < seen_fmt[t]):
+        if t != _FMT_TYPE and (t not in seen_fmt or int(rec[sels[t][0]]) < seen_fmt[t]):
             raise _FallbackError(f"records of type {t} before its FMT")
     formats[_FMT_TYPE] = DFFormat(_FMT_TYPE, "FMT", _FMT_LEN, "BBnNZ", "Type,Length,Name,Format,Columns")
 
@@ -284,7 +299,8 @@ def _read(data: bytes) -> FastDataFlash:
     special = [by_name[k] for k in ("FMTU", "UNIT", "MULT") if k in by_name]
     unit_lookup: dict[str, str] = {}
     mult_lookup: dict[str, float] = {}
-    for j in np.flatnonzero(np.isin(rtype, special)).tolist():
+    in_order = np.sort(np.concatenate([sels[t] for t in special if t in sels] + [sels[present[0]][:0]]))
+    for j in in_order.tolist():
         t = int(rtype[j])
         fmt = formats[t]
         p = int(rec[j])
@@ -304,24 +320,26 @@ def _read(data: bytes) -> FastDataFlash:
             raise _FallbackError(f"{fmt.name} at byte {p:,}: {err}") from err
 
     # own boot times, inherited by the records after them (any type), in file order
-    own_t = np.zeros(rec.size, dtype=np.float64)
-    own = np.zeros(rec.size, dtype=bool)
     n_absurd = 0
     groups: dict[str, list[tuple[int, Any, np.ndarray, np.ndarray]]] = {}
+    own_t: dict[int, np.ndarray] = {}  # per type: own boot time (us) of each record
+    valid: dict[int, np.ndarray] = {}  # per type: True where that time is the record's own
     for t in present:
         fmt = formats[t]
-        sel = np.flatnonzero(rtype == t)
+        sel = sels[t]
         block = gather(u8, _dtype(fmt), rec[sel] + 3)
         col, scale = df._time_rule(fmt.name, list(fmt.columns))
         if col is not None and len(fmt.msg_fmts) == len(fmt.columns):
-            t_own = block[f"f{col}"].astype(np.float64) * scale
-            valid = (t_own >= 0.0) & (t_own <= df._MAX_BOOT_US)  # else damage: no time of its own
-            own_t[sel] = t_own
-            own[sel] = valid
-            n_absurd += int((~valid).sum())
+            t_own = block[f"f{col}"].astype(np.float64)
+            t_own *= scale
+            ok = (t_own >= 0.0) & (t_own <= df._MAX_BOOT_US)  # else damage: no time of its own
+            n_absurd += int(ok.size - np.count_nonzero(ok))
+        else:
+            t_own = np.full(sel.size, np.nan)
+            ok = np.zeros(sel.size, dtype=bool)
+        own_t[t], valid[t] = t_own, ok
         groups.setdefault(fmt.name, []).append((t, fmt, sel, block))
-    last = np.maximum.accumulate(np.where(own, np.arange(rec.size), -1))
-    t_us = np.where(last >= 0, own_t[np.maximum(last, 0)], np.nan)
+    t_us = _inherit_times(rtype, sels, own_t, valid)
 
     types: dict[str, Any] = {}
     for name, parts in groups.items():
@@ -337,8 +355,8 @@ def _read(data: bytes) -> FastDataFlash:
                 time_col=col,
                 time_scale=scale,
                 rows=rows,
-                t_us=t_us[sel].tolist(),
-                own_time=own[sel].tolist(),
+                t_us=t_us[t].tolist(),
+                own_time=valid[t].tolist(),
             )
         else:
             types[name] = ColumnarType(
@@ -347,16 +365,64 @@ def _read(data: bytes) -> FastDataFlash:
                 time_col=col,
                 time_scale=scale,
                 rows=range(sel.size),
-                t_us=t_us[sel],
-                own_time=own[sel],
+                t_us=t_us[t],
+                own_time=valid[t],
                 block=block,
             )
     # the adapter sees types in order of first appearance, as pymavlink's walk met them
-    first = {str(formats[int(t)].name): int(np.argmax(rtype == t)) for t in present}
+    first = {str(formats[t].name): int(sels[t][0]) for t in present}
     ordered = {k: types[k] for k in sorted(types, key=first.__getitem__)}
     return FastDataFlash(
         types=ordered, consumed=consumed, skipped=skipped, n_records=int(rec.size), n_absurd=n_absurd
     )
+
+
+def _inherit_times(
+    rtype: np.ndarray,
+    sels: Mapping[int, np.ndarray],
+    own_t: Mapping[int, np.ndarray],
+    valid: Mapping[int, np.ndarray],
+) -> dict[int, np.ndarray]:
+    """Each type's boot times: a record's own, else that of the last record before it (of any type)
+    with one of its own, else NaN; computed per type, touching only the records without a time.
+
+    Parameters
+    ----------
+    rtype : numpy.ndarray
+        Type of each record, in file order.
+    sels : Mapping
+        Per type, the indexes of its records (ascending).
+    own_t, valid : Mapping
+        Per type, each record's own boot time (microseconds) and whether it has one.
+        ``own_t`` arrays are overwritten where ``valid`` is False and returned.
+    """
+    lost = {t: np.flatnonzero(~valid[t]) for t in sels}  # positions within the type
+    where = [sels[t][pos] for t, pos in lost.items() if pos.size]
+    if not where:
+        return dict(own_t)
+    g = np.concatenate(where)  # records without a time of their own (file indexes)
+    order = np.argsort(g, kind="stable")
+    gs = g[order]
+    # the last record before each with a time of its own: the one before its run of such records
+    starts = np.ones(gs.size, dtype=bool)
+    starts[1:] = gs[1:] != gs[:-1] + 1
+    prev = gs[np.maximum.accumulate(np.where(starts, np.arange(gs.size), 0))] - 1
+    value = np.full(gs.size, np.nan)
+    have = prev >= 0
+    ptype = rtype[prev[have]]
+    got = np.full(int(have.sum()), np.nan)
+    for t in np.unique(ptype).tolist():
+        m = ptype == t
+        got[m] = own_t[t][np.searchsorted(sels[t], prev[have][m])]
+    value[have] = got
+    inherited = np.empty(gs.size)
+    inherited[order] = value  # back in the order of ``where``
+    k = 0
+    for t, pos in lost.items():
+        if pos.size:
+            own_t[t][pos] = inherited[k : k + pos.size]
+            k += pos.size
+    return dict(own_t)
 
 
 def _rows(fmt: Any, block: np.ndarray) -> list[list[Any]]:
