@@ -45,7 +45,6 @@ import numpy.typing as npt
 
 from ..config import validate_mapping
 from ..errors import ConfigError, CorruptLogError
-from ..frames import euler_zyx_to_quat
 from ..streams import FlightLog, FloatArray, LogMessage, Stream, TopicInfo
 from .base import describe_error, one_line, ordered_mask
 from .engine import resolve_engine
@@ -622,6 +621,66 @@ def _tables(
     return tables, scaled, backwards
 
 
+#: Rows per chunk of :func:`quat_columns_from_euler` (its scratch buffers stay in cache).
+_EULER_CHUNK = 1 << 14
+
+
+def quat_columns_from_euler(
+    roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray, *, scale: float = 1.0
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`~rotequil_logs.frames.euler_zyx_to_quat` of ``angle * scale`` as four contiguous columns,
+    bit for bit, computed in chunks.
+
+    The same operations in the same order as ``euler_zyx_to_quat(roll * scale, ...)``
+    followed by a contiguous copy of each component, without the full-length
+    half angles, sines, cosines and products, and the (N, 4) stack.
+
+    Parameters
+    ----------
+    roll, pitch, yaw : numpy.ndarray
+        Angles, 1-D of one length, in units that ``scale`` turns into radians.
+    scale : float
+        Radians per unit of the angles (``pi / 180`` for degrees).
+
+    Returns
+    -------
+    (w, x, y, z) : tuple of numpy.ndarray
+        Scalar-first quaternion components (FRD body -> NED world for ATT angles).
+    """
+    n = len(roll)
+    out = tuple(np.empty(n) for _ in range(4))
+    w, x, y, z = out
+    size = min(n, _EULER_CHUNK)
+    half = [np.empty(size) for _ in range(3)]
+    cos = [np.empty(size) for _ in range(3)]
+    sin = [np.empty(size) for _ in range(3)]
+    a, b = np.empty(size), np.empty(size)
+    for lo in range(0, n, _EULER_CHUNK):
+        hi = min(lo + _EULER_CHUNK, n)
+        m = hi - lo
+        for angle, h, c, s_ in zip((roll, pitch, yaw), half, cos, sin, strict=True):
+            hv = h[:m]
+            np.multiply(angle[lo:hi], scale, out=hv, dtype=np.float64)
+            np.divide(hv, 2, out=hv)
+            np.cos(hv, out=c[:m])
+            np.sin(hv, out=s_[:m])
+        cr, cp, cy = (c[:m] for c in cos)
+        sr, sp, sy = (s_[:m] for s_ in sin)
+        av, bv = a[:m], b[:m]
+        for dest, (p1, p2, p3), op, (q1, q2, q3) in (
+            (w, (cr, cp, cy), np.add, (sr, sp, sy)),
+            (x, (sr, cp, cy), np.subtract, (cr, sp, sy)),
+            (y, (cr, sp, cy), np.add, (sr, cp, sy)),
+            (z, (cr, cp, sy), np.subtract, (sr, sp, cy)),
+        ):
+            np.multiply(p1, p2, out=av)
+            np.multiply(av, p3, out=av)
+            np.multiply(q1, q2, out=bv)
+            np.multiply(bv, q3, out=bv)
+            op(av, bv, out=dest[lo:hi])
+    return w, x, y, z
+
+
 def derive_tables(tables: Sequence[TopicTable], specs: Sequence[Mapping[str, Any]]) -> list[TopicTable]:
     """Apply a mapping file's ``[[derive]]`` entries: computed fields and row selections.
 
@@ -672,9 +731,9 @@ def derive_tables(tables: Sequence[TopicTable], specs: Sequence[Mapping[str, Any
                 if not all(n in f for n in names):
                     continue
                 k = math.pi / 180.0 if spec.get("unit", "rad") == "deg" else 1.0
-                q = euler_zyx_to_quat(*(np.asarray(f[n], dtype=np.float64) * k for n in names))
+                q = quat_columns_from_euler(*(f[n] for n in names), scale=k)
                 for i in range(4):
-                    f[f"{spec['into']}[{i}]"] = np.ascontiguousarray(q[..., i])
+                    f[f"{spec['into']}[{i}]"] = q[i]
             elif op == "bitmask":
                 if spec["field"] not in f:
                     continue

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rotequil_logs.frames import euler_zyx_to_quat
 from rotequil_logs.ingest import open_log
+from rotequil_logs.ingest.dataflash import quat_columns_from_euler
 from rotequil_logs.ingest.fast.dataflash import _candidates, _chain, _FallbackError, _inherit_times, read_fast
 from rotequil_logs.sim.export import export_flight
 from rotequil_logs.sim.flight import simulate_flight
@@ -173,3 +176,26 @@ def test_inherited_times_are_those_of_the_last_record_with_its_own(records: list
     got = _inherit_times(rtype, sels, own_t, {t: has_own[s] for t, s in sels.items()})
     for t, s in sels.items():
         np.testing.assert_array_equal(got[t], np.asarray(expected)[s])
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 16383, 16384, 16385, 40000])
+@pytest.mark.parametrize("scale", [math.pi / 180.0, 1.0])
+def test_chunked_quaternion_from_euler_is_the_formula_bit_for_bit(n: int, scale: float) -> None:
+    rng = np.random.default_rng(n)
+    special = np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, 1e300, -5e-324, 180.0, -90.0])
+    angles = []
+    for k in range(3):
+        a = rng.integers(-18000, 18000, n) * 0.01 if k == 0 else rng.normal(0.0, 200.0, n)
+        if n:
+            a[rng.integers(0, n, max(1, n // 7))] = rng.choice(special, max(1, n // 7))
+        angles.append(a)
+    with np.errstate(invalid="ignore"):
+        ref = euler_zyx_to_quat(*(a * scale for a in angles))  # the formula, on whole arrays
+        got = quat_columns_from_euler(*angles, scale=scale)
+    for i in range(4):
+        assert got[i].flags.c_contiguous
+        np.testing.assert_array_equal(_bits(got[i]), _bits(ref[..., i]))
