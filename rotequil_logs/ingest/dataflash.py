@@ -250,11 +250,9 @@ class DataFlashReader:
 
         mapping = load_mapping(self.name)
         cfg: Mapping[str, Any] = mapping.get("dataflash", {})
-        own = [
-            np.asarray(t.t_us, dtype=np.float64)[np.asarray(t.own_time, dtype=bool)] for t in types.values()
-        ]
+        own = [_own_times(t) for t in types.values()]
         # duration over the times that keep each type in order (a lone damaged TimeUS is not the end)
-        timed = [a[ordered_mask(a)] for a in own if a.size]
+        timed = [_in_order(a) for a in own if a.size]
         if not timed:
             raise CorruptLogError(
                 f"{path}: no DataFlash record carries a boot time (TimeUS or TimeMS); "
@@ -454,6 +452,13 @@ def _read_all(path: Path, reader: Any) -> tuple[dict[str, _TypeData], int, int, 
     return types, consumed, skipped, n, n_absurd
 
 
+def _own_times(td: _TypeData) -> FloatArray:
+    """The boot times (us) of a type's records that carry one of their own."""
+    t_us = np.asarray(td.t_us, dtype=np.float64)
+    own = np.asarray(td.own_time, dtype=bool)
+    return t_us if own.all() else t_us[own]
+
+
 def _as_float(value: Any) -> float:
     try:
         return float(value)
@@ -540,11 +545,22 @@ def kept_records(name: str, t_us: np.ndarray, backwards: dict[str, int]) -> npt.
     """Mask of a type's records with a finite boot time that does not go backwards; the
     backwards ones (damaged records) are counted in ``backwards[name]``."""
     keep: npt.NDArray[np.bool_] = np.isfinite(t_us)
-    ordered = ordered_mask(t_us[keep])
-    if not ordered.all():
+    timed = t_us if keep.all() else t_us[keep]
+    if not _is_sorted(timed):
+        ordered = ordered_mask(timed)
         backwards[name] = int((~ordered).sum())
         keep[np.flatnonzero(keep)[~ordered]] = False
     return keep
+
+
+def _is_sorted(a: np.ndarray) -> bool:
+    """True when ``a`` (no NaN) never decreases: then :func:`~.base.ordered_mask` keeps every sample."""
+    return a.size < 2 or not bool(np.less(a[1:], a[:-1]).any())
+
+
+def _in_order(a: np.ndarray) -> np.ndarray:
+    """``a[ordered_mask(a)]`` for times without NaN; ``a`` itself when it never decreases."""
+    return a if _is_sorted(a) else a[ordered_mask(a)]
 
 
 def scaled_column(
@@ -582,7 +598,11 @@ def type_tables(
     in ``numbered``), else instance 0."""
     inst_col = instance_column(td, cfg)
     if inst_col is not None:
-        return split_instances(td.name, t_s, fields, fields[td.fmt.columns[inst_col]], type=td.name)
+        inst = fields[td.fmt.columns[inst_col]]
+        if inst.size and np.isfinite(inst[0]) and bool((inst == inst[0]).all()):
+            # one instance: what split_instances gives, without copying every column
+            return [TopicTable(name=td.name, instance=int(inst[0]), t_s=t_s, fields=fields, type=td.name)]
+        return split_instances(td.name, t_s, fields, inst, type=td.name)
     instance = 0
     m = re.fullmatch(r"([A-Z]+)(\d)", td.name)
     if m and m.group(1) in numbered:

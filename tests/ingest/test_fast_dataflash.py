@@ -12,8 +12,16 @@ from hypothesis import strategies as st
 
 from rotequil_logs.frames import euler_zyx_to_quat
 from rotequil_logs.ingest import open_log
-from rotequil_logs.ingest.dataflash import quat_columns_from_euler
+from rotequil_logs.ingest.base import ordered_mask
+from rotequil_logs.ingest.dataflash import (
+    _in_order,
+    _TypeData,
+    kept_records,
+    quat_columns_from_euler,
+    type_tables,
+)
 from rotequil_logs.ingest.fast.dataflash import _candidates, _chain, _FallbackError, _inherit_times, read_fast
+from rotequil_logs.ingest.mapping import split_instances
 from rotequil_logs.sim.export import export_flight
 from rotequil_logs.sim.flight import simulate_flight
 from tests.ingest.differential import assert_engines_agree, damaged_copies
@@ -199,3 +207,43 @@ def test_chunked_quaternion_from_euler_is_the_formula_bit_for_bit(n: int, scale:
     for i in range(4):
         assert got[i].flags.c_contiguous
         np.testing.assert_array_equal(_bits(got[i]), _bits(ref[..., i]))
+
+
+_TIMES = st.lists(
+    st.one_of(st.integers(0, 6).map(float), st.just(math.nan), st.just(math.inf)), max_size=30
+).map(lambda v: np.asarray(v, dtype=np.float64))
+
+
+@settings(max_examples=300, deadline=None)
+@given(_TIMES, st.booleans())
+def test_kept_records_are_the_finite_ordered_ones(t_us: np.ndarray, sort: bool) -> None:
+    if sort:
+        t_us = np.sort(t_us)  # the common case the shortcut takes (NaN sorts last)
+    finite = np.isfinite(t_us)
+    expected = finite.copy()
+    order = ordered_mask(t_us[finite])  # the rule itself, on the finite times
+    expected[np.flatnonzero(finite)[~order]] = False
+    backwards: dict[str, int] = {}
+    np.testing.assert_array_equal(kept_records("T", t_us, backwards), expected)
+    assert backwards == ({"T": int((~order).sum())} if not order.all() else {})
+    finite_t = t_us[finite]
+    np.testing.assert_array_equal(_in_order(finite_t), finite_t[ordered_mask(finite_t)])
+
+
+@pytest.mark.parametrize(
+    "instances", [[2.0] * 5, [0.0, -0.0, 0.0], [1.0, 1.0, 3.0, 1.0], [np.nan, 1.0], [1.0, np.nan]]
+)
+def test_one_instance_table_is_the_split(instances: list[float]) -> None:
+    fmt = type("Fmt", (), {"columns": ["TimeUS", "Inst", "Volt"], "instance_field": "Inst"})()
+    td = _TypeData(name="BAT", fmt=fmt, time_col=0, time_scale=1)
+    inst = np.asarray(instances)
+    t_s = np.arange(inst.size, dtype=np.float64)
+    fields = {"Inst": inst, "Volt": t_s * 2.0 + 11.0}
+    got = type_tables(td, t_s, fields, {}, ())
+    want = split_instances("BAT", t_s, fields, inst, type="BAT")
+    assert [(t.name, t.instance, t.type) for t in got] == [(t.name, t.instance, t.type) for t in want]
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(a.t_s, b.t_s)
+        assert list(a.fields) == list(b.fields)
+        for k in a.fields:
+            np.testing.assert_array_equal(a.fields[k], b.fields[k])
