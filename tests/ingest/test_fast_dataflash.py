@@ -247,3 +247,11 @@ def test_one_instance_table_is_the_split(instances: list[float]) -> None:
         assert list(a.fields) == list(b.fields)
         for k in a.fields:
             np.testing.assert_array_equal(a.fields[k], b.fields[k])
+
+
+@pytest.mark.parametrize("n", [0, 2, 3, 4, (1 << 18) + 1, (1 << 18) + 2, (1 << 18) + 3, (1 << 19) + 5])
+def test_header_candidates_across_search_pieces(n: int) -> None:
+    u8 = np.random.default_rng(n).choice(np.array([0xA3, 0x95, 0x00], dtype=np.uint8), n)
+    pairs = np.flatnonzero((u8[:-1] == 0xA3) & (u8[1:] == 0x95)) if n > 1 else np.zeros(0, dtype=np.int64)
+    expected = pairs[pairs + 2 < n]  # a type byte follows
+    assert _candidates(u8).tolist() == expected.tolist()

@@ -48,7 +48,8 @@ _LOG = logging.getLogger(__name__)
 _FMT_TYPE = 0x80
 _FMT_LEN = 89
 _ROW_TYPES = frozenset({"MSG", "PARM"})  # read row by row by the adapter (text)
-_CHUNK = 1 << 22  # candidate search in 4 MiB pieces: bounded temporaries
+_CHUNK = 1 << 18  # candidate search in 256 KiB pieces: temporaries that stay in cache
+_INT32_FILE = 2**31 - 1024  # files below this many bytes have int32 offsets
 _NUMPY_OF_STRUCT = {
     "b": "i1", "B": "u1", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4",
     "q": "<i8", "Q": "<u8", "f": "<f4", "d": "<f8", "e": "<f2",
@@ -123,14 +124,26 @@ def df_struct_char(c: str) -> str:
 
 
 def _candidates(u8: np.ndarray) -> np.ndarray:
-    """Offsets of every ``A3 95`` pair with a type byte after it."""
+    """Offsets of every ``A3 95`` pair with a type byte after it, ascending.
+
+    Searched in pieces of ``_CHUNK`` bytes with two reused masks; the offsets
+    are ``int32`` when the file is under 2 GiB (half the memory of ``int64``).
+    """
     n = u8.size
-    out = []
+    dtype = np.int32 if n < _INT32_FILE else np.int64
+    out = [np.zeros(0, dtype=dtype)]
+    size = min(_CHUNK, max(n - 2, 0))
+    first, second = np.empty(size, dtype=bool), np.empty(size, dtype=bool)
     for lo in range(0, max(n - 2, 0), _CHUNK):
         hi = min(lo + _CHUNK, n - 2)
-        hit = np.flatnonzero((u8[lo:hi] == 0xA3) & (u8[lo + 1 : hi + 1] == 0x95))
-        out.append(hit + lo)
-    return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
+        a, b = first[: hi - lo], second[: hi - lo]
+        np.equal(u8[lo:hi], 0xA3, out=a)
+        np.equal(u8[lo + 1 : hi + 1], 0x95, out=b)
+        np.logical_and(a, b, out=a)
+        hit = np.flatnonzero(a)
+        hit += lo
+        out.append(hit.astype(dtype))
+    return np.concatenate(out)
 
 
 def _chain(cand: np.ndarray, ctype: np.ndarray, clen: np.ndarray, n: int) -> slice | np.ndarray:
@@ -246,7 +259,7 @@ def _read(data: bytes, cand: np.ndarray | None) -> FastDataFlash:
         if ftype in defs and defs[ftype] != d:
             conflict.add(ftype)
         defs.setdefault(ftype, d)
-    lens = np.zeros(256, dtype=np.int64)
+    lens = np.zeros(256, dtype=np.uint8)  # an FMT's Length is one byte
     lens[_FMT_TYPE] = _FMT_LEN
     for t, (flen, *_rest) in defs.items():
         if t != _FMT_TYPE:
@@ -258,8 +271,8 @@ def _read(data: bytes, cand: np.ndarray | None) -> FastDataFlash:
     rec, rtype, rlen = cand[vis], ctype[vis], clen[vis]
     if rec.size == 0:
         raise _FallbackError("no complete record")
-    consumed = int(rec[-1] + rlen[-1])
-    skipped = consumed - int(rlen.sum())  # a walked record never overlaps the one before it
+    consumed = int(rec[-1]) + int(rlen[-1])
+    skipped = consumed - int(rlen.sum(dtype=np.int64))  # a walked record never overlaps the one before it
 
     # formats, exactly as pymavlink builds them, from the FMT records the walk met
     formats: dict[int, Any] = {}
