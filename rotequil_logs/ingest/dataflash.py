@@ -184,12 +184,12 @@ class DataFlashReader:
 
         warnings: list[str] = []
         data = path.read_bytes()
-        cand = fast_candidates(data) if self.engine == "fast" else None
-        fmt_at = None if cand is None else cand[data_types(data, cand) == _FMT_TYPE].tolist()
+        scan = fast_candidates(data) if self.engine == "fast" else None
+        fmt_at = None if scan is None else scan[0][scan[1] == _FMT_TYPE].tolist()
         repaired, notes = _repair_formats(data, fmt_at=fmt_at)
         warnings.extend(f"{path.name}: {n}" for n in notes)
         captured = io.StringIO()
-        fast = read_fast(data, cand=cand) if cand is not None and repaired is None else None
+        fast = read_fast(data, scan=scan) if scan is not None and repaired is None else None
         if fast is not None:
             types, consumed, skipped, n_records, n_absurd = (
                 fast.types,
@@ -329,24 +329,18 @@ class DataFlashReader:
         )
 
 
-def read_fast(data: bytes, *, cand: np.ndarray | None = None) -> Any:
+def read_fast(data: bytes, *, scan: tuple[np.ndarray, np.ndarray] | None = None) -> Any:
     """The records decoded by the numpy fast path (:mod:`.fast.dataflash`), or None to use pymavlink."""
     from .fast.dataflash import read_fast as fast_read
 
-    return fast_read(data, cand=cand)
+    return fast_read(data, scan=scan)
 
 
-def fast_candidates(data: bytes) -> np.ndarray:
-    """Offsets of every ``A3 95`` pair with a type byte after it (:func:`.fast.dataflash.candidates`)."""
+def fast_candidates(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets and types of every ``A3 95 <type>`` in ``data`` (:func:`.fast.dataflash.candidates`)."""
     from .fast.dataflash import candidates
 
     return candidates(data)
-
-
-def data_types(data: bytes, offsets: np.ndarray) -> np.ndarray:
-    """The type byte of the record header candidate at each offset (``A3 95 <type>``)."""
-    types: np.ndarray = np.frombuffer(data, dtype=np.uint8)[offsets + 2]
-    return types
 
 
 def fast_tables(
@@ -849,11 +843,23 @@ def _messages(types: Mapping[str, _TypeData], t0_us: float) -> list[LogMessage]:
         return []
     i = list(td.fmt.columns).index("Message")
     out = []
+    seen: dict[bytes | str, str] = {}
     for row, t in zip(td.rows, td.t_us, strict=True):
         if len(row) > i:
             t_s = (t - t0_us) / 1e6 if math.isfinite(t) else 0.0
-            out.append(LogMessage(t_s=max(t_s, 0.0), level="info", text=one_line(_text(row[i]), limit=500)))
+            out.append(LogMessage(t_s=max(t_s, 0.0), level="info", text=_clean_text(row[i], 500, seen)))
     return out
+
+
+def _clean_text(raw: Any, limit: int, seen: dict[bytes | str, str]) -> str:
+    """``one_line(_text(raw), limit=limit)``, remembered in ``seen`` for text fields (logs repeat
+    their texts; a damaged FMT's number or array is not remembered)."""
+    if not isinstance(raw, bytes | str):
+        return one_line(_text(raw), limit=limit)
+    text = seen.get(raw)
+    if text is None:
+        text = seen[raw] = one_line(_text(raw), limit=limit)
+    return text
 
 
 def _parameters(
@@ -868,10 +874,11 @@ def _parameters(
         return params, (), 0
     i_name = list(td.fmt.columns).index("Name")
     i_value = list(td.fmt.columns).index("Value")
+    seen: dict[bytes | str, str] = {}
     for row, t in zip(td.rows, td.t_us, strict=True):
         if len(row) <= max(i_name, i_value):
             continue
-        name = one_line(_text(row[i_name]), limit=64)
+        name = _clean_text(row[i_name], 64, seen)
         value = _as_float(row[i_value]) if not isinstance(row[i_value], str | bytes) else math.nan
         if not math.isfinite(value) and not isinstance(row[i_value], float):
             n_bad += 1

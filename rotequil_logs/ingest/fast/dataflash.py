@@ -205,47 +205,48 @@ def _chain(cand: np.ndarray, ctype: np.ndarray, clen: np.ndarray, n: int) -> sli
     return np.concatenate([np.arange(a, b) for a, b in pieces])
 
 
-def candidates(data: bytes) -> np.ndarray:
-    """Byte offsets of every ``A3 95`` pair with a type byte after it (record header candidates).
+def candidates(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """Record header candidates: the byte offset of every ``A3 95`` pair with a type byte after
+    it, and that type byte.
 
     Parameters
     ----------
     data : bytes
         The whole file.
     """
-    return _candidates(np.frombuffer(data, dtype=np.uint8))
+    u8 = np.frombuffer(data, dtype=np.uint8)
+    cand = _candidates(u8)
+    return cand, u8[cand + 2]
 
 
-def read_fast(data: bytes, *, cand: np.ndarray | None = None) -> FastDataFlash | None:
+def read_fast(data: bytes, *, scan: tuple[np.ndarray, np.ndarray] | None = None) -> FastDataFlash | None:
     """Every record of a DataFlash log, decoded in bulk; None when the library must read it.
 
     Parameters
     ----------
     data : bytes
         The whole file.
-    cand : numpy.ndarray, optional
+    scan : tuple of numpy.ndarray, optional
         :func:`candidates` of ``data``, when already found.
     """
     # pymavlink prints before it raises (DFFormat); the library path re-reads and reports it
     quiet = io.StringIO()
     try:
         with contextlib.redirect_stdout(quiet), contextlib.redirect_stderr(quiet):
-            return _read(data, cand)
+            return _read(data, candidates(data) if scan is None else scan)
     except _FallbackError as why:
         _LOG.debug("DataFlash fast path: pymavlink reads this log: %s", why)
         return None
 
 
-def _read(data: bytes, cand: np.ndarray | None) -> FastDataFlash:
+def _read(data: bytes, scan: tuple[np.ndarray, np.ndarray]) -> FastDataFlash:
     from pymavlink.DFReader import DFFormat, null_term
 
     n = len(data)
     u8 = np.frombuffer(data, dtype=np.uint8)
-    if cand is None:
-        cand = _candidates(u8)
+    cand, ctype = scan
     if cand.size == 0:
         raise _FallbackError("no record header")
-    ctype = u8[cand + 2]
 
     # FMT records (candidates; false ones inside payloads are told apart by the walk)
     fmt_struct = struct.Struct("<BB4s16s64s")
@@ -276,8 +277,11 @@ def _read(data: bytes, cand: np.ndarray | None) -> FastDataFlash:
 
     # formats, exactly as pymavlink builds them, from the FMT records the walk met
     formats: dict[int, Any] = {}
-    present = np.flatnonzero(np.bincount(rtype, minlength=256)).tolist()
-    sels = {t: np.flatnonzero(rtype == t) for t in present}  # each type's records, in file order
+    counts = np.bincount(rtype, minlength=256)
+    present = np.flatnonzero(counts).tolist()
+    by_type = np.argsort(rtype, kind="stable")  # one sort (radix, for bytes) instead of a pass per type
+    ends = np.cumsum(counts).tolist()
+    sels = {t: by_type[ends[t] - int(counts[t]) : ends[t]] for t in present}  # each type's, in file order
     fmt_rows = rec[sels[_FMT_TYPE]] if _FMT_TYPE in sels else rec[:0]
     for t in present:
         if t == _FMT_TYPE:
