@@ -218,6 +218,9 @@ class DataFlashReader:
                     types, consumed, skipped, n_records, n_absurd = _read_all(path, reader)
                 finally:
                     reader.close()
+        sha = hashlib.sha256(data).hexdigest()  # the bytes read above: file_sha256 of the file
+        columnar = fast is not None
+        del data, scan, repaired, fast  # the file's bytes and candidates: not needed any more
         if n_records == 0 or not any(t.name != "FMT" for t in types.values()):
             raise CorruptLogError(
                 f"{path}: the DataFlash log holds no data records ({n_records} FMT records only); "
@@ -268,10 +271,11 @@ class DataFlashReader:
             topics.append(TopicInfo(name=td.name, count=len(td.rows), rate_hz=rate, type=td.name))
         topics.sort(key=lambda t: t.name)
 
-        if fast is None:
+        if not columnar:
             tables, scaled, backwards = _tables(types.values(), t0_us, cfg)
         else:  # only the columns something reads: float64 copies of the rest would be dropped unread
             tables, scaled, backwards = fast_tables(types.values(), t0_us, cfg, used=used_fields(mapping))
+            release_blocks(types.values())  # the tables hold what the mapping reads
         if backwards:
             listed = ", ".join(f"{n} {one_line(k, limit=8)}" for k, n in sorted(backwards.items())[:6])
             warnings.append(
@@ -279,7 +283,6 @@ class DataFlashReader:
                 f"before them ({listed}): damaged records, left out."
             )
         tables = derive_tables(tables, mapping.get("derive", []))
-        sha = hashlib.sha256(data).hexdigest()  # the bytes read above: file_sha256 of the file
         canon = apply_mapping(
             mapping, tables, source=str(path), sha256=sha, kinds=None if streams is None else set(streams)
         )
@@ -350,6 +353,15 @@ def fast_tables(
     from .fast.dataflash import tables
 
     return tables(types, t0_us, cfg, used=used)
+
+
+def release_blocks(types: Iterable[Any]) -> None:
+    """Free the fast path's decoded records once :func:`fast_tables` has made the tables from them."""
+    from .fast.dataflash import ColumnarType
+
+    for td in types:
+        if isinstance(td, ColumnarType):
+            td.release()
 
 
 #: Columns the adapter itself reads from the tables besides the mapping's (:func:`_start_utc`).

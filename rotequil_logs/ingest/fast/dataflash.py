@@ -91,6 +91,10 @@ class ColumnarType:
     own_time: np.ndarray
     block: np.ndarray = field(repr=False)
 
+    def release(self) -> None:
+        """Drop the records (``block`` becomes empty): after the tables were made from them."""
+        self.block = self.block[:0].copy()
+
 
 @dataclass
 class FastDataFlash:
