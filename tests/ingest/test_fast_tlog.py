@@ -5,9 +5,11 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rotequil_logs.ingest import open_log
+from rotequil_logs.ingest.fast.tlog import _x25, _x25_pair_table, _x25_table
 from rotequil_logs.sim.export import export_flight
 from rotequil_logs.sim.export_formats import tlog_records
 from rotequil_logs.sim.flight import simulate_flight
@@ -159,3 +161,16 @@ def test_stamp_after_2100_and_cut_file_fall_back(tmp_path: Path) -> None:
     cut.write_bytes(data[: pos + n // 2])
     log = assert_engines_agree(cut)
     assert log is not None and any("ends inside a record" in w for w in log.warnings)
+
+
+@pytest.mark.parametrize("width", [0, 1, 2, 5, 6, 9, 30, 31, 264])
+def test_packet_crcs_two_bytes_at_a_time_are_pymavlinks(width: int) -> None:
+    from pymavlink.mavutil import x25crc
+
+    rng = np.random.default_rng(width)
+    rows = rng.integers(0, 256, (40, width), dtype=np.uint8)
+    extra = rng.integers(0, 256, 40).astype(np.uint16)
+    table = _x25_table()
+    got = _x25(rows, extra, table, _x25_pair_table(table))
+    want = [x25crc(bytes(r) + bytes([int(e)])).crc for r, e in zip(rows, extra, strict=True)]
+    assert got.tolist() == want

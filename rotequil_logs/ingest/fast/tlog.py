@@ -83,13 +83,45 @@ def _x25_table() -> np.ndarray:
     return table
 
 
-def _x25(rows: np.ndarray, extra: np.ndarray, table: np.ndarray) -> np.ndarray:
-    """X.25 CRC (pymavlink's ``x25crc``) of every row of ``rows`` followed by its ``extra`` byte."""
-    crc = np.full(rows.shape[0], 0xFFFF, dtype=np.uint16)
-    for j in range(rows.shape[1]):
-        crc = (crc >> 8) ^ table[(crc ^ rows[:, j]) & 0xFF]
-    out: np.ndarray = (crc >> 8) ^ table[(crc ^ extra) & 0xFF]
+def _x25_pair_table(table: np.ndarray) -> np.ndarray:
+    """The X.25 register after two bytes, by ``register ^ (first | second << 8)`` (65,536 entries).
+
+    Two steps ``crc = (crc >> 8) ^ table[(crc ^ byte) & 0xFF]`` shift the whole
+    16-bit register out, so their result depends only on the register XOR the
+    two bytes as one little-endian word: one lookup per two bytes.
+    """
+    t = table.astype(np.intp)
+    x = np.arange(1 << 16, dtype=np.intp)
+    c = (x >> 8) ^ t[x & 0xFF]
+    out: np.ndarray = (c >> 8) ^ t[c & 0xFF]
     return out
+
+
+def _x25(rows: np.ndarray, extra: np.ndarray, table: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """X.25 CRC (pymavlink's ``x25crc``) of every row of ``rows`` followed by its ``extra`` byte.
+
+    Two bytes at a time through ``pairs`` (:func:`_x25_pair_table`), the odd
+    last byte and the extra byte one at a time through ``table``; in place,
+    with two reused registers.
+    """
+    k, width = rows.shape
+    crc = np.full(k, 0xFFFF, dtype=np.intp)
+    x = np.empty(k, dtype=np.intp)
+    n_pairs = width // 2
+    if n_pairs:
+        even = rows if width % 2 == 0 else np.ascontiguousarray(rows[:, : 2 * n_pairs])
+        words = np.ascontiguousarray(even).view("<u2")
+        for j in range(n_pairs):
+            np.bitwise_xor(crc, words[:, j], out=x)
+            np.take(pairs, x, out=crc)
+    t = table.astype(np.intp)
+    for col in ([rows[:, -1]] if width % 2 else []) + [extra]:
+        np.bitwise_xor(crc, col, out=x)
+        np.bitwise_and(x, 0xFF, out=x)
+        np.take(t, x, out=x)
+        np.right_shift(crc, 8, out=crc)
+        np.bitwise_xor(crc, x, out=crc)
+    return crc
 
 
 def _chain(b: np.ndarray) -> np.ndarray | None:
@@ -272,13 +304,14 @@ def read_fast(
         extra_by_id[i] = int(cls.crc_extra)
     # CRC of every packet, all packets of one (version, payload length) at once
     table = _x25_table()
+    pair_table = _x25_pair_table(table)
     crc_len = hdr - 1 + plen  # bytes after the marker up to the CRC
     crc_at = m + hdr + plen
     got = b[crc_at].astype(np.uint16) | (b[crc_at + 1].astype(np.uint16) << 8)
     for ln in np.unique(crc_len):
         sel = np.flatnonzero(crc_len == ln)
         rows = windows(m[sel] + 1, int(ln))
-        if not (_x25(rows, extra_by_id[msgid[sel]], table) == got[sel]).all():
+        if not (_x25(rows, extra_by_id[msgid[sel]], table, pair_table) == got[sel]).all():
             log.debug("%s: a packet's CRC fails; pymavlink reads it", path)
             return None
 
