@@ -370,7 +370,9 @@ def read_fast(
     ks = key[order]
     bounds = np.flatnonzero(np.diff(ks)) + 1
     for grp in np.split(order, bounds):
-        keep[grp] = ordered_mask(t_us[grp])
+        t_grp = t_us[grp]
+        if t_grp.size > 1 and bool(np.less(t_grp[1:], t_grp[:-1]).any()):  # else ordered_mask keeps all
+            keep[grp] = ordered_mask(t_grp)
     n_back = int(n_rec - keep.sum())
     warnings: list[str] = []
     if n_back:
@@ -392,11 +394,21 @@ def read_fast(
     by_system = {s: kept[sysid[kept] == s] for s in systems}
     topics: list[TopicInfo] = []
     for s, idx in by_system.items():
-        for tname, i in sorted((type_of[int(i)], int(i)) for i in np.unique(msgid[idx])):
-            ts = t_us[idx[msgid[idx] == i]]
-            span = (int(ts.max()) - int(ts.min())) / 1e6
-            rate = (len(ts) - 1) / span if span > 0 else 0.0
-            topics.append(TopicInfo(name=f"sysid{s}/{tname}", count=len(ts), rate_hz=rate, type=tname))
+        # count, first and last stamp of each message type: one sort, then per-type reductions
+        ids_s = msgid[idx]
+        by_id = np.argsort(ids_s, kind="stable")
+        uniq, first, counts = np.unique(ids_s[by_id], return_index=True, return_counts=True)
+        ts_sorted = t_us[idx][by_id]
+        lo_t = np.minimum.reduceat(ts_sorted, first).tolist() if first.size else []
+        hi_t = np.maximum.reduceat(ts_sorted, first).tolist() if first.size else []
+        stats = {
+            int(i): (int(c), int(a), int(z)) for i, c, a, z in zip(uniq, counts, lo_t, hi_t, strict=True)
+        }
+        for tname, i in sorted((type_of[i], i) for i in stats):
+            count, t_first, t_last = stats[i]
+            span = (t_last - t_first) / 1e6
+            rate = (count - 1) / span if span > 0 else 0.0
+            topics.append(TopicInfo(name=f"sysid{s}/{tname}", count=count, rate_hz=rate, type=tname))
 
     # autopilot heartbeats
     hb_id = next((i for i in known if type_of[i] == "HEARTBEAT"), None)
