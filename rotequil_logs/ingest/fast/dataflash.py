@@ -3,18 +3,22 @@
 The walk over the records follows pymavlink's ``DFReader_binary`` framing:
 from byte 0, a record starts at ``A3 95 <type>`` for a type some FMT record
 defined and is that FMT's ``Length`` long; any other byte is skipped. Here
-every ``A3 95`` is found at once with numpy, the position after each
-candidate record is looked up with one ``searchsorted``, and the chain of
-records is followed with a tight loop over list indexes. FMT, FMTU, UNIT and
-MULT records are parsed with pymavlink's own ``DFFormat`` (format strings,
-multipliers, instance fields); each message type's records are then gathered
-into a structured dtype built from the format string.
+every ``A3 95`` is found with numpy (in 256 KiB pieces), and the chain of
+records is followed a whole run at a time: where a candidate's record ends at
+or before the next candidate the walk simply goes on to it, so only the few
+other candidates (a false ``A3 95`` inside a record, a cut) are stepped over
+in Python (:func:`_chain`). FMT, FMTU, UNIT and MULT records are parsed with
+pymavlink's own ``DFFormat`` (format strings, multipliers, instance fields);
+each message type's records are then gathered into a structured dtype built
+from the format string, and boot times are carried forward to the records
+without one of their own (:func:`_inherit_times`).
 
 Each type's records come out as columns (:class:`ColumnarType`), except the
 text types the adapter reads row by row (``MSG``, ``PARM``), whose rows are
 unpacked with the same ``struct`` format pymavlink uses. :func:`tables` turns
 the columns into :class:`~rotequil_logs.ingest.mapping.TopicTable` objects
-exactly as the adapter's library path does from rows.
+exactly as the adapter's library path does from rows, keeping only the
+columns something reads (``used``).
 
 What the fast path does not follow (a record type used before its FMT or
 never defined, two different FMTs of one type, an FMT whose Length does not
