@@ -8,7 +8,7 @@ dialect classes give each message id's struct format, wire order
    (``fe``/``fd``) is a candidate, its length gives the next record's offset,
    and pointer doubling keeps the chain that starts at byte 0;
 2. checks every packet's X.25 CRC (with the message's CRC extra), all packets
-   of one length at once;
+   of one length at once, two bytes per table lookup;
 3. decodes each message id's payloads at once with a structured dtype, the
    truncated MAVLink 2 payloads padded back with zeros (as pymavlink does).
 
