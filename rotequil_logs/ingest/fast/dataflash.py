@@ -355,10 +355,15 @@ def _read(data: bytes, scan: tuple[np.ndarray, np.ndarray]) -> FastDataFlash:
         block = gather(u8, _dtype(fmt), rec[sel] + 3)
         col, scale = df._time_rule(fmt.name, list(fmt.columns))
         if col is not None and len(fmt.msg_fmts) == len(fmt.columns):
-            t_own = block[f"f{col}"].astype(np.float64)
-            t_own *= scale
-            ok = (t_own >= 0.0) & (t_own <= df._MAX_BOOT_US)  # else damage: no time of its own
-            n_absurd += int(ok.size - np.count_nonzero(ok))
+            raw_t = block[f"f{col}"]
+            t_own = raw_t.astype(np.float64)
+            if scale != 1 or raw_t.dtype.kind not in "iu":  # x * 1 is x for a float made from an integer
+                t_own *= scale
+            if t_own.size and t_own.min() >= 0.0 and t_own.max() <= df._MAX_BOOT_US:  # (NaN fails both)
+                ok = np.ones(t_own.size, dtype=bool)
+            else:
+                ok = (t_own >= 0.0) & (t_own <= df._MAX_BOOT_US)  # else damage: no time of its own
+                n_absurd += int(ok.size - np.count_nonzero(ok))
         else:
             t_own = np.full(sel.size, np.nan)
             ok = np.zeros(sel.size, dtype=bool)
