@@ -35,7 +35,7 @@ import math
 import re
 import struct
 import tempfile
-from collections.abc import Collection, Iterable, Mapping, Sequence
+from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any, ClassVar
@@ -43,8 +43,8 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
+from ..config import validate_mapping
 from ..errors import ConfigError, CorruptLogError
-from ..frames import euler_zyx_to_quat
 from ..streams import FlightLog, FloatArray, LogMessage, Stream, TopicInfo
 from .base import describe_error, one_line, ordered_mask
 from .engine import resolve_engine
@@ -184,10 +184,12 @@ class DataFlashReader:
 
         warnings: list[str] = []
         data = path.read_bytes()
-        repaired, notes = _repair_formats(data)
+        scan = fast_candidates(data) if self.engine == "fast" else None
+        fmt_at = None if scan is None else scan[0][scan[1] == _FMT_TYPE].tolist()
+        repaired, notes = _repair_formats(data, fmt_at=fmt_at)
         warnings.extend(f"{path.name}: {n}" for n in notes)
         captured = io.StringIO()
-        fast = read_fast(data) if self.engine == "fast" and repaired is None else None
+        fast = read_fast(data, scan=scan) if scan is not None and repaired is None else None
         if fast is not None:
             types, consumed, skipped, n_records, n_absurd = (
                 fast.types,
@@ -216,6 +218,9 @@ class DataFlashReader:
                     types, consumed, skipped, n_records, n_absurd = _read_all(path, reader)
                 finally:
                     reader.close()
+        sha = hashlib.sha256(data).hexdigest()  # the bytes read above: file_sha256 of the file
+        columnar = fast is not None
+        del data, scan, repaired, fast  # the file's bytes and candidates: not needed any more
         if n_records == 0 or not any(t.name != "FMT" for t in types.values()):
             raise CorruptLogError(
                 f"{path}: the DataFlash log holds no data records ({n_records} FMT records only); "
@@ -248,11 +253,9 @@ class DataFlashReader:
 
         mapping = load_mapping(self.name)
         cfg: Mapping[str, Any] = mapping.get("dataflash", {})
-        own = [
-            np.asarray(t.t_us, dtype=np.float64)[np.asarray(t.own_time, dtype=bool)] for t in types.values()
-        ]
+        own = [_own_times(t) for t in types.values()]
         # duration over the times that keep each type in order (a lone damaged TimeUS is not the end)
-        timed = [a[ordered_mask(a)] for a in own if a.size]
+        timed = [_in_order(a) for a in own if a.size]
         if not timed:
             raise CorruptLogError(
                 f"{path}: no DataFlash record carries a boot time (TimeUS or TimeMS); "
@@ -268,7 +271,11 @@ class DataFlashReader:
             topics.append(TopicInfo(name=td.name, count=len(td.rows), rate_hz=rate, type=td.name))
         topics.sort(key=lambda t: t.name)
 
-        tables, scaled, backwards = (_tables if fast is None else fast_tables)(types.values(), t0_us, cfg)
+        if not columnar:
+            tables, scaled, backwards = _tables(types.values(), t0_us, cfg)
+        else:  # only the columns something reads: float64 copies of the rest would be dropped unread
+            tables, scaled, backwards = fast_tables(types.values(), t0_us, cfg, used=used_fields(mapping))
+            release_blocks(types.values())  # the tables hold what the mapping reads
         if backwards:
             listed = ", ".join(f"{n} {one_line(k, limit=8)}" for k, n in sorted(backwards.items())[:6])
             warnings.append(
@@ -276,7 +283,6 @@ class DataFlashReader:
                 f"before them ({listed}): damaged records, left out."
             )
         tables = derive_tables(tables, mapping.get("derive", []))
-        sha = hashlib.sha256(data).hexdigest()  # the bytes read above: file_sha256 of the file
         canon = apply_mapping(
             mapping, tables, source=str(path), sha256=sha, kinds=None if streams is None else set(streams)
         )
@@ -326,18 +332,72 @@ class DataFlashReader:
         )
 
 
-def read_fast(data: bytes) -> Any:
+def read_fast(data: bytes, *, scan: tuple[np.ndarray, np.ndarray] | None = None) -> Any:
     """The records decoded by the numpy fast path (:mod:`.fast.dataflash`), or None to use pymavlink."""
     from .fast.dataflash import read_fast as fast_read
 
-    return fast_read(data)
+    return fast_read(data, scan=scan)
 
 
-def fast_tables(types: Iterable[Any], t0_us: float, cfg: Mapping[str, Any]) -> Any:
-    """:func:`_tables` of the fast path's columnar types."""
+def fast_candidates(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets and types of every ``A3 95 <type>`` in ``data`` (:func:`.fast.dataflash.candidates`)."""
+    from .fast.dataflash import candidates
+
+    return candidates(data)
+
+
+def fast_tables(
+    types: Iterable[Any], t0_us: float, cfg: Mapping[str, Any], *, used: Collection[str] | None = None
+) -> Any:
+    """:func:`_tables` of the fast path's columnar types (``used``: the columns to keep, None for all)."""
     from .fast.dataflash import tables
 
-    return tables(types, t0_us, cfg)
+    return tables(types, t0_us, cfg, used=used)
+
+
+def release_blocks(types: Iterable[Any]) -> None:
+    """Free the fast path's decoded records once :func:`fast_tables` has made the tables from them."""
+    from .fast.dataflash import ColumnarType
+
+    for td in types:
+        if isinstance(td, ColumnarType):
+            td.release()
+
+
+#: Columns the adapter itself reads from the tables besides the mapping's (:func:`_start_utc`).
+_ADAPTER_FIELDS = frozenset({"GWk", "GMS", "Week", "TimeMS", "Status"})
+
+
+def used_fields(mapping: Mapping[str, Any]) -> frozenset[str] | None:
+    """Every column name that the mapping's rules and ``[[derive]]`` entries, or the adapter, can read
+    from a table; None when some rule reads columns by a pattern (``each_index``, ``sum_valid``).
+
+    Tables are consumed only by :func:`derive_tables`, :func:`~.mapping.apply_mapping` and the start
+    time search, so leaving the other columns out changes no stream.
+
+    Parameters
+    ----------
+    mapping : Mapping
+        A loaded mapping (:func:`~.mapping.load_mapping`).
+    """
+    doc = validate_mapping(mapping, source="mapping")
+    names = set(_ADAPTER_FIELDS)
+    for rule in doc.stream:
+        if rule.each_index is not None:
+            return None
+        # a leading '-' negates: the name with and without it (the engine strips one or all)
+        wanted = [spec.field for spec in rule.columns.values()]
+        for group in (rule.quaternion, rule.euler):
+            wanted.extend(() if group is None else group.fields)
+        for f in wanted:
+            names.update((f, f[1:], f.lstrip("-")) if f.startswith("-") else (f,))
+    for d in doc.derive:
+        if d.op == "sum_valid":
+            return None
+        names.update(d.fields or ())
+        if d.field is not None:
+            names.add(d.field)
+    return frozenset(names)
 
 
 def _read_all(path: Path, reader: Any) -> tuple[dict[str, _TypeData], int, int, int, int]:
@@ -398,6 +458,13 @@ def _read_all(path: Path, reader: Any) -> tuple[dict[str, _TypeData], int, int, 
     return types, consumed, skipped, n, n_absurd
 
 
+def _own_times(td: _TypeData) -> FloatArray:
+    """The boot times (us) of a type's records that carry one of their own."""
+    t_us = np.asarray(td.t_us, dtype=np.float64)
+    own = np.asarray(td.own_time, dtype=bool)
+    return t_us if own.all() else t_us[own]
+
+
 def _as_float(value: Any) -> float:
     try:
         return float(value)
@@ -405,13 +472,29 @@ def _as_float(value: Any) -> float:
         return math.nan
 
 
-def _repair_formats(data: bytes) -> tuple[bytes | None, list[str]]:
+def _find_all(data: bytes, needle: bytes) -> Iterator[int]:
+    """Every offset of ``needle`` in ``data``, ascending (overlapping ones too)."""
+    pos = data.find(needle)
+    while pos >= 0:
+        yield pos
+        pos = data.find(needle, pos + 1)
+
+
+def _repair_formats(data: bytes, *, fmt_at: Iterable[int] | None = None) -> tuple[bytes | None, list[str]]:
     """Fix FMT records whose Length cannot be a record's (below 3 bytes), in a copy of ``data``.
 
     pymavlink steps from record to record by the Length of each type's FMT; a
     Length of 0 makes its indexer loop forever on the same offset. Where the
     format string is known the Length is recomputed from it; otherwise the
     record's type is marked unknown so pymavlink skips its records.
+
+    Parameters
+    ----------
+    data : bytes
+        The whole file.
+    fmt_at : iterable of int, optional
+        Every offset of ``A3 95 80`` in ``data``, ascending, when already found
+        (else they are searched for here).
 
     Returns
     -------
@@ -422,8 +505,9 @@ def _repair_formats(data: bytes) -> tuple[bytes | None, list[str]]:
 
     buf: bytearray | None = None
     notes: list[str] = []
-    pos = data.find(_FMT_HEADER)
-    while pos >= 0 and pos + _FMT_LEN <= len(data):
+    for pos in _find_all(data, _FMT_HEADER) if fmt_at is None else fmt_at:
+        if pos + _FMT_LEN > len(data):
+            break
         length = data[pos + 4]
         if length < 3:
             fmt = data[pos + 9 : pos + 25].split(b"\0", 1)[0].decode("ascii", errors="replace")
@@ -446,13 +530,14 @@ def _repair_formats(data: bytes) -> tuple[bytes | None, list[str]]:
                     f"the FMT record at byte {pos:,} gives type {data[pos + 3]} ({name!r}) a Length of {length} "
                     "bytes and an unreadable format; its records cannot be read."
                 )
-        pos = data.find(_FMT_HEADER, pos + 1)
     return (None if buf is None else bytes(buf)), notes[:5] + (
         [f"{len(notes) - 5} more FMT records were repaired the same way."] if len(notes) > 5 else []
     )
 
 
-def _instance_column(td: _TypeData, cfg: Mapping[str, Any]) -> int | None:
+def instance_column(td: _TypeData, cfg: Mapping[str, Any]) -> int | None:
+    """Index of a type's instance column: its FMTU instance field, else the first of the mapping's
+    ``instance_fields`` for the type that it has; None when it has neither."""
     cols = list(td.fmt.columns)
     if td.fmt.instance_field is not None and td.fmt.instance_field in cols:
         return cols.index(td.fmt.instance_field)
@@ -466,26 +551,43 @@ def kept_records(name: str, t_us: np.ndarray, backwards: dict[str, int]) -> npt.
     """Mask of a type's records with a finite boot time that does not go backwards; the
     backwards ones (damaged records) are counted in ``backwards[name]``."""
     keep: npt.NDArray[np.bool_] = np.isfinite(t_us)
-    ordered = ordered_mask(t_us[keep])
-    if not ordered.all():
+    timed = t_us if keep.all() else t_us[keep]
+    if not _is_sorted(timed):
+        ordered = ordered_mask(timed)
         backwards[name] = int((~ordered).sum())
         keep[np.flatnonzero(keep)[~ordered]] = False
     return keep
+
+
+def _is_sorted(a: np.ndarray) -> bool:
+    """True when ``a`` (no NaN) never decreases: then :func:`~.base.ordered_mask` keeps every sample."""
+    return a.size < 2 or not bool(np.less(a[1:], a[:-1]).any())
+
+
+def _in_order(a: np.ndarray) -> np.ndarray:
+    """``a[ordered_mask(a)]`` for times without NaN; ``a`` itself when it never decreases."""
+    return a if _is_sorted(a) else a[ordered_mask(a)]
 
 
 def scaled_column(
     td: _TypeData, i: int, values: FloatArray, *, legacy: Mapping[str, float], scaled: dict[str, float]
 ) -> FloatArray:
     """Column ``i`` of a type in SI-ish units: its FMTU multiplier, then a legacy integer scaling
-    (``legacy_integer_scale``, recorded in ``scaled``)."""
+    (``legacy_integer_scale``, recorded in ``scaled``).
+
+    ``values`` (float64) is the caller's own array: it is scaled in place and returned.
+    """
     col, ch = td.fmt.columns[i], td.fmt.format[i]
     mult = td.fmt.msg_mults[i]
     if mult is not None:
         # as pymavlink does: divide by 1/mult for accuracy (0.01 -> / 100)
-        values = values / (1.0 / mult) if 0.0 < mult < 1.0 else values * mult
+        if 0.0 < mult < 1.0:
+            np.divide(values, 1.0 / mult, out=values)
+        else:
+            np.multiply(values, mult, out=values)
     key = f"{td.name}.{col}"
     if key in legacy and ch in _INTEGER_CHARS:
-        values = values * float(legacy[key])
+        np.multiply(values, float(legacy[key]), out=values)
         scaled[key] = float(legacy[key])
     return values
 
@@ -500,9 +602,13 @@ def type_tables(
     """The tables of one message type: one per value of its instance column, else one whose
     instance comes from a legacy numbered name (``BAT2`` is instance 1 of ``BAT`` when ``BAT`` is
     in ``numbered``), else instance 0."""
-    inst_col = _instance_column(td, cfg)
+    inst_col = instance_column(td, cfg)
     if inst_col is not None:
-        return split_instances(td.name, t_s, fields, fields[td.fmt.columns[inst_col]], type=td.name)
+        inst = fields[td.fmt.columns[inst_col]]
+        if inst.size and np.isfinite(inst[0]) and bool((inst == inst[0]).all()):
+            # one instance: what split_instances gives, without copying every column
+            return [TopicTable(name=td.name, instance=int(inst[0]), t_s=t_s, fields=fields, type=td.name)]
+        return split_instances(td.name, t_s, fields, inst, type=td.name)
     instance = 0
     m = re.fullmatch(r"([A-Z]+)(\d)", td.name)
     if m and m.group(1) in numbered:
@@ -539,6 +645,66 @@ def _tables(
         t_s = (t_us[keep] - t0_us) / 1e6
         tables.extend(type_tables(td, t_s, fields, cfg, numbered))
     return tables, scaled, backwards
+
+
+#: Rows per chunk of :func:`quat_columns_from_euler` (its scratch buffers stay in cache).
+_EULER_CHUNK = 1 << 14
+
+
+def quat_columns_from_euler(
+    roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray, *, scale: float = 1.0
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`~rotequil_logs.frames.euler_zyx_to_quat` of ``angle * scale`` as four contiguous columns,
+    bit for bit, computed in chunks.
+
+    The same operations in the same order as ``euler_zyx_to_quat(roll * scale, ...)``
+    followed by a contiguous copy of each component, without the full-length
+    half angles, sines, cosines and products, and the (N, 4) stack.
+
+    Parameters
+    ----------
+    roll, pitch, yaw : numpy.ndarray
+        Angles, 1-D of one length, in units that ``scale`` turns into radians.
+    scale : float
+        Radians per unit of the angles (``pi / 180`` for degrees).
+
+    Returns
+    -------
+    (w, x, y, z) : tuple of numpy.ndarray
+        Scalar-first quaternion components (FRD body -> NED world for ATT angles).
+    """
+    n = len(roll)
+    out = tuple(np.empty(n) for _ in range(4))
+    w, x, y, z = out
+    size = min(n, _EULER_CHUNK)
+    half = [np.empty(size) for _ in range(3)]
+    cos = [np.empty(size) for _ in range(3)]
+    sin = [np.empty(size) for _ in range(3)]
+    a, b = np.empty(size), np.empty(size)
+    for lo in range(0, n, _EULER_CHUNK):
+        hi = min(lo + _EULER_CHUNK, n)
+        m = hi - lo
+        for angle, h, c, s_ in zip((roll, pitch, yaw), half, cos, sin, strict=True):
+            hv = h[:m]
+            np.multiply(angle[lo:hi], scale, out=hv, dtype=np.float64)
+            np.divide(hv, 2, out=hv)
+            np.cos(hv, out=c[:m])
+            np.sin(hv, out=s_[:m])
+        cr, cp, cy = (c[:m] for c in cos)
+        sr, sp, sy = (s_[:m] for s_ in sin)
+        av, bv = a[:m], b[:m]
+        for dest, (p1, p2, p3), op, (q1, q2, q3) in (
+            (w, (cr, cp, cy), np.add, (sr, sp, sy)),
+            (x, (sr, cp, cy), np.subtract, (cr, sp, sy)),
+            (y, (cr, sp, cy), np.add, (sr, cp, sy)),
+            (z, (cr, cp, sy), np.subtract, (sr, sp, cy)),
+        ):
+            np.multiply(p1, p2, out=av)
+            np.multiply(av, p3, out=av)
+            np.multiply(q1, q2, out=bv)
+            np.multiply(bv, q3, out=bv)
+            op(av, bv, out=dest[lo:hi])
+    return w, x, y, z
 
 
 def derive_tables(tables: Sequence[TopicTable], specs: Sequence[Mapping[str, Any]]) -> list[TopicTable]:
@@ -591,9 +757,9 @@ def derive_tables(tables: Sequence[TopicTable], specs: Sequence[Mapping[str, Any
                 if not all(n in f for n in names):
                     continue
                 k = math.pi / 180.0 if spec.get("unit", "rad") == "deg" else 1.0
-                q = euler_zyx_to_quat(*(np.asarray(f[n], dtype=np.float64) * k for n in names))
+                q = quat_columns_from_euler(*(f[n] for n in names), scale=k)
                 for i in range(4):
-                    f[f"{spec['into']}[{i}]"] = np.ascontiguousarray(q[..., i])
+                    f[f"{spec['into']}[{i}]"] = q[i]
             elif op == "bitmask":
                 if spec["field"] not in f:
                     continue
@@ -689,11 +855,23 @@ def _messages(types: Mapping[str, _TypeData], t0_us: float) -> list[LogMessage]:
         return []
     i = list(td.fmt.columns).index("Message")
     out = []
+    seen: dict[bytes | str, str] = {}
     for row, t in zip(td.rows, td.t_us, strict=True):
         if len(row) > i:
             t_s = (t - t0_us) / 1e6 if math.isfinite(t) else 0.0
-            out.append(LogMessage(t_s=max(t_s, 0.0), level="info", text=one_line(_text(row[i]), limit=500)))
+            out.append(LogMessage(t_s=max(t_s, 0.0), level="info", text=_clean_text(row[i], 500, seen)))
     return out
+
+
+def _clean_text(raw: Any, limit: int, seen: dict[bytes | str, str]) -> str:
+    """``one_line(_text(raw), limit=limit)``, remembered in ``seen`` for text fields (logs repeat
+    their texts; a damaged FMT's number or array is not remembered)."""
+    if not isinstance(raw, bytes | str):
+        return one_line(_text(raw), limit=limit)
+    text = seen.get(raw)
+    if text is None:
+        text = seen[raw] = one_line(_text(raw), limit=limit)
+    return text
 
 
 def _parameters(
@@ -708,10 +886,11 @@ def _parameters(
         return params, (), 0
     i_name = list(td.fmt.columns).index("Name")
     i_value = list(td.fmt.columns).index("Value")
+    seen: dict[bytes | str, str] = {}
     for row, t in zip(td.rows, td.t_us, strict=True):
         if len(row) <= max(i_name, i_value):
             continue
-        name = one_line(_text(row[i_name]), limit=64)
+        name = _clean_text(row[i_name], 64, seen)
         value = _as_float(row[i_value]) if not isinstance(row[i_value], str | bytes) else math.nan
         if not math.isfinite(value) and not isinstance(row[i_value], float):
             n_bad += 1

@@ -8,7 +8,7 @@ dialect classes give each message id's struct format, wire order
    (``fe``/``fd``) is a candidate, its length gives the next record's offset,
    and pointer doubling keeps the chain that starts at byte 0;
 2. checks every packet's X.25 CRC (with the message's CRC extra), all packets
-   of one length at once;
+   of one length at once, two bytes per table lookup;
 3. decodes each message id's payloads at once with a structured dtype, the
    truncated MAVLink 2 payloads padded back with zeros (as pymavlink does).
 
@@ -83,13 +83,45 @@ def _x25_table() -> np.ndarray:
     return table
 
 
-def _x25(rows: np.ndarray, extra: np.ndarray, table: np.ndarray) -> np.ndarray:
-    """X.25 CRC (pymavlink's ``x25crc``) of every row of ``rows`` followed by its ``extra`` byte."""
-    crc = np.full(rows.shape[0], 0xFFFF, dtype=np.uint16)
-    for j in range(rows.shape[1]):
-        crc = (crc >> 8) ^ table[(crc ^ rows[:, j]) & 0xFF]
-    out: np.ndarray = (crc >> 8) ^ table[(crc ^ extra) & 0xFF]
+def _x25_pair_table(table: np.ndarray) -> np.ndarray:
+    """The X.25 register after two bytes, by ``register ^ (first | second << 8)`` (65,536 entries).
+
+    Two steps ``crc = (crc >> 8) ^ table[(crc ^ byte) & 0xFF]`` shift the whole
+    16-bit register out, so their result depends only on the register XOR the
+    two bytes as one little-endian word: one lookup per two bytes.
+    """
+    t = table.astype(np.intp)
+    x = np.arange(1 << 16, dtype=np.intp)
+    c = (x >> 8) ^ t[x & 0xFF]
+    out: np.ndarray = (c >> 8) ^ t[c & 0xFF]
     return out
+
+
+def _x25(rows: np.ndarray, extra: np.ndarray, table: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """X.25 CRC (pymavlink's ``x25crc``) of every row of ``rows`` followed by its ``extra`` byte.
+
+    Two bytes at a time through ``pairs`` (:func:`_x25_pair_table`), the odd
+    last byte and the extra byte one at a time through ``table``; in place,
+    with two reused registers.
+    """
+    k, width = rows.shape
+    crc = np.full(k, 0xFFFF, dtype=np.intp)
+    x = np.empty(k, dtype=np.intp)
+    n_pairs = width // 2
+    if n_pairs:
+        even = rows if width % 2 == 0 else np.ascontiguousarray(rows[:, : 2 * n_pairs])
+        words = np.ascontiguousarray(even).view("<u2")
+        for j in range(n_pairs):
+            np.bitwise_xor(crc, words[:, j], out=x)
+            np.take(pairs, x, out=crc)
+    t = table.astype(np.intp)
+    for col in ([rows[:, -1]] if width % 2 else []) + [extra]:
+        np.bitwise_xor(crc, col, out=x)
+        np.bitwise_and(x, 0xFF, out=x)
+        np.take(t, x, out=x)
+        np.right_shift(crc, 8, out=crc)
+        np.bitwise_xor(crc, x, out=crc)
+    return crc
 
 
 def _chain(b: np.ndarray) -> np.ndarray | None:
@@ -272,13 +304,14 @@ def read_fast(
         extra_by_id[i] = int(cls.crc_extra)
     # CRC of every packet, all packets of one (version, payload length) at once
     table = _x25_table()
+    pair_table = _x25_pair_table(table)
     crc_len = hdr - 1 + plen  # bytes after the marker up to the CRC
     crc_at = m + hdr + plen
     got = b[crc_at].astype(np.uint16) | (b[crc_at + 1].astype(np.uint16) << 8)
     for ln in np.unique(crc_len):
         sel = np.flatnonzero(crc_len == ln)
         rows = windows(m[sel] + 1, int(ln))
-        if not (_x25(rows, extra_by_id[msgid[sel]], table) == got[sel]).all():
+        if not (_x25(rows, extra_by_id[msgid[sel]], table, pair_table) == got[sel]).all():
             log.debug("%s: a packet's CRC fails; pymavlink reads it", path)
             return None
 
@@ -337,7 +370,9 @@ def read_fast(
     ks = key[order]
     bounds = np.flatnonzero(np.diff(ks)) + 1
     for grp in np.split(order, bounds):
-        keep[grp] = ordered_mask(t_us[grp])
+        t_grp = t_us[grp]
+        if t_grp.size > 1 and bool(np.less(t_grp[1:], t_grp[:-1]).any()):  # else ordered_mask keeps all
+            keep[grp] = ordered_mask(t_grp)
     n_back = int(n_rec - keep.sum())
     warnings: list[str] = []
     if n_back:
@@ -359,11 +394,21 @@ def read_fast(
     by_system = {s: kept[sysid[kept] == s] for s in systems}
     topics: list[TopicInfo] = []
     for s, idx in by_system.items():
-        for tname, i in sorted((type_of[int(i)], int(i)) for i in np.unique(msgid[idx])):
-            ts = t_us[idx[msgid[idx] == i]]
-            span = (int(ts.max()) - int(ts.min())) / 1e6
-            rate = (len(ts) - 1) / span if span > 0 else 0.0
-            topics.append(TopicInfo(name=f"sysid{s}/{tname}", count=len(ts), rate_hz=rate, type=tname))
+        # count, first and last stamp of each message type: one sort, then per-type reductions
+        ids_s = msgid[idx]
+        by_id = np.argsort(ids_s, kind="stable")
+        uniq, first, counts = np.unique(ids_s[by_id], return_index=True, return_counts=True)
+        ts_sorted = t_us[idx][by_id]
+        lo_t = np.minimum.reduceat(ts_sorted, first).tolist() if first.size else []
+        hi_t = np.maximum.reduceat(ts_sorted, first).tolist() if first.size else []
+        stats = {
+            int(i): (int(c), int(a), int(z)) for i, c, a, z in zip(uniq, counts, lo_t, hi_t, strict=True)
+        }
+        for tname, i in sorted((type_of[i], i) for i in stats):
+            count, t_first, t_last = stats[i]
+            span = (t_last - t_first) / 1e6
+            rate = (count - 1) / span if span > 0 else 0.0
+            topics.append(TopicInfo(name=f"sysid{s}/{tname}", count=count, rate_hz=rate, type=tname))
 
     # autopilot heartbeats
     hb_id = next((i for i in known if type_of[i] == "HEARTBEAT"), None)
