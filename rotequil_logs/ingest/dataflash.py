@@ -45,6 +45,7 @@ import numpy.typing as npt
 
 from ..config import validate_mapping
 from ..errors import ConfigError, CorruptLogError
+from ..frames import EULER_SCRATCH_BUFFERS, euler_zyx_rows
 from ..streams import FlightLog, FloatArray, LogMessage, Stream, TopicInfo
 from .base import describe_error, one_line, ordered_mask
 from .engine import resolve_engine
@@ -674,36 +675,19 @@ def quat_columns_from_euler(
         Scalar-first quaternion components (FRD body -> NED world for ATT angles).
     """
     n = len(roll)
-    out = tuple(np.empty(n) for _ in range(4))
-    w, x, y, z = out
-    size = min(n, _EULER_CHUNK)
-    half = [np.empty(size) for _ in range(3)]
-    cos = [np.empty(size) for _ in range(3)]
-    sin = [np.empty(size) for _ in range(3)]
-    a, b = np.empty(size), np.empty(size)
-    for lo in range(0, n, _EULER_CHUNK):
-        hi = min(lo + _EULER_CHUNK, n)
+    w, x, y, z = (np.empty(n) for _ in range(4))
+    size = max(1, min(n, _EULER_CHUNK))
+    scratch = [np.empty(size) for _ in range(EULER_SCRATCH_BUFFERS)]
+    rows = np.empty((size, 4))
+    for lo in range(0, n, size):
+        hi = min(lo + size, n)
         m = hi - lo
-        for angle, h, c, s_ in zip((roll, pitch, yaw), half, cos, sin, strict=True):
-            hv = h[:m]
-            np.multiply(angle[lo:hi], scale, out=hv, dtype=np.float64)
-            np.divide(hv, 2, out=hv)
-            np.cos(hv, out=c[:m])
-            np.sin(hv, out=s_[:m])
-        cr, cp, cy = (c[:m] for c in cos)
-        sr, sp, sy = (s_[:m] for s_ in sin)
-        av, bv = a[:m], b[:m]
-        for dest, (p1, p2, p3), op, (q1, q2, q3) in (
-            (w, (cr, cp, cy), np.add, (sr, sp, sy)),
-            (x, (sr, cp, cy), np.subtract, (cr, sp, sy)),
-            (y, (cr, sp, cy), np.add, (sr, cp, sy)),
-            (z, (cr, cp, sy), np.subtract, (sr, sp, cy)),
-        ):
-            np.multiply(p1, p2, out=av)
-            np.multiply(av, p3, out=av)
-            np.multiply(q1, q2, out=bv)
-            np.multiply(bv, q3, out=bv)
-            op(av, bv, out=dest[lo:hi])
+        r, p, yw = (buf[:m] for buf in scratch[:3])
+        for angle, buf in zip((roll, pitch, yaw), (r, p, yw), strict=True):
+            np.multiply(angle[lo:hi], scale, out=buf, dtype=np.float64)
+        euler_zyx_rows(r, p, yw, rows[:m], scratch)
+        for i, dest in enumerate((w, x, y, z)):
+            dest[lo:hi] = rows[:m, i]
     return w, x, y, z
 
 
