@@ -101,15 +101,43 @@ def _check_span(name: str, t: FloatArray, dt: float) -> None:
         )
 
 
+def _fft_length(n: int) -> int:
+    """The smallest 2^a 3^b 5^c ≥ ``n``: the FFT length :func:`scipy.fft.next_fast_len` gives real input."""
+    best = 2 * n
+    p5 = 1
+    while p5 < 2 * n:
+        p35 = p5
+        while p35 < 2 * n:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return max(best, 1)
+
+
+def _cross_correlation(x: FloatArray, y: FloatArray) -> FloatArray:
+    """``sum_j x[j + k] y[j]`` for every lag ``k`` from ``-(y.size - 1)`` to ``x.size - 1``, by FFT.
+
+    The same transform sizes and products as ``scipy.signal.correlate(x, y,
+    "full", method="fft")`` (equal to it bit for bit on this numpy), without
+    importing :mod:`scipy.signal`, which takes longer than aligning a flight.
+    """
+    n = x.size + y.size - 1
+    size = _fft_length(n)
+    spectrum = np.fft.rfft(x, size) * np.fft.rfft(y[::-1], size)
+    out: FloatArray = np.fft.irfft(spectrum, size)[:n]
+    return out
+
+
 def _pearson_by_lag(
     x: FloatArray, y: FloatArray, min_overlap: int
 ) -> tuple[npt.NDArray[np.int64], FloatArray]:
     """Pearson r of x[j + k] with y[j] over their overlap, for every lag k."""
-    from scipy.signal import correlate, correlation_lags
-
     nx, ny = x.size, y.size
-    lags = correlation_lags(nx, ny, mode="full")
-    sxy = correlate(x, y, mode="full", method="fft")
+    lags = np.arange(-(ny - 1), nx)
+    sxy = _cross_correlation(x, y)
     cx, cx2 = np.concatenate(([0.0], np.cumsum(x))), np.concatenate(([0.0], np.cumsum(x * x)))
     cy, cy2 = np.concatenate(([0.0], np.cumsum(y))), np.concatenate(([0.0], np.cumsum(y * y)))
     j0 = np.maximum(0, -lags)

@@ -48,3 +48,35 @@ def test_constant_signal_cannot_be_aligned() -> None:
         estimate_clock_offset(t, np.full(t.size, 0.4), t, np.sin(t))
     with pytest.raises(CalibrationError, match="fewer than four"):
         estimate_clock_offset(t[:3], np.ones(3), t, np.sin(t))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_cross_correlation_equals_scipy_signal_correlate(seed: int) -> None:
+    """The FFT cross-correlation is scipy.signal.correlate(..., "full", method="fft"), bit for bit."""
+    from scipy.fft import next_fast_len
+    from scipy.signal import correlate, correlation_lags
+
+    from rotequil_logs.calibration.align import _cross_correlation, _fft_length, _pearson_by_lag
+
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        nx, ny = (int(v) for v in rng.integers(1, 3000, 2))
+        x, y = rng.standard_normal(nx), rng.standard_normal(ny)
+        assert np.array_equal(_cross_correlation(x, y), correlate(x, y, mode="full", method="fft"))
+        assert _fft_length(nx + ny - 1) == next_fast_len(nx + ny - 1, True)
+        lags, _r = _pearson_by_lag(x, y, 1)
+        assert np.array_equal(lags, correlation_lags(nx, ny, mode="full"))
+
+
+def test_alignment_does_not_import_scipy_signal() -> None:
+    """Aligning (calibration and flights) needs no scipy.signal: it takes longer to import than a flight."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from rotequil_logs.calibration.align import _pearson_by_lag\n"
+        "_pearson_by_lag(np.arange(50.0), np.arange(40.0) ** 2, 10)\n"
+        "assert 'scipy.signal' not in sys.modules, 'scipy.signal imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
