@@ -60,15 +60,15 @@ def _label(w: Window) -> str:
 
 
 def _t_ppf(q: float, dof: float) -> float:
-    from scipy import stats
+    from ._student import t_ppf  # scipy.stats.t.ppf's value, without importing scipy.stats
 
-    return float(stats.t.ppf(q, dof))
+    return t_ppf(q, dof)
 
 
 def _t_sf(x: float, dof: float) -> float:
-    from scipy import stats
+    from ._student import t_sf
 
-    return float(stats.t.sf(x, dof))
+    return t_sf(x, dof)
 
 
 def window_std_error(w: Window) -> tuple[float, float]:

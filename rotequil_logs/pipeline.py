@@ -30,6 +30,8 @@ from .results import Alignment, Phase, SourceInfo, Window
 from .vocab import FlightMode
 
 if TYPE_CHECKING:  # pragma: no cover
+    from concurrent.futures import Future
+
     from .calibration import Calibration
     from .config import PipelineConfig
     from .model.params import SystemParams
@@ -43,12 +45,16 @@ __all__ = [
     "FlightError",
     "FlightResult",
     "IngestResult",
+    "PreparedFlight",
     "ProcessOptions",
     "Requirement",
+    "Workers",
     "campaign_result",
     "campaign_tasks",
     "classify_source",
     "ingest_logs",
+    "lean_result",
+    "prepare_flight",
     "process_campaign_flight",
     "process_flight",
     "resolve_vehicle_name",
@@ -133,6 +139,10 @@ class FlightResult:
         The formation kinematics (β, ω_C, tilt) where computed.
     warnings : tuple of str
         Every warning raised while processing.
+    prepared : object or None
+        What a ``prepare`` function of :func:`run_campaign` made of the whole
+        result where the flight ran (:class:`PreparedFlight`: the store's
+        Parquet bytes and the report's display traces); None otherwise.
     """
 
     name: str
@@ -152,6 +162,7 @@ class FlightResult:
     windows: tuple[Window, ...] = ()
     kinematics: Any = None
     warnings: tuple[str, ...] = ()
+    prepared: Any = None
 
     def to_dict(self) -> dict[str, Any]:
         """The ``flights[]`` entry of ``ingest --json`` (DESIGN.md's contract)."""
@@ -442,6 +453,9 @@ def process_flight(
 def store_flight(store: Store, result: FlightResult) -> str:
     """Write one flight to the store (the only writer): streams, sources, calibration, phases, windows.
 
+    A result carrying a :class:`PreparedFlight` (from :func:`run_campaign`'s
+    ``prepare``) has its streams written from the bytes encoded where it ran.
+
     Returns
     -------
     str
@@ -454,9 +468,12 @@ def store_flight(store: Store, result: FlightResult) -> str:
         "forced": result.calibration_forced,
         "warnings": list(result.calibration.warnings),
     }
-    extra = {}
-    if result.kinematics is not None and getattr(result.kinematics, "stream", None) is not None:
-        extra["kinematics"] = result.kinematics.stream
+    prepared = result.prepared
+    extra: Mapping[str, Any]
+    if isinstance(prepared, PreparedFlight) and prepared.streams:
+        extra = prepared.streams  # encoded where the flight ran: every stream, as bytes
+    else:
+        extra = _stored_streams(result, own=False)
     return store.put(
         result.log,
         vehicle=result.vehicle,
@@ -471,6 +488,14 @@ def store_flight(store: Store, result: FlightResult) -> str:
         phases=result.phases,
         windows=result.windows,
     )
+
+
+def _stored_streams(result: FlightResult, *, own: bool = True) -> dict[str, Any]:
+    """The streams :func:`store_flight` writes: the log's (unless not ``own``) and the kinematics stream."""
+    streams: dict[str, Any] = dict(result.log.streams) if own else {}
+    if result.kinematics is not None and getattr(result.kinematics, "stream", None) is not None:
+        streams["kinematics"] = result.kinematics.stream
+    return streams
 
 
 def _formation_name(groups: Sequence[Sequence[FlightLog]], names: Sequence[str]) -> str:
@@ -524,9 +549,23 @@ def ingest_logs(
     if jobs < 1:
         raise ConfigError(f"jobs must be at least 1 (got {jobs}).")
     opts = options or ProcessOptions()
+    with Workers(jobs if len(paths) > 1 else 1, preload=FLIGHT_MODULES) as workers:
+        return _ingest(workers, paths, vehicle, calibration, params, opts, one_flight)
+
+
+def _ingest(
+    workers: Workers,
+    paths: Sequence[SourceLike],
+    vehicle: str | None,
+    calibration: SourceLike | None,
+    params: SystemParams | None,
+    opts: ProcessOptions,
+    one_flight: bool,
+) -> IngestResult:
+    """:func:`ingest_logs` on an open pool: the logs opened, grouped into flights, each processed."""
     opened: list[FlightLog] = []
     errors: list[FlightError] = []
-    outs = _map(jobs, _open_one, [(Path(p), vehicle, opts.mapping) for p in paths])
+    outs = workers.map(_open_one, [(Path(p), vehicle, opts.mapping) for p in paths])
     for out in outs:
         if isinstance(out, FlightError):
             errors.append(out)
@@ -556,36 +595,13 @@ def ingest_logs(
         )
         for i, group in enumerate(groups)
     ]
-    results = _map(jobs, _process_one, work)
+    results = workers.map(_process_one, work)
     for res in results:
         if isinstance(res, FlightError):
             errors.append(res)
         else:
             flights.append(res)
     return IngestResult(tuple(flights), tuple(errors))
-
-
-def _map(jobs: int, fn: Callable[..., Any], args: Sequence[tuple[Any, ...]]) -> list[Any]:
-    """``[fn(*a) for a in args]``, in up to ``jobs`` worker processes (results in order).
-
-    Where workers are forked (Linux), the first item runs here first: the workers, started
-    afterwards, inherit every module it imported (readers, scipy) instead of importing them
-    again, which costs more than a sample flight.
-    """
-    if jobs == 1 or len(args) <= 1:
-        return [fn(*a) for a in args]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    first = [fn(*args[0])] if multiprocessing.get_start_method() == "fork" else []
-    rest = args[len(first) :]
-    with ProcessPoolExecutor(max_workers=min(jobs, len(rest))) as pool:
-        futures = [pool.submit(fn, *a) for a in rest]
-        try:
-            return first + [f.result() for f in futures]
-        except BaseException:
-            pool.shutdown(cancel_futures=True)
-            raise
 
 
 def _open_one(path: Path, vehicle: str | None, mapping: Any) -> FlightLog | FlightError:
@@ -729,13 +745,190 @@ def process_campaign_flight(config: PipelineConfig, flight_name: str, vehicle: s
 #: Where the flights of a campaign run: worker processes on this machine, or a Dask cluster.
 Executor = Literal["process", "dask"]
 
+#: Called as ``on_result(index, result)`` for each flight that succeeded, in the pipeline's order.
+OnResult = Callable[[int, "FlightResult"], None]
 
-def _campaign_task(config: PipelineConfig, name: str, vehicle: str) -> FlightResult | str:
-    """What a worker runs: the flight's result, or the one-sentence error that stopped it."""
+#: Modules a flight's processing imports: :class:`Workers` imports them before it forks its
+#: processes, so that each inherits them (and their memory, shared) instead of importing them
+#: again; a command that processes flights imports them anyway.
+FLIGHT_MODULES: tuple[str, ...] = (
+    "rotequil_logs.ingest",
+    "rotequil_logs.calibration",
+    "rotequil_logs.calibration.align",
+    "rotequil_logs.flight",
+    "rotequil_logs.kinematics",
+    "rotequil_logs.segment",
+    "rotequil_logs.timeline",
+    "rotequil_logs.windows",
+    "rotequil_logs.stats",
+    "scipy.special",
+)
+
+
+class Workers:
+    """Worker processes started once and used for every parallel step of a command.
+
+    With ``jobs`` = 1 every task runs here, at :meth:`submit`. Otherwise a
+    :class:`~concurrent.futures.ProcessPoolExecutor` of ``jobs`` processes,
+    forked where the platform can (Linux): the modules in ``preload`` are
+    imported first, so every worker inherits them. Use as a context manager
+    (the processes end with it).
+
+    Parameters
+    ----------
+    jobs : int
+        Worker processes (1: none, every task runs in this process).
+    preload : sequence of str
+        Modules to import before the workers start.
+
+    Raises
+    ------
+    ConfigError
+        ``jobs`` < 1.
+
+    Examples
+    --------
+    >>> with Workers(1) as workers:
+    ...     workers.map(pow, [(2, 3), (3, 2)])
+    [8, 9]
+    """
+
+    def __init__(self, jobs: int = 1, *, preload: Sequence[str] = ()) -> None:
+        from .errors import ConfigError
+
+        if jobs < 1:
+            raise ConfigError(f"jobs must be at least 1 (got {jobs}).")
+        self.jobs = jobs
+        self._preload = tuple(preload)
+        self._pool: Any = None
+
+    def __enter__(self) -> Workers:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """End the worker processes (pending tasks are cancelled)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def _executor(self) -> Any:
+        if self._pool is None:
+            import importlib
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            for name in self._preload:
+                importlib.import_module(name)
+            methods = multiprocessing.get_all_start_methods()
+            context = multiprocessing.get_context("fork" if "fork" in methods else None)
+            self._pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=context)
+        return self._pool
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Future[Any]:
+        """``fn(*args)`` in a worker (here when ``jobs`` = 1, done on return); a Future of its value."""
+        if self.jobs == 1:
+            from concurrent.futures import Future
+
+            done: Future[Any] = Future()
+            try:
+                done.set_result(fn(*args))
+            except BaseException as err:  # delivered by .result(), as a worker's would be
+                done.set_exception(err)
+            return done
+        future: Future[Any] = self._executor().submit(fn, *args)
+        return future
+
+    def map(self, fn: Callable[..., Any], args: Sequence[tuple[Any, ...]]) -> list[Any]:
+        """``[fn(*a) for a in args]`` over the workers, results in order."""
+        futures = [self.submit(fn, *a) for a in args]
+        try:
+            return [f.result() for f in futures]
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+
+
+@dataclass(frozen=True)
+class PreparedFlight:
+    """What a worker makes of a whole flight result for the store and the report, so the caller need not.
+
+    Attributes
+    ----------
+    streams : Mapping[str, EncodedStream]
+        Every stream :func:`store_flight` writes (the log's and the
+        kinematics), already encoded as its Parquet file's bytes.
+    traces : Mapping[str, Trace] or None
+        The report's timeline traces (:func:`rotequil_logs.report.build.vehicle_traces`),
+        reduced for display to ``display_points`` points each; None when not asked for.
+    """
+
+    streams: Mapping[str, Any] = field(default_factory=dict)
+    traces: Mapping[Any, Any] | None = None
+
+
+def prepare_flight(
+    result: FlightResult, *, store: bool = True, display_points: int | None = None
+) -> PreparedFlight:
+    """The store's Parquet bytes and the report's display traces of one flight (what a worker runs).
+
+    Parameters
+    ----------
+    result : FlightResult
+        A whole result (with its log's streams).
+    store : bool
+        Encode the streams :func:`store_flight` writes.
+    display_points : int, optional
+        Reduce the report's timeline traces to this many points for display
+        (:attr:`rotequil_logs.report.data.ReportData.max_points`); None: no traces.
+
+    Returns
+    -------
+    PreparedFlight
+    """
+    streams: dict[str, Any] = {}
+    if store:
+        from .store import EncodedStream
+
+        streams = {name: EncodedStream.encode(s) for name, s in _stored_streams(result).items()}
+    traces = None
+    if display_points is not None:
+        from .report.build import vehicle_traces
+
+        traces = {k: t.for_display(display_points) for k, t in vehicle_traces(result).items()}
+    return PreparedFlight(streams=streams, traces=traces)
+
+
+def lean_result(result: FlightResult) -> FlightResult:
+    """``result`` without its full-rate data (the log's streams, the kinematics stream): cheap to send back.
+
+    Everything else (summary, sources, phases, windows, warnings, what
+    :attr:`FlightResult.prepared` holds) is kept, so ``to_dict()`` is unchanged.
+    """
+    kin = result.kinematics
+    if kin is not None and getattr(kin, "stream", None) is not None:
+        kin = dataclasses.replace(kin, stream=None)
+    return dataclasses.replace(result, log=dataclasses.replace(result.log, streams={}), kinematics=kin)
+
+
+def _campaign_task(
+    config: PipelineConfig,
+    name: str,
+    vehicle: str,
+    prepare: Callable[[FlightResult], Any] | None = None,
+    keep_logs: bool = True,
+) -> FlightResult | str:
+    """What a worker runs: the flight's result (prepared, lean if asked), or the error that stopped it."""
     try:
-        return process_campaign_flight(config, name, vehicle)
+        result = process_campaign_flight(config, name, vehicle)
     except RotequilError as err:
         return str(err)
+    if prepare is not None:
+        result = dataclasses.replace(result, prepared=prepare(result))
+    return result if keep_logs else lean_result(result)
 
 
 def run_campaign(
@@ -745,6 +938,10 @@ def run_campaign(
     executor: Executor = "process",
     scheduler: Any = None,
     progress: Progress | None = None,
+    workers: Workers | None = None,
+    prepare: Callable[[FlightResult], Any] | None = None,
+    keep_logs: bool = True,
+    on_result: OnResult | None = None,
 ) -> CampaignResult:
     """Process every flight of a pipeline, each alone, then the campaign fits.
 
@@ -769,6 +966,20 @@ def run_campaign(
         connected client; None starts a ``LocalCluster`` of ``jobs`` workers.
     progress : callable, optional
         ``progress(step, done, total)`` as flights finish.
+    workers : Workers, optional
+        With ``process``: an open pool to use (and leave open, for the
+        command's next steps) instead of starting ``jobs`` processes.
+    prepare : callable, optional
+        ``prepare(result)`` runs where each flight ran, on its whole result;
+        its value comes back as :attr:`FlightResult.prepared` (e.g.
+        :func:`prepare_flight`: the store's Parquet bytes and the report's traces).
+        Must be picklable (a module-level function or a ``functools.partial`` of one).
+    keep_logs : bool
+        False: results come back as :func:`lean_result` (no full-rate streams).
+    on_result : callable, optional
+        ``on_result(index, result)`` for each flight that succeeded, in the
+        pipeline's order, as soon as it and every flight before it are done
+        (e.g. :func:`store_flight`: the store written while later flights run).
 
     Returns
     -------
@@ -788,38 +999,40 @@ def run_campaign(
     tasks = campaign_tasks(config)
     total = len(tasks)
     outcomes: list[FlightResult | str | None] = [None] * total
+    delivered = 0
 
-    def done(i: int, n_done: int) -> None:
-        if progress is not None:
+    def done(i: int, n_done: int, *, show: bool = True) -> None:
+        nonlocal delivered
+        if progress is not None and show:
             progress(f"{tasks[i][0]} {tasks[i][1]}", n_done, total)
+        while delivered < total and outcomes[delivered] is not None:
+            out = outcomes[delivered]
+            if on_result is not None and isinstance(out, FlightResult):
+                on_result(delivered, out)
+            delivered += 1
 
+    args = [(config, n, v, prepare, keep_logs) for n, v, _s in tasks]
     if executor == "dask":
-        _run_dask(config, tasks, outcomes, jobs=jobs, scheduler=scheduler, done=done)
-    elif jobs == 1 or total <= 1:
-        for i, (name, vehicle, _sources) in enumerate(tasks):
-            if progress is not None:
-                progress(f"{name} {vehicle}", i, total)
-            outcomes[i] = _campaign_task(config, name, vehicle)
+        _run_dask(args, outcomes, jobs=jobs, scheduler=scheduler, done=done)
     else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        pool = workers if workers is not None else Workers(jobs, preload=FLIGHT_MODULES)
+        try:
+            if pool.jobs == 1 or total <= 1:
+                for i, a in enumerate(args):
+                    if progress is not None:
+                        progress(f"{tasks[i][0]} {tasks[i][1]}", i, total)
+                    outcomes[i] = _campaign_task(*a)
+                    done(i, i + 1, show=False)
+            else:
+                from concurrent.futures import as_completed
 
-        first = 0
-        if multiprocessing.get_start_method() == "fork":
-            # the first flight here: forked workers then inherit every module it imported (readers,
-            # scipy), instead of each importing them again, which costs more than a flight
-            outcomes[0] = _campaign_task(config, tasks[0][0], tasks[0][1])
-            done(0, 1)
-            first = 1
-        with ProcessPoolExecutor(max_workers=min(jobs, total - first)) as pool:
-            futures = {
-                pool.submit(_campaign_task, config, n, v): i
-                for i, (n, v, _s) in enumerate(tasks)
-                if i >= first
-            }
-            for k, fut in enumerate(as_completed(futures), start=1 + first):
-                outcomes[futures[fut]] = fut.result()
-                done(futures[fut], k)
+                futures = {pool.submit(_campaign_task, *a): i for i, a in enumerate(args)}
+                for k, fut in enumerate(as_completed(futures), start=1):
+                    outcomes[futures[fut]] = fut.result()
+                    done(futures[fut], k)
+        finally:
+            if workers is None:
+                pool.close()
     flights: list[FlightResult] = []
     errors: list[FlightError] = []
     for (name, vehicle, sources), out in zip(tasks, outcomes, strict=True):
@@ -833,15 +1046,14 @@ def run_campaign(
 
 
 def _run_dask(
-    config: PipelineConfig,
-    tasks: Sequence[tuple[str, str, list[Path]]],
+    args: Sequence[tuple[Any, ...]],
     outcomes: list[FlightResult | str | None],
     *,
     jobs: int,
     scheduler: Any,
     done: Callable[[int, int], None],
 ) -> None:
-    """Run the campaign's flights on a Dask cluster, filling ``outcomes`` in task order."""
+    """Run the campaign's flights (:func:`_campaign_task` of each ``args``) on a Dask cluster, in task order."""
     from .errors import ConfigError
 
     try:
@@ -870,7 +1082,7 @@ def _run_dask(
             ) from err
         own = True
     try:
-        futures = [client.submit(_campaign_task, config, n, v, pure=False) for n, v, _s in tasks]
+        futures = [client.submit(_campaign_task, *a, pure=False) for a in args]
         index = {f.key: i for i, f in enumerate(futures)}
         for k, fut in enumerate(as_completed(futures), start=1):
             outcomes[index[fut.key]] = fut.result()

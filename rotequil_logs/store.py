@@ -87,6 +87,7 @@ __all__ = [
     "DEFAULT_STORE",
     "PUT_STEPS",
     "SCHEMA_VERSION",
+    "EncodedStream",
     "PutStep",
     "Store",
     "flight_id_for",
@@ -255,6 +256,36 @@ _CALIBRATION_COLUMNS = (
     "forced",
     "warnings",
 )
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class EncodedStream:
+    """A stream already encoded as the bytes of the Parquet file :meth:`Store.put` would write for it.
+
+    Made by :meth:`encode` wherever the stream is (a worker process), so the
+    one process writing the store only copies bytes into the flight's folder;
+    the commit is :meth:`Store.put`'s, unchanged.
+
+    Attributes
+    ----------
+    name : str
+        The stream's name.
+    parquet : bytes
+        The file's bytes.
+    """
+
+    name: str
+    parquet: bytes
+
+    @classmethod
+    def encode(cls, stream: Stream) -> EncodedStream:
+        """``stream`` as its Parquet file's bytes (written to a private temporary file and read back)."""
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="rotequil-encode-") as tmp:
+            path = Path(tmp) / _stream_file(stream.name)
+            _write_parquet(path, stream)
+            return cls(stream.name, path.read_bytes())
 
 
 def flight_id_for(sha256: str, vehicle: str) -> str:
@@ -521,7 +552,7 @@ class Store:
         vehicle: str,
         summary: Mapping[str, Any],
         tags: Mapping[str, str] | None = None,
-        extra_streams: Mapping[str, Stream] | None = None,
+        extra_streams: Mapping[str, Stream | EncodedStream] | None = None,
         name: str | None = None,
         mode: str | None = None,
         beta_ref_deg: float | None = None,
@@ -544,7 +575,9 @@ class Store:
         tags : Mapping, optional
             Free ``key=value`` tags.
         extra_streams : Mapping, optional
-            Derived streams to store beside the log's own (calibrated power...).
+            Derived streams to store beside the log's own (calibrated power...);
+            an :class:`EncodedStream` (made by a worker) replaces the log's
+            stream of its name and is written as it is.
         name : str, optional
             Flight name (a pipeline's ``[[flights]] name``).
         mode : {"static", "rotating"}, optional
@@ -580,7 +613,7 @@ class Store:
             check_mode(mode)
         for p in phases:
             check_phase(p.name)
-        streams = {**dict(log.streams), **dict(extra_streams or {})}
+        streams: dict[str, Stream | EncodedStream] = {**dict(log.streams), **dict(extra_streams or {})}
         cal = calibration if calibration is not None else summary.get("calibration")
         srcs = tuple(sources) or (SourceInfo(path=str(log.source), format=log.format, sha256=log.sha256),)
         tags_doc = dict(tags or {})
@@ -648,7 +681,10 @@ class Store:
             try:
                 tmp.mkdir()
                 for s in streams.values():
-                    _write_parquet(tmp / _stream_file(s.name), s)
+                    if isinstance(s, EncodedStream):  # encoded in a worker: its bytes as they are
+                        (tmp / _stream_file(s.name)).write_bytes(s.parquet)
+                    else:
+                        _write_parquet(tmp / _stream_file(s.name), s)
                     self._step("stream_written")
                 (tmp / "flight.json").write_text(doc_text, encoding="utf-8")
                 if self.durable:

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import json
 import pickle
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from rotequil_logs.config import load_pipeline
@@ -151,3 +153,121 @@ def test_run_command_jobs_and_dask(tmp_path: Path) -> None:
         check=False,
     )
     assert bad.returncode == 2 and "choose process or dask" in bad.stderr
+
+
+# ------------------------------------------------------------------ the pool and what workers send back
+
+
+def _stored_bytes(store_dir: Path) -> dict[str, bytes]:
+    """Every file of every stored flight, by ``<flight id>/<file>`` (the folder's random version dropped)."""
+    out = {}
+    for folder in sorted((store_dir / "flights").iterdir()):
+        fid = folder.name.rsplit(".", 1)[0]
+        for f in sorted(folder.glob("*.parquet")):
+            out[f"{fid}/{f.name}"] = f.read_bytes()
+    return out
+
+
+def test_prepared_lean_results_store_and_draw_what_whole_results_do(
+    serial: CampaignResult, tmp_path: Path
+) -> None:
+    """Parquet encoded in workers and traces reduced there give the store files and figures of whole results."""
+    from functools import partial
+
+    from rotequil_logs.pipeline import Workers, prepare_flight, store_flight
+    from rotequil_logs.report.build import report_data_from_campaign
+    from rotequil_logs.report.campaign import render_report
+    from rotequil_logs.store import Store
+
+    cfg = load_pipeline(PIPELINE)
+    prepare = partial(prepare_flight, store=True, display_points=1200)
+    with Workers(2) as workers:
+        lean = run_campaign(cfg, workers=workers, prepare=prepare, keep_logs=False)
+        # the pool stays open for the next step: the report's figures built by the same workers
+        lean_page = render_report(
+            dataclasses.replace(report_data_from_campaign(lean, config=cfg), created_utc="T"), workers=workers
+        )
+    assert _doc(lean) == _doc(serial)
+    # lean: no full-rate streams came back
+    assert all(not f.log.streams and f.kinematics.stream is None for f in lean.flights)
+    assert sum(len(f.log.streams) for f in serial.flights) > 0
+    whole, prepared = Store(tmp_path / "whole"), Store(tmp_path / "prepared")
+    for f in serial.flights:
+        store_flight(whole, f)
+    for f in lean.flights:
+        store_flight(prepared, f)
+    expected, got = _stored_bytes(tmp_path / "whole"), _stored_bytes(tmp_path / "prepared")
+    assert len(expected) >= 8 * 5 and got == expected
+    serial_page = render_report(
+        dataclasses.replace(report_data_from_campaign(serial, config=cfg), created_utc="T")
+    )
+    assert lean_page == serial_page
+
+
+def test_a_trace_reduced_for_display_draws_the_full_trace() -> None:
+    """Trace.for_display keeps exactly what the figure draws of the full trace (peaks, gaps, time offset)."""
+    from rotequil_logs.report.data import FlightView, Trace, VehicleFlight
+    from rotequil_logs.report.figures import flight_timeline_figure
+    from rotequil_logs.report.page import figure_data
+
+    rng = np.random.default_rng(3)
+    t = np.arange(20_000) * 0.01
+    power = 60.0 + rng.standard_normal(t.size)
+    power[5_000:5_300] = np.nan  # a gap stays a gap
+    power[12_345] = 400.0  # a spike
+    full = {"power_w": Trace(t, power), "altitude_m": Trace(t, np.sin(t).astype(np.float64))}
+    reduced = {k: v.for_display(300) for k, v in full.items()}
+    assert reduced["power_w"].t_s.size < 400 and np.nanmax(reduced["power_w"].values) == 400.0
+    assert reduced["power_w"].for_display(300) is reduced["power_w"]
+
+    def figure(traces: dict[str, Trace]) -> dict[str, Any]:
+        vehicles = (
+            VehicleFlight(vehicle="quad1", traces=traces),  # type: ignore[arg-type]
+            VehicleFlight(vehicle="quad2", traces=traces, time_offset_s=0.37),  # type: ignore[arg-type]
+        )
+        return figure_data(
+            flight_timeline_figure(FlightView("f", "rotating", 45.0, vehicles), max_points=300)
+        )
+
+    assert figure(reduced) == figure(full)
+    # drawn with another number of points, a reduced trace is reduced again, never shown raw
+    other = flight_timeline_figure(
+        FlightView("f", None, None, (VehicleFlight(vehicle="q", traces=reduced),)),  # type: ignore[arg-type]
+        max_points=100,
+    )
+    assert all(len(d.x) <= 160 for d in other.data)
+
+
+def test_workers_run_tasks_here_or_in_processes_and_pass_errors() -> None:
+    import os
+
+    from rotequil_logs.pipeline import Workers
+
+    with Workers(1) as one:
+        assert one.map(pow, [(2, 3), (3, 2)]) == [8, 9]
+        assert one.submit(os.getpid).result() == os.getpid()
+        with pytest.raises(ZeroDivisionError):
+            one.submit(divmod, 1, 0).result()
+    with Workers(2, preload=("json",)) as two:
+        pids = set(two.map(_pid_after, [(0.2,), (0.2,), (0.2,), (0.2,)]))
+        assert os.getpid() not in pids and 1 <= len(pids) <= 2
+        with pytest.raises(ZeroDivisionError):
+            two.submit(divmod, 1, 0).result()
+    with pytest.raises(ConfigError, match="jobs must be at least 1"):
+        Workers(0)
+
+
+def _pid_after(seconds: float) -> int:
+    import os
+    import time
+
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def test_on_result_sees_every_flight_in_the_pipeline_order() -> None:
+    seen: list[tuple[int, str]] = []
+    result = run_campaign(
+        load_pipeline(PIPELINE), jobs=2, on_result=lambda i, f: seen.append((i, f"{f.name}/{f.vehicle}"))
+    )
+    assert seen == [(i, f"{f.name}/{f.vehicle}") for i, f in enumerate(result.flights)]

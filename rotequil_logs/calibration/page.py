@@ -39,8 +39,8 @@ MAX_POINTS = 4_000
 def _add_fit_panels(fig: Any, cal: Calibration, *, fit_row: int, residual_row: int) -> None:
     """Plateau means, the fit and its band (``fit_row``); residuals with the band about zero."""
     import plotly.graph_objects as go
-    from scipy import stats
 
+    from .._student import t_ppf
     from ..report.page import plotly_text
 
     used = [p for p in cal.plateaus if p.used]
@@ -86,7 +86,7 @@ def _add_fit_panels(fig: Any, cal: Calibration, *, fit_row: int, residual_row: i
     )
     if cal.covariance is not None and cal.dof > 0:
         var_s, var_o, cov = cal.covariance
-        half = float(stats.t.ppf(0.975, cal.dof)) * np.sqrt(
+        half = t_ppf(0.975, cal.dof) * np.sqrt(
             np.maximum(var_s * grid**2 + 2 * cov * grid + var_o, 0.0)
         )
         fig.add_trace(

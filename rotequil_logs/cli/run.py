@@ -12,7 +12,7 @@ import typer
 from ._common import EXIT_USER_ERROR, emit_json, err_console, user_errors, warn
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..pipeline import Executor
+    from ..pipeline import Executor, FlightResult
     from ..report.data import ReportData
 
 
@@ -126,22 +126,52 @@ def run_pipeline(
     executor: Executor = "process",
     scheduler: str | None = None,
 ) -> int:
-    """Run, store, report, print; returns the exit code (2 when any flight failed)."""
+    """Run, store, report, print; returns the exit code (2 when any flight failed).
+
+    One pool of ``jobs`` worker processes serves every step: each worker
+    processes a flight, encodes its streams' Parquet files and reduces its
+    report traces for display, and sends back the flight without its
+    full-rate data; this process commits each flight to the store as soon as
+    it and every flight before it are done (the store has one writer), then
+    the workers build the report's figures.
+    """
+    from functools import partial
+
     from ..config import load_pipeline
-    from ..pipeline import run_campaign, store_flight
+    from ..pipeline import FLIGHT_MODULES, Workers, prepare_flight, run_campaign, store_flight
     from ..report import write_report
     from ..report.build import campaign_document, report_data_from_campaign
+    from ..report.data import MAX_POINTS
     from ..store import Store
 
     cfg = load_pipeline(pipeline)
     total = sum(len(f.vehicles) for f in cfg.flights)
-    with progress_steps(total) as step:
-        result = run_campaign(cfg, jobs=jobs, executor=executor, scheduler=scheduler, progress=step)
     target = Store(store if store is not None else default_store(pipeline))
-    for flight in result.flights:
+    prepare = partial(prepare_flight, store=True, display_points=MAX_POINTS)
+    pool_jobs = jobs if executor == "process" else 1
+    # the report's figures (plotly) and the Parquet encoder are what the workers need besides a flight's
+    preload = (*FLIGHT_MODULES, "pyarrow.parquet", "plotly.graph_objects", "plotly.subplots")
+
+    def commit(_index: int, flight: FlightResult) -> None:
         store_flight(target, flight)
-    data = report_data_from_campaign(result, config=cfg, pipeline=pipeline)
-    report = write_report(data, out if out is not None else default_report(pipeline, cfg.report.out))
+
+    with Workers(pool_jobs, preload=preload) as workers:
+        with progress_steps(total) as step:
+            result = run_campaign(
+                cfg,
+                jobs=jobs,
+                executor=executor,
+                scheduler=scheduler,
+                progress=step,
+                workers=workers if executor == "process" else None,
+                prepare=prepare,
+                keep_logs=False,
+                on_result=commit,
+            )
+        data = report_data_from_campaign(result, config=cfg, pipeline=pipeline)
+        report = write_report(
+            data, out if out is not None else default_report(pipeline, cfg.report.out), workers=workers
+        )
     show_warnings(data)
     for source, error in data.errors:
         err_console.print(f"error: {source}: {error}", markup=False)

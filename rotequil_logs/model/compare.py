@@ -346,9 +346,9 @@ class EfficiencyDragFit:
 
 
 def _t_quantile(confidence: float, dof: int) -> float:
-    from scipy import stats
+    from .._student import t_ppf  # scipy.stats.t.ppf's value, without importing scipy.stats
 
-    return float(stats.t.ppf(0.5 + confidence / 2.0, dof))
+    return t_ppf(0.5 + confidence / 2.0, dof)
 
 
 def _check_confidence(confidence: float) -> float:

@@ -162,7 +162,14 @@ def traces_from_streams(
 
 
 def vehicle_traces(result: FlightResult) -> dict[TraceKind, Trace]:
-    """The timeline signals of one vehicle's flight (:func:`traces_from_streams` of its log and kinematics)."""
+    """The timeline signals of one vehicle's flight (:func:`traces_from_streams` of its log and kinematics).
+
+    A result whose worker already made them (:attr:`~rotequil_logs.pipeline.PreparedFlight.traces`,
+    reduced for display) gives those.
+    """
+    prepared = getattr(result.prepared, "traces", None)
+    if prepared is not None:
+        return dict(prepared)
     streams = dict(result.log.streams)
     kin = getattr(result.kinematics, "stream", None)
     if kin is not None and "kinematics" not in streams:
@@ -285,8 +292,7 @@ def campaign_summary(result: CampaignResult) -> CampaignSummary:
     ``document`` is the pipeline's ``campaign`` JSON, so the page and
     ``run --json`` carry the same numbers.
     """
-    from scipy import stats as sps
-
+    from .._student import t_ppf
     from ..comparison import group_mean
 
     groups: dict[tuple[float, str], list[Window]] = {}
@@ -301,7 +307,7 @@ def campaign_summary(result: CampaignResult) -> CampaignSummary:
         if not ws:
             return None, None
         g = group_mean(ws, what=f"{mode} windows")
-        half = float(sps.t.ppf(0.975, g.dof)) * g.std_error_w
+        half = t_ppf(0.975, g.dof) * g.std_error_w
         return _pooled_std_w(ws), (g.mean_w - half, g.mean_w + half)
 
     rows = []

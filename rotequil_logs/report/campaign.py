@@ -18,11 +18,14 @@ from __future__ import annotations
 import json
 from os import PathLike
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..atomic import write_text_atomic
-from .data import ReportData
+from .data import FlightView, ReportData
 from .page import PageFigure, figure_data, render_page
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..pipeline import Workers
 
 __all__ = ["render_report", "report_page_data", "write_report"]
 
@@ -63,49 +66,63 @@ def report_page_data(data: ReportData) -> dict[str, Any]:
     }
 
 
-def _figures(data: ReportData) -> tuple[list[PageFigure], dict[str, Any]]:
-    from ..calibration.page import calibration_fit_figure
-    from .figures import (
-        flight_timeline_figure,
-        power_vs_beta_measured_figure,
-        power_vs_omega_measured_figure,
-        ratio_figure,
-        saving_figure,
-    )
+#: The campaign summary's figures: (div id, builder in :mod:`.figures`, caption).
+_SUMMARY: tuple[tuple[str, str, str], ...] = (
+    (
+        "campaign-power-beta",
+        "power_vs_beta_measured_figure",
+        "Lines: the actuator-disk model per vehicle (dashed: divided by the fitted η). "
+        "Diamonds: mean window power per β with ± one standard deviation; circles: every window.",
+    ),
+    (
+        "campaign-saving",
+        "saving_figure",
+        "Saving = 100 (1 − rotating / static) with its 95 % confidence interval; line: the model.",
+    ),
+    (
+        "campaign-ratio",
+        "ratio_figure",
+        "Each window's measured power over the model's at its measured β and ω_C; "
+        "black: 1/η with its 95 % interval.",
+    ),
+    (
+        "campaign-power-omega",
+        "power_vs_omega_measured_figure",
+        "Model power over the formation rate for the campaign's tether angles (× at ω*), "
+        "with the measured rotating windows.",
+    ),
+)
 
-    summary = [
-        PageFigure(
-            "campaign-power-beta",
-            figure_data(power_vs_beta_measured_figure(data)),
-            caption="Lines: the actuator-disk model per vehicle (dashed: divided by the fitted η). "
-            "Diamonds: mean window power per β with ± one standard deviation; circles: every window.",
-        ),
-        PageFigure(
-            "campaign-saving",
-            figure_data(saving_figure(data)),
-            caption="Saving = 100 (1 − rotating / static) with its 95 % confidence interval; line: the model.",
-        ),
-        PageFigure(
-            "campaign-ratio",
-            figure_data(ratio_figure(data)),
-            caption="Each window's measured power over the model's at its measured β and ω_C; "
-            "black: 1/η with its 95 % interval.",
-        ),
-        PageFigure(
-            "campaign-power-omega",
-            figure_data(power_vs_omega_measured_figure(data)),
-            caption="Model power over the formation rate for the campaign's tether angles (× at ω*), "
-            "with the measured rotating windows.",
-        ),
-    ]
-    flights = [
-        PageFigure(f"flight-{i}", figure_data(flight_timeline_figure(f, max_points=data.max_points)))
-        for i, f in enumerate(data.flights)
-    ]
-    calibrations = [
-        PageFigure(f"calibration-{i}", figure_data(calibration_fit_figure(c.calibration)))
-        for i, c in enumerate(data.calibrations)
-    ]
+
+def _summary_figure(builder: str, data: ReportData) -> dict[str, Any]:
+    from . import figures
+
+    figure: dict[str, Any] = figure_data(getattr(figures, builder)(data))
+    return figure
+
+
+def _flight_figure(flight: FlightView, max_points: int) -> dict[str, Any]:
+    from .figures import flight_timeline_figure
+
+    return figure_data(flight_timeline_figure(flight, max_points=max_points))
+
+
+def _calibration_figure(calibration: Any) -> dict[str, Any]:
+    from ..calibration.page import calibration_fit_figure
+
+    return figure_data(calibration_fit_figure(calibration))
+
+
+def _figures(data: ReportData, workers: Workers | None = None) -> tuple[list[PageFigure], dict[str, Any]]:
+    """Every figure of the report, built by ``workers`` where given (all at once), else here."""
+    run: Any = workers.submit if workers is not None else (lambda fn, *a: _Done(fn(*a)))
+    # the figures are independent: all submitted first, so the workers build them side by side
+    summary_jobs = [(div, run(_summary_figure, builder, data), cap) for div, builder, cap in _SUMMARY]
+    flight_jobs = [run(_flight_figure, f, data.max_points) for f in data.flights]
+    calibration_jobs = [run(_calibration_figure, c.calibration) for c in data.calibrations]
+    summary = [PageFigure(div, job.result(), caption=cap) for div, job, cap in summary_jobs]
+    flights = [PageFigure(f"flight-{i}", job.result()) for i, job in enumerate(flight_jobs)]
+    calibrations = [PageFigure(f"calibration-{i}", job.result()) for i, job in enumerate(calibration_jobs)]
     ids = {
         "summary": summary,
         "flights": flights,
@@ -114,7 +131,17 @@ def _figures(data: ReportData) -> tuple[list[PageFigure], dict[str, Any]]:
     return [*summary, *flights, *calibrations], ids
 
 
-def render_report(data: ReportData) -> str:
+class _Done:
+    """A value standing in for a finished Future (figures built here, in order)."""
+
+    def __init__(self, value: dict[str, Any]) -> None:
+        self.value = value
+
+    def result(self) -> dict[str, Any]:
+        return self.value
+
+
+def render_report(data: ReportData, *, workers: Workers | None = None) -> str:
     """The campaign report as one self-contained HTML document.
 
     Parameters
@@ -122,6 +149,9 @@ def render_report(data: ReportData) -> str:
     data : ReportData
         What to show (see :mod:`rotequil_logs.report.build` to make one from
         a campaign result or a store).
+    workers : Workers, optional
+        An open :class:`~rotequil_logs.pipeline.Workers` pool: the figures
+        are built in its processes (the same page).
 
     Returns
     -------
@@ -131,7 +161,7 @@ def render_report(data: ReportData) -> str:
     """
     from ..calibration.page import calibration_facts
 
-    figures, groups = _figures(data)
+    figures, groups = _figures(data, workers)
     page_data = report_page_data(data)
     return render_page(
         "campaign.html.j2",
@@ -148,12 +178,14 @@ def render_report(data: ReportData) -> str:
     )
 
 
-def write_report(data: ReportData, path: str | PathLike[str]) -> Path:
-    """Render :func:`render_report` and write it to ``path`` atomically (parents created).
+def write_report(data: ReportData, path: str | PathLike[str], *, workers: Workers | None = None) -> Path:
+    """Render :func:`render_report` (figures in ``workers`` where given) and write it to ``path`` atomically.
+
+    Parent folders are created.
 
     Raises
     ------
     StoreError
         If the file cannot be written.
     """
-    return write_text_atomic(path, render_report(data))
+    return write_text_atomic(path, render_report(data, workers=workers))

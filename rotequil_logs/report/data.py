@@ -25,6 +25,7 @@ from ..results import Alignment, Phase, SourceInfo, Window
 from ..vocab import FlightMode
 
 __all__ = [
+    "MAX_POINTS",
     "TRACE_KINDS",
     "TRACE_LABELS",
     "BetaRow",
@@ -38,6 +39,9 @@ __all__ = [
 ]
 
 FloatArray = npt.NDArray[np.float64]
+
+#: Most points drawn per trace by default (:attr:`ReportData.max_points`).
+MAX_POINTS = 1200
 
 #: The signals a flight's timeline shows, top to bottom.
 TraceKind = Literal["power_w", "altitude_m", "omega_rad_s", "beta_deg", "tilt_deg", "voltage_v", "current_a"]
@@ -57,7 +61,7 @@ TRACE_LABELS: Mapping[TraceKind, str] = {
 
 @dataclass(frozen=True, slots=True)
 class Trace:
-    """One signal of one vehicle's flight at full rate.
+    """One signal of one vehicle's flight at full rate, or already reduced for display.
 
     Attributes
     ----------
@@ -65,10 +69,29 @@ class Trace:
         Sample times on the vehicle's flight timeline, s.
     values : numpy.ndarray
         Values in the unit of the trace kind (NaN where not valid).
+    display_points : int or None
+        None: full rate. Otherwise the samples are those
+        :func:`~rotequil_logs.report.downsample.minmax_indices` keeps for
+        this many points (:meth:`for_display`), so a figure drawn with that
+        many points is the full trace's.
     """
 
     t_s: FloatArray
     values: FloatArray
+    display_points: int | None = None
+
+    def for_display(self, max_points: int) -> Trace:
+        """The samples a figure of at most ``max_points`` points per trace draws (min-max, peaks kept).
+
+        Drawing the result with ``max_points`` gives the same figure as drawing
+        this trace; it is what a worker sends back instead of the full rate.
+        """
+        if self.display_points is not None:
+            return self
+        from .downsample import minmax_indices
+
+        idx = minmax_indices(self.values, max_points)
+        return Trace(self.t_s[idx], self.values[idx], display_points=max_points)
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t_s, dtype=np.float64)
@@ -259,7 +282,7 @@ class ReportData:
     warnings: tuple[str, ...] = ()
     tool_version: str = ""
     created_utc: str = ""
-    max_points: int = 1200
+    max_points: int = MAX_POINTS
 
     def all_warnings(self) -> list[tuple[str, str]]:
         """Every warning of the run as ``(where, text)``: campaign, flights, windows, calibrations."""

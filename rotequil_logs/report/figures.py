@@ -319,7 +319,11 @@ def flight_timeline_figure(flight: FlightView, *, max_points: int = 1200) -> Any
             trace = v.traces.get(kind)
             if trace is None or trace.t_s.size == 0:
                 continue
-            t, y = minmax_downsample(trace.t_s + v.time_offset_s, trace.values, max_points)
+            if trace.display_points == max_points:  # reduced by Trace.for_display: drawn as it is
+                t = (trace.t_s + v.time_offset_s).astype(np.float32)
+                y = trace.values.astype(np.float32)
+            else:
+                t, y = minmax_downsample(trace.t_s + v.time_offset_s, trace.values, max_points)
             fig.add_trace(
                 go.Scatter(
                     x=t,
