@@ -211,7 +211,7 @@ def test_a_trace_reduced_for_display_draws_the_full_trace() -> None:
     from rotequil_logs.report.page import figure_data
 
     rng = np.random.default_rng(3)
-    t = np.arange(20_000) * 0.01
+    t = np.arange(20_000, dtype=np.float64) * 0.01
     power = 60.0 + rng.standard_normal(t.size)
     power[5_000:5_300] = np.nan  # a gap stays a gap
     power[12_345] = 400.0  # a spike
