@@ -279,13 +279,12 @@ class EncodedStream:
 
     @classmethod
     def encode(cls, stream: Stream) -> EncodedStream:
-        """``stream`` as its Parquet file's bytes (written to a private temporary file and read back)."""
-        import tempfile
+        """``stream`` as its Parquet file's bytes: :func:`_write_parquet` into memory instead of a file."""
+        import pyarrow as pa
 
-        with tempfile.TemporaryDirectory(prefix="rotequil-encode-") as tmp:
-            path = Path(tmp) / _stream_file(stream.name)
-            _write_parquet(path, stream)
-            return cls(stream.name, path.read_bytes())
+        sink = pa.BufferOutputStream()
+        _write_parquet(sink, stream)  # pyarrow writes to an output stream as to a path
+        return cls(stream.name, sink.getvalue().to_pybytes())
 
 
 def flight_id_for(sha256: str, vehicle: str) -> str:
