@@ -765,6 +765,11 @@ FLIGHT_MODULES: tuple[str, ...] = (
 )
 
 
+#: Modules the campaign fits (:func:`campaign_result`) import: :func:`run_campaign` imports them
+#: while worker processes run the flights, instead of after them with the workers idle.
+FIT_MODULES: tuple[str, ...] = ("rotequil_logs.comparison", "rotequil_logs.model", "scipy.optimize")
+
+
 class Workers:
     """Worker processes started once and used for every parallel step of a command.
 
@@ -1024,9 +1029,13 @@ def run_campaign(
                     outcomes[i] = _campaign_task(*a)
                     done(i, i + 1, show=False)
             else:
+                import importlib
                 from concurrent.futures import as_completed
 
                 futures = {pool.submit(_campaign_task, *a): i for i, a in enumerate(args)}
+                # while the workers run the flights: what the fits afterwards need, imported here
+                for module in FIT_MODULES:
+                    importlib.import_module(module)
                 for k, fut in enumerate(as_completed(futures), start=1):
                     outcomes[futures[fut]] = fut.result()
                     done(futures[fut], k)

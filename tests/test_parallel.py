@@ -6,6 +6,7 @@ import dataclasses
 import importlib
 import json
 import pickle
+import re
 from pathlib import Path
 from typing import Any
 
@@ -141,6 +142,13 @@ def test_run_command_jobs_and_dask(tmp_path: Path) -> None:
     one = run("one")
     assert len(one["flights"]) >= 4
     assert run("two", "--jobs", "2") == one
+    # the same report page (but for the time it was made) and the same stored streams, byte for byte
+    made = re.compile(r"20\d\d-\d\d-\d\dT\d\d:\d\d:\d\d\+00:00")
+    pages = [made.sub("T", (tmp_path / f"{tag}.html").read_text(encoding="utf-8")) for tag in ("one", "two")]
+    assert len(made.findall((tmp_path / "one.html").read_text(encoding="utf-8"))) >= 1
+    assert pages[0] == pages[1]
+    stored = _stored_bytes(tmp_path / "one")
+    assert len(stored) >= 8 * 5 and _stored_bytes(tmp_path / "two") == stored
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=False, protocol="tcp", dashboard_address=None
     ) as cluster:

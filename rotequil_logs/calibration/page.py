@@ -86,9 +86,7 @@ def _add_fit_panels(fig: Any, cal: Calibration, *, fit_row: int, residual_row: i
     )
     if cal.covariance is not None and cal.dof > 0:
         var_s, var_o, cov = cal.covariance
-        half = t_ppf(0.975, cal.dof) * np.sqrt(
-            np.maximum(var_s * grid**2 + 2 * cov * grid + var_o, 0.0)
-        )
+        half = t_ppf(0.975, cal.dof) * np.sqrt(np.maximum(var_s * grid**2 + 2 * cov * grid + var_o, 0.0))
         fig.add_trace(
             go.Scatter(
                 x=np.concatenate([grid, grid[::-1]]),

@@ -131,16 +131,18 @@ def run_pipeline(
     One pool of ``jobs`` worker processes serves every step: each worker
     processes a flight, encodes its streams' Parquet files and reduces its
     report traces for display, and sends back the flight without its
-    full-rate data; this process commits each flight to the store as soon as
-    it and every flight before it are done (the store has one writer), then
-    the workers build the report's figures.
+    full-rate data. This process commits each flight to the store as soon as
+    it and every flight before it are done (the store has one writer) and
+    hands a flight's timeline figure to the workers once all its vehicles
+    are in; after the campaign fits the workers build the other figures.
     """
     from functools import partial
 
     from ..config import load_pipeline
-    from ..pipeline import FLIGHT_MODULES, Workers, prepare_flight, run_campaign, store_flight
+    from ..pipeline import FLIGHT_MODULES, Workers, campaign_tasks, prepare_flight, run_campaign, store_flight
     from ..report import write_report
-    from ..report.build import campaign_document, report_data_from_campaign
+    from ..report.build import campaign_document, flight_views, report_data_from_campaign
+    from ..report.campaign import flight_figure_data
     from ..report.data import MAX_POINTS
     from ..store import Store
 
@@ -151,11 +153,25 @@ def run_pipeline(
     pool_jobs = jobs if executor == "process" else 1
     # the report's figures (plotly) and the Parquet encoder are what the workers need besides a flight's
     preload = (*FLIGHT_MODULES, "pyarrow.parquet", "plotly.graph_objects", "plotly.subplots")
-
-    def commit(_index: int, flight: FlightResult) -> None:
-        store_flight(target, flight)
+    modes = {f.name: (f.mode, f.beta_deg) for f in cfg.flights}
+    last_task = {name: i for i, (name, _vehicle, _sources) in enumerate(campaign_tasks(cfg))}
+    arrived: dict[str, list[FlightResult]] = {}
+    figures: dict[str, Any] = {}
 
     with Workers(pool_jobs, preload=preload) as workers:
+
+        def figures_of_flights_done(upto: int) -> None:
+            """Every flight whose vehicles are all done (tasks up to ``upto``): its timeline figure."""
+            for name, last in last_task.items():
+                if last <= upto and name not in figures and arrived.get(name):
+                    (view,) = flight_views(arrived[name], modes=modes)
+                    figures[name] = workers.submit(flight_figure_data, view, MAX_POINTS)
+
+        def commit(index: int, flight: FlightResult) -> None:  # in pipeline order: tasks <= index are done
+            store_flight(target, flight)
+            arrived.setdefault(flight.name, []).append(flight)
+            figures_of_flights_done(index)
+
         with progress_steps(total) as step:
             result = run_campaign(
                 cfg,
@@ -168,9 +184,13 @@ def run_pipeline(
                 keep_logs=False,
                 on_result=commit,
             )
+        figures_of_flights_done(total)
         data = report_data_from_campaign(result, config=cfg, pipeline=pipeline)
         report = write_report(
-            data, out if out is not None else default_report(pipeline, cfg.report.out), workers=workers
+            data,
+            out if out is not None else default_report(pipeline, cfg.report.out),
+            workers=workers,
+            flight_figures=figures,
         )
     show_warnings(data)
     for source, error in data.errors:

@@ -16,6 +16,7 @@ exactly ``run --json``'s ``campaign`` and ``windows`` lists every window.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -27,7 +28,7 @@ from .page import PageFigure, figure_data, render_page
 if TYPE_CHECKING:  # pragma: no cover
     from ..pipeline import Workers
 
-__all__ = ["render_report", "report_page_data", "write_report"]
+__all__ = ["flight_figure_data", "render_report", "report_page_data", "write_report"]
 
 
 def report_page_data(data: ReportData) -> dict[str, Any]:
@@ -101,7 +102,16 @@ def _summary_figure(builder: str, data: ReportData) -> dict[str, Any]:
     return figure
 
 
-def _flight_figure(flight: FlightView, max_points: int) -> dict[str, Any]:
+def flight_figure_data(flight: FlightView, max_points: int) -> dict[str, Any]:
+    """The report's timeline figure of one flight, as page data (what a worker builds).
+
+    Parameters
+    ----------
+    flight : FlightView
+        The flight, every vehicle (:func:`rotequil_logs.report.build.flight_views`).
+    max_points : int
+        :attr:`ReportData.max_points`.
+    """
     from .figures import flight_timeline_figure
 
     return figure_data(flight_timeline_figure(flight, max_points=max_points))
@@ -113,15 +123,20 @@ def _calibration_figure(calibration: Any) -> dict[str, Any]:
     return figure_data(calibration_fit_figure(calibration))
 
 
-def _figures(data: ReportData, workers: Workers | None = None) -> tuple[list[PageFigure], dict[str, Any]]:
+def _figures(
+    data: ReportData, workers: Workers | None = None, flight_figures: Mapping[str, Any] | None = None
+) -> tuple[list[PageFigure], dict[str, Any]]:
     """Every figure of the report, built by ``workers`` where given (all at once), else here."""
     run: Any = workers.submit if workers is not None else (lambda fn, *a: _Done(fn(*a)))
+    made = flight_figures or {}
     # the figures are independent: all submitted first, so the workers build them side by side
     summary_jobs = [(div, run(_summary_figure, builder, data), cap) for div, builder, cap in _SUMMARY]
-    flight_jobs = [run(_flight_figure, f, data.max_points) for f in data.flights]
+    flight_jobs = [
+        made[f.name] if f.name in made else run(flight_figure_data, f, data.max_points) for f in data.flights
+    ]
     calibration_jobs = [run(_calibration_figure, c.calibration) for c in data.calibrations]
     summary = [PageFigure(div, job.result(), caption=cap) for div, job, cap in summary_jobs]
-    flights = [PageFigure(f"flight-{i}", job.result()) for i, job in enumerate(flight_jobs)]
+    flights = [PageFigure(f"flight-{i}", _value(job)) for i, job in enumerate(flight_jobs)]
     calibrations = [PageFigure(f"calibration-{i}", job.result()) for i, job in enumerate(calibration_jobs)]
     ids = {
         "summary": summary,
@@ -129,6 +144,12 @@ def _figures(data: ReportData, workers: Workers | None = None) -> tuple[list[Pag
         "calibrations": calibrations,
     }
     return [*summary, *flights, *calibrations], ids
+
+
+def _value(job: Any) -> dict[str, Any]:
+    """A figure, or the value of a Future of one."""
+    value: dict[str, Any] = job if isinstance(job, dict) else job.result()
+    return value
 
 
 class _Done:
@@ -141,7 +162,9 @@ class _Done:
         return self.value
 
 
-def render_report(data: ReportData, *, workers: Workers | None = None) -> str:
+def render_report(
+    data: ReportData, *, workers: Workers | None = None, flight_figures: Mapping[str, Any] | None = None
+) -> str:
     """The campaign report as one self-contained HTML document.
 
     Parameters
@@ -152,6 +175,9 @@ def render_report(data: ReportData, *, workers: Workers | None = None) -> str:
     workers : Workers, optional
         An open :class:`~rotequil_logs.pipeline.Workers` pool: the figures
         are built in its processes (the same page).
+    flight_figures : Mapping, optional
+        Flight name -> its timeline figure made already (:func:`flight_figure_data`
+        of the same flight view, or a Future of it), e.g. while other flights ran.
 
     Returns
     -------
@@ -161,7 +187,7 @@ def render_report(data: ReportData, *, workers: Workers | None = None) -> str:
     """
     from ..calibration.page import calibration_facts
 
-    figures, groups = _figures(data, workers)
+    figures, groups = _figures(data, workers, flight_figures)
     page_data = report_page_data(data)
     return render_page(
         "campaign.html.j2",
@@ -178,7 +204,13 @@ def render_report(data: ReportData, *, workers: Workers | None = None) -> str:
     )
 
 
-def write_report(data: ReportData, path: str | PathLike[str], *, workers: Workers | None = None) -> Path:
+def write_report(
+    data: ReportData,
+    path: str | PathLike[str],
+    *,
+    workers: Workers | None = None,
+    flight_figures: Mapping[str, Any] | None = None,
+) -> Path:
     """Render :func:`render_report` (figures in ``workers`` where given) and write it to ``path`` atomically.
 
     Parent folders are created.
@@ -188,4 +220,4 @@ def write_report(data: ReportData, path: str | PathLike[str], *, workers: Worker
     StoreError
         If the file cannot be written.
     """
-    return write_text_atomic(path, render_report(data, workers=workers))
+    return write_text_atomic(path, render_report(data, workers=workers, flight_figures=flight_figures))

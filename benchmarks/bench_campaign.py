@@ -1,0 +1,229 @@
+"""The sample campaign with ``--jobs 1`` and ``--jobs 2``: the whole command, its stages, and ``info``.
+
+Run: ``python benchmarks/bench_campaign.py [--repeat 3] [--baseline REV] [--only run,stages,info]``.
+
+1. ``run``: the whole command ``rotequil-logs run pipelines/demo.toml --store DIR
+   --out FILE --jobs J`` in a fresh process (bytecode cached, as an installed
+   package runs), ``--jobs 1`` and ``--jobs 2`` alternated, ``--repeat`` times
+   each; prints every wall time, the best, the speed-up of the bests, and the
+   CPU seconds of the command and its workers (``os.wait4``) with peak RSS.
+2. ``stages``: one fresh process per job count, timing with ``perf_counter``
+   the start-up imports, the flights (``run_campaign`` with the workers
+   encoding Parquet and reducing traces), the store commits inside them, the
+   report's figures and the page.
+3. ``info``: ``rotequil-logs info LOG`` on the sample ULog and DataFlash logs,
+   ``--repeat`` runs each.
+
+``--baseline REV`` also runs (1) and (3) on a checkout of REV (``git worktree``
+in a temporary folder), alternated with the current tree in the same loop, so
+both share the machine's noise. The pipeline is the one the sample generator
+writes (``python -m rotequil_logs.sim.sample``); it must exist. Not a test:
+nothing here asserts on time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+PIPELINE = REPO / "pipelines" / "demo.toml"
+INFO_LOGS = (
+    REPO / "sample_data" / "campaign" / "logs" / "static_b45" / "static_b45_quad1.ulg",
+    REPO / "sample_data" / "formats" / "bin" / "static_b45_quad1.bin",
+)
+
+_STAGES = r"""
+import json, resource, shutil, sys, time
+T = time.perf_counter
+t0 = T()
+from pathlib import Path
+import rotequil_logs.cli.run as run_cli
+import rotequil_logs.pipeline as pipeline
+import rotequil_logs.report.campaign as campaign
+import rotequil_logs.store as store_mod
+marks = {}
+spent = {"store_s": 0.0}
+put = store_mod.Store.put
+def timed_put(self, *a, **k):
+    s = T()
+    try:
+        return put(self, *a, **k)
+    finally:
+        spent["store_s"] += T() - s
+store_mod.Store.put = timed_put
+run = pipeline.run_campaign
+def timed_run(*a, **k):
+    marks["start"] = T()
+    out = run(*a, **k)
+    marks["flights"] = T()
+    return out
+pipeline.run_campaign = timed_run
+figures = campaign._figures
+def timed_figures(*a, **k):
+    marks["report_start"] = T()
+    out = figures(*a, **k)
+    marks["figures"] = T()
+    return out
+campaign._figures = timed_figures
+jobs, folder = int(sys.argv[1]), Path(sys.argv[2])
+shutil.rmtree(folder, ignore_errors=True)
+run_cli.run_pipeline(Path(sys.argv[3]), store=folder / "store", out=folder / "report.html", json_out=False, jobs=jobs)
+end = T()
+me, ch = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+print(json.dumps({
+    "imports_s": marks["start"] - t0,
+    "flights_and_store_s": marks["flights"] - marks["start"],
+    "store_commits_s": spent["store_s"],
+    "fits_and_report_data_s": marks["report_start"] - marks["flights"],
+    "figures_s": marks["figures"] - marks["report_start"],
+    "page_and_summary_s": end - marks["figures"],
+    "total_s": end - t0,
+    "cpu_parent_s": me.ru_utime + me.ru_stime,
+    "cpu_workers_s": ch.ru_utime + ch.ru_stime,
+}))
+"""
+
+
+def _env(tree: Path) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = str(tree)
+    env.pop("COLUMNS", None)
+    return env
+
+
+def _timed(cmd: list[str], env: dict[str, str]) -> dict[str, float]:
+    """Wall seconds, CPU seconds (the process and every child it waited for) and peak RSS of one command."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    assert proc.stderr is not None
+    err = proc.stderr.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}): {err.decode()[-400:]}")
+    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime, "max_rss_mb": usage.ru_maxrss / 1024}
+
+
+def _warm(tree: Path) -> None:
+    """Byte-compile the tree once (an installed package has its bytecode)."""
+    subprocess.run(
+        [sys.executable, "-m", "compileall", "-q", str(tree / "rotequil_logs")], check=True, env=_env(tree)
+    )
+
+
+def bench_run(trees: dict[str, Path], repeat: int, work: Path) -> None:
+    results: dict[tuple[str, int], list[dict[str, float]]] = {}
+    for i in range(repeat):
+        for name, tree in trees.items():
+            for jobs in (1, 2):
+                out = work / f"run-{name}-{jobs}-{i}"
+                cmd = [
+                    sys.executable,
+                    "-m",
+                    "rotequil_logs",
+                    "run",
+                    str(tree / "pipelines" / "demo.toml"),
+                    "--store",
+                    str(out / "store"),
+                    "--out",
+                    str(out / "report.html"),
+                    "--jobs",
+                    str(jobs),
+                ]
+                results.setdefault((name, jobs), []).append(_timed(cmd, _env(tree)))
+    print(
+        f"whole `rotequil-logs run pipelines/demo.toml --store DIR --out FILE --jobs J`, {repeat} runs each:"
+    )
+    for name in trees:
+        best = {}
+        for jobs in (1, 2):
+            runs = results[(name, jobs)]
+            walls = ", ".join(f"{r['wall_s']:.2f}" for r in runs)
+            best[jobs] = min(r["wall_s"] for r in runs)
+            cpu = min(r["cpu_s"] for r in runs)
+            rss = max(r["max_rss_mb"] for r in runs)
+            print(
+                f"  {name:>8} --jobs {jobs}: {walls} s (best {best[jobs]:.2f} s; CPU with workers "
+                f"{cpu:.2f} s; peak RSS {rss:.0f} MB)"
+            )
+        print(f"  {name:>8} speed-up of the bests: {best[1] / best[2]:.2f}x")
+
+
+def bench_stages(tree: Path, repeat: int, work: Path) -> None:
+    print("stages of `run` in one fresh process each (s):")
+    for i in range(repeat):
+        for jobs in (1, 2):
+            out = subprocess.run(
+                [sys.executable, "-c", _STAGES, str(jobs), str(work / f"stages-{jobs}-{i}"), str(PIPELINE)],
+                check=True,
+                capture_output=True,
+                text=True,
+                env=_env(tree),
+            )
+            doc: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+            print(f"  jobs={jobs}: " + ", ".join(f"{k[:-2]} {v:.2f}" for k, v in doc.items()))
+
+
+def bench_info(trees: dict[str, Path], repeat: int) -> None:
+    print(f"`rotequil-logs info LOG`, {repeat} runs each (wall s / peak RSS MB):")
+    rows: dict[tuple[str, str], list[dict[str, float]]] = {}
+    for _ in range(repeat):
+        for log in INFO_LOGS:
+            for name, tree in trees.items():
+                cmd = [sys.executable, "-m", "rotequil_logs", "info", str(log)]
+                rows.setdefault((name, log.name), []).append(_timed(cmd, _env(tree)))
+    for (name, log), runs in rows.items():
+        walls = ", ".join(f"{r['wall_s']:.2f}" for r in runs)
+        print(f"  {name:>8} {log}: {walls} s (peak RSS {max(r['max_rss_mb'] for r in runs):.0f} MB)")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--baseline", metavar="REV", help="also time a checkout of this revision, alternated")
+    ap.add_argument("--only", default="run,stages,info", help="comma-separated: run, stages, info")
+    a = ap.parse_args()
+    if not PIPELINE.is_file():
+        print(f"{PIPELINE} is missing: write it with python -m rotequil_logs.sim.sample", file=sys.stderr)
+        return 2
+    parts = set(a.only.split(","))
+    with tempfile.TemporaryDirectory(prefix="bench-campaign-") as tmp:
+        work = Path(tmp)
+        trees = {"current": REPO}
+        if a.baseline:
+            base = work / "baseline"
+            subprocess.run(
+                ["git", "-C", str(REPO), "worktree", "add", "--detach", "-q", str(base), a.baseline],
+                check=True,
+            )
+            trees["baseline"] = base
+        try:
+            for tree in trees.values():
+                _warm(tree)
+            print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared: compare within one run)")
+            if "run" in parts:
+                bench_run(trees, a.repeat, work)
+            if "stages" in parts:
+                bench_stages(REPO, a.repeat, work)
+            if "info" in parts:
+                bench_info(trees, a.repeat)
+            print(f"load average after: {os.getloadavg()[0]:.2f}")
+        finally:
+            if a.baseline:
+                subprocess.run(
+                    ["git", "-C", str(REPO), "worktree", "remove", "--force", str(trees["baseline"])]
+                )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
