@@ -821,6 +821,7 @@ class Workers:
 
     def _executor(self) -> Any:
         if self._pool is None:
+            import gc
             import importlib
             import multiprocessing
             from concurrent.futures import ProcessPoolExecutor
@@ -829,7 +830,15 @@ class Workers:
                 importlib.import_module(name)
             methods = multiprocessing.get_all_start_methods()
             context = multiprocessing.get_context("fork" if "fork" in methods else None)
-            self._pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=context)
+            pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=context)
+            # fork every worker now, with this process's objects out of the collector's reach: a
+            # collection in a worker then never writes to (and so copies) the pages they share
+            gc.freeze()
+            try:
+                pool.submit(int).result()
+            finally:
+                gc.unfreeze()
+            self._pool = pool
         return self._pool
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Future[Any]:
