@@ -549,7 +549,7 @@ def ingest_logs(
     if jobs < 1:
         raise ConfigError(f"jobs must be at least 1 (got {jobs}).")
     opts = options or ProcessOptions()
-    with Workers(jobs if len(paths) > 1 else 1, preload=FLIGHT_MODULES) as workers:
+    with Workers(jobs if len(paths) > 1 else 1, preload=FLIGHT_MODULES).start() as workers:
         return _ingest(workers, paths, vehicle, calibration, params, opts, one_flight)
 
 
@@ -818,6 +818,16 @@ class Workers:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+
+    def start(self) -> Workers:
+        """Import ``preload`` and fork the workers now (else at the first :meth:`submit`).
+
+        Starting before any thread does (a progress bar's, a database's)
+        keeps the forked workers free of another thread's held locks.
+        """
+        if self.jobs > 1:
+            self._executor()
+        return self
 
     def _executor(self) -> Any:
         if self._pool is None:

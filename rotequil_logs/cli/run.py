@@ -158,7 +158,7 @@ def run_pipeline(
     arrived: dict[str, list[FlightResult]] = {}
     figures: dict[str, Any] = {}
 
-    with Workers(pool_jobs, preload=preload) as workers:
+    with Workers(pool_jobs, preload=preload).start() as workers:  # forked before the progress bar's thread
 
         def figures_of_flights_done(upto: int) -> None:
             """Every flight whose vehicles are all done (tasks up to ``upto``): its timeline figure."""
