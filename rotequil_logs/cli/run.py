@@ -135,12 +135,16 @@ def run_pipeline(
     it and every flight before it are done (the store has one writer) and
     hands a flight's timeline figure to the workers once all its vehicles
     are in; after the campaign fits the workers build the other figures.
+    One thread of this process writes the store (the flights in order),
+    while the fits and the report go on.
     """
+    from concurrent.futures import Future, ThreadPoolExecutor
     from functools import partial
 
+    from ..atomic import write_text_atomic
     from ..config import load_pipeline
     from ..pipeline import FLIGHT_MODULES, Workers, campaign_tasks, prepare_flight, run_campaign, store_flight
-    from ..report import write_report
+    from ..report import render_report
     from ..report.build import campaign_document, flight_views, report_data_from_campaign
     from ..report.campaign import flight_figure_data
     from ..report.data import MAX_POINTS
@@ -158,7 +162,13 @@ def run_pipeline(
     arrived: dict[str, list[FlightResult]] = {}
     figures: dict[str, Any] = {}
 
-    with Workers(pool_jobs, preload=preload).start() as workers:  # forked before the progress bar's thread
+    commits: list[Future[str]] = []
+    with (
+        Workers(pool_jobs, preload=preload).start() as workers,  # forked before any thread starts
+        # one thread writes the store, flight after flight in the pipeline's order, while this one
+        # goes on (a commit mostly waits for the disk)
+        ThreadPoolExecutor(max_workers=1, thread_name_prefix="store") as writer,
+    ):
 
         def figures_of_flights_done(upto: int) -> None:
             """Every flight whose vehicles are all done (tasks up to ``upto``): its timeline figure."""
@@ -168,9 +178,9 @@ def run_pipeline(
                     figures[name] = workers.submit(flight_figure_data, view, MAX_POINTS)
 
         def commit(index: int, flight: FlightResult) -> None:  # in pipeline order: tasks <= index are done
-            store_flight(target, flight)
             arrived.setdefault(flight.name, []).append(flight)
             figures_of_flights_done(index)
+            commits.append(writer.submit(store_flight, target, flight))
 
         with progress_steps(total) as step:
             result = run_campaign(
@@ -186,12 +196,10 @@ def run_pipeline(
             )
         figures_of_flights_done(total)
         data = report_data_from_campaign(result, config=cfg, pipeline=pipeline)
-        report = write_report(
-            data,
-            out if out is not None else default_report(pipeline, cfg.report.out),
-            workers=workers,
-            flight_figures=figures,
-        )
+        page = render_report(data, workers=workers, flight_figures=figures)
+        for done in commits:
+            done.result()  # a store that cannot be written stops the command before the report is
+        report = write_text_atomic(out if out is not None else default_report(pipeline, cfg.report.out), page)
     show_warnings(data)
     for source, error in data.errors:
         err_console.print(f"error: {source}: {error}", markup=False)
