@@ -13,6 +13,13 @@ cluster worker gets the same result as ``rotequil-logs``::
 
 Each flight fails alone: an error in one is collected as ``{source, error}``
 and the others go on.
+
+Parallel work goes through one :class:`Workers` pool per command: its
+processes are forked once, after the modules a flight needs are imported, so
+each inherits them. A worker can also prepare what the caller will need of a
+flight (:func:`prepare_flight`: the store's Parquet bytes, the report's
+display traces) and send back a lean result (:func:`lean_result`); the
+calling process alone commits the store.
 """
 
 from __future__ import annotations
