@@ -56,6 +56,7 @@ __all__ = [
     "ProcessOptions",
     "Requirement",
     "Workers",
+    "campaign_modules",
     "campaign_result",
     "campaign_tasks",
     "classify_source",
@@ -777,6 +778,40 @@ FLIGHT_MODULES: tuple[str, ...] = (
 FIT_MODULES: tuple[str, ...] = ("rotequil_logs.comparison", "rotequil_logs.model", "scipy.optimize")
 
 
+#: The libraries each format's reader imports as it reads (:func:`campaign_modules`).
+READER_LIBRARIES: Mapping[str, tuple[str, ...]] = {
+    "ulog": ("pyulog",),
+    "dataflash": ("pymavlink.DFReader",),
+    "tlog": ("pymavlink.mavutil",),
+    "mcap": ("mcap.reader", "rosbags.typesys", "lz4.frame"),
+    "ros1": ("rosbags.rosbag1", "rosbags.typesys", "lz4.frame"),
+    "ros2": ("rosbags.rosbag2", "rosbags.typesys"),
+}
+
+
+def campaign_modules(config: PipelineConfig) -> tuple[str, ...]:
+    """:data:`FLIGHT_MODULES` and the reading libraries of the formats a pipeline's logs are in.
+
+    Formats are sniffed from each log's first bytes (a log that cannot be
+    sniffed is left to its flight, which reports it); libraries that are not
+    installed are left out.
+    """
+    import importlib.util
+
+    from .ingest import guess_format
+
+    formats: set[str] = set()
+    for _name, _vehicle, sources in campaign_tasks(config):
+        for path in sources:
+            try:
+                formats.add(guess_format(path))
+            except RotequilError:
+                continue
+    libraries = dict.fromkeys(m for f in sorted(formats) for m in READER_LIBRARIES.get(f, ()))
+    found = [m for m in libraries if importlib.util.find_spec(m.split(".")[0]) is not None]
+    return (*FLIGHT_MODULES, *found)
+
+
 class Workers:
     """Worker processes started once and used for every parallel step of a command.
 
@@ -792,6 +827,9 @@ class Workers:
         Worker processes (1: none, every task runs in this process).
     preload : sequence of str
         Modules to import before the workers start.
+    warm : sequence of callable
+        Called (no arguments) after the imports, before the workers start:
+        first-use work a library caches (e.g. :func:`rotequil_logs.report.figures.warm_up`).
 
     Raises
     ------
@@ -805,13 +843,16 @@ class Workers:
     [8, 9]
     """
 
-    def __init__(self, jobs: int = 1, *, preload: Sequence[str] = ()) -> None:
+    def __init__(
+        self, jobs: int = 1, *, preload: Sequence[str] = (), warm: Sequence[Callable[[], object]] = ()
+    ) -> None:
         from .errors import ConfigError
 
         if jobs < 1:
             raise ConfigError(f"jobs must be at least 1 (got {jobs}).")
         self.jobs = jobs
         self._preload = tuple(preload)
+        self._warm = tuple(warm)
         self._pool: Any = None
 
     def __enter__(self) -> Workers:
@@ -845,6 +886,8 @@ class Workers:
 
             for name in self._preload:
                 importlib.import_module(name)
+            for warm in self._warm:
+                warm()
             methods = multiprocessing.get_all_start_methods()
             context = multiprocessing.get_context("fork" if "fork" in methods else None)
             pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=context)

@@ -279,3 +279,12 @@ def test_on_result_sees_every_flight_in_the_pipeline_order() -> None:
         load_pipeline(PIPELINE), jobs=2, on_result=lambda i, f: seen.append((i, f"{f.name}/{f.vehicle}"))
     )
     assert seen == [(i, f"{f.name}/{f.vehicle}") for i, f in enumerate(result.flights)]
+
+
+def test_campaign_modules_are_the_flight_modules_and_the_readers_of_its_formats() -> None:
+    from rotequil_logs.pipeline import FLIGHT_MODULES, campaign_modules
+
+    modules = campaign_modules(load_pipeline(PIPELINE))  # ULogs and ROS 1 bags
+    assert modules[: len(FLIGHT_MODULES)] == FLIGHT_MODULES
+    assert {"pyulog", "rosbags.rosbag1"} <= set(modules)
+    assert not any(m.startswith(("pymavlink", "mcap")) for m in modules)

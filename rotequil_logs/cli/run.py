@@ -143,11 +143,19 @@ def run_pipeline(
 
     from ..atomic import write_text_atomic
     from ..config import load_pipeline
-    from ..pipeline import FLIGHT_MODULES, Workers, campaign_tasks, prepare_flight, run_campaign, store_flight
+    from ..pipeline import (
+        Workers,
+        campaign_modules,
+        campaign_tasks,
+        prepare_flight,
+        run_campaign,
+        store_flight,
+    )
     from ..report import render_report
     from ..report.build import campaign_document, flight_views, report_data_from_campaign
     from ..report.campaign import flight_figure_data
     from ..report.data import MAX_POINTS
+    from ..report.figures import warm_up
     from ..store import Store
 
     cfg = load_pipeline(pipeline)
@@ -156,7 +164,7 @@ def run_pipeline(
     prepare = partial(prepare_flight, store=True, display_points=MAX_POINTS)
     pool_jobs = jobs if executor == "process" else 1
     # the report's figures (plotly) and the Parquet encoder are what the workers need besides a flight's
-    preload = (*FLIGHT_MODULES, "pyarrow.parquet", "plotly.graph_objects", "plotly.subplots")
+    preload = (*campaign_modules(cfg), "pyarrow.parquet", "rotequil_logs.report.campaign")
     modes = {f.name: (f.mode, f.beta_deg) for f in cfg.flights}
     last_task = {name: i for i, (name, _vehicle, _sources) in enumerate(campaign_tasks(cfg))}
     arrived: dict[str, list[FlightResult]] = {}
@@ -164,7 +172,7 @@ def run_pipeline(
 
     commits: list[Future[str]] = []
     with (
-        Workers(pool_jobs, preload=preload).start() as workers,  # forked before any thread starts
+        Workers(pool_jobs, preload=preload, warm=[warm_up]).start() as workers,  # forked before any thread
         # one thread writes the store, flight after flight in the pipeline's order, while this one
         # goes on (a commit mostly waits for the disk)
         ThreadPoolExecutor(max_workers=1, thread_name_prefix="store") as writer,
