@@ -12,7 +12,7 @@ import typer
 from ._common import EXIT_USER_ERROR, emit_json, err_console, user_errors, warn
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..pipeline import Executor
+    from ..pipeline import Executor, FlightResult
     from ..report.data import ReportData
 
 
@@ -126,22 +126,88 @@ def run_pipeline(
     executor: Executor = "process",
     scheduler: str | None = None,
 ) -> int:
-    """Run, store, report, print; returns the exit code (2 when any flight failed)."""
+    """Run, store, report, print; returns the exit code (2 when any flight failed).
+
+    One pool of ``jobs`` worker processes serves every step: each worker
+    processes a flight, encodes its streams' Parquet files and reduces its
+    report traces for display, and sends back the flight without its
+    full-rate data. This process commits each flight to the store as soon as
+    it and every flight before it are done (the store has one writer) and
+    hands a flight's timeline figure to the workers once all its vehicles
+    are in; after the campaign fits the workers build the other figures.
+    One thread of this process writes the store (the flights in order),
+    while the fits and the report go on.
+    """
+    from concurrent.futures import Future, ThreadPoolExecutor
+    from functools import partial
+
+    from ..atomic import write_text_atomic
     from ..config import load_pipeline
-    from ..pipeline import run_campaign, store_flight
-    from ..report import write_report
-    from ..report.build import campaign_document, report_data_from_campaign
+    from ..pipeline import (
+        Workers,
+        campaign_modules,
+        campaign_tasks,
+        prepare_flight,
+        run_campaign,
+        store_flight,
+    )
+    from ..report import render_report
+    from ..report.build import campaign_document, flight_views, report_data_from_campaign
+    from ..report.campaign import flight_figure_data
+    from ..report.data import MAX_POINTS
+    from ..report.figures import warm_up
     from ..store import Store
 
     cfg = load_pipeline(pipeline)
     total = sum(len(f.vehicles) for f in cfg.flights)
-    with progress_steps(total) as step:
-        result = run_campaign(cfg, jobs=jobs, executor=executor, scheduler=scheduler, progress=step)
     target = Store(store if store is not None else default_store(pipeline))
-    for flight in result.flights:
-        store_flight(target, flight)
-    data = report_data_from_campaign(result, config=cfg, pipeline=pipeline)
-    report = write_report(data, out if out is not None else default_report(pipeline, cfg.report.out))
+    prepare = partial(prepare_flight, store=True, display_points=MAX_POINTS)
+    pool_jobs = jobs if executor == "process" else 1
+    # the report's figures (plotly) and the Parquet encoder are what the workers need besides a flight's
+    preload = (*campaign_modules(cfg), "pyarrow.parquet", "rotequil_logs.report.campaign")
+    modes = {f.name: (f.mode, f.beta_deg) for f in cfg.flights}
+    last_task = {name: i for i, (name, _vehicle, _sources) in enumerate(campaign_tasks(cfg))}
+    arrived: dict[str, list[FlightResult]] = {}
+    figures: dict[str, Any] = {}
+
+    commits: list[Future[str]] = []
+    with (
+        Workers(pool_jobs, preload=preload, warm=[warm_up]).start() as workers,  # forked before any thread
+        # one thread writes the store, flight after flight in the pipeline's order, while this one
+        # goes on (a commit mostly waits for the disk)
+        ThreadPoolExecutor(max_workers=1, thread_name_prefix="store") as writer,
+    ):
+
+        def figures_of_flights_done(upto: int) -> None:
+            """Every flight whose vehicles are all done (tasks up to ``upto``): its timeline figure."""
+            for name, last in last_task.items():
+                if last <= upto and name not in figures and arrived.get(name):
+                    (view,) = flight_views(arrived[name], modes=modes)
+                    figures[name] = workers.submit(flight_figure_data, view, MAX_POINTS)
+
+        def commit(index: int, flight: FlightResult) -> None:  # in pipeline order: tasks <= index are done
+            arrived.setdefault(flight.name, []).append(flight)
+            figures_of_flights_done(index)
+            commits.append(writer.submit(store_flight, target, flight))
+
+        with progress_steps(total) as step:
+            result = run_campaign(
+                cfg,
+                jobs=jobs,
+                executor=executor,
+                scheduler=scheduler,
+                progress=step,
+                workers=workers if executor == "process" else None,
+                prepare=prepare,
+                keep_logs=False,
+                on_result=commit,
+            )
+        figures_of_flights_done(total)
+        data = report_data_from_campaign(result, config=cfg, pipeline=pipeline)
+        page = render_report(data, workers=workers, flight_figures=figures)
+        for done in commits:
+            done.result()  # a store that cannot be written stops the command before the report is
+        report = write_text_atomic(out if out is not None else default_report(pipeline, cfg.report.out), page)
     show_warnings(data)
     for source, error in data.errors:
         err_console.print(f"error: {source}: {error}", markup=False)
