@@ -44,12 +44,14 @@ field name nor a table, a bad regex, a prefix without ``{i}``...): a bad one is 
 
 from __future__ import annotations
 
+import functools
+import pickle
 import re
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 import numpy.typing as npt
@@ -60,6 +62,7 @@ from ..frames import EULER_SCRATCH_BUFFERS, Q_FLU_TO_FRD, Q_NED_TO_ENU, euler_zy
 from ..streams import FloatArray, Provenance, Stream
 
 __all__ = [
+    "LoadedMapping",
     "TopicTable",
     "apply_mapping",
     "euler_quaternion_columns",
@@ -547,20 +550,100 @@ def _rule(entry: StreamRule) -> _Rule:
     )
 
 
-def _rules(doc: Mapping[str, Any], where: str) -> list[_Rule]:
-    return [_rule(entry) for entry in validate_mapping(doc, source=where).stream]
+def _rules(doc: Mapping[str, Any], where: str) -> tuple[_Rule, ...]:
+    return tuple(_rule(entry) for entry in validate_mapping(doc, source=where).stream)
 
 
-def load_mapping(name_or_path: str | Path) -> dict[str, Any]:
+class LoadedMapping(dict[str, Any]):
+    """A validated mapping document together with its rules, built once.
+
+    A plain ``dict`` of the document as written (adapters read their own tables
+    from it), validated by :class:`~rotequil_logs.config.MappingDoc` when made;
+    :func:`apply_mapping` and :func:`matching_kinds` use :attr:`rules` instead of
+    validating and building the rules again on every call. The document is
+    read-only at its top level, so the rules cannot go stale: a changed
+    mapping is a new dict (``{**doc, "stream": [...]}``), to be wrapped again.
+
+    Parameters
+    ----------
+    doc : Mapping
+        The mapping document.
+    source : str
+        Where it came from, for error messages (a path or ``packaged mapping ros.toml``).
+
+    Raises
+    ------
+    ConfigError
+        The document is not a valid mapping (naming ``source`` and the key).
+    """
+
+    __slots__ = ("rules",)
+
+    rules: tuple[_Rule, ...]
+
+    def __init__(self, doc: Mapping[str, Any], *, source: str = "mapping") -> None:
+        dict.__init__(self, doc)
+        self.rules = _rules(doc, source)
+
+    @classmethod
+    def _with_rules(cls, doc: Mapping[str, Any], rules: tuple[_Rule, ...]) -> LoadedMapping:
+        """A mapping whose ``rules`` were built from an equal, validated document."""
+        out = cls.__new__(cls)
+        dict.__init__(out, doc)
+        out.rules = rules
+        return out
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (LoadedMapping._with_rules, (dict(self), self.rules))
+
+    def _read_only(self, *args: Any, **kwargs: Any) -> NoReturn:
+        raise TypeError("a LoadedMapping is read-only; build a new dict and wrap it in LoadedMapping")
+
+    __setitem__ = __delitem__ = _read_only
+    clear = pop = popitem = setdefault = update = __ior__ = _read_only
+
+
+def _rules_of(mapping: Mapping[str, Any]) -> tuple[_Rule, ...]:
+    """The rules of a mapping: built once for a :class:`LoadedMapping`, else validated and built now."""
+    if isinstance(mapping, LoadedMapping):
+        return mapping.rules
+    return _rules(mapping, "mapping")
+
+
+@functools.lru_cache(maxsize=8)
+def _packaged(name: str) -> tuple[bytes, tuple[_Rule, ...]]:
+    """A packaged mapping parsed and validated once per process: (pickled document, rules).
+
+    Bounded (there are five packaged mappings) and immutable: the document is
+    kept as pickled bytes, so every :func:`load_mapping` gets its own copy of
+    it (about 30 µs, against 3 ms for parsing the TOML and 1 ms for validating
+    it and building its rules), and the rules are frozen dataclasses.
+    """
+    source = f"packaged mapping {name}.toml"
+    try:
+        text = (
+            resources.files("rotequil_logs.ingest")
+            .joinpath(f"mappings/{name}.toml")
+            .read_text(encoding="utf-8")
+        )
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{source} cannot be loaded ({err}); reinstall rotequil-logs.") from err
+    doc = parse_toml(text, source=source)
+    return pickle.dumps(doc, protocol=pickle.HIGHEST_PROTOCOL), _rules(doc, source)
+
+
+def load_mapping(name_or_path: str | Path) -> LoadedMapping:
     """Load and validate a mapping: a packaged one by format name (``"ulog"``) or a TOML file path.
 
     Every mapping, packaged or the user's, is checked against
-    :class:`~rotequil_logs.config.MappingDoc`.
+    :class:`~rotequil_logs.config.MappingDoc`. A packaged mapping is parsed and
+    validated once per process; each call still returns its own copy.
 
     Returns
     -------
-    dict
-        The mapping document as written (adapters read their own tables from it).
+    LoadedMapping
+        The mapping document as written (adapters read their own tables from it),
+        with its rules built.
 
     Raises
     ------
@@ -569,21 +652,9 @@ def load_mapping(name_or_path: str | Path) -> dict[str, Any]:
         unknown or wrong (the message names the file and the key, ``stream[3].columns.current_a``).
     """
     if isinstance(name_or_path, Path) or str(name_or_path).endswith(".toml"):
-        source = str(name_or_path)
-        doc = read_toml(Path(name_or_path), what="mapping")
-    else:
-        source = f"packaged mapping {name_or_path}.toml"
-        try:
-            text = (
-                resources.files("rotequil_logs.ingest")
-                .joinpath(f"mappings/{name_or_path}.toml")
-                .read_text(encoding="utf-8")
-            )
-        except (OSError, UnicodeDecodeError) as err:
-            raise ConfigError(f"{source} cannot be loaded ({err}); reinstall rotequil-logs.") from err
-        doc = parse_toml(text, source=source)
-    validate_mapping(doc, source=source)  # validate early
-    return doc
+        return LoadedMapping(read_toml(Path(name_or_path), what="mapping"), source=str(name_or_path))
+    data, rules = _packaged(str(name_or_path))
+    return LoadedMapping._with_rules(pickle.loads(data), rules)
 
 
 def matching_kinds(mapping: Mapping[str, Any], name: str, type: str = "") -> set[str]:
@@ -607,7 +678,7 @@ def matching_kinds(mapping: Mapping[str, Any], name: str, type: str = "") -> set
         Canonical kinds some rule would build from such a topic (empty if none).
     """
     probe = TopicTable(name=name, instance=0, t_s=np.empty(0), fields={}, type=type)
-    return {r.kind for r in _rules(mapping, "mapping") if r.matches(probe)}
+    return {r.kind for r in _rules_of(mapping) if r.matches(probe)}
 
 
 def _stream_from(
@@ -656,7 +727,7 @@ def _stream_from(
         t_s=np.ascontiguousarray(t, dtype=np.float64),
         columns=cols,
         provenance=Provenance(source=source, sha256=sha256, topic=table.key, fields=fields),
-        labels=rule.labels,
+        labels={col: dict(table) for col, table in rule.labels.items()},  # the rule's are shared
     )
 
 
@@ -686,7 +757,7 @@ def apply_mapping(
     dict of str to Stream
         Streams by canonical name (``battery[0]``, ``attitude``...).
     """
-    rules = _rules(mapping, "mapping")
+    rules = _rules_of(mapping)
     done_kinds: set[str] = set()
     out: dict[str, Stream] = {}
     for rule in rules:

@@ -56,7 +56,7 @@ from ..errors import ConfigError, CorruptLogError, MissingSignalError
 from ..frames import rotate
 from ..streams import FlightLog, FloatArray, LogMessage, Stream, TopicInfo
 from .base import describe_error, one_line, ordered_mask
-from .mapping import TopicTable, apply_mapping, load_mapping, matching_kinds
+from .mapping import LoadedMapping, TopicTable, apply_mapping, load_mapping, matching_kinds
 
 __all__ = [
     "EXTRA_MSG_DEFINITIONS",
@@ -159,9 +159,10 @@ def load_ros_mapping(override: str | Path | Mapping[str, Any] | None = None) -> 
         doc = base
     else:
         user = dict(override) if isinstance(override, Mapping) else load_mapping(Path(override))
-        doc = {**base, **{k: v for k, v in user.items() if k not in ("stream", "bodies")}}
-        doc["stream"] = [*user.get("stream", []), *base.get("stream", [])]
-        doc["bodies"] = {**base.get("bodies", {}), **user.get("bodies", {})}
+        merged = {**base, **{k: v for k, v in user.items() if k not in ("stream", "bodies")}}
+        merged["stream"] = [*user.get("stream", []), *base.get("stream", [])]
+        merged["bodies"] = {**base.get("bodies", {}), **user.get("bodies", {})}
+        doc = LoadedMapping(merged, source="mapping")  # validated, rules built once for every topic
     BodyConfig.from_mapping(doc)  # validate early
     return doc
 
