@@ -3,11 +3,14 @@ accumulating the wanted messages' bytes topic by topic."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import mmap
+import pickle
 import re
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +23,7 @@ from .cdr import Decoded, Plan, decode
 
 __all__ = [
     "Bulk",
+    "alongside",
     "bulk_decodable",
     "concat_decoded",
     "kept_strings",
@@ -65,8 +69,9 @@ def types_from_msg(text: str, name: str, cache: dict[tuple[str, str], dict[str, 
     A message definition repeats its dependencies (``std_msgs/Header``...) after
     ``=====`` separator lines, and the definitions of one file repeat them
     again; rosbags parses the sections independently of each other, so each
-    distinct section is parsed once per file (``cache``, owned by the caller)
-    and the results are merged in order, as one parse would give them. A
+    distinct section is parsed once per process (:func:`_parsed_section`) and
+    copied once per file (``cache``, owned by the caller); the results are
+    merged in order, as one parse would give them. A
     section that does not parse alone, or a definition that does not split
     cleanly, is parsed whole (rosbags then raises what it raises).
     """
@@ -85,7 +90,7 @@ def types_from_msg(text: str, name: str, cache: dict[tuple[str, str], dict[str, 
         got = cache.get(key)
         if got is None:
             try:
-                got = get_types_from_msg(key[1], key[0])
+                got = pickle.loads(_parsed_section(*key))
             except Exception:  # rosbags' parser: the whole definition decides what happens
                 return get_types_from_msg(text, name)
             cache[key] = got
@@ -93,9 +98,43 @@ def types_from_msg(text: str, name: str, cache: dict[tuple[str, str], dict[str, 
     return out
 
 
+@functools.lru_cache(maxsize=512)
+def _parsed_section(name: str, body: str) -> bytes:
+    """``get_types_from_msg(body, name)`` of one definition section, parsed once per process.
+
+    Bounded (a few hundred distinct message types at most in practice) and
+    immutable: the result is kept pickled, so each caller gets its own copy
+    (a few µs, against about 0.3 ms for rosbags' parser per section). A
+    section that does not parse raises each time (exceptions are not cached).
+    """
+    from rosbags.typesys import get_types_from_msg
+
+    return pickle.dumps(get_types_from_msg(body, name), protocol=pickle.HIGHEST_PROTOCOL)
+
+
 def sha256_of(buf: np.ndarray) -> str:
     """SHA-256 of the bytes already mapped (the same digest as :func:`~..base.file_sha256`)."""
     return hashlib.sha256(buf.data).hexdigest()
+
+
+@contextmanager
+def alongside() -> Iterator[ThreadPoolExecutor]:
+    """One worker thread for the digests of a file (SHA-256, CRC-32), computed while the caller decodes.
+
+    ``hashlib`` and ``zlib.crc32`` release the GIL while they work on a large
+    buffer, so where a second core is free the file's hash and checksums cost
+    no wall time (about 20 ms for SHA-256 and 11 ms per CRC pass of 25 MB on
+    this machine); the CPU time is the same. Submit jobs with
+    ``executor.submit(sha256_of, buf)`` and read their ``result()`` where the
+    value is needed. Leaving the block waits for a job that is running and
+    drops the queued ones, so the buffers they read must stay mapped until
+    then (enter this inside :func:`mapped_file`).
+    """
+    ex = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rotequil-digest")
+    try:
+        yield ex
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
 
 
 def concat_decoded(parts: list[Decoded]) -> tuple[np.ndarray, dict[str, np.ndarray]]:

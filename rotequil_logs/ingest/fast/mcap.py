@@ -26,6 +26,7 @@ from __future__ import annotations
 import io
 import logging
 import zlib
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,7 +36,16 @@ import numpy as np
 from ..mcap import MAGIC, MAX_CHUNK_BYTES, McapScan, _add, decoder_factories
 from ..ros_common import RosCollector
 from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode, gather
-from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of, types_from_msg
+from .common import (
+    Bulk,
+    alongside,
+    bulk_decodable,
+    concat_decoded,
+    kept_strings,
+    mapped_file,
+    sha256_of,
+    types_from_msg,
+)
 
 __all__ = ["FastScan", "scan_mcap_fast"]
 
@@ -87,11 +97,12 @@ def scan_mcap_fast(path: Path, collector: RosCollector) -> FastScan | None:
         None when the file must be read by the reference walk instead
         (nothing has been fed to ``collector`` then).
     """
-    with mapped_file(path) as buf:
+    with mapped_file(path) as buf, alongside() as background:
         if buf[: len(MAGIC)].tobytes() != MAGIC:
             return None
+        digest = background.submit(sha256_of, buf)  # hashed in a second thread while the file is decoded
         try:
-            scan, feed = _read(path, buf, collector)
+            scan, feed = _read(path, buf, collector, background)
         except _FallbackError as why:
             log.debug("%s: fast MCAP path not used (%s); the mcap library reads the file", path, why)
             return None
@@ -104,8 +115,8 @@ def scan_mcap_fast(path: Path, collector: RosCollector) -> FastScan | None:
             )
             return None
         feed()
-        digest = sha256_of(buf)
-    return FastScan(scan=scan, sha256=digest)
+        sha256 = digest.result()
+    return FastScan(scan=scan, sha256=sha256)
 
 
 def _plan_for(
@@ -128,7 +139,9 @@ def _plan_for(
     return plan
 
 
-def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapScan, Any]:
+def _read(
+    path: Path, buf: np.ndarray, collector: RosCollector, background: ThreadPoolExecutor
+) -> tuple[McapScan, Any]:
     from mcap.reader import SeekingReader
 
     size = int(buf.size)
@@ -164,12 +177,16 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
     counted: dict[int, list[np.ndarray]] = {}
     decoded: dict[tuple[str, str], list[tuple[Decoded, np.ndarray]]] = {}
     found: list[tuple[str, Any]] = []
-    _top_level(buf, size, found)
+    # CRC-32s computed in the background thread: (job, expected value, what a mismatch means)
+    crcs: list[tuple[Future[int], int, str]] = []
+    _top_level(buf, size, found, background, crcs)
+    if any(ci.compression for ci in summary.chunk_indexes):
+        _check_crcs(crcs)  # the data-section CRC guards decompression: checked before any chunk is
     n_total = 0
     pending: dict[tuple[str, str], list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
     waiting: dict[tuple[str, str], int] = {}
     for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        chunk, at = _chunk_bytes(buf, ci, size)
+        chunk, at = _chunk_bytes(buf, ci, size, background, crcs)
         cids, offsets = _message_index(buf, ci, size)
         if offsets.size == 0:
             continue
@@ -223,6 +240,7 @@ def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> tuple[McapSca
         b = bulks[key]
         assert b is not None
         _flush(b.plan, key, buf, pending, waiting, decoded)
+    _check_crcs(crcs)
     _check_definitions(found, summary)
     if n_total != int(summary.statistics.message_count):
         raise _FallbackError(
@@ -292,8 +310,25 @@ class _Msg:
     data: bytes
 
 
-def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> tuple[np.ndarray, int]:
+def _check_crcs(crcs: list[tuple[Future[int], int, str]]) -> None:
+    """Wait for the CRC-32 jobs submitted so far; a mismatch is a fallback to the reference walk."""
+    for job, expected, what in crcs:
+        if job.result() != expected:
+            raise _FallbackError(what)
+    crcs.clear()
+
+
+def _chunk_bytes(
+    buf: np.ndarray,
+    ci: Any,
+    size: int,
+    background: ThreadPoolExecutor,
+    crcs: list[tuple[Future[int], int, str]],
+) -> tuple[np.ndarray, int]:
     """The decompressed records of one chunk, checked against its index.
+
+    An uncompressed chunk's CRC is computed in ``background`` and appended to
+    ``crcs`` (checked before anything is fed); a decompressed one's is checked here.
 
     Returns
     -------
@@ -333,8 +368,16 @@ def _chunk_bytes(buf: np.ndarray, ci: Any, size: int) -> tuple[np.ndarray, int]:
             raw = lz4.frame.decompress(data)
         elif compression == "":
             plain = buf[q + 8 : q + 8 + dlen]
-            if plain.size != usize or (ucrc and zlib.crc32(plain.data) != ucrc):
-                raise _FallbackError("an uncompressed chunk's size or CRC does not match")
+            if plain.size != usize:
+                raise _FallbackError("an uncompressed chunk's size does not match")
+            if ucrc:
+                crcs.append(
+                    (
+                        background.submit(zlib.crc32, plain.data),
+                        ucrc,
+                        "an uncompressed chunk's CRC does not match",
+                    )
+                )
             return plain, q + 8
         else:
             raise _FallbackError(f"chunk compression {compression!r}")
@@ -389,16 +432,31 @@ def _check_definitions(found: list[tuple[str, Any]], summary: Any) -> None:
             raise _FallbackError(f"the summary's {kind} {rec.id} differs from the data section's")
 
 
-def _top_level(buf: np.ndarray, size: int, found: list[tuple[str, Any]]) -> None:
-    """Walk the data section's top-level records (chunks, indexes, definitions) up to DataEnd."""
+def _top_level(
+    buf: np.ndarray,
+    size: int,
+    found: list[tuple[str, Any]],
+    background: ThreadPoolExecutor,
+    crcs: list[tuple[Future[int], int, str]],
+) -> None:
+    """Walk the data section's top-level records (chunks, indexes, definitions) up to DataEnd.
+
+    The DataEnd CRC is computed in ``background`` and appended to ``crcs``.
+    """
     pos = 8
     while pos + 9 <= size:
         op = int(buf[pos])
         length = _u(buf, pos + 1, 8)
         if op == 0x0F:  # DataEnd: its CRC covers every byte before it, as the reference walk checks
             crc = _u(buf, pos + 9, 4) if length >= 4 and pos + 13 <= size else 0
-            if crc and zlib.crc32(buf[:pos].data) != crc:
-                raise _FallbackError("the data-section CRC does not match")
+            if crc:
+                crcs.append(
+                    (
+                        background.submit(zlib.crc32, buf[:pos].data),
+                        crc,
+                        "the data-section CRC does not match",
+                    )
+                )
             return
         if pos + 9 + length > size:
             raise _FallbackError("a data-section record runs past the end of the file")

@@ -18,6 +18,7 @@ it, a message record does not match the index, or a digest check fails.
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +29,16 @@ import numpy as np
 from ..base import describe_error
 from ..ros_common import RosCollector
 from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode, gather
-from .common import Bulk, bulk_decodable, concat_decoded, kept_strings, mapped_file, sha256_of, types_from_msg
+from .common import (
+    Bulk,
+    alongside,
+    bulk_decodable,
+    concat_decoded,
+    kept_strings,
+    mapped_file,
+    sha256_of,
+    types_from_msg,
+)
 
 __all__ = ["FastBag", "read_bag1_fast"]
 
@@ -94,16 +104,36 @@ def _reader_class() -> Any:
 
 
 def _typestore(connections: list[Any]) -> Any:
-    """The type store ``AnyReader`` would build for these connections (same registrations, same checks)."""
+    """The type store ``AnyReader`` would build for these connections (same registrations, same checks).
+
+    Built once per process for each distinct set of connection definitions
+    (:func:`_typestore_of`): bags recorded by one system carry the same ones.
+    """
+    return _typestore_of(tuple((c.msgtype, c.msgdef.data, c.digest) for c in connections))
+
+
+@functools.lru_cache(maxsize=16)
+def _typestore_of(definitions: tuple[tuple[str, str, str], ...]) -> Any:
+    """The type store of ``(msgtype, definition text, digest)`` per connection, in connection order.
+
+    Cached (bounded, keyed on the definitions' text, an immutable value):
+    building one parses every definition and generates and executes the
+    Python code of every type (about 10 ms for a dozen types), and rosbags
+    generates each type's deserialiser on first use. The store is only read
+    after it is built (its fields for the bulk layouts, its deserialisers for
+    the topics rosbags decodes); what rosbags memoises in it is a function of
+    the definitions alone. A digest mismatch raises each time (exceptions are
+    not cached).
+    """
     from rosbags.typesys import Stores, get_typestore
 
     typs: dict[str, Any] = {}
     digests: dict[str, str] = {}
     sections: dict[tuple[str, str], dict[str, Any]] = {}
-    for c in connections:
-        typs.update(types_from_msg(c.msgdef.data, c.msgtype, sections))
-        if c.digest:
-            digests[c.msgtype] = c.digest
+    for msgtype, text, digest in definitions:
+        typs.update(types_from_msg(text, msgtype, sections))
+        if digest:
+            digests[msgtype] = digest
     store = get_typestore(Stores.EMPTY)
     store.register(typs)
     for msgtype, digest in digests.items():
@@ -122,9 +152,10 @@ def read_bag1_fast(path: Path, collector: RosCollector) -> FastBag | None:
         been fed to ``collector`` then).
     """
     try:
-        with mapped_file(path) as buf:
+        with mapped_file(path) as buf, alongside() as background:
+            digest = background.submit(sha256_of, buf)  # hashed in a second thread while the bag is walked
             feed = _read(path, buf, collector)
-            digest = sha256_of(buf)
+            sha256 = digest.result()
     except _FallbackError as why:
         log.debug("%s: fast ROS 1 path not used (%s); rosbags reads the bag", path, why)
         return None
@@ -134,7 +165,7 @@ def read_bag1_fast(path: Path, collector: RosCollector) -> FastBag | None:
         )
         return None
     feed()
-    return FastBag(sha256=digest)
+    return FastBag(sha256=sha256)
 
 
 def _read(path: Path, buf: np.ndarray, collector: RosCollector) -> Any:
