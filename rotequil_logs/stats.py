@@ -48,6 +48,8 @@ from typing import Literal, get_args
 import numpy as np
 import numpy.typing as npt
 
+from ._student_t import MIN_DOF, t_ppf
+
 __all__ = [
     "CI_METHODS",
     "DEFAULT_GAP_S",
@@ -601,10 +603,8 @@ def integrated_autocorr_time(x: npt.ArrayLike, *, run_id: npt.ArrayLike | None =
 
 
 def _t_quantile(confidence: float, dof: float) -> float:
-    # scipy.stats.t.ppf is special.stdtrit; scipy.special alone imports in half the time of scipy.stats
-    from scipy import special
-
-    return float(special.stdtrit(max(dof, 1.0), 0.5 + confidence / 2.0))
+    # our own Student-t quantile: importing scipy.special for stdtrit cost 0.26-0.45 s of every ingest
+    return t_ppf(0.5 + confidence / 2.0, max(dof, MIN_DOF))
 
 
 def mean_ci(

@@ -1,0 +1,57 @@
+"""A whole ``ingest`` process imports only what it uses: checked in a fresh subprocess."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+LOG = REPO / "sample_data" / "campaign" / "logs" / "rot_b60" / "rot_b60_quad1.ulg"
+
+# run the CLI as `python -m rotequil_logs` would, then list the heavy modules the process holds
+_PROBE = """
+import json, runpy, sys
+out, args = sys.argv[1], sys.argv[2:]
+sys.argv = ["rotequil_logs", *args]
+try:
+    runpy.run_module("rotequil_logs", run_name="__main__", alter_sys=True)
+except SystemExit as stop:
+    code = stop.code
+else:
+    code = 0
+roots = sorted({m.split(".")[0] for m in sys.modules})
+with open(out, "w") as fh:
+    json.dump({"code": code, "roots": roots}, fh)
+"""
+
+
+def test_ingest_of_a_ulog_with_windows_imports_no_scipy(tmp_path: Path) -> None:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    report = tmp_path / "modules.json"
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            _PROBE,
+            str(report),
+            "ingest",
+            str(LOG),
+            "--store",
+            str(tmp_path / "store"),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
+    probe = json.loads(report.read_text())
+    assert probe["code"] == 0, run.stderr
+    (flight,) = json.loads(run.stdout)["flights"]
+    # the windows' 95 % intervals (Student t at n_eff - 1) were computed in this process
+    assert flight["windows"] and all(w["power_ci95_w"] is not None for w in flight["windows"])
+    heavy = [m for m in ("scipy", "plotly", "jinja2", "pandas") if m in probe["roots"]]
+    assert heavy == []
