@@ -97,7 +97,9 @@ Name = Annotated[str, Field(strict=True, min_length=1)]
 
 
 class _Config(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # defer_build: a model's validator is built when it first validates, so an ingest does not pay
+    # for the pipeline and params models it never uses (about 40 ms of its start-up, issue 12)
+    model_config = ConfigDict(extra="forbid", frozen=True, defer_build=True)
 
 
 # ============================================================================ the converter
@@ -797,7 +799,7 @@ class DeriveSpec(_Config):
     mask: Annotated[int, Field(strict=True, ge=1)] | None = None
     terms: list[SumTerm] | None = None
 
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, defer_build=True)
 
     @model_validator(mode="after")
     def _needs(self) -> DeriveSpec:
