@@ -8,8 +8,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
-LOG = REPO / "sample_data" / "campaign" / "logs" / "rot_b60" / "rot_b60_quad1.ulg"
+FLIGHT = REPO / "sample_data" / "campaign" / "logs" / "rot_b60"
+LOG = FLIGHT / "rot_b60_quad1.ulg"
 
 # run the CLI as `python -m rotequil_logs` would, then list the heavy modules the process holds
 _PROBE = """
@@ -28,21 +31,21 @@ with open(out, "w") as fh:
 """
 
 
-def test_ingest_of_a_ulog_with_windows_imports_no_scipy(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "logs",
+    [
+        [LOG],
+        # a formation flight with motion capture: the clocks are aligned by cross-correlation
+        [LOG, FLIGHT / "rot_b60_quad2.ulg", FLIGHT / "rot_b60_mocap.bag"],
+    ],
+    ids=["one-ulog", "formation-with-mocap"],
+)
+def test_ingest_with_windows_imports_no_scipy(tmp_path: Path, logs: list[Path]) -> None:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     report = tmp_path / "modules.json"
+    args = ["ingest", *map(str, logs), "--store", str(tmp_path / "store"), "--json"]
     run = subprocess.run(
-        [
-            sys.executable,
-            "-c",
-            _PROBE,
-            str(report),
-            "ingest",
-            str(LOG),
-            "--store",
-            str(tmp_path / "store"),
-            "--json",
-        ],
+        [sys.executable, "-c", _PROBE, str(report), *args],
         capture_output=True,
         text=True,
         env=env,
@@ -50,8 +53,12 @@ def test_ingest_of_a_ulog_with_windows_imports_no_scipy(tmp_path: Path) -> None:
     )
     probe = json.loads(report.read_text())
     assert probe["code"] == 0, run.stderr
-    (flight,) = json.loads(run.stdout)["flights"]
-    # the windows' 95 % intervals (Student t at n_eff - 1) were computed in this process
-    assert flight["windows"] and all(w["power_ci95_w"] is not None for w in flight["windows"])
+    flights = json.loads(run.stdout)["flights"]
+    assert len(flights) == len(logs) - (1 if len(logs) > 1 else 0)  # one per vehicle; the mocap joins them
+    for flight in flights:
+        # the windows' 95 % intervals (Student t at n_eff - 1) were computed in this process
+        assert flight["windows"] and all(w["power_ci95_w"] is not None for w in flight["windows"])
+        if len(logs) > 1:
+            assert flight["alignment"], flight["alignment"]
     heavy = [m for m in ("scipy", "plotly", "jinja2", "pandas") if m in probe["roots"]]
     assert heavy == []

@@ -101,15 +101,43 @@ def _check_span(name: str, t: FloatArray, dt: float) -> None:
         )
 
 
+def _fft_size_real(n: int) -> int:
+    """The smallest 2·3·5-smooth length ≥ ``n`` (``scipy.fft.next_fast_len(n, real=True)``)."""
+    if n <= 6:
+        return n
+    best = 1 << (n - 1).bit_length()  # the power of two ≥ n
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            size = p35 * (1 << max(0, (-(-n // p35) - 1).bit_length()))  # p35 · 2^k ≥ n
+            best = min(best, size)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
+def _cross_correlation(x: FloatArray, y: FloatArray) -> FloatArray:
+    # sum_j x[j + k] y[j] for k = -(ny - 1) .. nx - 1: scipy.signal.correlate(x, y, "full", method="fft")
+    # computed the same way (real FFTs of the same fast length), with numpy's FFT: bit-identical, and
+    # it spares a multi-log ingest the import of scipy.signal (about 0.7 s CPU and 75 MB, issue 12)
+    if x.size == 1 or y.size == 1:  # as scipy: a length-one input is a plain product
+        product: FloatArray = x * y[::-1]
+        return product
+    n = x.size + y.size - 1
+    size = _fft_size_real(n)
+    spectrum = np.fft.rfft(x, size) * np.fft.rfft(y[::-1], size)
+    out: FloatArray = np.fft.irfft(spectrum, size)[:n]
+    return out
+
+
 def _pearson_by_lag(
     x: FloatArray, y: FloatArray, min_overlap: int
 ) -> tuple[npt.NDArray[np.int64], FloatArray]:
     """Pearson r of x[j + k] with y[j] over their overlap, for every lag k."""
-    from scipy.signal import correlate, correlation_lags
-
     nx, ny = x.size, y.size
-    lags = correlation_lags(nx, ny, mode="full")
-    sxy = correlate(x, y, mode="full", method="fft")
+    lags = np.arange(-(ny - 1), nx, dtype=np.int64)
+    sxy = _cross_correlation(x, y)
     cx, cx2 = np.concatenate(([0.0], np.cumsum(x))), np.concatenate(([0.0], np.cumsum(x * x)))
     cy, cy2 = np.concatenate(([0.0], np.cumsum(y))), np.concatenate(([0.0], np.cumsum(y * y)))
     j0 = np.maximum(0, -lags)
