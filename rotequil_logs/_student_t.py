@@ -9,12 +9,14 @@ Here, in plain :mod:`math`:
   ``P(|T| < t) = I_{1−x}(1/2, ν/2)``, used near the centre), the incomplete beta by its continued
   fraction evaluated with the modified Lentz method (Numerical Recipes, 3rd ed., §6.4), on
   whichever side of ``(a + 1) / (a + b + 2)`` it converges. The log of its prefactor uses a
-  Stirling-series difference of log-gamma values for large ν, so it keeps full precision at
-  ν = 10⁷ where ``lgamma(ν/2) − lgamma(ν/2 + 1/2)`` alone would lose eight digits.
+  Stirling-series difference of log-gamma values for large ν, where
+  ``lgamma(ν/2) − lgamma(ν/2 + 1/2)`` alone would lose eight digits at ν = 10⁷.
 * :func:`t_ppf` is the quantile: Hill's (1970) approximation (ACM Algorithm 396, as in R's
   ``qt``) as a start, then safeguarded Newton steps on the tail (or, for ``p`` near 1/2, on the
-  central probability), to about 1e-13 relative against ``scipy.special.stdtrit``. ν = 1
-  (Cauchy) and ν = 2 have closed forms.
+  central probability), to about 1e-13 relative against ``scipy.special.stdtrit``. Above
+  ν = 10⁴ it is Fisher's expansion in 1/ν around the normal quantile (Abramowitz & Stegun
+  26.7.5), whose first omitted term is below 1e-16 there. ν = 1 (Cauchy) and ν = 2 have closed
+  forms.
 
 Both accept ν ≥ 1, which is where the callers clamp it.
 
@@ -153,7 +155,9 @@ def t_sf(t: float, dof: float) -> float:
     Returns
     -------
     float
-        The probability, with full relative precision in both tails.
+        The probability: within about 1e-13 relative of ``scipy.special.stdtr`` in both tails for
+        ν ≤ 10⁴; above that about ν·1e-16 relative (``x = ν / (ν + t²)`` rounds near 1), which is
+        why :func:`t_ppf` switches to Fisher's expansion there.
 
     Raises
     ------
@@ -239,8 +243,9 @@ def _normal_upper_quantile(tail: float) -> float:
 
 
 def _fisher_quantile(tail: float, dof: float) -> float:
-    # Fisher's expansion of the t quantile in powers of 1/ν (Abramowitz & Stegun 26.7.5); for
-    # ν ≥ _LARGE_DOF and tail ≥ 1e-300 the first omitted term is below 1e-16 relative
+    # Fisher's expansion of the t quantile in powers of 1/ν (Abramowitz & Stegun 26.7.5); at
+    # ν ≥ _LARGE_DOF the first omitted term (~27 z¹¹ / 368640 ν⁵) is about 1e-16 relative for
+    # tail ≥ 1e-10 (z ≤ 6.4), and still about 1e-11 at tail 1e-100
     z = _normal_upper_quantile(tail)
     z2 = z * z
     g1 = (z2 + 1.0) * z / 4.0
