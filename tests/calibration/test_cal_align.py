@@ -56,14 +56,14 @@ def test_cross_correlation_equals_scipy_signal_correlate(seed: int) -> None:
     from scipy.fft import next_fast_len
     from scipy.signal import correlate, correlation_lags
 
-    from rotequil_logs.calibration.align import _cross_correlation, _fft_length, _pearson_by_lag
+    from rotequil_logs.calibration.align import _cross_correlation, _fft_size_real, _pearson_by_lag
 
     rng = np.random.default_rng(seed)
     for _ in range(20):
         nx, ny = (int(v) for v in rng.integers(1, 3000, 2))
         x, y = rng.standard_normal(nx), rng.standard_normal(ny)
         assert np.array_equal(_cross_correlation(x, y), correlate(x, y, mode="full", method="fft"))
-        assert _fft_length(nx + ny - 1) == next_fast_len(nx + ny - 1, True)
+        assert _fft_size_real(nx + ny - 1) == next_fast_len(nx + ny - 1, True)
         lags, _r = _pearson_by_lag(x, y, 1)
         assert np.array_equal(lags, correlation_lags(nx, ny, mode="full"))
 
