@@ -6,6 +6,11 @@
 bit). :mod:`scipy.special` imports in about half the time of
 :mod:`scipy.stats`, which parses every distribution's docstring at import
 (0.4-1.4 s on a loaded machine): more than a whole sample flight takes.
+
+Used by ``run``, ``report`` and ``calibrate``, which import scipy anyway and whose
+numbers stay scipy's bit for bit (any ν > 0, ν = inf included). ``ingest``'s window
+CIs use :mod:`rotequil_logs._student_t` instead, in plain :mod:`math` (ν ≥ 1, within
+1e-13 of scipy), so that ``ingest`` imports no scipy at all.
 """
 
 from __future__ import annotations

@@ -18,7 +18,9 @@ Here, in plain :mod:`math`:
   26.7.5), whose first omitted term is below 1e-16 there. ν = 1 (Cauchy) and ν = 2 have closed
   forms.
 
-Both accept ν ≥ 1, which is where the callers clamp it.
+Both accept ν ≥ 1, which is where the callers clamp it. ``run``, ``report`` and
+``calibrate`` use :mod:`rotequil_logs._student` (scipy.special's values, bit for bit)
+instead, since they import scipy for other work anyway.
 
 Examples
 --------
