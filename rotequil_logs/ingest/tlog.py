@@ -298,6 +298,9 @@ def _flight_log(
     """The :class:`FlightLog` of one chosen system, from its canonical streams and its heartbeat,
     parameter and text records (shared by the library and the fast path).
 
+    Of ``heartbeats`` only the first and the first of each ``custom_mode`` are read (the fast
+    path passes just those).
+
     Adds the flight-mode names, the empty-battery warnings, the parameters, messages and the
     metadata (vehicle, system and component ids, autopilot, vehicle type, firmware).
     """

@@ -174,3 +174,47 @@ def test_packet_crcs_two_bytes_at_a_time_are_pymavlinks(width: int) -> None:
     got = _x25(rows, extra, table, _x25_pair_table(table))
     want = [x25crc(bytes(r) + bytes([int(e)])).crc for r, e in zip(rows, extra, strict=True)]
     assert got.tolist() == want
+
+
+def test_px4_mode_names_from_every_custom_mode_identical(tmp_path: Path) -> None:
+    """PX4 heartbeats (mode names from each custom_mode, not a table): the fast path builds objects only
+    for the first heartbeat and the first of each custom_mode, and must name every mode as pymavlink does."""
+    from pymavlink import mavutil
+
+    # PX4 custom_mode: main mode in byte 2, sub mode in byte 3 (POSCTL, ALTCTL, AUTO.LOITER, AUTO.LAND)
+    modes = [3 << 16, 2 << 16, (4 << 16) | (3 << 24), 3 << 16, (4 << 16) | (6 << 24)]
+    path = tmp_path / "px4.tlog"
+    with TlogWriter(path) as w:
+        for k in range(200):
+            t = START_US + k * 100_000
+            w.write(
+                t,
+                "HEARTBEAT",
+                system=1,
+                component=1,
+                type=2,  # MAV_TYPE_QUADROTOR
+                autopilot=12,  # MAV_AUTOPILOT_PX4
+                base_mode=mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                custom_mode=modes[k * len(modes) // 200],
+                system_status=4,
+                mavlink_version=3,
+            )
+            w.write(
+                t + 50_000,
+                "ATTITUDE_QUATERNION",
+                system=1,
+                component=1,
+                time_boot_ms=k * 100,
+                q1=1.0,
+                q2=0.0,
+                q3=0.0,
+                q4=0.0,
+                rollspeed=0.0,
+                pitchspeed=0.0,
+                yawspeed=0.0,
+            )
+    log = assert_engines_agree(path)
+    assert log is not None and "flight_mode" in log.streams
+    names = dict(log.streams["flight_mode"].labels)["mode_id"]
+    # pymavlink's own names, typed from its PX4 table: one per distinct custom_mode, none lost
+    assert sorted(names.values()) == sorted({"POSCTL", "ALTCTL", "LOITER", "LAND"})

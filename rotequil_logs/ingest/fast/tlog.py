@@ -53,7 +53,6 @@ __all__ = ["read_fast"]
 
 log = logging.getLogger(__name__)
 
-_OBJECT_TYPES = ("HEARTBEAT", "PARAM_VALUE", "STATUSTEXT")
 _MAX_RECORD = 8 + 10 + 255 + 2 + 13
 _NO_DROP_NOTE = ("HEARTBEAT", "PARAM_VALUE", "STATUSTEXT", "COMMAND_ACK", "TIMESYNC")
 _STRUCT_TO_NP = {
@@ -339,29 +338,29 @@ def read_fast(
         decoded[i] = (sel, _columns(lay, rec))
     type_of = {i: str(known[i].msgname) for i in known}
 
-    # pymavlink objects for the few messages the adapter reads as objects
-    objects: dict[int, Any] = {}
-    for i in known:
-        if type_of[i] not in _OBJECT_TYPES:
-            continue
+    def objects_of(i: int, rows: np.ndarray) -> list[Any]:
+        """pymavlink objects of packets ``rows`` (all of message id ``i``), as its decoder builds them."""
         cls = known[i]
-        sel = decoded[i][0]
         names = list(cls.ordered_fieldnames)
-        raw = payloads(sel, int(cls.unpacker.size))
-        values = list(cls.unpacker.iter_unpack(np.ascontiguousarray(raw).tobytes()))
+        values = list(
+            cls.unpacker.iter_unpack(np.ascontiguousarray(payloads(rows, int(cls.unpacker.size))).tobytes())
+        )
         if values and len(values[0]) != len(names):  # arrays: pymavlink's own decode, packet by packet
             parser = mav.MAVLink(None)
-            for k in sel.tolist():
+            out = []
+            for k in rows.tolist():
                 end = int(m[k] + hdr[k] + plen[k] + 2 + (13 if v2[k] and b[m[k] + 2] & 1 else 0))
-                objects[k] = parser.decode(bytearray(data[int(m[k]) : end]))
-            continue
-        for k, row in zip(sel.tolist(), values, strict=True):
-            objects[k] = cls(
+                out.append(parser.decode(bytearray(data[int(m[k]) : end])))
+            return out
+        return [
+            cls(
                 **{
                     n: v.rstrip(b"\x00") if isinstance(v, bytes) else v
                     for n, v in zip(names, row, strict=True)
                 }
             )
+            for row in values
+        ]
 
     # _in_order: per (system, component, type)
     keep = np.ones(n_rec, dtype=bool)
@@ -479,11 +478,16 @@ def read_fast(
         i = next((j for j in chosen if type_of[j] == tname), None)
         if i is None:
             return []
+        rows = chosen[i]
+        if tname == "HEARTBEAT" and rows.size:
+            # _flight_log reads the first heartbeat and, for the mode names, the first of each
+            # custom_mode: only those become objects (a long log has tens of thousands)
+            sel_all, cols = decoded[i]
+            _, first = np.unique(cols["custom_mode"][np.searchsorted(sel_all, rows)], return_index=True)
+            rows = rows[np.union1d([0], first)]
         return [
-            _Record(
-                t_us=int(t_us[k]), system=sys_chosen, component=int(comp[k]), type=tname, msg=objects[int(k)]
-            )
-            for k in chosen[i]
+            _Record(t_us=int(t_us[k]), system=sys_chosen, component=int(comp[k]), type=tname, msg=msg)
+            for k, msg in zip(rows.tolist(), objects_of(i, rows), strict=True)
         ]
 
     return _flight_log(
