@@ -391,17 +391,8 @@ def _take(
     buf: np.ndarray, base: np.ndarray, off: np.ndarray, dtype: np.dtype[Any], grid: _Grid | None
 ) -> np.ndarray:
     """The record of ``dtype`` at payload offset ``off`` of every message (a strided view on a grid)."""
-    if grid is not None and off.size == grid.count:
-        o = int(off[0])
-        if bool((off == o).all()):
-            return np.ndarray(
-                (grid.count,),
-                dtype=dtype,
-                buffer=buf,
-                offset=grid.start + grid.hdr + o,
-                strides=(grid.length,),
-            )
-    return gather(buf, base + off, dtype)
+    view = _take_view(buf, off, dtype, grid)
+    return view if view is not None else gather(buf, base + off, dtype)
 
 
 def decode(plan: Plan, buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> Decoded | None:
