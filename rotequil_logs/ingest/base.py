@@ -21,6 +21,7 @@ __all__ = [
     "check_regular_file",
     "describe_error",
     "file_sha256",
+    "non_decreasing",
     "one_line",
     "ordered_mask",
 ]
@@ -176,7 +177,7 @@ def ordered_mask(t: object) -> Any:
 
     a = np.asarray(t)
     n = a.size
-    if n < 2 or _non_decreasing(a):  # the common case: nothing to drop, and both rules agree
+    if n < 2 or non_decreasing(a):  # the common case: nothing to drop, and both rules agree
         return np.ones(n, dtype=bool)
     # one running-extremum buffer serves both rules; the masks are written in place
     extreme = np.empty_like(a)
@@ -189,15 +190,20 @@ def ordered_mask(t: object) -> Any:
     return too_late if np.count_nonzero(too_late) >= np.count_nonzero(too_early) else too_early
 
 
-#: Samples per step of :func:`_non_decreasing` (a small reused comparison buffer).
+#: Samples per step of :func:`non_decreasing` (a small reused comparison buffer).
 _CHECK_CHUNK = 1 << 16
 
 
-def _non_decreasing(a: Any) -> bool:
-    """True when the 1-D array ``a`` never decreases (NaN anywhere makes it False), checked chunk by chunk."""
+def non_decreasing(a: Any) -> bool:
+    """True when the 1-D array ``a`` never decreases (NaN among two or more samples makes it False), chunk by chunk.
+
+    Then :func:`ordered_mask` keeps every sample; a reader may skip its masked copies.
+    """
     import numpy as np
 
     n = a.size
+    if n < 2:
+        return True
     rows = min(_CHECK_CHUNK, n - 1)
     ok = np.empty(rows, dtype=bool)
     for start in range(0, n - 1, rows):

@@ -47,7 +47,7 @@ from ..config import validate_mapping
 from ..errors import ConfigError, CorruptLogError
 from ..frames import EULER_SCRATCH_BUFFERS, euler_zyx_rows
 from ..streams import FlightLog, FloatArray, LogMessage, Stream, TopicInfo
-from .base import describe_error, one_line, ordered_mask
+from .base import describe_error, non_decreasing, one_line, ordered_mask
 from .engine import resolve_engine
 from .mapping import TopicTable, apply_mapping, load_mapping, split_instances
 
@@ -553,21 +553,16 @@ def kept_records(name: str, t_us: np.ndarray, backwards: dict[str, int]) -> npt.
     backwards ones (damaged records) are counted in ``backwards[name]``."""
     keep: npt.NDArray[np.bool_] = np.isfinite(t_us)
     timed = t_us if keep.all() else t_us[keep]
-    if not _is_sorted(timed):
+    if not non_decreasing(timed):
         ordered = ordered_mask(timed)
         backwards[name] = int((~ordered).sum())
         keep[np.flatnonzero(keep)[~ordered]] = False
     return keep
 
 
-def _is_sorted(a: np.ndarray) -> bool:
-    """True when ``a`` (no NaN) never decreases: then :func:`~.base.ordered_mask` keeps every sample."""
-    return a.size < 2 or not bool(np.less(a[1:], a[:-1]).any())
-
-
 def _in_order(a: np.ndarray) -> np.ndarray:
     """``a[ordered_mask(a)]`` for times without NaN; ``a`` itself when it never decreases."""
-    return a if _is_sorted(a) else a[ordered_mask(a)]
+    return a if non_decreasing(a) else a[ordered_mask(a)]
 
 
 def scaled_column(

@@ -751,9 +751,7 @@ def _monotonic(ts: np.ndarray) -> np.ndarray:
     jump far ahead of its previous sample. Impossible timestamps (beyond 100
     years of boot time) are removed before.
     """
-    if ts.size < 2 or bool((ts[1:] >= ts[:-1]).all()):  # already in order: both rules keep everything
-        return np.ones(ts.size, dtype=bool)
-    keep: np.ndarray = ordered_mask(ts)
+    keep: np.ndarray = ordered_mask(ts)  # returns at once when the stamps are already in order
     return keep
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -52,3 +54,15 @@ def test_ordered_mask_chunk_boundaries(monkeypatch: pytest.MonkeyPatch, chunk: i
         assert ordered_mask(np.array(t)).tolist() == _reference(t)
     with_nan = np.array([1.0, 2.0, np.nan, 3.0, 4.0])
     assert not ordered_mask(with_nan).all()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.integers(-5, 5), max_size=30), st.integers(1, 4))
+def test_non_decreasing_is_the_pairwise_rule_across_chunk_boundaries(t: list[int], chunk: int) -> None:
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(base, "_CHECK_CHUNK", chunk)
+        assert base.non_decreasing(np.array(t, dtype=np.int64)) == all(
+            a <= b for a, b in itertools.pairwise(t)
+        )
+    assert base.non_decreasing(np.array([np.nan]))  # one sample never decreases
+    assert not base.non_decreasing(np.array([1.0, np.nan, 2.0]))

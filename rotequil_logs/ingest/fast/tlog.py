@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from ...streams import FlightLog, TopicInfo
-from ..base import ordered_mask
+from ..base import non_decreasing, ordered_mask
 from ..dataflash import derive_tables
 from ..mapping import TopicTable, apply_mapping, load_mapping, split_instances
 from ..tlog import (
@@ -370,7 +370,7 @@ def read_fast(
     bounds = np.flatnonzero(np.diff(ks)) + 1
     for grp in np.split(order, bounds):
         t_grp = t_us[grp]
-        if t_grp.size > 1 and bool(np.less(t_grp[1:], t_grp[:-1]).any()):  # else ordered_mask keeps all
+        if not non_decreasing(t_grp):  # else ordered_mask keeps all
             keep[grp] = ordered_mask(t_grp)
     n_back = int(n_rec - keep.sum())
     warnings: list[str] = []
