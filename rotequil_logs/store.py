@@ -64,7 +64,6 @@ import contextlib
 import dataclasses
 import errno
 import fcntl
-import hashlib
 import json
 import math
 import os
@@ -1180,8 +1179,11 @@ def _fsync(path: Path) -> None:
 
 
 def _file_sha256(path: Path) -> str | None:
+    """:func:`~rotequil_logs.ingest.base.file_sha256`, or None when the file cannot be read."""
+    from .ingest.base import file_sha256
+
     try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
+        return file_sha256(path)
     except OSError:
         return None
 
