@@ -61,8 +61,9 @@ def _usage() -> tuple[int, float]:
 
 
 def _hwm_mb() -> float:
-    with open("/proc/self/status") as fh:
-        return next(int(line.split()[1]) for line in fh if line.startswith("VmHWM:")) / 1024
+    from bench_formats import _hwm_kb  # this directory is the script's: sys.path[0]
+
+    return _hwm_kb() / 1024
 
 
 def _instrument(calls: list[dict[str, Any]], keep_args: bool) -> None:
