@@ -346,17 +346,47 @@ def _page_dropper(data: FileBytes) -> Callable[[int, int], None] | None:
     return drop
 
 
-def _sha256(data: FileBytes, drop: Callable[[int, int], None] | None) -> str:
-    """SHA-256 of ``data``, hashed in 8 MiB pieces whose pages are released after each."""
-    h = hashlib.sha256()
-    view = memoryview(data)
-    step = 8 << 20
-    for lo in range(0, len(view), step):
-        h.update(view[lo : lo + step])
-        if drop is not None:
-            drop(lo, lo + step)
-    view.release()
-    return h.hexdigest()
+class _HashAlong:
+    """SHA-256 of the file's bytes, hashed in the same pass as the fast path decodes them.
+
+    :meth:`drop` is the fast path's ``drop_pages``: before the pages of
+    ``[start, stop)`` are released, every byte of ``data`` up to ``stop`` not
+    hashed yet is hashed (in file order, each byte once, whatever the calls'
+    ranges), so the file is read from memory once; :meth:`hexdigest` hashes
+    the rest. The digest is :func:`~.base.file_sha256`'s.
+
+    Parameters
+    ----------
+    data : bytes or mmap.mmap
+        The file's bytes.
+    """
+
+    _STEP = 8 << 20  # the rest is hashed in 8 MiB pieces, each released after it is hashed
+
+    def __init__(self, data: FileBytes) -> None:
+        self._data = data
+        self._sha = hashlib.sha256()
+        self._done = 0  # bytes hashed so far
+        self._release = _page_dropper(data)
+
+    def _upto(self, stop: int) -> None:
+        stop = min(stop, len(self._data))
+        if stop > self._done:
+            with memoryview(self._data) as view:
+                self._sha.update(view[self._done : stop])
+            self._done = stop
+
+    def drop(self, start: int, stop: int) -> None:
+        """Hash ``data`` up to ``stop``, then release the pages of ``[start, stop)`` (a map's)."""
+        self._upto(stop)
+        if self._release is not None:
+            self._release(start, stop)
+
+    def hexdigest(self) -> str:
+        """The SHA-256 of the whole of ``data`` (hex), hashing what is left."""
+        for lo in range(self._done, len(self._data), self._STEP):
+            self.drop(lo, lo + self._STEP)
+        return self._sha.hexdigest()
 
 
 class ULogReader:
@@ -403,10 +433,11 @@ class ULogReader:
                 "check that this is the .ulg file from the vehicle's SD card."
             )
         fast = self.engine != "library"
+        hashed = _HashAlong(data)  # the fast path hashes each piece of the file as it decodes it
         # the fast path checks the definitions section only, then the rest if its walk was not clean
         defs = _check_definitions(data, section_only=fast)
         try:
-            ulog = self._parse(path, data, defs, streams)
+            ulog = self._parse(path, data, defs, streams, hashed)
         except CorruptLogError:
             if not fast:
                 raise
@@ -414,7 +445,7 @@ class ULogReader:
             if whole.bad == defs.bad and whole.offsets == defs.offsets:
                 raise
             defs = whole
-            ulog = self._parse(path, data, defs, streams)
+            ulog = self._parse(path, data, defs, streams, hashed)
         if (
             fast
             and defs.stop >= 0
@@ -427,7 +458,7 @@ class ULogReader:
         ):
             whole = _check_definitions(data)
             if whole.bad != defs.bad or whole.offsets != defs.offsets:
-                ulog = self._parse(path, data, whole, streams)
+                ulog = self._parse(path, data, whole, streams, hashed)
             defs = whole
         if defs.bad:
             listed = "; ".join(f"{k!r} ({why})" for k, why in sorted(defs.bad.items())[:3])
@@ -439,7 +470,7 @@ class ULogReader:
         captured = ulog.captured_stdout
 
         framing = getattr(ulog, "framing", None) or scan_framing(path, data)
-        sha = _sha256(data, _page_dropper(data))  # the bytes read above: file_sha256 of the file
+        sha = hashed.hexdigest()  # the bytes read above: file_sha256 of the file
         # nothing reads the file's bytes from here on: let them go before the streams are built
         del data
         if hasattr(ulog, "release_file"):
@@ -641,8 +672,18 @@ class ULogReader:
             metadata=metadata,
         )
 
-    def _parse(self, path: Path, data: FileBytes, defs: _Definitions, streams: Collection[str] | None) -> Any:
-        """pyulog's ``ULog`` (or the fast path's) of ``data`` with the bad formats of ``defs`` neutralised."""
+    def _parse(
+        self,
+        path: Path,
+        data: FileBytes,
+        defs: _Definitions,
+        streams: Collection[str] | None,
+        hashed: _HashAlong,
+    ) -> Any:
+        """pyulog's ``ULog`` (or the fast path's) of ``data`` with the bad formats of ``defs`` neutralised.
+
+        The fast path hashes ``data`` into ``hashed`` as it decodes it.
+        """
         from pyulog import ULog
         from pyulog.core import ULogException
 
@@ -657,7 +698,11 @@ class ULogReader:
                     if isinstance(parsed, bytes)
                     else _BudgetedView(parsed, budget, calls)
                 )
-                ulog = ULog(source) if self.engine == "library" else fast_ulog(parsed, source, streams)
+                ulog = (
+                    ULog(source)
+                    if self.engine == "library"
+                    else fast_ulog(parsed, source, streams, drop_pages=hashed.drop)
+                )
         except _ReadBudgetExceededError as err:
             raise CorruptLogError(
                 f"{path}: pyulog went over the same messages again and again (more reads than the file has "
@@ -683,15 +728,25 @@ class ULogReader:
         return ulog
 
 
-def fast_ulog(data: FileBytes, source: Any, streams: Collection[str] | None) -> Any:
-    """A pyulog ``ULog`` of ``data`` (read through ``source``) decoded by the numpy fast path (:mod:`.fast.ulog`)."""
+def fast_ulog(
+    data: FileBytes,
+    source: Any,
+    streams: Collection[str] | None,
+    *,
+    drop_pages: Callable[[int, int], None] | None = None,
+) -> Any:
+    """A pyulog ``ULog`` of ``data`` (read through ``source``) decoded by the numpy fast path (:mod:`.fast.ulog`).
+
+    ``drop_pages(start, stop)`` is called as each piece of ``data`` is
+    decoded (default: release a map's pages there).
+    """
     from .fast.ulog import FastULog, wanted_topics
 
     return FastULog(
         data,
         log_file=source,
         wanted=wanted_topics(load_mapping("ulog"), streams),
-        drop_pages=_page_dropper(data),
+        drop_pages=drop_pages if drop_pages is not None else _page_dropper(data),
     )
 
 
