@@ -105,3 +105,32 @@ def open_in_chromium() -> Iterator[Callable[[Path], OpenedPage]]:
             return OpenedPage(page, errors)
 
         yield opener
+
+
+def compiled_module() -> Any:
+    """The compiled inner loops (``_rotequil_speedups``, built from ``csrc/`` at install).
+
+    Skips where they were not built (no C compiler at install: their numpy
+    versions run and are tested), except under ``CI=true``, where that is a
+    failure (``.ci/run`` installs a compiler and builds them).
+    """
+    import importlib
+
+    try:
+        return importlib.import_module("_rotequil_speedups")
+    except ImportError:
+        if os.environ.get("CI") == "true":
+            pytest.fail("_rotequil_speedups is not built: .ci/run's pip install needs a C compiler (gcc).")
+        pytest.skip(
+            "the compiled loops were not built (no C compiler at install); their numpy versions are tested"
+        )
+
+
+@pytest.fixture(params=["compiled", "numpy"])
+def kernel(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """Run the test with the compiled inner loops, then with their numpy versions (the reference)."""
+    import rotequil_logs.ingest.fast._compiled as compiled
+
+    name: str = request.param
+    monkeypatch.setattr(compiled, "speedups", compiled_module() if name == "compiled" else None)
+    return name

@@ -26,6 +26,9 @@ from rotequil_logs.sim.export import export_flight
 from rotequil_logs.sim.flight import simulate_flight
 from tests.ingest.differential import assert_engines_agree, damaged_copies
 
+# every test here runs with the compiled inner loops and again with their numpy versions
+pytestmark = pytest.mark.usefixtures("kernel")
+
 REPO = Path(__file__).resolve().parents[2]
 REAL = ["dataflash/log171.bin", "dataflash/test.BIN"]
 SAMPLES = sorted(p.relative_to(REPO).as_posix() for p in (REPO / "sample_data").rglob("*.bin"))

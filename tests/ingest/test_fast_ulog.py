@@ -14,6 +14,9 @@ from rotequil_logs.ingest.engine import resolve_engine
 from rotequil_logs.sim.ulog_writer import write_ulog
 from tests.ingest.differential import assert_engines_agree, damaged_copies
 
+# every test here runs with the compiled inner loops and again with their numpy versions
+pytestmark = pytest.mark.usefixtures("kernel")
+
 REPO = Path(__file__).resolve().parents[2]
 REAL = sorted(
     [

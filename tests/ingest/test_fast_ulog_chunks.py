@@ -22,6 +22,9 @@ from tests.ingest.differential import assert_engines_agree, damaged_copies
 
 from .test_fast_ulog import REAL, _data_start
 
+# every test here runs with the compiled inner loops and again with their numpy versions
+pytestmark = pytest.mark.usefixtures("kernel")
+
 
 @pytest.fixture(autouse=True)
 def small_chunks(monkeypatch: pytest.MonkeyPatch) -> None:

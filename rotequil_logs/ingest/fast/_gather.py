@@ -7,6 +7,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from . import _compiled
+
 __all__ = ["Growing", "gather"]
 
 
@@ -25,8 +27,19 @@ def gather(u8: np.ndarray, dtype: npt.DTypeLike, offsets: np.ndarray) -> np.ndar
         Layout of one record (little-endian, packed).
     offsets : numpy.ndarray
         Byte offsets of the records; each record must lie inside ``u8``.
+
+    Notes
+    -----
+    Where the compiled loops are installed (:mod:`._compiled`) the records
+    are copied by ``take`` (one ``memcpy`` each), else by numpy's fancy
+    indexing of the one-byte-strided view: the same bytes either way.
     """
     dt = np.dtype(dtype)
+    c = _compiled.speedups
+    if c is not None:
+        records: np.ndarray[Any, Any] = np.empty(np.shape(offsets)[0], dtype=dt)
+        c.take(u8, np.asarray(offsets, dtype=np.int64), dt.itemsize, records.view(np.uint8))
+        return records
     count = max(u8.size - dt.itemsize + 1, 0)
     # opaque records copy as plain bytes (a structured dtype would be copied field by field)
     raw = dt if dt.fields is None and dt.itemsize <= 8 else np.dtype(f"V{dt.itemsize}")
@@ -57,26 +70,35 @@ class Growing:
         self._n = 0
 
     def _room(self, m: int) -> np.ndarray[Any, Any]:
-        """The next ``m`` records' slots (growing the array if needed), counted as filled."""
+        """The next ``m`` records' slots (growing the array if needed), not yet counted as filled."""
         n = self._n
         if n + m > self._arr.size:
             bigger = np.empty(max(2 * self._arr.size, n + m), dtype=self._arr.dtype)
             bigger[:n] = self._arr[:n]
             self._arr = bigger
-        self._n = n + m
         return self._arr[n : n + m]
 
     def append(self, block: np.ndarray) -> None:
         """Add the records of ``block`` (of this array's dtype) at the end."""
         self._room(block.size)[...] = block
+        self._n += block.size
 
     def gather(self, u8: np.ndarray, offsets: np.ndarray) -> None:
         """Add the records at byte ``offsets`` of ``u8`` at the end (see :func:`gather`).
 
-        The gathered block is a temporary of one chunk's size (``np.take``
-        with ``out=`` would copy the whole one-byte-strided view first).
+        With the compiled loops the records are copied straight into their
+        slots; with numpy the gathered block is a temporary of one chunk's
+        size (``np.take`` with ``out=`` would copy the whole one-byte-strided
+        view first).
         """
-        self.append(gather(u8, self._arr.dtype, offsets))
+        c = _compiled.speedups
+        if c is None:
+            self.append(gather(u8, self._arr.dtype, offsets))
+            return
+        m = int(np.shape(offsets)[0])
+        room = self._room(m)
+        c.take(u8, np.asarray(offsets, dtype=np.int64), self._arr.dtype.itemsize, room.view(np.uint8))
+        self._n += m
 
     def view(self) -> np.ndarray[Any, Any]:
         """The records added so far (a view: no copy)."""

@@ -13,6 +13,12 @@ library builds, so the adapter downstream does not know which engine ran.
 Topics that no mapping rule wants keep only their ``timestamp`` column (the
 adapter needs counts, rates and the log's duration from every topic).
 
+The inner loops (the header walk, the grouping of a chunk's messages by id,
+the timestamps, the record copies and the summaries of unmapped topics) run
+compiled where ``_rotequil_speedups`` was built at install
+(:mod:`._compiled`), else in numpy: the numpy versions are the reference, and
+the tests run every differential test with both.
+
 Memory stays bounded by what is extracted, not by the file: the data section
 is walked and decoded in chunks of about 4 MiB, each topic's records are
 gathered chunk by chunk into one growing array (no per-chunk blocks to join),
@@ -39,6 +45,7 @@ import numpy as np
 from pyulog import ULog
 
 from ..ulog import _MAX_BOOT_US, _UNSET_TIMESTAMP, Framing, _BudgetedView
+from . import _compiled
 from ._gather import Growing, gather
 from ._rules import topic_filter
 
@@ -51,6 +58,7 @@ _D = ord("D")
 _A = ord("A")
 # data-section message types handled here with pyulog's own message classes
 _RARE = frozenset(b"IMPQALCOS")
+_RARE_TABLE = bytes(1 if t in _RARE else 0 for t in range(256))  # the compiled walk's view of _RARE
 # message types the framing scan of the adapter accepts (ingest/ulog.py)
 _KNOWN = frozenset(b"BFIMPQALCDROSc")
 _CHUNK = 1 << 20  # candidate search in 1 MiB pieces: bounded temporaries
@@ -146,6 +154,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         whole: dict[int, bool] = {}  # msg_id -> pieces are whole records (else timestamps only)
         chunks: list[tuple[int, int]] = []  # the (start, limit) of each walked chunk
         last_run = int(getattr(self, "_last_timestamp"))  # noqa: B009  # pyulog's untyped state
+        scratch = _Scratch()  # the compiled walk's output buffers, reused chunk after chunk
         anomaly: int | None = None
         why = ""
         pos = start
@@ -154,7 +163,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         # and its pages of the file released before the next one (bounded memory on a mapped file)
         while True:
             hi = min(pos + max(_SPAN, _LONGEST), limit)  # room for at least one message
-            walk = _walk(data, u8, pos, hi, table)
+            walk = _walk(data, u8, pos, hi, table, scratch)
             stop_pos = walk.stop
             anomaly = walk.anomaly
             why = "" if anomaly is None else f"message type {data[anomaly + 2]} at byte {anomaly:,}"
@@ -181,41 +190,36 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 a_pos[sub.msg_id] = o
 
             # validate the data messages against their subscriptions (vectorised)
+            if walk.sizes is not None and walk.ids is not None:
+                sizes, ids = walk.sizes, walk.ids
+            else:
+                sizes, ids = _u16(u8, d_at), _u16(u8, d_at + 3)
+            first8 = walk.first8
             if anomaly is not None:
-                d_at = d_at[d_at < anomaly]
-            sizes = _u16(u8, d_at)
-            ids = _u16(u8, d_at + 3)
-            order = np.argsort(ids, kind="stable")  # each id's messages together, in file order
-            spans = _spans(ids, order)
-            first_bad = self._first_bad(d_at, sizes, order, spans, a_pos)
+                kept = d_at < anomaly
+                d_at, sizes, ids = d_at[kept], sizes[kept], ids[kept]
+                first8 = None if first8 is None else first8[kept]
+            order, spans, extremes = _group(ids, sizes)  # each id's messages together, in file order
+            first_bad = self._first_bad(d_at, sizes, order, spans, extremes, a_pos)
             if first_bad is not None and (anomaly is None or first_bad[0] < anomaly):
                 anomaly, why = first_bad[0], f"{first_bad[1]} (byte {first_bad[0]:,})"
             if anomaly is not None:
                 keep_n = int(np.searchsorted(d_at, d_at.dtype.type(anomaly)))
                 d_at, sizes, ids = d_at[:keep_n], sizes[:keep_n], ids[:keep_n]
+                first8 = None if first8 is None else first8[:keep_n]
                 o_at = o_at[o_at < anomaly]
                 for msg_id in [k for k, p in a_pos.items() if p >= anomaly]:
                     del self._subscriptions[msg_id]
                     del a_pos[msg_id]
-                order = np.argsort(ids, kind="stable")
-                spans = _spans(ids, order)
+                order, spans, extremes = _group(ids, sizes)
 
-            # timestamps of every data message, for pyulog's running last timestamp
-            ts_all = np.zeros(d_at.size, dtype=np.uint64)
-            groups: list[tuple[int, Any, np.ndarray, np.ndarray]] = []
-            for msg_id, (a, b) in spans.items():
-                sub = self._subscriptions[msg_id]
-                sel = order[a:b]
-                rows = d_at[sel] + 5  # where each message's record starts
-                ts = gather(u8, "<u8", rows + sub.timestamp_offset)
-                ts_all[sel] = ts
-                groups.append((msg_id, sub, rows, ts))
-            del order
-            running = np.maximum.accumulate(ts_all, out=ts_all) if ts_all.size else ts_all
+            # timestamps of every data message (file order), for pyulog's running last timestamp
+            ts_all = self._timestamps(u8, d_at, order, spans, first8)
             last0 = last_run
 
             # the rare messages, in order, exactly as pyulog's data reader handles them
-            for o in o_at.tolist():
+            lasts = _lasts_before(d_at, ts_all, last0, o_at)
+            for o, last_ts in zip(o_at.tolist(), lasts, strict=True):
                 t = data[o + 2]
                 if t == _A:
                     continue
@@ -223,16 +227,15 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 header.initialize(data[o : o + 3])
                 payload = data[o + 3 : o + 3 + size]
                 try:
-                    self._rare_message(t, payload, header, _last_before(d_at, running, last0, o))
+                    self._rare_message(t, payload, header, last_ts)
                 except UnicodeDecodeError:
                     raise
                 except _PYULOG_CAUGHT:
                     if not getattr(self, "_file_corrupt"):  # noqa: B009
                         print("File corruption detected while reading file data!")
                         self._file_corrupt = True
-            if running.size:
-                last_run = max(last0, int(running[-1]))
-            del ts_all, running
+            if ts_all.size:
+                last_run = max(last0, int(ts_all.max()))
 
             # one gather per subscription into its structured dtype (or its timestamps only)
             partial = anomaly is not None
@@ -241,7 +244,8 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 for k in summaries:
                     whole[k] = True
                 summaries.clear()
-            for msg_id, sub, rows, ts in groups:
+            for msg_id, (a, b) in spans.items():
+                sub = self._subscriptions[msg_id]
                 if msg_id not in whole:
                     whole[msg_id] = (
                         partial or self._fast_wanted is None or self._fast_wanted(sub.message_name)
@@ -249,14 +253,14 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 if not (partial or whole[msg_id]):  # a topic no mapping reads: its times summarised
                     if msg_id not in summaries:
                         summaries[msg_id] = TimeSummary(str(sub.message_name), int(sub.multi_id))
-                    summaries[msg_id].add(ts)
+                    summaries[msg_id].add_at(ts_all, order[a:b])
                     continue
                 if msg_id not in pieces:  # room for as many in the rest of the section, and 10 % more
-                    guess = rows.size * (limit - pos) / max(stop_pos - pos, 1)
+                    guess = (b - a) * (limit - pos) / max(stop_pos - pos, 1)
                     most = (limit - pos) // (5 + sub.dtype.itemsize)
-                    pieces[msg_id] = Growing(sub.dtype, max(rows.size, min(int(1.1 * guess) + 64, most)))
-                pieces[msg_id].gather(u8, rows)
-            del groups
+                    pieces[msg_id] = Growing(sub.dtype, max(b - a, min(int(1.1 * guess) + 64, most)))
+                pieces[msg_id].gather(u8, d_at[order[a:b]] + 5)  # where each message's record starts
+            del order, ts_all
             if d_at.size or o_at.size:
                 self._fast_largest = max(
                     self._fast_largest,
@@ -308,12 +312,14 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         sizes: np.ndarray,
         order: np.ndarray,
         spans: Mapping[int, tuple[int, int]],
+        extremes: Mapping[int, tuple[int, int]],
         a_pos: Mapping[int, int],
     ) -> tuple[int, str] | None:
         """The first data message of a chunk the bulk decoder cannot take, and why (None: all good).
 
-        ``order`` sorts the chunk's messages by id (stably) and ``spans``
-        gives each id's range in it (:func:`_spans`).
+        ``order`` sorts the chunk's messages by id (stably), ``spans`` gives
+        each id's range in it and ``extremes`` its smallest and largest
+        message size (:func:`_group`).
         """
         bad_at: list[tuple[int, str]] = []
         short = sizes < 2
@@ -322,13 +328,8 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             bad_at.append((int(d_at[i]), f"data message of {int(sizes[i])} bytes at byte {int(d_at[i]):,}"))
         if not spans:
             return None
-        # each id's smallest and largest message, from one pass over the sorted sizes
-        by_id = sizes[order]
-        starts = np.fromiter((a for a, _ in spans.values()), dtype=np.int64, count=len(spans))
-        lows = np.minimum.reduceat(by_id, starts).tolist()
-        highs = np.maximum.reduceat(by_id, starts).tolist()
-        del by_id
-        for (msg_id, (a, b)), low, high in zip(spans.items(), lows, highs, strict=True):
+        for msg_id, (a, b) in spans.items():
+            low, high = extremes[msg_id]
             first = int(d_at[order[a]])
             sub = self._subscriptions.get(msg_id)
             if sub is None:
@@ -352,6 +353,31 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 bad_at.append((int(rows[i]), f"data message of {sub.message_name!r} of the wrong size"))
         return min(bad_at) if bad_at else None
 
+    def _timestamps(
+        self,
+        u8: np.ndarray,
+        d_at: np.ndarray,
+        order: np.ndarray,
+        spans: Mapping[int, tuple[int, int]],
+        first8: np.ndarray | None,
+    ) -> np.ndarray:
+        """Every data message's timestamp (uint64), in file order.
+
+        ``d_at`` are the messages' offsets (each of an id with a
+        subscription), ``order`` and ``spans`` their grouping by id
+        (:func:`_group`); ``first8`` (the compiled walk's) holds each
+        message's first 8 record bytes, its timestamp where the topic's
+        ``timestamp`` field comes first (as it does in PX4's topics): only the
+        others' are gathered.
+        """
+        ts_all = first8 if first8 is not None else np.zeros(d_at.size, dtype=np.uint64)
+        for msg_id, (a, b) in spans.items():
+            offset = int(self._subscriptions[msg_id].timestamp_offset)
+            if first8 is None or offset != 0:
+                sel = order[a:b]
+                ts_all[sel] = gather(u8, "<u8", d_at[sel] + (5 + offset))
+        return ts_all
+
     def _regather(
         self,
         u8: np.ndarray,
@@ -372,8 +398,9 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         fresh = {k: Growing("<u8" if times else sub.dtype, max(counts[k], 1)) for k, sub in subs.items()}
         table = self._size_table()
         for lo, hi in chunks:
-            d_at = _walk(self._fast_data, u8, lo, hi, table).dpos
-            ids = _u16(u8, d_at + 3)
+            walk = _walk(self._fast_data, u8, lo, hi, table)
+            d_at = walk.dpos
+            ids = walk.ids if walk.ids is not None else _u16(u8, d_at + 3)
             order = np.argsort(ids, kind="stable")
             for msg_id, (a, b) in _spans(ids, order).items():
                 if msg_id in fresh:
@@ -477,6 +504,24 @@ class TimeSummary:
         self.ordered = True
         self._prev = -1  # the last sane timestamp so far
 
+    def add_at(self, ts_all: np.ndarray, sel: np.ndarray) -> None:
+        """Count the next timestamps ``ts_all[sel]`` (uint64; ``sel`` int64 indexes, in file order)."""
+        c = _compiled.speedups
+        if c is None:
+            self.add(ts_all[sel])
+            return
+        n_absurd, n_sane, lo, hi, first, last, ordered = c.time_stats(ts_all, sel, _MAX_BOOT_US)
+        self.count += int(sel.size)
+        self.n_absurd += n_absurd
+        if not n_sane:
+            return
+        self.first = lo if not self.n_sane else min(self.first, lo)
+        self.last = max(self.last, hi)
+        self.n_sane += n_sane
+        if self.ordered:
+            self.ordered = first >= self._prev and ordered
+        self._prev = last
+
     def add(self, ts: np.ndarray) -> None:
         """Count the next timestamps ``ts`` (uint64, in file order)."""
         self.count += int(ts.size)
@@ -541,15 +586,27 @@ def _size_table(formats: Mapping[str, Any]) -> np.ndarray:
     return ok
 
 
-def _last_before(d_at: np.ndarray, running: np.ndarray, last0: int, offset: int) -> int:
-    """pyulog's last timestamp at byte ``offset``: the latest data message before it, else ``last0``.
+def _lasts_before(d_at: np.ndarray, ts: np.ndarray, last0: int, offsets: np.ndarray) -> list[int]:
+    """pyulog's last timestamp at each byte of ``offsets``: the largest of the data messages' before it and ``last0``.
 
-    ``d_at`` are the data messages' offsets (sorted), ``running`` the running
-    maximum of their timestamps.
+    ``d_at`` are the data messages' offsets (sorted), ``ts`` their
+    timestamps (uint64) and ``offsets`` sorted: one search for all of them,
+    then the maximum of each stretch of messages between two offsets, carried
+    forward (no running maximum over every message).
     """
-    # a scalar of the array's own type: a Python int would make numpy cast all of d_at per call
-    k = int(np.searchsorted(d_at, d_at.dtype.type(offset)))
-    return max(last0, int(running[k - 1])) if k else last0
+    if not offsets.size:
+        return []
+    k = np.searchsorted(d_at, offsets.astype(d_at.dtype))  # offsets lie in the file: they fit d_at's type
+    cuts = np.unique(k[(k > 0) & (k <= ts.size)])  # each stretch ts[cut_i : cut_i+1] ends before an offset
+    if not cuts.size:
+        return [last0] * int(offsets.size)
+    stretch = np.maximum.reduceat(
+        ts[: int(cuts[-1])], np.concatenate(([0], cuts[:-1]))
+    )  # ts[0:c0], ts[c0:c1]...
+    upto = np.maximum(np.maximum.accumulate(stretch), np.uint64(last0))  # max of ts[:cut_i]
+    where = np.searchsorted(cuts, k)  # k == cuts[where] for k > 0
+    out: list[int] = np.where(k > 0, upto[np.minimum(where, cuts.size - 1)], np.uint64(last0)).tolist()
+    return out
 
 
 def _u16(u8: np.ndarray, at: np.ndarray) -> np.ndarray:
@@ -567,16 +624,116 @@ def _spans(ids: np.ndarray, order: np.ndarray) -> dict[int, tuple[int, int]]:
     return {int(ordered[a]): (a, b) for a, b in zip(starts, stops, strict=True)}
 
 
+def _group(
+    ids: np.ndarray, sizes: np.ndarray
+) -> tuple[np.ndarray, dict[int, tuple[int, int]], dict[int, tuple[int, int]]]:
+    """The messages grouped by id: ``(order, spans, extremes)``.
+
+    ``order`` sorts the message indexes by id, stably (each id's messages
+    in file order); ``spans`` maps each id to the ``[start, stop)`` of its
+    messages in ``order`` and ``extremes`` to its smallest and largest
+    message size (``ids`` and ``sizes`` are uint16). One counting sort with
+    the compiled loops; a stable argsort and reductions in numpy.
+    """
+    c = _compiled.speedups
+    if c is not None:
+        order = np.empty(ids.size, dtype=np.int64)
+        rows = c.group_ids(np.ascontiguousarray(ids), np.ascontiguousarray(sizes), order)
+        return order, {r[0]: (r[1], r[2]) for r in rows}, {r[0]: (r[3], r[4]) for r in rows}
+    order = np.argsort(ids, kind="stable")
+    spans = _spans(ids, order)
+    if not spans:
+        return order, spans, {}
+    by_id = sizes[order]  # each id's smallest and largest message, from one pass over the sorted sizes
+    starts = np.fromiter((a for a, _ in spans.values()), dtype=np.int64, count=len(spans))
+    lows = np.minimum.reduceat(by_id, starts).tolist()
+    highs = np.maximum.reduceat(by_id, starts).tolist()
+    return order, spans, {k: (lo, hi) for k, lo, hi in zip(spans, lows, highs, strict=True)}
+
+
 @dataclass(frozen=True, slots=True)
 class _Walk:
     dpos: np.ndarray  # offsets of the data messages, in file order
-    opos: array[int]  # offsets of the rare messages, in file order
+    opos: array[int] | np.ndarray  # offsets of the rare messages, in file order (int64)
     anomaly: int | None  # offset of a message of a type not handled here
     stop: int  # where the walk stopped (end of the section, a cut, or the anomaly)
+    sizes: np.ndarray | None = None  # the data messages' payload sizes, when the walk read them
+    ids: np.ndarray | None = None  # and their message ids
+    first8: np.ndarray | None = None  # and the uint64 after the id (the timestamp at offset 0 of a record)
 
 
-def _walk(data: bytes | mmap.mmap, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarray) -> _Walk:
-    """Walk the message headers of a data section from ``start`` up to ``limit``.
+class _Scratch:
+    """The compiled walk's output buffers, kept from one chunk to the next (no fresh pages per chunk)."""
+
+    __slots__ = ("did", "dpos", "dsize", "dts", "opos")
+
+    def __init__(self) -> None:
+        self.dpos = np.empty(0, dtype=np.int64)
+        self.dsize = np.empty(0, dtype=np.uint16)
+        self.did = np.empty(0, dtype=np.uint16)
+        self.dts = np.empty(0, dtype=np.uint64)
+        self.opos = np.empty(0, dtype=np.int64)
+
+    def room(self, cap: int) -> None:
+        """Make each buffer hold at least ``cap`` items."""
+        if self.dpos.size < cap:
+            self.dpos = np.empty(cap, dtype=np.int64)
+            self.dsize = np.empty(cap, dtype=np.uint16)
+            self.did = np.empty(cap, dtype=np.uint16)
+            self.dts = np.empty(cap, dtype=np.uint64)
+            self.opos = np.empty(cap, dtype=np.int64)
+
+
+def _walk(
+    data: bytes | mmap.mmap,
+    u8: np.ndarray,
+    start: int,
+    limit: int,
+    size_ok: np.ndarray,
+    scratch: _Scratch | None = None,
+) -> _Walk:
+    """Walk the message headers of a data section from ``start`` up to ``limit`` (``limit <= len(data)``).
+
+    One message after the other from ``start``, the walk stops at the first
+    message that does not end by ``limit``, at a data message whose size no
+    format can have (``size_ok``) and at a message of a type not handled
+    here (the anomaly). The compiled walk (:mod:`._compiled`) follows the
+    headers one by one; :func:`_walk_numpy`, the reference, chains them with
+    numpy. Both give the same walk.
+    """
+    c = _compiled.speedups
+    if c is None:
+        return _walk_numpy(data, u8, start, limit, size_ok)
+    cap = max(min(len(data), limit) - start, 0) // 3 + 1  # a message takes 3 bytes at least
+    buf = scratch if scratch is not None else _Scratch()
+    buf.room(cap)
+    nd, no, anomaly, stop = c.ulog_walk(
+        data,
+        start,
+        limit,
+        size_ok,
+        _RARE_TABLE,
+        buf.dpos[:cap],
+        buf.dsize[:cap],
+        buf.did[:cap],
+        buf.dts[:cap],
+        buf.opos[:cap],
+    )
+    return _Walk(  # copies of exactly what was walked: the buffers serve the next chunk
+        dpos=buf.dpos[:nd].copy(),
+        opos=buf.opos[:no].copy(),
+        anomaly=None if anomaly < 0 else int(anomaly),
+        stop=int(stop),
+        sizes=buf.dsize[:nd].copy(),
+        ids=buf.did[:nd].copy(),
+        first8=buf.dts[:nd].copy(),
+    )
+
+
+def _walk_numpy(
+    data: bytes | mmap.mmap, u8: np.ndarray, start: int, limit: int, size_ok: np.ndarray
+) -> _Walk:
+    """:func:`_walk` in numpy: the reference of the compiled walk.
 
     Data messages are chained with numpy: every offset whose type byte is
     ``D`` and whose size is one some format can have (``size_ok``) is a

@@ -1,0 +1,550 @@
+/*
+ * _rotequil_speedups: the inner loops of the ULog fast path, compiled.
+ *
+ * rotequil_logs.ingest.fast.ulog walks the message headers of a ULog data
+ * section and gathers each topic's records; both have a pure numpy version
+ * there (the reference these are tested against, and what runs when this
+ * module was not built).  Nothing here knows what a topic or a stream is:
+ *
+ *   ulog_walk(data, start, limit, size_ok, rare, dpos, dsize, did, opos)
+ *       follows the 3-byte message headers from byte `start`, one message
+ *       after the other, exactly as the numpy walk does; see its docstring.
+ *   take(data, offsets, itemsize, out)
+ *       copies the `itemsize` bytes at each byte offset of `data` into `out`,
+ *       one record after the other.
+ *   group_ids(ids, sizes, order)
+ *       sorts a chunk's messages by id, stably, with each id's size range.
+ *   ulog_times(data, dpos, ids, at, out)
+ *       every message's timestamp, in file order.
+ *   time_stats(ts, sel, largest)
+ *       what the adapter keeps of the timestamps of a topic no mapping reads.
+ *
+ * Every buffer is checked (sizes, formats, bounds) before it is read or
+ * written: a bad argument raises ValueError or IndexError, never reads out of
+ * bounds.  Only the Python buffer protocol is used (no numpy headers), so the
+ * module builds with nothing but a C compiler and Python's headers.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <stdint.h>
+#include <string.h>
+
+/* The uint16 and uint64 read from the file (little-endian) are copied as they lie: native order
+ * must be little-endian (elsewhere the module is not built, and numpy's versions run). */
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "_rotequil_speedups needs a little-endian machine"
+#endif
+
+static int
+get_buffer(PyObject *obj, Py_buffer *view, int writable, const char *what)
+{
+    int flags = PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_ValueError, "%s must be a contiguous%s buffer", what,
+                     writable ? " writable" : "");
+        return -1;
+    }
+    return 0;
+}
+
+static int
+check_items(Py_buffer *view, Py_ssize_t itemsize, const char *what)
+{
+    if (view->itemsize != itemsize || view->len % itemsize != 0) {
+        PyErr_Format(PyExc_ValueError, "%s must hold items of %zd bytes", what, itemsize);
+        return -1;
+    }
+    return 0;
+}
+
+PyDoc_STRVAR(ulog_walk_doc,
+"ulog_walk(data, start, limit, size_ok, rare, dpos, dsize, did, dts, opos)\n"
+"--\n\n"
+"Walk the message headers of a ULog data section from byte `start`.\n\n"
+"Each message is a little-endian uint16 payload size, a type byte and the\n"
+"payload.  The walk stops at the first message that does not end by `limit`\n"
+"(or whose header does not fit in `data`), at a data message ('D') whose\n"
+"payload size is not marked in `size_ok` (65536 bytes, one per size) or at a\n"
+"message whose type is neither 'D' nor marked in `rare` (256 bytes).  Data\n"
+"messages' offsets go to `dpos` (int64), their sizes to `dsize` and their\n"
+"message ids (the first two payload bytes) to `did` (uint16 each) and the\n"
+"uint64 after the id (the timestamp, for a topic whose timestamp field comes\n"
+"first; 0 when it would not lie inside `data`) to `dts`; the other messages'\n"
+"offsets go to `opos` (int64).\n\n"
+"Returns (n_data, n_other, anomaly, stop): the counts written, the offset of\n"
+"the message that stopped the walk for its type or size (-1 when none) and\n"
+"where the walk stopped.");
+
+static PyObject *
+ulog_walk(PyObject *self, PyObject *args)
+{
+    PyObject *o_data, *o_ok, *o_rare, *o_dpos, *o_dsize, *o_did, *o_dts, *o_opos;
+    Py_ssize_t start, limit;
+    Py_buffer data, ok, rare, dpos, dsize, did, dts, opos;
+    PyObject *result = NULL;
+    int got = 0;
+
+    if (!PyArg_ParseTuple(args, "OnnOOOOOOO:ulog_walk", &o_data, &start, &limit, &o_ok, &o_rare,
+                          &o_dpos, &o_dsize, &o_did, &o_dts, &o_opos))
+        return NULL;
+    if (get_buffer(o_data, &data, 0, "data") < 0)
+        return NULL;
+    got = 1;
+    if (get_buffer(o_ok, &ok, 0, "size_ok") < 0)
+        goto done;
+    got = 2;
+    if (get_buffer(o_rare, &rare, 0, "rare") < 0)
+        goto done;
+    got = 3;
+    if (get_buffer(o_dpos, &dpos, 1, "dpos") < 0)
+        goto done;
+    got = 4;
+    if (get_buffer(o_dsize, &dsize, 1, "dsize") < 0)
+        goto done;
+    got = 5;
+    if (get_buffer(o_did, &did, 1, "did") < 0)
+        goto done;
+    got = 6;
+    if (get_buffer(o_dts, &dts, 1, "dts") < 0)
+        goto done;
+    got = 7;
+    if (get_buffer(o_opos, &opos, 1, "opos") < 0)
+        goto done;
+    got = 8;
+    if (ok.len != 65536 || rare.len != 256) {
+        PyErr_SetString(PyExc_ValueError, "size_ok must hold 65536 bytes and rare 256");
+        goto done;
+    }
+    if (check_items(&dpos, 8, "dpos") < 0 || check_items(&dsize, 2, "dsize") < 0 ||
+        check_items(&did, 2, "did") < 0 || check_items(&dts, 8, "dts") < 0 ||
+        check_items(&opos, 8, "opos") < 0)
+        goto done;
+    if (start < 0 || limit < 0) {
+        PyErr_SetString(PyExc_ValueError, "start and limit must not be negative");
+        goto done;
+    }
+    {
+        const uint8_t *u8 = (const uint8_t *)data.buf;
+        const uint8_t *size_ok = (const uint8_t *)ok.buf;
+        const uint8_t *is_rare = (const uint8_t *)rare.buf;
+        int64_t *d_out = (int64_t *)dpos.buf;
+        uint16_t *s_out = (uint16_t *)dsize.buf;
+        uint16_t *i_out = (uint16_t *)did.buf;
+        uint64_t *t_out = (uint64_t *)dts.buf;
+        int64_t *o_out = (int64_t *)opos.buf;
+        const Py_ssize_t d_cap = dpos.len / 8, o_cap = opos.len / 8;
+        const Py_ssize_t n = data.len;
+        const Py_ssize_t lim = limit < n ? limit : n;
+        Py_ssize_t pos = start, nd = 0, no = 0, anomaly = -1;
+        int full = 0;
+
+        if (dsize.len / 2 < d_cap || did.len / 2 < d_cap || dts.len / 8 < d_cap) {
+            PyErr_SetString(PyExc_ValueError, "dsize, did and dts must hold as many items as dpos");
+            goto done;
+        }
+        Py_BEGIN_ALLOW_THREADS
+        while (pos + 3 <= n) {
+            const Py_ssize_t size = (Py_ssize_t)u8[pos] | ((Py_ssize_t)u8[pos + 1] << 8);
+            const Py_ssize_t next = pos + 3 + size;
+            const uint8_t t = u8[pos + 2];
+            if (next > lim)
+                break;
+            if (t == 'D') {
+                if (!size_ok[size]) {
+                    anomaly = pos;
+                    break;
+                }
+                if (nd >= d_cap) {
+                    full = 1;
+                    break;
+                }
+                d_out[nd] = pos;
+                s_out[nd] = (uint16_t)size;
+                /* size_ok marks sizes of at least 2 only: the id lies inside the message */
+                i_out[nd] = (uint16_t)(u8[pos + 3] | (u8[pos + 4] << 8));
+                if (pos + 13 <= n)
+                    memcpy(t_out + nd, u8 + pos + 5, 8); /* little-endian file, little-endian machine */
+                else
+                    t_out[nd] = 0;
+                nd++;
+            } else if (is_rare[t]) {
+                if (no >= o_cap) {
+                    full = 1;
+                    break;
+                }
+                o_out[no++] = pos;
+            } else {
+                anomaly = pos;
+                break;
+            }
+            pos = next;
+        }
+        Py_END_ALLOW_THREADS
+        if (full) {
+            PyErr_SetString(PyExc_ValueError, "dpos or opos is too small for the messages walked");
+            goto done;
+        }
+        result = Py_BuildValue("nnnn", nd, no, anomaly, pos);
+    }
+done:
+    if (got >= 8)
+        PyBuffer_Release(&opos);
+    if (got >= 7)
+        PyBuffer_Release(&dts);
+    if (got >= 6)
+        PyBuffer_Release(&did);
+    if (got >= 5)
+        PyBuffer_Release(&dsize);
+    if (got >= 4)
+        PyBuffer_Release(&dpos);
+    if (got >= 3)
+        PyBuffer_Release(&rare);
+    if (got >= 2)
+        PyBuffer_Release(&ok);
+    PyBuffer_Release(&data);
+    return result;
+}
+
+PyDoc_STRVAR(take_doc,
+"take(data, offsets, itemsize, out)\n"
+"--\n\n"
+"Copy the `itemsize` bytes at each byte offset of `data` (offsets: int64)\n"
+"into `out`, record i at bytes [i * itemsize, (i + 1) * itemsize).  Raises\n"
+"IndexError when a record does not lie inside `data` (nothing is copied\n"
+"then) and ValueError when `out` is too small.");
+
+static PyObject *
+take(PyObject *self, PyObject *args)
+{
+    PyObject *o_data, *o_off, *o_out;
+    Py_ssize_t itemsize;
+    Py_buffer data, off, out;
+    PyObject *result = NULL;
+    int got = 0;
+
+    if (!PyArg_ParseTuple(args, "OOnO:take", &o_data, &o_off, &itemsize, &o_out))
+        return NULL;
+    if (get_buffer(o_data, &data, 0, "data") < 0)
+        return NULL;
+    got = 1;
+    if (get_buffer(o_off, &off, 0, "offsets") < 0)
+        goto done;
+    got = 2;
+    if (get_buffer(o_out, &out, 1, "out") < 0)
+        goto done;
+    got = 3;
+    if (check_items(&off, 8, "offsets") < 0)
+        goto done;
+    if (itemsize <= 0) {
+        PyErr_SetString(PyExc_ValueError, "itemsize must be positive");
+        goto done;
+    }
+    {
+        const uint8_t *src = (const uint8_t *)data.buf;
+        uint8_t *dst = (uint8_t *)out.buf;
+        const int64_t *at = (const int64_t *)off.buf;
+        const Py_ssize_t count = off.len / 8;
+        const Py_ssize_t last = data.len - itemsize; /* the largest offset a record can start at */
+        Py_ssize_t i, bad = -1;
+
+        if (count > out.len / itemsize) {
+            PyErr_SetString(PyExc_ValueError, "out is too small for the records");
+            goto done;
+        }
+        for (i = 0; i < count; i++) {
+            if (at[i] < 0 || at[i] > last) {
+                bad = i;
+                break;
+            }
+        }
+        if (bad >= 0) {
+            PyErr_Format(PyExc_IndexError, "record %zd at byte %lld does not lie inside %zd bytes", bad,
+                         (long long)at[bad], data.len);
+            goto done;
+        }
+        Py_BEGIN_ALLOW_THREADS
+        switch (itemsize) { /* the common fixed sizes as fixed-size copies */
+        case 2:
+            for (i = 0; i < count; i++)
+                memcpy(dst + 2 * i, src + at[i], 2);
+            break;
+        case 8:
+            for (i = 0; i < count; i++)
+                memcpy(dst + 8 * i, src + at[i], 8);
+            break;
+        default:
+            for (i = 0; i < count; i++)
+                memcpy(dst + itemsize * i, src + at[i], (size_t)itemsize);
+        }
+        Py_END_ALLOW_THREADS
+        Py_INCREF(Py_None);
+        result = Py_None;
+    }
+done:
+    if (got >= 3)
+        PyBuffer_Release(&out);
+    if (got >= 2)
+        PyBuffer_Release(&off);
+    PyBuffer_Release(&data);
+    return result;
+}
+
+
+PyDoc_STRVAR(group_ids_doc,
+"group_ids(ids, sizes, order)\n"
+"--\n\n"
+"Sort the messages by id, stably: `order` (int64, as many as `ids`) gets the\n"
+"message indexes, each id's in file order, ids ascending (a counting sort).\n"
+"`ids` and `sizes` are uint16 each.  Returns a list of (id, start, stop,\n"
+"smallest size, largest size), one per id present, ids ascending: the id's\n"
+"messages are order[start:stop].");
+
+static PyObject *
+group_ids(PyObject *self, PyObject *args)
+{
+    PyObject *o_ids, *o_sizes, *o_order;
+    Py_buffer ids, sizes, order;
+    PyObject *result = NULL;
+    Py_ssize_t *next = NULL;
+    uint16_t *lo = NULL, *hi = NULL;
+    int got = 0;
+
+    if (!PyArg_ParseTuple(args, "OOO:group_ids", &o_ids, &o_sizes, &o_order))
+        return NULL;
+    if (get_buffer(o_ids, &ids, 0, "ids") < 0)
+        return NULL;
+    got = 1;
+    if (get_buffer(o_sizes, &sizes, 0, "sizes") < 0)
+        goto done;
+    got = 2;
+    if (get_buffer(o_order, &order, 1, "order") < 0)
+        goto done;
+    got = 3;
+    if (check_items(&ids, 2, "ids") < 0 || check_items(&sizes, 2, "sizes") < 0 ||
+        check_items(&order, 8, "order") < 0)
+        goto done;
+    {
+        const uint16_t *id = (const uint16_t *)ids.buf, *sz = (const uint16_t *)sizes.buf;
+        int64_t *out = (int64_t *)order.buf;
+        const Py_ssize_t n = ids.len / 2;
+        Py_ssize_t i, k, total = 0;
+
+        if (sizes.len / 2 != n || order.len / 8 != n) {
+            PyErr_SetString(PyExc_ValueError, "ids, sizes and order must hold as many items");
+            goto done;
+        }
+        next = PyMem_Calloc(65536, sizeof(Py_ssize_t));
+        lo = PyMem_Malloc(65536 * sizeof(uint16_t));
+        hi = PyMem_Calloc(65536, sizeof(uint16_t));
+        if (next == NULL || lo == NULL || hi == NULL) {
+            PyErr_NoMemory();
+            goto done;
+        }
+        memset(lo, 0xFF, 65536 * sizeof(uint16_t));
+        for (i = 0; i < n; i++) { /* counts, smallest and largest size per id */
+            next[id[i]]++;
+            if (sz[i] < lo[id[i]])
+                lo[id[i]] = sz[i];
+            if (sz[i] > hi[id[i]])
+                hi[id[i]] = sz[i];
+        }
+        result = PyList_New(0);
+        if (result == NULL)
+            goto done;
+        for (k = 0; k < 65536; k++) { /* counts -> starts; one tuple per id present */
+            const Py_ssize_t count = next[k];
+            if (count == 0)
+                continue;
+            PyObject *row = Py_BuildValue("nnnii", k, total, total + count, (int)lo[k], (int)hi[k]);
+            if (row == NULL || PyList_Append(result, row) < 0) {
+                Py_XDECREF(row);
+                Py_CLEAR(result);
+                goto done;
+            }
+            Py_DECREF(row);
+            next[k] = total;
+            total += count;
+        }
+        for (i = 0; i < n; i++)
+            out[next[id[i]]++] = i;
+    }
+done:
+    PyMem_Free(next);
+    PyMem_Free(lo);
+    PyMem_Free(hi);
+    if (got >= 3)
+        PyBuffer_Release(&order);
+    if (got >= 2)
+        PyBuffer_Release(&sizes);
+    PyBuffer_Release(&ids);
+    return result;
+}
+
+PyDoc_STRVAR(ulog_times_doc,
+"ulog_times(data, dpos, ids, at, out)\n"
+"--\n\n"
+"The little-endian uint64 at byte dpos[i] + at[ids[i]] of `data`, for each\n"
+"message i, into `out` (uint64): each message's timestamp, in file order.\n"
+"`dpos` is int64, `ids` uint16, `at` int64 (65536: where each id's timestamp\n"
+"lies from its message's start).  Raises IndexError when a timestamp does not\n"
+"lie inside `data`.");
+
+static PyObject *
+ulog_times(PyObject *self, PyObject *args)
+{
+    PyObject *o_data, *o_dpos, *o_ids, *o_at, *o_out;
+    Py_buffer data, dpos, ids, at, out;
+    PyObject *result = NULL;
+    int got = 0;
+
+    if (!PyArg_ParseTuple(args, "OOOOO:ulog_times", &o_data, &o_dpos, &o_ids, &o_at, &o_out))
+        return NULL;
+    if (get_buffer(o_data, &data, 0, "data") < 0)
+        return NULL;
+    got = 1;
+    if (get_buffer(o_dpos, &dpos, 0, "dpos") < 0)
+        goto done;
+    got = 2;
+    if (get_buffer(o_ids, &ids, 0, "ids") < 0)
+        goto done;
+    got = 3;
+    if (get_buffer(o_at, &at, 0, "at") < 0)
+        goto done;
+    got = 4;
+    if (get_buffer(o_out, &out, 1, "out") < 0)
+        goto done;
+    got = 5;
+    if (check_items(&dpos, 8, "dpos") < 0 || check_items(&ids, 2, "ids") < 0 ||
+        check_items(&at, 8, "at") < 0 || check_items(&out, 8, "out") < 0)
+        goto done;
+    {
+        const uint8_t *u8 = (const uint8_t *)data.buf;
+        const int64_t *pos = (const int64_t *)dpos.buf, *off = (const int64_t *)at.buf;
+        const uint16_t *id = (const uint16_t *)ids.buf;
+        uint64_t *ts = (uint64_t *)out.buf;
+        const Py_ssize_t n = dpos.len / 8;
+        Py_ssize_t i;
+
+        if (ids.len / 2 != n || out.len / 8 != n || at.len / 8 != 65536) {
+            PyErr_SetString(PyExc_ValueError, "dpos, ids and out must hold as many items, at 65536");
+            goto done;
+        }
+        for (i = 0; i < n; i++) {
+            const int64_t where = pos[i] + off[id[i]];
+            if (pos[i] < 0 || off[id[i]] < 0 || where > (int64_t)data.len - 8) {
+                PyErr_Format(PyExc_IndexError, "timestamp of message %zd does not lie inside %zd bytes", i,
+                             data.len);
+                goto done;
+            }
+            memcpy(ts + i, u8 + where, 8); /* the file is little-endian, as is this machine's uint64 */
+        }
+        Py_INCREF(Py_None);
+        result = Py_None;
+    }
+done:
+    if (got >= 5)
+        PyBuffer_Release(&out);
+    if (got >= 4)
+        PyBuffer_Release(&at);
+    if (got >= 3)
+        PyBuffer_Release(&ids);
+    if (got >= 2)
+        PyBuffer_Release(&dpos);
+    PyBuffer_Release(&data);
+    return result;
+}
+
+PyDoc_STRVAR(time_stats_doc,
+"time_stats(ts, sel, largest)\n"
+"--\n\n"
+"Statistics of the timestamps ts[sel[j]] (uint64 ts, int64 indexes sel), in\n"
+"the order of `sel`.  A timestamp is sane when it is neither 0 nor above\n"
+"`largest`.  Returns (n_absurd, n_sane, smallest, largest, first, last,\n"
+"ordered): how many are above `largest`, how many are sane, the smallest and\n"
+"largest sane one, the first and last sane one, and whether the sane ones\n"
+"never decrease (the four values are 0 when none is sane).");
+
+static PyObject *
+time_stats(PyObject *self, PyObject *args)
+{
+    PyObject *o_ts, *o_sel;
+    unsigned long long largest;
+    Py_buffer ts, sel;
+    PyObject *result = NULL;
+    int got = 0;
+
+    if (!PyArg_ParseTuple(args, "OOK:time_stats", &o_ts, &o_sel, &largest))
+        return NULL;
+    if (get_buffer(o_ts, &ts, 0, "ts") < 0)
+        return NULL;
+    got = 1;
+    if (get_buffer(o_sel, &sel, 0, "sel") < 0)
+        goto done;
+    got = 2;
+    if (check_items(&ts, 8, "ts") < 0 || check_items(&sel, 8, "sel") < 0)
+        goto done;
+    {
+        const uint64_t *t = (const uint64_t *)ts.buf;
+        const int64_t *idx = (const int64_t *)sel.buf;
+        const Py_ssize_t n = ts.len / 8, m = sel.len / 8;
+        Py_ssize_t j, n_absurd = 0, n_sane = 0;
+        uint64_t lo = 0, hi = 0, first = 0, last = 0;
+        int ordered = 1;
+
+        for (j = 0; j < m; j++) {
+            if (idx[j] < 0 || idx[j] >= n) {
+                PyErr_Format(PyExc_IndexError, "index %lld out of %zd timestamps", (long long)idx[j], n);
+                goto done;
+            }
+            const uint64_t v = t[idx[j]];
+            if (v > (uint64_t)largest) {
+                n_absurd++;
+                continue;
+            }
+            if (v == 0)
+                continue;
+            if (n_sane == 0) {
+                lo = hi = first = v;
+            } else {
+                if (v < last)
+                    ordered = 0;
+                if (v < lo)
+                    lo = v;
+                if (v > hi)
+                    hi = v;
+            }
+            last = v;
+            n_sane++;
+        }
+        result = Py_BuildValue("nnKKKKO", n_absurd, n_sane, (unsigned long long)lo, (unsigned long long)hi,
+                               (unsigned long long)first, (unsigned long long)last,
+                               ordered ? Py_True : Py_False);
+    }
+done:
+    if (got >= 2)
+        PyBuffer_Release(&sel);
+    PyBuffer_Release(&ts);
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"ulog_walk", ulog_walk, METH_VARARGS, ulog_walk_doc},
+    {"take", take, METH_VARARGS, take_doc},
+    {"group_ids", group_ids, METH_VARARGS, group_ids_doc},
+    {"ulog_times", ulog_times, METH_VARARGS, ulog_times_doc},
+    {"time_stats", time_stats, METH_VARARGS, time_stats_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_rotequil_speedups",
+    "Compiled inner loops of rotequil-logs' ULog fast path (the numpy versions are the reference).",
+    -1, methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC
+PyInit__rotequil_speedups(void)
+{
+    return PyModule_Create(&module);
+}
