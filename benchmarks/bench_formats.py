@@ -34,8 +34,12 @@ method's own; times after imports, best of ``--repeat``):
   (pyulog with ``message_name_filter_list``; pymavlink ``DFReader`` with a
   type filter; pymavlink ``mavlink_connection`` over the tlog with a type filter);
 * ``library``: ``open_log(path, engine="library")`` (our reference path);
-* ``fast``: ``open_log(path)`` (the numpy fast path, the default; for tlogs
-  the whole file goes to pymavlink when the fast path has any doubt);
+* ``fast``: ``open_log(path)`` (the fast path, the default; for tlogs
+  the whole file goes to pymavlink when the fast path has any doubt), with
+  the compiled inner loops where ``_rotequil_speedups`` is installed;
+* ``fast-numpy`` (ULog, DataFlash): the same with ``ROTEQUIL_SPEEDUPS=0``,
+  the fast path's numpy versions of those loops (what runs where no C
+  compiler was at install);
 * ``decode`` (ULog, DataFlash): the fast path's decoding alone, bytes in and
   per-topic numpy arrays out, before the adapter's mapping to canonical
   streams: the same output as the reference library's parse.
@@ -335,7 +339,7 @@ def _prepare(method: str, fmt: str) -> None:
             import pyulog
         else:
             from pymavlink import DFReader, mavutil
-    elif method in ("library", "fast", "decode"):
+    elif method in ("library", "fast", "fast-numpy", "decode"):
         import rotequil_logs.ingest
         from rotequil_logs.ingest.engine import resolve_engine
 
@@ -373,7 +377,7 @@ def child(method: str, fmt: str, path: Path, repeat: int) -> dict[str, Any]:
         else:
             from rotequil_logs.ingest import open_log
 
-            log = open_log(path, format=fmt, engine=method)
+            log = open_log(path, format=fmt, engine="fast" if method == "fast-numpy" else method)
             n_messages = sum(t.count for t in log.topics)
         best = min(best, time.perf_counter() - t)
     return {"seconds": best, "peak_rss_mb": _hwm_kb() / 1024, "messages": n_messages}
@@ -381,6 +385,8 @@ def child(method: str, fmt: str, path: Path, repeat: int) -> dict[str, Any]:
 
 def _run_child(method: str, fmt: str, path: Path, repeat: int) -> dict[str, Any]:
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    if method == "fast-numpy":
+        env["ROTEQUIL_SPEEDUPS"] = "0"
     out = subprocess.run(
         [sys.executable, __file__, "--child", method, fmt, str(path), str(repeat)],
         check=True,
@@ -423,7 +429,7 @@ def main(argv: list[str] | None = None) -> int:
         "--skip",
         default="",
         type=lambda text: {m.strip() for m in text.split(",") if m.strip()},
-        help="comma-separated methods not to run (raw, reference, library, fast, decode)",
+        help="comma-separated methods not to run (raw, reference, library, fast, fast-numpy, decode)",
     )
     args = ap.parse_args(argv)
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]
@@ -460,7 +466,8 @@ def main(argv: list[str] | None = None) -> int:
                 f"{label}: generated {path.name}, {size_mb:.1f} MB in {time.perf_counter() - t:.1f} s",
                 flush=True,
             )
-            methods = ["raw", "reference", "library", "fast"] + (["decode"] if fmt != "tlog" else [])
+            methods = ["raw", "reference", "library", "fast"]
+            methods += ["fast-numpy", "decode"] if fmt != "tlog" else []
             methods = [m for m in methods if m not in args.skip]
             res = {m: _run_child(m, fmt, path, args.repeat) for m in methods}
             n_msgs = max(r["messages"] for r in res.values())
