@@ -161,8 +161,9 @@ ulog_walk(PyObject *self, PyObject *args)
                 }
                 d_out[nd] = pos;
                 s_out[nd] = (uint16_t)size;
-                /* size_ok marks sizes of at least 2 only: the id lies inside the message */
-                i_out[nd] = (uint16_t)(u8[pos + 3] | (u8[pos + 4] << 8));
+                /* the id lies inside the message when it has 2 bytes (the fast path's size_ok marks
+                 * no smaller size); a shorter one, never read inside the message, reads as id 0 */
+                i_out[nd] = size >= 2 ? (uint16_t)(u8[pos + 3] | (u8[pos + 4] << 8)) : 0;
                 if (pos + 13 <= n)
                     memcpy(t_out + nd, u8 + pos + 5, 8); /* little-endian file, little-endian machine */
                 else

@@ -282,3 +282,13 @@ def test_walk_refuses_bad_buffers(c: Any) -> None:
         c.ulog_walk(data, 0, len(data), ok, fast_ulog._RARE_TABLE, *small)
     with pytest.raises(ValueError, match="negative"):
         c.ulog_walk(data, -1, len(data), ok, fast_ulog._RARE_TABLE, *out)
+
+
+def test_walk_reads_nothing_beyond_a_short_last_message(c: Any) -> None:
+    # a data message of 0 or 1 bytes at the very end (a size table marking those sizes): no id or
+    # timestamp is read past the file's last byte, they read as 0
+    ok = np.ones(1 << 16, dtype=bool)
+    for data in (b"\x00\x00D", b"\x01\x00D\x07"):
+        out = [np.full(4, 99, dtype=t) for t in (np.int64, np.uint16, np.uint16, np.uint64, np.int64)]
+        assert c.ulog_walk(data, 0, len(data), ok, fast_ulog._RARE_TABLE, *out) == (1, 0, -1, len(data))
+        assert (out[0][0], out[1][0], out[2][0], out[3][0]) == (0, len(data) - 3, 0, 0)
