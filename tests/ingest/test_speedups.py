@@ -292,3 +292,21 @@ def test_walk_reads_nothing_beyond_a_short_last_message(c: Any) -> None:
         out = [np.full(4, 99, dtype=t) for t in (np.int64, np.uint16, np.uint16, np.uint64, np.int64)]
         assert c.ulog_walk(data, 0, len(data), ok, fast_ulog._RARE_TABLE, *out) == (1, 0, -1, len(data))
         assert (out[0][0], out[1][0], out[2][0], out[3][0]) == (0, len(data) - 3, 0, 0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.tuples(st.booleans(), st.integers(0, 50)), max_size=40),
+    st.integers(0, 60),
+)
+def test_last_timestamp_before_each_rare_message(stream: list[tuple[bool, int]], last0: int) -> None:
+    # pyulog's rule, typed out: a rare message sees the largest timestamp of the data messages before
+    # it, or the last timestamp of the chunks before (last0)
+    d_at = [i for i, (is_data, _) in enumerate(stream) if is_data]
+    ts = [t for is_data, t in stream if is_data]
+    rare = [i for i, (is_data, _) in enumerate(stream) if not is_data]
+    expected = [max([last0, *(t for p, t in zip(d_at, ts, strict=True) if p < o)]) for o in rare]
+    got = fast_ulog._lasts_before(
+        np.array(d_at, dtype=np.int64), np.array(ts, dtype=np.uint64), last0, np.array(rare, dtype=np.int64)
+    )
+    assert got == expected

@@ -597,13 +597,12 @@ def _lasts_before(d_at: np.ndarray, ts: np.ndarray, last0: int, offsets: np.ndar
     if not offsets.size:
         return []
     k = np.searchsorted(d_at, offsets.astype(d_at.dtype))  # offsets lie in the file: they fit d_at's type
-    cuts = np.unique(k[(k > 0) & (k <= ts.size)])  # each stretch ts[cut_i : cut_i+1] ends before an offset
+    cuts = np.unique(k[k > 0])  # the distinct counts of data messages before an offset
     if not cuts.size:
         return [last0] * int(offsets.size)
-    stretch = np.maximum.reduceat(
-        ts[: int(cuts[-1])], np.concatenate(([0], cuts[:-1]))
-    )  # ts[0:c0], ts[c0:c1]...
-    upto = np.maximum(np.maximum.accumulate(stretch), np.uint64(last0))  # max of ts[:cut_i]
+    # the maximum of ts[0:c0], ts[c0:c1], ... carried forward: the maximum of ts[:c_i], for each cut c_i
+    stretch = np.maximum.reduceat(ts[: int(cuts[-1])], np.concatenate(([0], cuts[:-1])))
+    upto = np.maximum(np.maximum.accumulate(stretch), np.uint64(last0))
     where = np.searchsorted(cuts, k)  # k == cuts[where] for k > 0
     out: list[int] = np.where(k > 0, upto[np.minimum(where, cuts.size - 1)], np.uint64(last0)).tolist()
     return out
