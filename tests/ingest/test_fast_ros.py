@@ -29,6 +29,9 @@ from rotequil_logs.sim.export import export_flight
 from rotequil_logs.sim.flight import simulate_flight
 from rotequil_logs.streams import FlightLog
 
+# every test here runs with the compiled record copies and again with numpy's
+pytestmark = pytest.mark.usefixtures("kernel")
+
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_data"
 SAMPLE_LOGS = [
     SAMPLE / "formats/mcap/static_b45_quad1.mcap",

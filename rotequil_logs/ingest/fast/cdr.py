@@ -28,6 +28,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..ros_common import MAX_FLAT_ARRAY
+from . import _compiled
 
 __all__ = ["Decoded", "Plan", "UnsupportedLayoutError", "Wire", "compile_plan", "decode", "gather"]
 
@@ -360,9 +361,18 @@ def _records(buf: np.ndarray, dtype: np.dtype[Any]) -> np.ndarray:
 
 
 def gather(buf: np.ndarray, pos: np.ndarray, dtype: np.dtype[Any]) -> np.ndarray:
-    """The record of ``dtype`` at each byte position ``pos`` of ``buf`` (one copy of ``itemsize`` bytes each)."""
+    """The record of ``dtype`` at each byte position ``pos`` of ``buf`` (one copy of ``itemsize`` bytes each).
+
+    Copied by the compiled ``take`` where it is installed (:mod:`._compiled`),
+    else by numpy's fancy indexing of the one-byte-strided view: the same bytes.
+    """
     if pos.size == 0:
         return np.zeros(0, dtype=dtype)
+    c = _compiled.speedups
+    if c is not None and buf.flags.c_contiguous:
+        records: np.ndarray = np.empty(pos.size, dtype=dtype)
+        c.take(buf, np.ascontiguousarray(pos, dtype=np.int64), dtype.itemsize, records.view(np.uint8))
+        return records
     out: np.ndarray = _records(buf, dtype)[pos]
     return out
 
