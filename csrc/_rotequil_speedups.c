@@ -1,12 +1,13 @@
 /*
- * _rotequil_speedups: the inner loops of the ULog fast path, compiled.
+ * _rotequil_speedups: the inner loops of the ULog and tlog fast paths, compiled.
  *
  * rotequil_logs.ingest.fast.ulog walks the message headers of a ULog data
- * section and gathers each topic's records; both have a pure numpy version
+ * section and gathers each topic's records, fast.tlog chains a tlog's records
+ * and checks their CRCs; each loop has a pure numpy version
  * there (the reference these are tested against, and what runs when this
  * module was not built).  Nothing here knows what a topic or a stream is:
  *
- *   ulog_walk(data, start, limit, size_ok, rare, dpos, dsize, did, opos)
+ *   ulog_walk(data, start, limit, size_ok, rare, dpos, dsize, did, dts, opos)
  *       follows the 3-byte message headers from byte `start`, one message
  *       after the other, exactly as the numpy walk does; see its docstring.
  *   take(data, offsets, itemsize, out)
@@ -18,6 +19,8 @@
  *       every message's timestamp, in file order.
  *   time_stats(ts, sel, largest)
  *       what the adapter keeps of the timestamps of a topic no mapping reads.
+ *   tlog_chain(data, out), x25(data, starts, lengths, extra, out)
+ *       the tlog fast path's record chain and its packets' CRCs.
  *
  * Every buffer is checked (sizes, formats, bounds) before it is read or
  * written: a bad argument raises ValueError or IndexError, never reads out of
@@ -529,12 +532,158 @@ done:
     return result;
 }
 
+
+PyDoc_STRVAR(tlog_chain_doc,
+"tlog_chain(data, out)\n"
+"--\n\n"
+"Offsets of the tlog records chained from byte 0 to the end of `data`.\n\n"
+"A record is an 8-byte arrival stamp and a MAVLink packet: marker 0xFE\n"
+"(MAVLink 1, 6 header bytes) or 0xFD (MAVLink 2, 10 header bytes, 13 more\n"
+"when its signed flag is set), the payload length, ..., payload, 2 CRC\n"
+"bytes.  Each record must hold at least 18 bytes and start with a marker,\n"
+"and the last must end at the end of `data`.  The offsets go to `out`\n"
+"(int64, at least len(data) // 18 + 1 items).  Returns how many, or -1 when\n"
+"the chain breaks (the file is not a clean chain of records).");
+
+static PyObject *
+tlog_chain(PyObject *self, PyObject *args)
+{
+    PyObject *o_data, *o_out;
+    Py_buffer data, out;
+    PyObject *result = NULL;
+    int got = 0;
+
+    if (!PyArg_ParseTuple(args, "OO:tlog_chain", &o_data, &o_out))
+        return NULL;
+    if (get_buffer(o_data, &data, 0, "data") < 0)
+        return NULL;
+    got = 1;
+    if (get_buffer(o_out, &out, 1, "out") < 0)
+        goto done;
+    got = 2;
+    if (check_items(&out, 8, "out") < 0)
+        goto done;
+    {
+        const uint8_t *b = (const uint8_t *)data.buf;
+        int64_t *at = (int64_t *)out.buf;
+        const Py_ssize_t n = data.len, cap = out.len / 8;
+        Py_ssize_t pos = 0, k = 0;
+
+        if (cap < n / 18 + 1) {
+            PyErr_SetString(PyExc_ValueError, "out must hold len(data) // 18 + 1 items");
+            goto done;
+        }
+        if (n < 16)
+            k = -1;
+        while (k >= 0 && pos != n) {
+            if (pos + 18 > n || (b[pos + 8] != 0xFE && b[pos + 8] != 0xFD)) {
+                k = -1;
+                break;
+            }
+            const int v2 = b[pos + 8] == 0xFD;
+            const Py_ssize_t signed_len = (v2 && (b[pos + 10] & 1)) ? 13 : 0;
+            at[k++] = pos;
+            pos += 8 + (v2 ? 10 : 6) + (Py_ssize_t)b[pos + 9] + 2 + signed_len;
+            if (pos > n)
+                k = -1;
+        }
+        result = PyLong_FromSsize_t(k);
+    }
+done:
+    if (got >= 2)
+        PyBuffer_Release(&out);
+    PyBuffer_Release(&data);
+    return result;
+}
+
+PyDoc_STRVAR(x25_doc,
+"x25(data, starts, lengths, extra, out)\n"
+"--\n\n"
+"The X.25 CRC (MAVLink's, pymavlink's x25crc) of the `lengths[i]` bytes of\n"
+"`data` from `starts[i]` followed by the byte `extra[i]`, for each packet i,\n"
+"into `out` (uint16).  `starts` and `lengths` are int64, `extra` uint8.\n"
+"Raises IndexError when a packet does not lie inside `data`.");
+
+static PyObject *
+x25(PyObject *self, PyObject *args)
+{
+    PyObject *o_data, *o_starts, *o_lengths, *o_extra, *o_out;
+    Py_buffer data, starts, lengths, extra, out;
+    PyObject *result = NULL;
+    int got = 0;
+
+    if (!PyArg_ParseTuple(args, "OOOOO:x25", &o_data, &o_starts, &o_lengths, &o_extra, &o_out))
+        return NULL;
+    if (get_buffer(o_data, &data, 0, "data") < 0)
+        return NULL;
+    got = 1;
+    if (get_buffer(o_starts, &starts, 0, "starts") < 0)
+        goto done;
+    got = 2;
+    if (get_buffer(o_lengths, &lengths, 0, "lengths") < 0)
+        goto done;
+    got = 3;
+    if (get_buffer(o_extra, &extra, 0, "extra") < 0)
+        goto done;
+    got = 4;
+    if (get_buffer(o_out, &out, 1, "out") < 0)
+        goto done;
+    got = 5;
+    if (check_items(&starts, 8, "starts") < 0 || check_items(&lengths, 8, "lengths") < 0 ||
+        check_items(&out, 2, "out") < 0)
+        goto done;
+    {
+        const uint8_t *b = (const uint8_t *)data.buf, *ex = (const uint8_t *)extra.buf;
+        const int64_t *st = (const int64_t *)starts.buf, *ln = (const int64_t *)lengths.buf;
+        uint16_t *crc_out = (uint16_t *)out.buf;
+        const Py_ssize_t n = starts.len / 8;
+        Py_ssize_t i;
+
+        if (lengths.len / 8 != n || extra.len != n || out.len / 2 != n) {
+            PyErr_SetString(PyExc_ValueError, "starts, lengths, extra and out must hold as many items");
+            goto done;
+        }
+        for (i = 0; i < n; i++) {
+            if (st[i] < 0 || ln[i] < 0 || st[i] > (int64_t)data.len - ln[i]) {
+                PyErr_Format(PyExc_IndexError, "packet %zd does not lie inside %zd bytes", i, data.len);
+                goto done;
+            }
+        }
+        for (i = 0; i < n; i++) {
+            uint16_t crc = 0xFFFF;
+            const uint8_t *p = b + st[i];
+            int64_t j;
+            for (j = 0; j <= ln[i]; j++) {
+                uint8_t tmp = (uint8_t)((j < ln[i] ? p[j] : ex[i]) ^ (crc & 0xFF));
+                tmp ^= (uint8_t)(tmp << 4);
+                crc = (uint16_t)((crc >> 8) ^ ((uint16_t)tmp << 8) ^ ((uint16_t)tmp << 3) ^ (tmp >> 4));
+            }
+            crc_out[i] = crc;
+        }
+        Py_INCREF(Py_None);
+        result = Py_None;
+    }
+done:
+    if (got >= 5)
+        PyBuffer_Release(&out);
+    if (got >= 4)
+        PyBuffer_Release(&extra);
+    if (got >= 3)
+        PyBuffer_Release(&lengths);
+    if (got >= 2)
+        PyBuffer_Release(&starts);
+    PyBuffer_Release(&data);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"ulog_walk", ulog_walk, METH_VARARGS, ulog_walk_doc},
     {"take", take, METH_VARARGS, take_doc},
     {"group_ids", group_ids, METH_VARARGS, group_ids_doc},
     {"ulog_times", ulog_times, METH_VARARGS, ulog_times_doc},
     {"time_stats", time_stats, METH_VARARGS, time_stats_doc},
+    {"tlog_chain", tlog_chain, METH_VARARGS, tlog_chain_doc},
+    {"x25", x25, METH_VARARGS, x25_doc},
     {NULL, NULL, 0, NULL},
 };
 

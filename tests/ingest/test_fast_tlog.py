@@ -17,6 +17,9 @@ from rotequil_logs.sim.tlog_writer import TlogWriter
 from tests.ingest.differential import assert_engines_agree, damaged_copies
 from tests.ingest.test_tlog import write_known_tlog
 
+# every test here runs with the compiled chain, CRCs and copies, and again with their numpy versions
+pytestmark = pytest.mark.usefixtures("kernel")
+
 REPO = Path(__file__).resolve().parents[2]
 SAMPLES = sorted(p.relative_to(REPO).as_posix() for p in (REPO / "sample_data").rglob("*.tlog"))
 START_US = 1_700_000_000_000_000

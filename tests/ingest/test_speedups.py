@@ -310,3 +310,85 @@ def test_last_timestamp_before_each_rare_message(stream: list[tuple[bool, int]],
         np.array(d_at, dtype=np.int64), np.array(ts, dtype=np.uint64), last0, np.array(rare, dtype=np.int64)
     )
     assert got == expected
+
+
+@st.composite
+def tlog_bytes(draw: Any) -> bytes:
+    """Random tlog records (stamp, MAVLink 1 or 2 packet, maybe signed), sometimes damaged or cut."""
+    out = bytearray()
+    for _ in range(draw(st.integers(0, 12))):
+        v2 = draw(st.booleans())
+        plen = draw(st.integers(0, 40))
+        flags = draw(st.integers(0, 3)) if v2 else 0
+        head = (
+            bytes([0xFD, plen, flags]) + draw(st.binary(min_size=7, max_size=7))
+            if v2
+            else bytes([0xFE, plen]) + draw(st.binary(min_size=4, max_size=4))
+        )
+        sig = draw(st.binary(min_size=13, max_size=13)) if v2 and flags & 1 else b""
+        out += (
+            draw(st.binary(min_size=8, max_size=8))
+            + head
+            + draw(st.binary(min_size=plen + 2, max_size=plen + 2))
+            + sig
+        )
+    if out and draw(st.booleans()):  # damage: a byte changed, or the end cut
+        at = draw(st.integers(0, len(out) - 1))
+        out[at] = draw(st.integers(0, 255))
+        if draw(st.booleans()):
+            del out[at:]
+    return bytes(out)
+
+
+def _chain_by_rule(data: bytes) -> list[int] | None:
+    """The record chain, typed out: each record's length from its own header."""
+    if len(data) < 16:
+        return None
+    pos, found = 0, []
+    while pos != len(data):
+        if pos + 18 > len(data) or data[pos + 8] not in (0xFE, 0xFD):
+            return None
+        v2 = data[pos + 8] == 0xFD
+        found.append(pos)
+        pos += 8 + (10 if v2 else 6) + data[pos + 9] + 2 + (13 if v2 and data[pos + 10] & 1 else 0)
+        if pos > len(data):
+            return None
+    return found
+
+
+@settings(max_examples=300, deadline=None)
+@given(tlog_bytes())
+def test_tlog_chain_is_the_rule_and_the_numpy_chain(data: bytes) -> None:
+    from rotequil_logs.ingest.fast import tlog as fast_tlog
+
+    c = compiled_module()
+    b = np.frombuffer(data, dtype=np.uint8)
+    expected = _chain_by_rule(data)
+    ref = fast_tlog._chain_numpy(b)
+    assert (None if ref is None else ref.tolist()) == expected
+    out = np.empty(len(data) // 18 + 1, dtype=np.int64)
+    k = c.tlog_chain(b, out)
+    assert (None if k < 0 else out[:k].tolist()) == expected
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.binary(max_size=300), st.integers(0, 255)), max_size=12))
+def test_x25_is_pymavlinks_crc(packets: list[tuple[bytes, int]]) -> None:
+    from pymavlink.generator.mavcrc import x25crc
+
+    c = compiled_module()
+    data = b"".join(p for p, _ in packets)
+    starts = np.cumsum([0] + [len(p) for p, _ in packets]).astype(np.int64)[:-1]
+    lengths = np.array([len(p) for p, _ in packets], dtype=np.int64)
+    extra = np.array([e for _, e in packets], dtype=np.uint8)
+    out = np.empty(len(packets), dtype=np.uint16)
+    c.x25(data, starts, lengths, extra, out)
+    expected = []
+    for p, e in packets:
+        crc = x25crc(p)
+        crc.accumulate(bytes([e]))
+        expected.append(crc.crc)
+    assert out.tolist() == expected
+    if packets:
+        with pytest.raises(IndexError):
+            c.x25(data, starts, lengths + 1 + len(data), extra, out)

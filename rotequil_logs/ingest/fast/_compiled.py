@@ -3,8 +3,8 @@
 The module ``_rotequil_speedups`` (C source in ``csrc/``; built by ``pip install``
 when a C compiler is at hand, skipped without one) holds the ULog fast path's
 inner loops (message-header walk, grouping by id, timestamps, time summaries)
-and the record copy (``take``) used by the ULog, DataFlash and CDR (MCAP, ROS
-1, ROS 2) fast paths. Each has a numpy version beside it, which is the reference (the tests run
+the tlog fast path's record chain and CRCs, and the record copy (``take``)
+used by the ULog, DataFlash, tlog and CDR (MCAP, ROS 1, ROS 2) fast paths. Each has a numpy version beside it, which is the reference (the tests run
 both and compare) and what runs when the module is missing or when the
 environment variable :data:`SPEEDUPS_ENV` is ``0``.
 """

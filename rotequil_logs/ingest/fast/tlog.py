@@ -27,7 +27,7 @@ import dataclasses
 import hashlib
 import logging
 import re
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +48,7 @@ from ..tlog import (
     _Record,
     _split_arrays,
 )
+from . import _compiled
 
 __all__ = ["read_fast"]
 
@@ -123,8 +124,50 @@ def _x25(rows: np.ndarray, extra: np.ndarray, table: np.ndarray, pairs: np.ndarr
     return crc
 
 
+def _crcs_match(
+    padded: np.ndarray,
+    starts: np.ndarray,
+    lengths: np.ndarray,
+    extra: np.ndarray,
+    got: np.ndarray,
+    windows: Callable[[np.ndarray, int], np.ndarray],
+) -> bool:
+    """True when every packet's X.25 CRC (of ``lengths`` bytes from ``starts``, then ``extra``) is ``got``.
+
+    One pass over all the packets with the compiled loops; numpy computes
+    all packets of one length at once otherwise (``windows(at, width)``: the
+    ``width`` bytes at each offset ``at`` of ``padded``, as rows).
+    """
+    c = _compiled.speedups
+    if c is not None:
+        crc = np.empty(starts.size, dtype=np.uint16)
+        c.x25(padded, starts.astype(np.int64), lengths.astype(np.int64), extra.astype(np.uint8), crc)
+        return bool((crc == got).all())
+    table = _x25_table()
+    pair_table = _x25_pair_table(table)
+    for ln in np.unique(lengths):
+        sel = np.flatnonzero(lengths == ln)
+        if not (_x25(windows(starts[sel], int(ln)), extra[sel], table, pair_table) == got[sel]).all():
+            return False
+    return True
+
+
 def _chain(b: np.ndarray) -> np.ndarray | None:
-    """Offsets of the records chained from byte 0 to the end of the file, or None if the chain breaks."""
+    """Offsets of the records chained from byte 0 to the end of the file, or None if the chain breaks.
+
+    One record after the other with the compiled loops (:mod:`._compiled`);
+    :func:`_chain_numpy`, the reference, otherwise.
+    """
+    c = _compiled.speedups
+    if c is None:
+        return _chain_numpy(b)
+    out = np.empty(b.size // 18 + 1, dtype=np.int64)
+    k = c.tlog_chain(b, out)
+    return None if k < 0 else out[:k].copy()
+
+
+def _chain_numpy(b: np.ndarray) -> np.ndarray | None:
+    """:func:`_chain` in numpy: candidate markers chained by pointer doubling."""
     n = b.size
     if n < 8 + 8:
         return None
@@ -269,7 +312,14 @@ def read_fast(
     # zero padding past the end: fixed-width windows of any record (the MAVLink 2 payload padding too)
     padded = np.concatenate([b, np.zeros(_MAX_RECORD, dtype=np.uint8)])
 
+    c = _compiled.speedups
+
     def windows(at: np.ndarray, width: int) -> np.ndarray:
+        """The ``width`` bytes at each offset ``at`` of the padded file, one row each (a copy)."""
+        if c is not None:
+            rows = np.empty((at.size, width), dtype=np.uint8)
+            c.take(padded, np.ascontiguousarray(at, dtype=np.int64), width, rows)
+            return rows
         out: np.ndarray = np.lib.stride_tricks.sliding_window_view(padded, width)[at]
         return out
 
@@ -302,17 +352,12 @@ def read_fast(
     for i, cls in known.items():
         extra_by_id[i] = int(cls.crc_extra)
     # CRC of every packet, all packets of one (version, payload length) at once
-    table = _x25_table()
-    pair_table = _x25_pair_table(table)
     crc_len = hdr - 1 + plen  # bytes after the marker up to the CRC
     crc_at = m + hdr + plen
     got = b[crc_at].astype(np.uint16) | (b[crc_at + 1].astype(np.uint16) << 8)
-    for ln in np.unique(crc_len):
-        sel = np.flatnonzero(crc_len == ln)
-        rows = windows(m[sel] + 1, int(ln))
-        if not (_x25(rows, extra_by_id[msgid[sel]], table, pair_table) == got[sel]).all():
-            log.debug("%s: a packet's CRC fails; pymavlink reads it", path)
-            return None
+    if not _crcs_match(padded, m + 1, crc_len, extra_by_id[msgid], got, windows):
+        log.debug("%s: a packet's CRC fails; pymavlink reads it", path)
+        return None
 
     def payloads(sel: np.ndarray, size: int) -> np.ndarray:
         """Payloads of packets ``sel``, ``size`` bytes each, zero-padded as pymavlink pads them."""
