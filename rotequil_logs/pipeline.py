@@ -10,6 +10,7 @@ cluster worker gets the same result as ``rotequil-logs``::
     ingest(paths, ...) -> IngestResult          group sources into flights, process each
     run_campaign(config) -> CampaignResult      every flight of a pipeline TOML, then the fits
     store_flight(store, result) -> flight id    the store is the only writer
+    store_flights(store, results) -> ids        several flights, one catalog transaction
 
 Each flight fails alone: an error in one is collected as ``{source, error}``
 and the others go on.
@@ -24,6 +25,7 @@ calling process alone commits the store.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -42,7 +44,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .calibration import Calibration
     from .config import PipelineConfig
     from .model.params import SystemParams
-    from .store import Store
+    from .store import FlightWrite, Store
     from .streams import FlightLog
 
 __all__ = [
@@ -55,11 +57,13 @@ __all__ = [
     "PreparedFlight",
     "ProcessOptions",
     "Requirement",
+    "StoreWriter",
     "Workers",
     "campaign_modules",
     "campaign_result",
     "campaign_tasks",
     "classify_source",
+    "flight_write",
     "ingest_logs",
     "lean_result",
     "prepare_flight",
@@ -68,6 +72,7 @@ __all__ = [
     "resolve_vehicle_name",
     "run_campaign",
     "store_flight",
+    "store_flights",
 ]
 
 #: What ``--require`` can ask of a flight's sources.
@@ -469,7 +474,28 @@ def store_flight(store: Store, result: FlightResult) -> str:
     str
         The flight id.
     """
+    (fid,) = store_flights(store, [result])
+    return fid
+
+
+def store_flights(store: Store, results: Sequence[FlightResult]) -> list[str]:
+    """Write several flights to the store in one catalog transaction (:meth:`Store.put_many`).
+
+    The same files and rows as :func:`store_flight` of each, in order; the
+    batch lands whole or not at all.
+
+    Returns
+    -------
+    list of str
+        The flight ids, in the order of ``results``.
+    """
+    return store.put_many([flight_write(r) for r in results])
+
+
+def flight_write(result: FlightResult) -> FlightWrite:
+    """What the store writes for one flight result (:class:`~rotequil_logs.store.FlightWrite`)."""
     from .flight import calibration_summary
+    from .store import FlightWrite
 
     calibration = {
         **calibration_summary(result.calibration, record=result.calibration_record),
@@ -482,7 +508,7 @@ def store_flight(store: Store, result: FlightResult) -> str:
         extra = prepared.streams  # encoded where the flight ran: every stream, as bytes
     else:
         extra = _stored_streams(result, own=False)
-    return store.put(
+    return FlightWrite(
         result.log,
         vehicle=result.vehicle,
         summary=result.to_dict(),
@@ -496,6 +522,117 @@ def store_flight(store: Store, result: FlightResult) -> str:
         phases=result.phases,
         windows=result.windows,
     )
+
+
+class StoreWriter:
+    """A thread of this process writing flights to a store in the order given, a batch per transaction.
+
+    :meth:`add` returns at once; the thread commits every flight that has
+    arrived (:func:`store_flights`, one catalog transaction) once the oldest
+    of them has waited ``interval_s``, and the rest at :meth:`close`. So a
+    campaign's store is written while later flights run, at a cost of one
+    catalog commit per ``interval_s`` rather than one per flight, and a
+    process killed midway keeps every batch committed before (each flight
+    whole or absent). Use as a context manager; start it after
+    :meth:`Workers.start` (workers are forked before any thread runs).
+
+    Parameters
+    ----------
+    store : Store
+        The store (this writer is its only user while open).
+    interval_s : float
+        Longest a flight waits for its commit while others keep arriving, s.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from rotequil_logs.store import Store
+    >>> with StoreWriter(Store(tempfile.mkdtemp())) as writer:
+    ...     pass
+    >>> writer.close()
+    []
+    """
+
+    def __init__(self, store: Store, *, interval_s: float = 1.0) -> None:
+        import threading
+
+        self.store = store
+        self.interval_s = interval_s
+        self._queue: list[FlightResult] = []
+        self._since = 0.0  # time.monotonic() when the oldest queued flight arrived
+        self._closing = False
+        self._error: BaseException | None = None
+        self._ids: list[str] = []
+        self._cond = threading.Condition()
+        self._thread = threading.Thread(target=self._run, name="store-writer", daemon=True)
+        self._thread.start()
+
+    def __enter__(self) -> StoreWriter:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:  # the command failed already: commit what arrived, but do not hide its error
+            with contextlib.suppress(Exception):
+                self.close()
+
+    def add(self, result: FlightResult) -> None:
+        """Queue one flight for the store (after every flight added before it)."""
+        import time
+
+        with self._cond:
+            if self._closing:
+                raise RuntimeError("StoreWriter.add after close")
+            if not self._queue:
+                self._since = time.monotonic()
+            self._queue.append(result)
+            self._cond.notify()
+
+    def close(self) -> list[str]:
+        """Commit what is queued, end the thread; the ids of every flight written, in order.
+
+        Raises
+        ------
+        StoreError
+            A batch could not be written (the flights after it were not written either).
+        """
+        with self._cond:
+            self._closing = True
+            self._cond.notify()
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return list(self._ids)
+
+    def _next_batch(self) -> list[FlightResult] | None:
+        """Wait for a batch that is due (None: closed and nothing left)."""
+        import time
+
+        with self._cond:
+            while True:
+                if self._queue:
+                    wait = self._since + self.interval_s - time.monotonic()
+                    if self._closing or wait <= 0:
+                        batch, self._queue = self._queue, []
+                        return batch
+                elif self._closing:
+                    return None
+                else:
+                    wait = None
+                self._cond.wait(wait)
+
+    def _run(self) -> None:
+        import duckdb  # noqa: F401  (imported here, off the caller's thread, before the first batch)
+
+        while (batch := self._next_batch()) is not None:
+            try:
+                self._ids.extend(store_flights(self.store, batch))
+            except BaseException as err:  # delivered by close()
+                with self._cond:
+                    self._error = err
+                    self._queue.clear()
+                return
 
 
 def _stored_streams(result: FlightResult, *, own: bool = True) -> dict[str, Any]:

@@ -35,15 +35,20 @@ index adds to the checkpoint of every commit); every write replaces all of a
 flight's rows in one transaction, so ``(flight_id, idx)`` is unique by
 construction.
 
-How a write commits (:meth:`Store.put`): under ``write.lock`` the flight is
-written into ``flights/.tmp-<directory>/`` and renamed to a directory name no
-other version ever had; then one DuckDB transaction replaces the flight's rows
-in every table, pointing ``flights.directory`` at the new folder. That
-transaction is the commit point. Only after it is the superseded folder
-deleted, and every folder the catalog does not reference (a killed write's
-leftovers, ``.tmp-*``, ``.old-*``) is swept away. A process killed at any
-moment therefore leaves each flight fully present (row and complete folder)
-or absent, and a replaced flight in its old or its new version. A new
+How a write commits (:meth:`Store.put`, :meth:`Store.put_many`): under
+``write.lock`` each flight is written into ``flights/.tmp-<directory>/`` and
+renamed to a directory name no other version ever had; then one DuckDB
+transaction replaces the rows of every flight of the batch in every table,
+pointing ``flights.directory`` at the new folders. That transaction is the
+commit point (DuckDB syncs its write-ahead log there; the catalog is opened,
+committed and checkpointed once per batch, which is most of a write's cost).
+Only after it are the superseded folders deleted, and every folder the catalog
+does not reference (a killed write's leftovers, ``.tmp-*``, ``.old-*``) is
+swept away. A process killed at any moment therefore leaves each flight fully
+present (row and complete folder) or absent, and a replaced flight in its old
+or its new version; a batch lands whole or not at all. The flight folders are
+not fsynced unless ``durable`` (a killed process loses nothing the kernel has;
+a power cut is what ``durable`` is for). A new
 catalog is built under a temporary name and renamed into place; a missing
 catalog beside stored flights is an error, never a reason to sweep them.
 
@@ -88,6 +93,7 @@ __all__ = [
     "PUT_STEPS",
     "SCHEMA_VERSION",
     "EncodedStream",
+    "FlightWrite",
     "PutStep",
     "Store",
     "flight_id_for",
@@ -99,17 +105,18 @@ DEFAULT_STORE = Path(".rotequil")
 #: Schema version this code writes. 1: the single ``flights`` table of the first release.
 SCHEMA_VERSION = 2
 
-#: The named steps of :meth:`Store.put`, in order, as passed to ``fault_hook``.
+#: The named steps of :meth:`Store.put`, in order, as passed to ``fault_hook``. A batch
+#: (:meth:`Store.put_many`) passes the folder steps once per flight and the others once.
 PutStep = Literal[
     "locked",  # the write lock is held, nothing written yet
     "stream_written",  # after each Parquet file in the temporary folder
     "flight_json_written",  # the temporary folder is complete
     "renamed",  # the folder has its final, unique name; the catalog does not know it
     "catalog_open",  # the catalog is connected (and migrated), no transaction yet
-    "rows_deleted",  # inside the transaction: the flight's old rows deleted
+    "rows_deleted",  # inside the transaction: the flights' old rows deleted
     "rows_inserted",  # inside the transaction: the new rows inserted, not committed
-    "committed",  # the catalog points at the new folder; the old one still exists
-    "old_removed",  # the superseded folder is gone
+    "committed",  # the catalog points at the new folders; the old ones still exist
+    "old_removed",  # the superseded folders are gone
     "swept",  # unreferenced folders are gone; the write lock is about to be released
 ]
 PUT_STEPS: tuple[PutStep, ...] = get_args(PutStep)
@@ -285,6 +292,73 @@ class EncodedStream:
         sink = pa.BufferOutputStream()
         _write_parquet(sink, stream)  # pyarrow writes to an output stream as to a path
         return cls(stream.name, sink.getvalue().to_pybytes())
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class FlightWrite:
+    """One flight to store: what :meth:`Store.put` takes, as a value for :meth:`Store.put_many`.
+
+    Attributes
+    ----------
+    log : FlightLog
+        The canonical log; its ``sha256`` is the primary source's.
+    vehicle : str
+        Vehicle name.
+    summary : Mapping
+        The flight's JSON summary (as ``ingest --json`` prints it); the
+        typed battery columns are taken from ``summary["battery"]``.
+    tags : Mapping, optional
+        Free ``key=value`` tags.
+    extra_streams : Mapping, optional
+        Derived streams to store beside the log's own (calibrated power...);
+        an :class:`EncodedStream` (made by a worker) replaces the log's
+        stream of its name and is written as it is.
+    name : str, optional
+        Flight name (a pipeline's ``[[flights]] name``).
+    mode : {"static", "rotating"}, optional
+        Flight mode.
+    beta_ref_deg : float, optional
+        Reference tether angle, deg.
+    sources : sequence of SourceInfo
+        Every input file, primary first; by default (empty) the log itself.
+    calibration : Mapping, optional
+        The calibration applied: ``record`` (path or None), ``vehicle``,
+        ``slope``, ``offset_a`` (A), ``idle_power_w`` (W), ``identity``,
+        and optionally ``forced``, ``warnings``, ``record_sha256`` (computed
+        from the record file when absent). By default ``summary["calibration"]``.
+    phases : sequence of Phase
+        The flight's phases, in time order.
+    windows : sequence of Window
+        The flight's windows.
+    """
+
+    log: FlightLog
+    vehicle: str
+    summary: Mapping[str, Any]
+    tags: Mapping[str, str] | None = None
+    extra_streams: Mapping[str, Stream | EncodedStream] | None = None
+    name: str | None = None
+    mode: str | None = None
+    beta_ref_deg: float | None = None
+    sources: Sequence[SourceInfo] = ()
+    calibration: Mapping[str, Any] | None = None
+    phases: Sequence[Phase] = ()
+    windows: Sequence[Window] = ()
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _Pending:
+    """A flight ready to be written: its folder's content and its catalog rows."""
+
+    fid: str
+    directory: str
+    streams: tuple[Stream | EncodedStream, ...]
+    doc_text: str
+    flight_row: Mapping[str, Any]
+    sources: tuple[SourceInfo, ...]
+    cal_row: Sequence[Any] | None
+    phases: tuple[Phase, ...]
+    windows: tuple[Window, ...]
 
 
 def flight_id_for(sha256: str, vehicle: str) -> str:
@@ -601,38 +675,8 @@ class Store:
     ) -> str:
         """Store one flight (replacing an earlier ingest of the same source and vehicle).
 
-        Parameters
-        ----------
-        log : FlightLog
-            The canonical log; its ``sha256`` is the primary source's.
-        vehicle : str
-            Vehicle name.
-        summary : Mapping
-            The flight's JSON summary (as ``ingest --json`` prints it); the
-            typed battery columns are taken from ``summary["battery"]``.
-        tags : Mapping, optional
-            Free ``key=value`` tags.
-        extra_streams : Mapping, optional
-            Derived streams to store beside the log's own (calibrated power...);
-            an :class:`EncodedStream` (made by a worker) replaces the log's
-            stream of its name and is written as it is.
-        name : str, optional
-            Flight name (a pipeline's ``[[flights]] name``).
-        mode : {"static", "rotating"}, optional
-            Flight mode.
-        beta_ref_deg : float, optional
-            Reference tether angle, deg.
-        sources : sequence of SourceInfo, optional
-            Every input file, primary first; by default the log itself.
-        calibration : Mapping, optional
-            The calibration applied: ``record`` (path or None), ``vehicle``,
-            ``slope``, ``offset_a`` (A), ``idle_power_w`` (W), ``identity``,
-            and optionally ``forced``, ``warnings``, ``record_sha256`` (computed
-            from the record file when absent). By default ``summary["calibration"]``.
-        phases : sequence of Phase, optional
-            The flight's phases, in time order.
-        windows : sequence of Window, optional
-            The flight's windows.
+        The same as :meth:`put_many` of one :class:`FlightWrite` (see it for
+        the parameters).
 
         Returns
         -------
@@ -646,25 +690,108 @@ class Store:
         ConfigError
             ``mode`` or a phase name is not in the vocabulary.
         """
-        fid = flight_id_for(log.sha256, vehicle)
-        if mode is not None:
-            check_mode(mode)
-        for p in phases:
+        write = FlightWrite(
+            log,
+            vehicle=vehicle,
+            summary=summary,
+            tags=tags,
+            extra_streams=extra_streams,
+            name=name,
+            mode=mode,
+            beta_ref_deg=beta_ref_deg,
+            sources=sources,
+            calibration=calibration,
+            phases=phases,
+            windows=windows,
+        )
+        (fid,) = self.put_many([write])
+        return fid
+
+    def put_many(self, writes: Sequence[FlightWrite]) -> list[str]:
+        """Store several flights with one catalog transaction (each replacing an earlier ingest of it).
+
+        Every flight's folder is written first, then one DuckDB connection and
+        one transaction put all their rows in: the catalog is opened, committed
+        and checkpointed once for the batch instead of once per flight. The
+        batch is all or nothing (a kill before the commit leaves none of its
+        flights; their folders are swept by the next write); each flight stays
+        fully present or absent, as with :meth:`put`. A flight given twice
+        ends in its last version.
+
+        Parameters
+        ----------
+        writes : sequence of FlightWrite
+            The flights, in order.
+
+        Returns
+        -------
+        list of str
+            The flight ids, in the order of ``writes``.
+
+        Raises
+        ------
+        StoreError
+            The store cannot be written, or another writer holds it past ``lock_timeout_s``.
+        ConfigError
+            A ``mode`` or a phase name is not in the vocabulary (nothing is written).
+        """
+        if not writes:
+            return []
+        pending = [self._pending(w) for w in writes]
+        flights = self.flights_dir
+        try:
+            flights.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise StoreError(
+                f"{flights}: cannot create the store ({err.strerror}); check the --store directory."
+            ) from err
+        with self._flock("write.lock", exclusive=True):
+            self._step("locked")
+            self._create_catalog()
+            written: list[str] = []
+            try:
+                for p in pending:
+                    self._write_folder(p)
+                    written.append(p.directory)
+            except BaseException:
+                for directory in written:  # no catalog row points at them: not part of the store
+                    shutil.rmtree(flights / directory, ignore_errors=True)
+                raise
+            try:
+                old, referenced = self._commit(pending)
+            except BaseException:
+                self._discard_unless_committed([(p.fid, p.directory) for p in pending])
+                raise
+            self._step("committed")
+            for directory in old - referenced:
+                shutil.rmtree(flights / directory, ignore_errors=True)
+            self._step("old_removed")
+            self._sweep(referenced)
+            self._step("swept")
+        return [p.fid for p in pending]
+
+    def _pending(self, w: FlightWrite) -> _Pending:
+        """Everything one flight's write needs, computed before any lock is taken (vocabulary checked)."""
+        log = w.log
+        fid = flight_id_for(log.sha256, w.vehicle)
+        if w.mode is not None:
+            check_mode(w.mode)
+        for p in w.phases:
             check_phase(p.name)
-        streams: dict[str, Stream | EncodedStream] = {**dict(log.streams), **dict(extra_streams or {})}
-        cal = calibration if calibration is not None else summary.get("calibration")
-        srcs = tuple(sources) or (SourceInfo(path=str(log.source), format=log.format, sha256=log.sha256),)
-        tags_doc = dict(tags or {})
-        summary_doc = _clean(dict(summary))
-        cal_row = _calibration_row(fid, cal, vehicle) if cal is not None else None
+        streams: dict[str, Stream | EncodedStream] = {**dict(log.streams), **dict(w.extra_streams or {})}
+        cal = w.calibration if w.calibration is not None else w.summary.get("calibration")
+        srcs = tuple(w.sources) or (SourceInfo(path=str(log.source), format=log.format, sha256=log.sha256),)
+        tags_doc = dict(w.tags or {})
+        summary_doc = _clean(dict(w.summary))
+        cal_row = _calibration_row(fid, cal, w.vehicle) if cal is not None else None
         directory = f"{fid}.{uuid.uuid4().hex[:12]}"
         battery = _battery(summary_doc)
         flight_row = {
             "flight_id": fid,
-            "name": name,
-            "vehicle": vehicle,
-            "mode": mode,
-            "beta_ref_deg": _num(beta_ref_deg),
+            "name": w.name,
+            "vehicle": w.vehicle,
+            "mode": w.mode,
+            "beta_ref_deg": _num(w.beta_ref_deg),
             "source_path": str(Path(log.source).resolve()),
             "sha256": log.sha256,
             "format": log.format,
@@ -680,10 +807,10 @@ class Store:
         doc = {
             "flight_id": fid,
             "directory": directory,
-            "vehicle": vehicle,
-            "name": name,
-            "mode": mode,
-            "beta_ref_deg": beta_ref_deg,
+            "vehicle": w.vehicle,
+            "name": w.name,
+            "mode": w.mode,
+            "beta_ref_deg": w.beta_ref_deg,
             "tags": tags_doc,
             "summary": summary_doc,
             "source": str(log.source),
@@ -693,8 +820,8 @@ class Store:
             "duration_s": log.duration_s,
             "sources": [s.to_dict() for s in srcs],
             "calibration": cal,
-            "phases": [p.to_dict() for p in phases],
-            "windows": [w.to_dict() for w in windows],
+            "phases": [p.to_dict() for p in w.phases],
+            "windows": [x.to_dict() for x in w.windows],
             "metadata": dict(log.metadata),
             "parameters": dict(log.parameters),
             "parameter_changes": [list(c) for c in log.parameter_changes],
@@ -709,67 +836,52 @@ class Store:
             allow_nan=False,
             separators=(",", ":"),
         )
+        return _Pending(
+            fid=fid,
+            directory=directory,
+            streams=tuple(streams.values()),
+            doc_text=doc_text,
+            flight_row=flight_row,
+            sources=srcs,
+            cal_row=cal_row,
+            phases=tuple(w.phases),
+            windows=tuple(w.windows),
+        )
 
+    def _write_folder(self, p: _Pending) -> None:
+        """Write one flight's folder under a temporary name and rename it to its final, unique one."""
         flights = self.flights_dir
-        final = flights / directory
-        tmp = flights / f"{_TMP_PREFIX}{directory}"
+        final = flights / p.directory
+        tmp = flights / f"{_TMP_PREFIX}{p.directory}"
         try:
-            flights.mkdir(parents=True, exist_ok=True)
+            tmp.mkdir()
+            for s in p.streams:
+                if isinstance(s, EncodedStream):  # encoded in a worker: its bytes as they are
+                    (tmp / _stream_file(s.name)).write_bytes(s.parquet)
+                else:
+                    _write_parquet(tmp / _stream_file(s.name), s)
+                self._step("stream_written")
+            (tmp / "flight.json").write_text(p.doc_text, encoding="utf-8")
+            if self.durable:
+                for f in tmp.iterdir():
+                    _fsync(f)
+                _fsync(tmp)
+            self._step("flight_json_written")
+            tmp.rename(final)
+            if self.durable:
+                _fsync(flights)
+            self._step("renamed")
         except OSError as err:
+            shutil.rmtree(tmp, ignore_errors=True)
             raise StoreError(
-                f"{flights}: cannot create the store ({err.strerror}); check the --store directory."
+                f"{final}: cannot write the flight ({err.strerror}); check the --store directory."
             ) from err
-        with self._flock("write.lock", exclusive=True):
-            self._step("locked")
-            self._create_catalog()
-            try:
-                tmp.mkdir()
-                for s in streams.values():
-                    if isinstance(s, EncodedStream):  # encoded in a worker: its bytes as they are
-                        (tmp / _stream_file(s.name)).write_bytes(s.parquet)
-                    else:
-                        _write_parquet(tmp / _stream_file(s.name), s)
-                    self._step("stream_written")
-                (tmp / "flight.json").write_text(doc_text, encoding="utf-8")
-                if self.durable:
-                    for f in tmp.iterdir():
-                        _fsync(f)
-                    _fsync(tmp)
-                self._step("flight_json_written")
-                tmp.rename(final)
-                if self.durable:
-                    _fsync(flights)
-                self._step("renamed")
-            except OSError as err:
-                shutil.rmtree(tmp, ignore_errors=True)
-                raise StoreError(
-                    f"{final}: cannot write the flight ({err.strerror}); check the --store directory."
-                ) from err
-            try:
-                old, referenced = self._commit(fid, flight_row, srcs, cal_row, phases, windows)
-            except BaseException:
-                self._discard_unless_committed(fid, directory)
-                raise
-            self._step("committed")
-            if old is not None and old != directory:
-                shutil.rmtree(flights / old, ignore_errors=True)
-            self._step("old_removed")
-            self._sweep(referenced)
-            self._step("swept")
-        return fid
 
-    def _commit(
-        self,
-        fid: str,
-        flight_row: Mapping[str, Any],
-        srcs: Sequence[SourceInfo],
-        cal_row: Sequence[Any] | None,
-        phases: Sequence[Phase],
-        windows: Sequence[Window],
-    ) -> tuple[str | None, set[str]]:
-        """The catalog transaction; returns the superseded directory and every referenced one."""
+    def _commit(self, pending: Sequence[_Pending]) -> tuple[set[str], set[str]]:
+        """The catalog transaction of a batch; returns the superseded directories and every referenced one."""
         import duckdb
 
+        latest = {p.fid: p for p in pending}  # a flight given twice: its last version
         with self._flock("catalog.lock", exclusive=True):
             con = self._connect(read_only=False)
             committed = False
@@ -778,37 +890,59 @@ class Store:
                 self._step("catalog_open")
                 con.execute("BEGIN TRANSACTION")
                 try:
-                    dirs = dict(con.execute("SELECT flight_id, directory FROM flights").fetchall())
-                    prev = dirs.pop(fid, None)
-                    if prev is not None:  # child rows exist only for catalogued flights
+                    dirs = {
+                        str(f): str(d)
+                        for f, d in con.execute("SELECT flight_id, directory FROM flights").fetchall()
+                    }
+                    replaced = [fid for fid in latest if fid in dirs]
+                    old = {dirs[fid] for fid in replaced}
+                    old.update(p.directory for p in pending if latest[p.fid] is not p)
+                    if replaced:  # child rows exist only for catalogued flights
+                        where = f"flight_id IN ({', '.join('?' * len(replaced))})"
                         for table in ("flights", "sources", "calibrations", "phases", "windows"):
-                            con.execute(f"DELETE FROM {table} WHERE flight_id = ?", [fid])
+                            con.execute(f"DELETE FROM {table} WHERE {where}", replaced)
                     self._step("rows_deleted")
-                    _insert_rows(con, "flights", _FLIGHT_COLUMNS, [[flight_row[c] for c in _FLIGHT_COLUMNS]])
+                    batch = list(latest.values())
+                    _insert_rows(
+                        con,
+                        "flights",
+                        _FLIGHT_COLUMNS,
+                        [[p.flight_row[c] for c in _FLIGHT_COLUMNS] for p in batch],
+                    )
                     _insert_rows(
                         con,
                         "sources",
                         _SOURCE_COLUMNS,
                         [
-                            [fid, i, _resolved(s.path), s.format, s.sha256, float(s.offset_s), s.role]
-                            for i, s in enumerate(srcs)
+                            [p.fid, i, _resolved(s.path), s.format, s.sha256, float(s.offset_s), s.role]
+                            for p in batch
+                            for i, s in enumerate(p.sources)
                         ],
                     )
-                    if cal_row is not None:
-                        _insert_rows(con, "calibrations", _CALIBRATION_COLUMNS, [list(cal_row)])
+                    _insert_rows(
+                        con,
+                        "calibrations",
+                        _CALIBRATION_COLUMNS,
+                        [list(p.cal_row) for p in batch if p.cal_row is not None],
+                    )
                     _insert_columns(
                         con,
                         "phases",
                         _PHASE_COLUMNS,
-                        [[fid, i, p.name, float(p.start_s), float(p.end_s)] for i, p in enumerate(phases)],
+                        [
+                            [p.fid, i, ph.name, float(ph.start_s), float(ph.end_s)]
+                            for p in batch
+                            for i, ph in enumerate(p.phases)
+                        ],
                     )
                     _insert_columns(
                         con,
                         "windows",
                         _WINDOW_COLUMNS,
-                        [_window_row(fid, i, w) for i, w in enumerate(windows)],
+                        [_window_row(p.fid, i, w) for p in batch for i, w in enumerate(p.windows)],
                     )
-                    referenced = {*dirs.values(), str(flight_row["directory"])}
+                    dirs.update((p.fid, p.directory) for p in batch)
+                    referenced = set(dirs.values())
                     self._step("rows_inserted")
                     con.execute("COMMIT")
                     committed = True
@@ -817,8 +951,9 @@ class Store:
                         con.execute("ROLLBACK")
                     raise
             except duckdb.Error as err:
+                which = ", ".join(latest)
                 raise StoreError(
-                    f"{self.catalog_path}: the flight {fid} cannot be committed ({_first_line(err)})."
+                    f"{self.catalog_path}: the flight(s) {which} cannot be committed ({_first_line(err)})."
                 ) from err
             finally:
                 if committed:
@@ -826,21 +961,26 @@ class Store:
                         con.close()
                 else:
                     con.close()
-        return (None if prev is None else str(prev)), referenced
+        return old, referenced
 
-    def _discard_unless_committed(self, fid: str, directory: str) -> None:
-        """After a failed commit: remove the new folder if the catalog does not point at it.
+    def _discard_unless_committed(self, written: Sequence[tuple[str, str]]) -> None:
+        """After a failed commit: remove each new folder the catalog does not point at.
 
-        When in doubt the folder stays; an unreferenced folder is swept by the next write.
+        ``written`` holds ``(flight_id, directory)`` pairs. When in doubt a
+        folder stays; an unreferenced folder is swept by the next write.
         """
         with contextlib.suppress(Exception), self._flock("catalog.lock", exclusive=False):
             con = self._connect(read_only=True)
             try:
-                row = con.execute("SELECT directory FROM flights WHERE flight_id = ?", [fid]).fetchone()
+                current = {
+                    str(f): str(d)
+                    for f, d in con.execute("SELECT flight_id, directory FROM flights").fetchall()
+                }
             finally:
                 con.close()
-            if row is None or row[0] != directory:
-                shutil.rmtree(self.flights_dir / directory, ignore_errors=True)
+            for fid, directory in written:
+                if current.get(fid) != directory:
+                    shutil.rmtree(self.flights_dir / directory, ignore_errors=True)
 
     def _sweep(self, referenced: set[str]) -> list[str]:
         """Remove every folder under ``flights/`` the catalog does not reference (under the write lock)."""

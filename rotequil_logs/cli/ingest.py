@@ -225,7 +225,7 @@ def ingest(
     from rich.table import Table
 
     from ..config import load_params
-    from ..pipeline import ProcessOptions, ingest_logs, store_flight
+    from ..pipeline import ProcessOptions, ingest_logs, store_flight, store_flights
     from ..store import Store
 
     try:
@@ -264,12 +264,21 @@ def ingest(
             if w not in shown:  # a shared source (motion capture) warns once, not once per vehicle
                 shown.add(w)
                 warn(w)
+    try:  # every flight in one catalog transaction
+        ids: list[str | RotequilError] = list(store_flights(target, result.flights))
+    except RotequilError:  # one by one, so that each error names its flight and the others land
+        ids = []
+        for f in result.flights:
+            try:
+                ids.append(store_flight(target, f))
+            except RotequilError as err:
+                ids.append(err)
+    for f, fid in zip(result.flights, ids, strict=True):
         entry = f.to_dict()
-        try:
-            entry["flight_id"] = store_flight(target, f)
-        except RotequilError as err:
-            errors.append({"source": entry["source"], "error": str(err)})
+        if isinstance(fid, RotequilError):
+            errors.append({"source": entry["source"], "error": str(fid)})
             continue
+        entry["flight_id"] = fid
         flights.append(entry)
 
     table = Table(

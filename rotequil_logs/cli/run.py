@@ -135,21 +135,21 @@ def run_pipeline(
     it and every flight before it are done (the store has one writer) and
     hands a flight's timeline figure to the workers once all its vehicles
     are in; after the campaign fits the workers build the other figures.
-    One thread of this process writes the store (the flights in order),
-    while the fits and the report go on.
+    One thread of this process writes the store (:class:`~rotequil_logs.pipeline.StoreWriter`:
+    the flights in order, a batch per catalog transaction), while the fits
+    and the report go on.
     """
-    from concurrent.futures import Future, ThreadPoolExecutor
     from functools import partial
 
     from ..atomic import write_text_atomic
     from ..config import load_pipeline
     from ..pipeline import (
+        StoreWriter,
         Workers,
         campaign_modules,
         campaign_tasks,
         prepare_flight,
         run_campaign,
-        store_flight,
     )
     from ..report import render_report
     from ..report.build import campaign_document, flight_views, report_data_from_campaign
@@ -170,12 +170,10 @@ def run_pipeline(
     arrived: dict[str, list[FlightResult]] = {}
     figures: dict[str, Any] = {}
 
-    commits: list[Future[str]] = []
     with (
         Workers(pool_jobs, preload=preload, warm=[warm_up]).start() as workers,  # forked before any thread
-        # one thread writes the store, flight after flight in the pipeline's order, while this one
-        # goes on (a commit mostly waits for the disk)
-        ThreadPoolExecutor(max_workers=1, thread_name_prefix="store") as writer,
+        # one thread writes the store, the flights in the pipeline's order, while this one goes on
+        StoreWriter(target) as writer,
     ):
 
         def figures_of_flights_done(upto: int) -> None:
@@ -188,7 +186,7 @@ def run_pipeline(
         def commit(index: int, flight: FlightResult) -> None:  # in pipeline order: tasks <= index are done
             arrived.setdefault(flight.name, []).append(flight)
             figures_of_flights_done(index)
-            commits.append(writer.submit(store_flight, target, flight))
+            writer.add(flight)
 
         with progress_steps(total) as step:
             result = run_campaign(
@@ -205,8 +203,7 @@ def run_pipeline(
         figures_of_flights_done(total)
         data = report_data_from_campaign(result, config=cfg, pipeline=pipeline)
         page = render_report(data, workers=workers, flight_figures=figures)
-        for done in commits:
-            done.result()  # a store that cannot be written stops the command before the report is
+        writer.close()  # a store that cannot be written stops the command before the report is
         report = write_text_atomic(out if out is not None else default_report(pipeline, cfg.report.out), page)
     show_warnings(data)
     for source, error in data.errors:
