@@ -9,8 +9,9 @@ Run: ``python benchmarks/bench_campaign.py [--repeat 3] [--baseline REV] [--only
    CPU seconds of the command and its workers (``os.wait4``) with peak RSS.
 2. ``stages``: one fresh process per job count, timing with ``perf_counter``
    the start-up imports, the flights (``run_campaign`` with the workers
-   encoding Parquet and reducing traces), the store commits inside them, the
-   report's figures and the page.
+   encoding Parquet and reducing traces), the store's commits (``Store.put_many``,
+   wherever they ran: inside the flights, or in the store thread beside the
+   report), the report's figures and the page.
 3. ``info``: ``rotequil-logs info LOG`` on the sample ULog and DataFlash logs,
    ``--repeat`` runs each.
 
@@ -51,14 +52,14 @@ import rotequil_logs.report.campaign as campaign
 import rotequil_logs.store as store_mod
 marks = {}
 spent = {"store_s": 0.0}
-put = store_mod.Store.put
-def timed_put(self, *a, **k):
+put_many = store_mod.Store.put_many
+def timed_put_many(self, *a, **k):
     s = T()
     try:
-        return put(self, *a, **k)
+        return put_many(self, *a, **k)
     finally:
         spent["store_s"] += T() - s
-store_mod.Store.put = timed_put
+store_mod.Store.put_many = timed_put_many
 run = pipeline.run_campaign
 def timed_run(*a, **k):
     marks["start"] = T()

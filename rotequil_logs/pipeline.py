@@ -525,16 +525,21 @@ def flight_write(result: FlightResult) -> FlightWrite:
 
 
 class StoreWriter:
-    """A thread of this process writing flights to a store in the order given, a batch per transaction.
+    """Writes flights to a store in the order given, a batch of them per catalog transaction.
 
-    :meth:`add` returns at once; the thread commits every flight that has
-    arrived (:func:`store_flights`, one catalog transaction) once the oldest
-    of them has waited ``interval_s``, and the rest at :meth:`close`. So a
-    campaign's store is written while later flights run, at a cost of one
-    catalog commit per ``interval_s`` rather than one per flight, and a
-    process killed midway keeps every batch committed before (each flight
-    whole or absent). Use as a context manager; start it after
+    :meth:`add` queues a flight; every flight queued is committed together
+    (:func:`store_flights`, one catalog transaction) once the oldest of them
+    has waited ``interval_s``, at :meth:`flush` and at :meth:`close`. So a
+    campaign costs one catalog commit per ``interval_s`` rather than one per
+    flight, and a process killed midway keeps every batch committed before it
+    (each flight whole or absent). With ``background`` a thread of this
+    process writes (:meth:`add` and :meth:`flush` return at once), so the store
+    is written while worker processes run later flights; start it after
     :meth:`Workers.start` (workers are forked before any thread runs).
+    Without it the batches are written in the caller's thread, inside
+    :meth:`add`, :meth:`flush` and :meth:`close`: where this process itself
+    computes the flights a second thread would only take turns with it for the
+    interpreter. Use as a context manager.
 
     Parameters
     ----------
@@ -542,6 +547,8 @@ class StoreWriter:
         The store (this writer is its only user while open).
     interval_s : float
         Longest a flight waits for its commit while others keep arriving, s.
+    background : bool
+        Write in a thread of this process.
 
     Examples
     --------
@@ -553,7 +560,7 @@ class StoreWriter:
     []
     """
 
-    def __init__(self, store: Store, *, interval_s: float = 1.0) -> None:
+    def __init__(self, store: Store, *, interval_s: float = 1.0, background: bool = True) -> None:
         import threading
 
         self.store = store
@@ -561,11 +568,14 @@ class StoreWriter:
         self._queue: list[FlightResult] = []
         self._since = 0.0  # time.monotonic() when the oldest queued flight arrived
         self._closing = False
+        self._due = False  # flush() asked for a commit now
         self._error: BaseException | None = None
         self._ids: list[str] = []
         self._cond = threading.Condition()
-        self._thread = threading.Thread(target=self._run, name="store-writer", daemon=True)
-        self._thread.start()
+        self._thread: threading.Thread | None = None
+        if background:
+            self._thread = threading.Thread(target=self._run, name="store-writer", daemon=True)
+            self._thread.start()
 
     def __enter__(self) -> StoreWriter:
         return self
@@ -578,7 +588,13 @@ class StoreWriter:
                 self.close()
 
     def add(self, result: FlightResult) -> None:
-        """Queue one flight for the store (after every flight added before it)."""
+        """Queue one flight for the store (after every flight added before it).
+
+        Raises
+        ------
+        StoreError
+            Without ``background``: the batch this flight completed could not be written.
+        """
         import time
 
         with self._cond:
@@ -588,6 +604,22 @@ class StoreWriter:
                 self._since = time.monotonic()
             self._queue.append(result)
             self._cond.notify()
+        if self._thread is None:
+            self._write_due()
+
+    def flush(self) -> None:
+        """Commit what is queued now, without waiting for ``interval_s``.
+
+        Raises
+        ------
+        StoreError
+            Without ``background``: the batch could not be written.
+        """
+        with self._cond:
+            self._due = bool(self._queue)
+            self._cond.notify()
+        if self._thread is None:
+            self._write_due()
 
     def close(self) -> list[str]:
         """Commit what is queued, end the thread; the ids of every flight written, in order.
@@ -600,38 +632,55 @@ class StoreWriter:
         with self._cond:
             self._closing = True
             self._cond.notify()
-        self._thread.join()
+        if self._thread is not None:
+            self._thread.join()
+        else:
+            self._write_due()
         if self._error is not None:
             raise self._error
         return list(self._ids)
 
-    def _next_batch(self) -> list[FlightResult] | None:
-        """Wait for a batch that is due (None: closed and nothing left)."""
+    def _take(self) -> tuple[list[FlightResult] | None, float | None]:
+        """The batch due now (or None) and how long until the queued one is due (None: no deadline)."""
         import time
 
         with self._cond:
-            while True:
-                if self._queue:
-                    wait = self._since + self.interval_s - time.monotonic()
-                    if self._closing or wait <= 0:
-                        batch, self._queue = self._queue, []
-                        return batch
-                elif self._closing:
-                    return None
-                else:
-                    wait = None
-                self._cond.wait(wait)
+            if self._error is not None or not self._queue:
+                return None, None
+            wait = self._since + self.interval_s - time.monotonic()
+            if self._closing or self._due or wait <= 0:
+                batch, self._queue, self._due = self._queue, [], False
+                return batch, None
+            return None, wait
+
+    def _write(self, batch: list[FlightResult]) -> bool:
+        """Commit one batch; False (the error kept for :meth:`close`) when it failed."""
+        try:
+            self._ids.extend(store_flights(self.store, batch))
+        except Exception as err:
+            with self._cond:
+                self._error = err
+                self._queue.clear()
+            return False
+        return True
+
+    def _write_due(self) -> None:
+        """Without a thread: commit the batch that is due, if one is (a failed one is raised)."""
+        batch, _ = self._take()
+        if batch is not None and not self._write(batch):
+            assert self._error is not None
+            raise self._error
 
     def _run(self) -> None:
         import duckdb  # noqa: F401  (imported here, off the caller's thread, before the first batch)
 
-        while (batch := self._next_batch()) is not None:
-            try:
-                self._ids.extend(store_flights(self.store, batch))
-            except BaseException as err:  # delivered by close()
-                with self._cond:
-                    self._error = err
-                    self._queue.clear()
+        while True:
+            with self._cond:  # a re-entrant lock: _take takes it again
+                while (taken := self._take())[0] is None:
+                    if self._closing and not self._queue:
+                        return
+                    self._cond.wait(taken[1])
+            if not self._write(taken[0]):
                 return
 
 

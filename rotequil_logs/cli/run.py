@@ -173,7 +173,7 @@ def run_pipeline(
     with (
         Workers(pool_jobs, preload=preload, warm=[warm_up]).start() as workers,  # forked before any thread
         # one thread writes the store, the flights in the pipeline's order, while this one goes on
-        StoreWriter(target) as writer,
+        StoreWriter(target, background=executor == "dask" or pool_jobs > 1) as writer,
     ):
 
         def figures_of_flights_done(upto: int) -> None:
@@ -200,6 +200,7 @@ def run_pipeline(
                 keep_logs=False,
                 on_result=commit,
             )
+        writer.flush()  # every flight is in: commit them while the report is made
         figures_of_flights_done(total)
         data = report_data_from_campaign(result, config=cfg, pipeline=pipeline)
         page = render_report(data, workers=workers, flight_figures=figures)

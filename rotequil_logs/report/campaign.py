@@ -23,12 +23,16 @@ from typing import TYPE_CHECKING, Any
 
 from ..atomic import write_text_atomic
 from .data import FlightView, ReportData
-from .page import PageFigure, figure_data, render_page
+from .page import PageFigure, figure_data, prepare_page, render_page
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..pipeline import Workers
 
 __all__ = ["flight_figure_data", "render_report", "report_page_data", "write_report"]
+
+
+#: The campaign report's template.
+_TEMPLATE = "campaign.html.j2"
 
 
 def report_page_data(data: ReportData) -> dict[str, Any]:
@@ -135,6 +139,10 @@ def _figures(
         made[f.name] if f.name in made else run(flight_figure_data, f, data.max_points) for f in data.flights
     ]
     calibration_jobs = [run(_calibration_figure, c.calibration) for c in data.calibrations]
+    if (
+        workers is not None and workers.jobs > 1
+    ):  # this process waits for the figures: load the page meanwhile
+        prepare_page(_TEMPLATE)
     summary = [PageFigure(div, job.result(), caption=cap) for div, job, cap in summary_jobs]
     flights = [PageFigure(f"flight-{i}", _value(job)) for i, job in enumerate(flight_jobs)]
     calibrations = [PageFigure(f"calibration-{i}", job.result()) for i, job in enumerate(calibration_jobs)]
@@ -190,7 +198,7 @@ def render_report(
     figures, groups = _figures(data, workers, flight_figures)
     page_data = report_page_data(data)
     return render_page(
-        "campaign.html.j2",
+        _TEMPLATE,
         title=f"rotequil-logs report: {data.title}",
         figures=figures,
         data=page_data,

@@ -41,6 +41,7 @@ __all__ = [
     "json_for_script",
     "plotly_js",
     "plotly_text",
+    "prepare_page",
     "render_page",
 ]
 
@@ -215,6 +216,16 @@ def _ci(value: Sequence[float] | None, spec: str = ".3g", unit: str = "") -> str
         return "n/a"
     text = f"{_num(value[0], spec)} – {_num(value[1], spec)}"
     return f"{text} {unit}" if unit else text
+
+
+def prepare_page(template: str) -> None:
+    """Load now what :func:`render_page` of ``template`` loads on first use (plotly.js, the compiled template).
+
+    Both are cached for the process, so the page renders the same; a caller
+    waiting for figures from worker processes calls this meanwhile.
+    """
+    plotly_js()
+    _environment().get_template(template)
 
 
 def render_page(
