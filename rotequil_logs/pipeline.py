@@ -565,7 +565,7 @@ class StoreWriter:
 
         self.store = store
         self.interval_s = interval_s
-        self._queue: list[FlightResult] = []
+        self._queue: list[FlightResult | FlightWrite] = []
         self._since = 0.0  # time.monotonic() when the oldest queued flight arrived
         self._closing = False
         self._due = False  # flush() asked for a commit now
@@ -587,8 +587,11 @@ class StoreWriter:
             with contextlib.suppress(Exception):
                 self.close()
 
-    def add(self, result: FlightResult) -> None:
+    def add(self, result: FlightResult | FlightWrite) -> None:
         """Queue one flight for the store (after every flight added before it).
+
+        A :class:`~rotequil_logs.pipeline.FlightResult` is written as
+        :func:`store_flight` writes it; a :class:`~rotequil_logs.store.FlightWrite` as it is.
 
         Raises
         ------
@@ -640,7 +643,7 @@ class StoreWriter:
             raise self._error
         return list(self._ids)
 
-    def _take(self) -> tuple[list[FlightResult] | None, float | None]:
+    def _take(self) -> tuple[list[FlightResult | FlightWrite] | None, float | None]:
         """The batch due now (or None) and how long until the queued one is due (None: no deadline)."""
         import time
 
@@ -653,10 +656,11 @@ class StoreWriter:
                 return batch, None
             return None, wait
 
-    def _write(self, batch: list[FlightResult]) -> bool:
+    def _write(self, batch: list[FlightResult | FlightWrite]) -> bool:
         """Commit one batch; False (the error kept for :meth:`close`) when it failed."""
         try:
-            self._ids.extend(store_flights(self.store, batch))
+            writes = [flight_write(x) if isinstance(x, FlightResult) else x for x in batch]
+            self._ids.extend(self.store.put_many(writes))
         except Exception as err:
             with self._cond:
                 self._error = err
