@@ -948,7 +948,8 @@ OnResult = Callable[[int, "FlightResult"], None]
 
 #: Modules a flight's processing imports: :class:`Workers` imports them before it forks its
 #: processes, so that each inherits them (and their memory, shared) instead of importing them
-#: again; a command that processes flights imports them anyway.
+#: again; a command that processes flights imports them anyway. A flight imports no scipy (its
+#: window intervals use :mod:`rotequil_logs._student_t`): only the campaign fits do.
 FLIGHT_MODULES: tuple[str, ...] = (
     "rotequil_logs.ingest",
     "rotequil_logs.calibration",
@@ -959,13 +960,20 @@ FLIGHT_MODULES: tuple[str, ...] = (
     "rotequil_logs.timeline",
     "rotequil_logs.windows",
     "rotequil_logs.stats",
-    "scipy.special",
 )
 
 
 #: Modules the campaign fits (:func:`campaign_result`) import: :func:`run_campaign` imports them
-#: while worker processes run the flights, instead of after them with the workers idle.
-FIT_MODULES: tuple[str, ...] = ("rotequil_logs.comparison", "rotequil_logs.model", "scipy.optimize")
+#: while worker processes run the flights, instead of after them with the workers idle (and
+#: instead of before the workers are forked, when they would wait for it: ~0.25 s for
+#: scipy.special, which no flight needs).
+FIT_MODULES: tuple[str, ...] = (
+    "rotequil_logs.comparison",
+    "rotequil_logs.model",
+    "rotequil_logs._student",
+    "scipy.special",
+    "scipy.optimize",
+)
 
 
 #: The libraries each format's reader imports as it reads (:func:`campaign_modules`).

@@ -130,7 +130,10 @@ def _calibration_figure(calibration: Any) -> dict[str, Any]:
 def _figures(
     data: ReportData, workers: Workers | None = None, flight_figures: Mapping[str, Any] | None = None
 ) -> tuple[list[PageFigure], dict[str, Any]]:
-    """Every figure of the report, built by ``workers`` where given (all at once), else here."""
+    """Every figure of the report, built by ``workers`` where given (all at once), else here.
+
+    The calibration figures are always built here (see below).
+    """
     run: Any = workers.submit if workers is not None else (lambda fn, *a: _Done(fn(*a)))
     made = flight_figures or {}
     # the figures are independent: all submitted first, so the workers build them side by side
@@ -138,11 +141,12 @@ def _figures(
     flight_jobs = [
         made[f.name] if f.name in made else run(flight_figure_data, f, data.max_points) for f in data.flights
     ]
-    calibration_jobs = [run(_calibration_figure, c.calibration) for c in data.calibrations]
-    if (
-        workers is not None and workers.jobs > 1
-    ):  # this process waits for the figures: load the page meanwhile
-        prepare_page(_TEMPLATE)
+    if workers is not None and workers.jobs > 1:
+        prepare_page(_TEMPLATE)  # this process waits for the figures: load the page meanwhile
+    # built here in any case, while the workers build the others: one per vehicle, and their fit
+    # intervals need scipy.special, which this process imported for the campaign fits and the
+    # workers (forked before it, to process flights, which need no scipy) would import again
+    calibration_jobs = [_Done(_calibration_figure(c.calibration)) for c in data.calibrations]
     summary = [PageFigure(div, job.result(), caption=cap) for div, job, cap in summary_jobs]
     flights = [PageFigure(f"flight-{i}", _value(job)) for i, job in enumerate(flight_jobs)]
     calibrations = [PageFigure(f"calibration-{i}", job.result()) for i, job in enumerate(calibration_jobs)]
