@@ -100,10 +100,14 @@ def _env(tree: Path) -> dict[str, str]:
     return env
 
 
-def _timed(cmd: list[str], env: dict[str, str]) -> dict[str, float]:
-    """Wall seconds, CPU seconds (the process and every child it waited for) and peak RSS of one command."""
+def _timed(cmd: list[str], env: dict[str, str], cwd: Path) -> dict[str, float]:
+    """Wall seconds, CPU seconds (the process and every child it waited for) and peak RSS of one command.
+
+    Run in ``cwd``, the tree whose package it must import: ``python -m`` puts the
+    working directory first on ``sys.path``, ahead of ``PYTHONPATH``.
+    """
     start = time.perf_counter()
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     assert proc.stderr is not None
     err = proc.stderr.read()
     _, status, usage = os.wait4(proc.pid, 0)
@@ -140,7 +144,7 @@ def bench_run(trees: dict[str, Path], repeat: int, work: Path) -> None:
                     "--jobs",
                     str(jobs),
                 ]
-                results.setdefault((name, jobs), []).append(_timed(cmd, _env(tree)))
+                results.setdefault((name, jobs), []).append(_timed(cmd, _env(tree), tree))
     print(
         f"whole `rotequil-logs run pipelines/demo.toml --store DIR --out FILE --jobs J`, {repeat} runs each:"
     )
@@ -169,6 +173,7 @@ def bench_stages(tree: Path, repeat: int, work: Path) -> None:
                 capture_output=True,
                 text=True,
                 env=_env(tree),
+                cwd=tree,
             )
             doc: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
             print(f"  jobs={jobs}: " + ", ".join(f"{k[:-2]} {v:.2f}" for k, v in doc.items()))
@@ -181,7 +186,7 @@ def bench_info(trees: dict[str, Path], repeat: int) -> None:
         for log in INFO_LOGS:
             for name, tree in trees.items():
                 cmd = [sys.executable, "-m", "rotequil_logs", "info", str(log)]
-                rows.setdefault((name, log.name), []).append(_timed(cmd, _env(tree)))
+                rows.setdefault((name, log.name), []).append(_timed(cmd, _env(tree), tree))
     for (name, log), runs in rows.items():
         walls = ", ".join(f"{r['wall_s']:.2f}" for r in runs)
         print(f"  {name:>8} {log}: {walls} s (peak RSS {max(r['max_rss_mb'] for r in runs):.0f} MB)")

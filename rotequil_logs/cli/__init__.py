@@ -68,5 +68,17 @@ _register()
 
 
 def main() -> None:
-    """Console-script entry point."""
-    app()
+    """Console-script entry point.
+
+    When the command is done the process only ends: its objects are frozen
+    (:func:`gc.freeze`) so that the interpreter's teardown does not walk
+    every one of them for cycles (0.25-0.3 s after a campaign here); the
+    operating system takes the memory back. Every output is closed (written
+    atomically) and stdout/stderr are flushed by the teardown as before.
+    """
+    import gc
+
+    try:
+        app()
+    finally:
+        gc.freeze()
