@@ -135,9 +135,11 @@ def run_pipeline(
     it and every flight before it are done (the store has one writer) and
     hands a flight's timeline figure to the workers once all its vehicles
     are in; after the campaign fits the workers build the other figures.
-    One thread of this process writes the store (:class:`~rotequil_logs.pipeline.StoreWriter`:
-    the flights in order, a batch per catalog transaction), while the fits
-    and the report go on.
+    The store is written by :class:`~rotequil_logs.pipeline.StoreWriter`: the
+    flights in order, a batch per catalog transaction (once a second while
+    flights keep coming, then all the rest as soon as the last is in); with
+    worker processes in a thread of its own, while the fits and the report
+    go on, and with ``jobs`` = 1 in this thread, which computes the flights.
     """
     from functools import partial
 
@@ -172,7 +174,7 @@ def run_pipeline(
 
     with (
         Workers(pool_jobs, preload=preload, warm=[warm_up]).start() as workers,  # forked before any thread
-        # one thread writes the store, the flights in the pipeline's order, while this one goes on
+        # the flights in the pipeline's order, a batch per commit; in a thread while workers compute
         StoreWriter(target, background=executor == "dask" or pool_jobs > 1) as writer,
     ):
 
