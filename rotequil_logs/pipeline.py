@@ -534,7 +534,8 @@ class StoreWriter:
     flight, and a process killed midway keeps every batch committed before it
     (each flight whole or absent). With ``background`` a thread of this
     process writes (:meth:`add` and :meth:`flush` return at once), so the store
-    is written while worker processes run later flights; start it after
+    is written while worker processes run later flights (the store and its
+    catalog are created as the first flight arrives); start it after
     :meth:`Workers.start` (workers are forked before any thread runs).
     Without it the batches are written in the caller's thread, inside
     :meth:`add`, :meth:`flush` and :meth:`close`: where this process itself
@@ -678,12 +679,26 @@ class StoreWriter:
     def _run(self) -> None:
         import duckdb  # noqa: F401  (imported here, off the caller's thread, before the first batch)
 
+        created = False
         while True:
             with self._cond:  # a re-entrant lock: _take takes it again
                 while (taken := self._take())[0] is None:
                     if self._closing and not self._queue:
                         return
+                    if self._queue and not created:
+                        break  # a first flight came: create the store while more come
                     self._cond.wait(taken[1])
+            if taken[0] is None:
+                created = True
+                try:
+                    self.store.create()
+                except Exception as err:
+                    with self._cond:
+                        self._error = err
+                        self._queue.clear()
+                    return
+                continue
+            created = True
             if not self._write(taken[0]):
                 return
 

@@ -637,6 +637,26 @@ class Store:
             for leftover in self.root.glob(f"{tmp.name}*"):
                 leftover.unlink(missing_ok=True)
 
+    def create(self) -> None:
+        """Create the store's folders and an empty catalog where there is none (what the first write does).
+
+        A writer that knows flights are coming calls this early, so that the
+        first commit does not wait for it.
+
+        Raises
+        ------
+        StoreError
+            The store cannot be created.
+        """
+        try:
+            self.flights_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise StoreError(
+                f"{self.flights_dir}: cannot create the store ({err.strerror}); check the --store directory."
+            ) from err
+        with self._flock("write.lock", exclusive=True):
+            self._create_catalog()
+
     def migrate(self) -> int:
         """Bring the catalog to :data:`SCHEMA_VERSION` (done by every write and read anyway).
 
