@@ -1,6 +1,6 @@
 """The sample campaign with ``--jobs 1`` and ``--jobs 2``: the whole command, its stages, and ``info``.
 
-Run: ``python benchmarks/bench_campaign.py [--repeat 3] [--baseline REV] [--only run,stages,info]``.
+Run: ``python benchmarks/bench_campaign.py [--repeat 3] [--baseline REV] [--only run,stages,store,info]``.
 
 1. ``run``: the whole command ``rotequil-logs run pipelines/demo.toml --store DIR
    --out FILE --jobs J`` in a fresh process (bytecode cached, as an installed
@@ -12,10 +12,14 @@ Run: ``python benchmarks/bench_campaign.py [--repeat 3] [--baseline REV] [--only
    encoding Parquet and reducing traces), the store's commits (``Store.put_many``,
    wherever they ran: inside the flights, or in the store thread beside the
    report), the report's figures and the page.
-3. ``info``: ``rotequil-logs info LOG`` on the sample ULog and DataFlash logs,
+3. ``store``: the store alone in one process, on the campaign's flight results
+   (processed once, with the workers' preparation): every flight put one by one
+   (``store_flight``) against all of them in one ``store_flights`` batch, into a
+   new store and again replacing every flight, alternated, ``--repeat`` times.
+4. ``info``: ``rotequil-logs info LOG`` on the sample ULog and DataFlash logs,
    ``--repeat`` runs each.
 
-``--baseline REV`` also runs (1) and (3) on a checkout of REV (``git worktree``
+``--baseline REV`` also runs (1) and (4) on a checkout of REV (``git worktree``
 in a temporary folder), alternated with the current tree in the same loop, so
 both share the machine's noise. The pipeline is the one the sample generator
 writes (``python -m rotequil_logs.sim.sample``); it must exist. Not a test:
@@ -90,6 +94,38 @@ print(json.dumps({
     "cpu_parent_s": me.ru_utime + me.ru_stime,
     "cpu_workers_s": ch.ru_utime + ch.ru_stime,
 }))
+"""
+
+
+_STORE = r"""
+import json, shutil, sys, time
+from functools import partial
+from pathlib import Path
+from rotequil_logs.config import load_pipeline
+from rotequil_logs.pipeline import prepare_flight, run_campaign, store_flight, store_flights
+from rotequil_logs.report.data import MAX_POINTS
+from rotequil_logs.store import Store
+import duckdb  # noqa: F401  (imported before timing, as run's store thread does)
+T = time.perf_counter
+repeat, folder = int(sys.argv[1]), Path(sys.argv[2])
+cfg = load_pipeline(Path(sys.argv[3]))
+prepare = partial(prepare_flight, store=True, display_points=MAX_POINTS)
+flights = run_campaign(cfg, jobs=1, prepare=prepare, keep_logs=False).flights
+out = {"each_new_s": [], "batch_new_s": [], "each_again_s": [], "batch_again_s": []}
+for i in range(repeat):
+    for kind in ("each", "batch"):
+        root = folder / f"{kind}-{i}"
+        shutil.rmtree(root, ignore_errors=True)
+        for when in ("new", "again"):  # into a new store, then replacing every flight
+            store = Store(root)
+            s = T()
+            if kind == "each":
+                for f in flights:
+                    store_flight(store, f)
+            else:
+                store_flights(store, flights)
+            out[f"{kind}_{when}_s"].append(T() - s)
+print(json.dumps({"flights": len(flights), **out}))
 """
 
 
@@ -179,6 +215,26 @@ def bench_stages(tree: Path, repeat: int, work: Path) -> None:
             print(f"  jobs={jobs}: " + ", ".join(f"{k[:-2]} {v:.2f}" for k, v in doc.items()))
 
 
+def bench_store(tree: Path, repeat: int, work: Path) -> None:
+    out = subprocess.run(
+        [sys.executable, "-c", _STORE, str(repeat), str(work / "store"), str(PIPELINE)],
+        check=True,
+        capture_output=True,
+        text=True,
+        env=_env(tree),
+        cwd=tree,
+    )
+    doc: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+    n = doc.pop("flights")
+    print(
+        f"the store alone, the campaign's {n} flights (Store.put per flight / one Store.put_many), best of {repeat}:"
+    )
+    for key, runs in doc.items():
+        print(
+            f"  {key[:-2]:>11}: {min(runs):.3f} s ({min(runs) / n * 1000:.0f} ms per flight; runs {', '.join(f'{r:.3f}' for r in runs)})"
+        )
+
+
 def bench_info(trees: dict[str, Path], repeat: int) -> None:
     print(f"`rotequil-logs info LOG`, {repeat} runs each (wall s / peak RSS MB):")
     rows: dict[tuple[str, str], list[dict[str, float]]] = {}
@@ -196,7 +252,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--baseline", metavar="REV", help="also time a checkout of this revision, alternated")
-    ap.add_argument("--only", default="run,stages,info", help="comma-separated: run, stages, info")
+    ap.add_argument(
+        "--only", default="run,stages,store,info", help="comma-separated: run, stages, store, info"
+    )
     a = ap.parse_args()
     if not PIPELINE.is_file():
         print(f"{PIPELINE} is missing: write it with python -m rotequil_logs.sim.sample", file=sys.stderr)
@@ -220,6 +278,8 @@ def main() -> int:
                 bench_run(trees, a.repeat, work)
             if "stages" in parts:
                 bench_stages(REPO, a.repeat, work)
+            if "store" in parts:
+                bench_store(REPO, a.repeat, work)
             if "info" in parts:
                 bench_info(trees, a.repeat)
             print(f"load average after: {os.getloadavg()[0]:.2f}")
