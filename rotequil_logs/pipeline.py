@@ -10,6 +10,7 @@ cluster worker gets the same result as ``rotequil-logs``::
     ingest(paths, ...) -> IngestResult          group sources into flights, process each
     run_campaign(config) -> CampaignResult      every flight of a pipeline TOML, then the fits
     store_flight(store, result) -> flight id    the store is the only writer
+    store_flights(store, results) -> ids        several flights, one catalog transaction
 
 Each flight fails alone: an error in one is collected as ``{source, error}``
 and the others go on.
@@ -24,6 +25,7 @@ calling process alone commits the store.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -42,7 +44,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .calibration import Calibration
     from .config import PipelineConfig
     from .model.params import SystemParams
-    from .store import Store
+    from .store import FlightWrite, Store
     from .streams import FlightLog
 
 __all__ = [
@@ -55,11 +57,13 @@ __all__ = [
     "PreparedFlight",
     "ProcessOptions",
     "Requirement",
+    "StoreWriter",
     "Workers",
     "campaign_modules",
     "campaign_result",
     "campaign_tasks",
     "classify_source",
+    "flight_write",
     "ingest_logs",
     "lean_result",
     "prepare_flight",
@@ -68,6 +72,7 @@ __all__ = [
     "resolve_vehicle_name",
     "run_campaign",
     "store_flight",
+    "store_flights",
 ]
 
 #: What ``--require`` can ask of a flight's sources.
@@ -469,7 +474,28 @@ def store_flight(store: Store, result: FlightResult) -> str:
     str
         The flight id.
     """
+    (fid,) = store_flights(store, [result])
+    return fid
+
+
+def store_flights(store: Store, results: Sequence[FlightResult]) -> list[str]:
+    """Write several flights to the store in one catalog transaction (:meth:`Store.put_many`).
+
+    The same files and rows as :func:`store_flight` of each, in order; the
+    batch lands whole or not at all.
+
+    Returns
+    -------
+    list of str
+        The flight ids, in the order of ``results``.
+    """
+    return store.put_many([flight_write(r) for r in results])
+
+
+def flight_write(result: FlightResult) -> FlightWrite:
+    """What the store writes for one flight result (:class:`~rotequil_logs.store.FlightWrite`)."""
     from .flight import calibration_summary
+    from .store import FlightWrite
 
     calibration = {
         **calibration_summary(result.calibration, record=result.calibration_record),
@@ -482,7 +508,7 @@ def store_flight(store: Store, result: FlightResult) -> str:
         extra = prepared.streams  # encoded where the flight ran: every stream, as bytes
     else:
         extra = _stored_streams(result, own=False)
-    return store.put(
+    return FlightWrite(
         result.log,
         vehicle=result.vehicle,
         summary=result.to_dict(),
@@ -496,6 +522,185 @@ def store_flight(store: Store, result: FlightResult) -> str:
         phases=result.phases,
         windows=result.windows,
     )
+
+
+class StoreWriter:
+    """Writes flights to a store in the order given, a batch of them per catalog transaction.
+
+    :meth:`add` queues a flight; every flight queued is committed together
+    (:func:`store_flights`, one catalog transaction) once the oldest of them
+    has waited ``interval_s``, at :meth:`flush` and at :meth:`close`. So a
+    campaign costs one catalog commit per ``interval_s`` rather than one per
+    flight, and a process killed midway keeps every batch committed before it
+    (each flight whole or absent). With ``background`` a thread of this
+    process writes (:meth:`add` and :meth:`flush` return at once), so the store
+    is written while worker processes run later flights (the store and its
+    catalog are created as the first flight arrives); start it after
+    :meth:`Workers.start` (workers are forked before any thread runs).
+    Without it the batches are written in the caller's thread, inside
+    :meth:`add`, :meth:`flush` and :meth:`close`: where this process itself
+    computes the flights a second thread would only take turns with it for the
+    interpreter. Use as a context manager.
+
+    Parameters
+    ----------
+    store : Store
+        The store (this writer is its only user while open).
+    interval_s : float
+        Longest a flight waits for its commit while others keep arriving, s.
+    background : bool
+        Write in a thread of this process.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from rotequil_logs.store import Store
+    >>> with StoreWriter(Store(tempfile.mkdtemp())) as writer:
+    ...     pass
+    >>> writer.close()
+    []
+    """
+
+    def __init__(self, store: Store, *, interval_s: float = 1.0, background: bool = True) -> None:
+        import threading
+
+        self.store = store
+        self.interval_s = interval_s
+        self._queue: list[FlightResult | FlightWrite] = []
+        self._since = 0.0  # time.monotonic() when the oldest queued flight arrived
+        self._closing = False
+        self._due = False  # flush() asked for a commit now
+        self._error: BaseException | None = None
+        self._ids: list[str] = []
+        self._cond = threading.Condition()
+        self._thread: threading.Thread | None = None
+        if background:
+            self._thread = threading.Thread(target=self._run, name="store-writer", daemon=True)
+            self._thread.start()
+
+    def __enter__(self) -> StoreWriter:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:  # the command failed already: commit what arrived, but do not hide its error
+            with contextlib.suppress(Exception):
+                self.close()
+
+    def add(self, result: FlightResult | FlightWrite) -> None:
+        """Queue one flight for the store (after every flight added before it).
+
+        A :class:`~rotequil_logs.pipeline.FlightResult` is written as
+        :func:`store_flight` writes it; a :class:`~rotequil_logs.store.FlightWrite` as it is.
+
+        Raises
+        ------
+        StoreError
+            Without ``background``: the batch this flight completed could not be written.
+        """
+        import time
+
+        with self._cond:
+            if self._closing:
+                raise RuntimeError("StoreWriter.add after close")
+            if not self._queue:
+                self._since = time.monotonic()
+            self._queue.append(result)
+            self._cond.notify()
+        if self._thread is None:
+            self._write_due()
+
+    def flush(self) -> None:
+        """Commit what is queued now, without waiting for ``interval_s``.
+
+        Raises
+        ------
+        StoreError
+            Without ``background``: the batch could not be written.
+        """
+        with self._cond:
+            self._due = bool(self._queue)
+            self._cond.notify()
+        if self._thread is None:
+            self._write_due()
+
+    def close(self) -> list[str]:
+        """Commit what is queued, end the thread; the ids of every flight written, in order.
+
+        Raises
+        ------
+        StoreError
+            A batch could not be written (the flights after it were not written either).
+        """
+        with self._cond:
+            self._closing = True
+            self._cond.notify()
+        if self._thread is not None:
+            self._thread.join()
+        else:
+            self._write_due()
+        if self._error is not None:
+            raise self._error
+        return list(self._ids)
+
+    def _take(self) -> tuple[list[FlightResult | FlightWrite] | None, float | None]:
+        """The batch due now (or None) and how long until the queued one is due (None: no deadline)."""
+        import time
+
+        with self._cond:
+            if self._error is not None or not self._queue:
+                return None, None
+            wait = self._since + self.interval_s - time.monotonic()
+            if self._closing or self._due or wait <= 0:
+                batch, self._queue, self._due = self._queue, [], False
+                return batch, None
+            return None, wait
+
+    def _write(self, batch: list[FlightResult | FlightWrite]) -> bool:
+        """Commit one batch; False (the error kept for :meth:`close`) when it failed."""
+        try:
+            writes = [flight_write(x) if isinstance(x, FlightResult) else x for x in batch]
+            self._ids.extend(self.store.put_many(writes))
+        except Exception as err:
+            with self._cond:
+                self._error = err
+                self._queue.clear()
+            return False
+        return True
+
+    def _write_due(self) -> None:
+        """Without a thread: commit the batch that is due, if one is (a failed one is raised)."""
+        batch, _ = self._take()
+        if batch is not None and not self._write(batch):
+            assert self._error is not None
+            raise self._error
+
+    def _run(self) -> None:
+        import duckdb  # noqa: F401  (imported here, off the caller's thread, before the first batch)
+
+        created = False
+        while True:
+            with self._cond:  # a re-entrant lock: _take takes it again
+                while (taken := self._take())[0] is None:
+                    if self._closing and not self._queue:
+                        return
+                    if self._queue and not created:
+                        break  # a first flight came: create the store while more come
+                    self._cond.wait(taken[1])
+            if taken[0] is None:
+                created = True
+                try:
+                    self.store.create()
+                except Exception as err:
+                    with self._cond:
+                        self._error = err
+                        self._queue.clear()
+                    return
+                continue
+            created = True
+            if not self._write(taken[0]):
+                return
 
 
 def _stored_streams(result: FlightResult, *, own: bool = True) -> dict[str, Any]:
@@ -758,7 +963,8 @@ OnResult = Callable[[int, "FlightResult"], None]
 
 #: Modules a flight's processing imports: :class:`Workers` imports them before it forks its
 #: processes, so that each inherits them (and their memory, shared) instead of importing them
-#: again; a command that processes flights imports them anyway.
+#: again; a command that processes flights imports them anyway. A flight imports no scipy (its
+#: window intervals use :mod:`rotequil_logs._student_t`): only the campaign fits do.
 FLIGHT_MODULES: tuple[str, ...] = (
     "rotequil_logs.ingest",
     "rotequil_logs.calibration",
@@ -769,13 +975,20 @@ FLIGHT_MODULES: tuple[str, ...] = (
     "rotequil_logs.timeline",
     "rotequil_logs.windows",
     "rotequil_logs.stats",
-    "scipy.special",
 )
 
 
 #: Modules the campaign fits (:func:`campaign_result`) import: :func:`run_campaign` imports them
-#: while worker processes run the flights, instead of after them with the workers idle.
-FIT_MODULES: tuple[str, ...] = ("rotequil_logs.comparison", "rotequil_logs.model", "scipy.optimize")
+#: while worker processes run the flights, instead of after them with the workers idle (and
+#: instead of before the workers are forked, when they would wait for it: ~0.25 s for
+#: scipy.special, which no flight needs).
+FIT_MODULES: tuple[str, ...] = (
+    "rotequil_logs.comparison",
+    "rotequil_logs.model",
+    "rotequil_logs._student",
+    "scipy.special",
+    "scipy.optimize",
+)
 
 
 #: The libraries each format's reader imports as it reads (:func:`campaign_modules`).

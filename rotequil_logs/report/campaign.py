@@ -23,12 +23,16 @@ from typing import TYPE_CHECKING, Any
 
 from ..atomic import write_text_atomic
 from .data import FlightView, ReportData
-from .page import PageFigure, figure_data, render_page
+from .page import PageFigure, figure_data, prepare_page, render_page
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..pipeline import Workers
 
 __all__ = ["flight_figure_data", "render_report", "report_page_data", "write_report"]
+
+
+#: The campaign report's template.
+_TEMPLATE = "campaign.html.j2"
 
 
 def report_page_data(data: ReportData) -> dict[str, Any]:
@@ -126,7 +130,10 @@ def _calibration_figure(calibration: Any) -> dict[str, Any]:
 def _figures(
     data: ReportData, workers: Workers | None = None, flight_figures: Mapping[str, Any] | None = None
 ) -> tuple[list[PageFigure], dict[str, Any]]:
-    """Every figure of the report, built by ``workers`` where given (all at once), else here."""
+    """Every figure of the report, built by ``workers`` where given (all at once), else here.
+
+    The calibration figures are always built here (see below).
+    """
     run: Any = workers.submit if workers is not None else (lambda fn, *a: _Done(fn(*a)))
     made = flight_figures or {}
     # the figures are independent: all submitted first, so the workers build them side by side
@@ -134,7 +141,12 @@ def _figures(
     flight_jobs = [
         made[f.name] if f.name in made else run(flight_figure_data, f, data.max_points) for f in data.flights
     ]
-    calibration_jobs = [run(_calibration_figure, c.calibration) for c in data.calibrations]
+    if workers is not None and workers.jobs > 1:
+        prepare_page(_TEMPLATE)  # this process waits for the figures: load the page meanwhile
+    # built here in any case, while the workers build the others: one per vehicle, and their fit
+    # intervals need scipy.special, which this process imported for the campaign fits and the
+    # workers (forked before it, to process flights, which need no scipy) would import again
+    calibration_jobs = [_Done(_calibration_figure(c.calibration)) for c in data.calibrations]
     summary = [PageFigure(div, job.result(), caption=cap) for div, job, cap in summary_jobs]
     flights = [PageFigure(f"flight-{i}", _value(job)) for i, job in enumerate(flight_jobs)]
     calibrations = [PageFigure(f"calibration-{i}", job.result()) for i, job in enumerate(calibration_jobs)]
@@ -190,7 +202,7 @@ def render_report(
     figures, groups = _figures(data, workers, flight_figures)
     page_data = report_page_data(data)
     return render_page(
-        "campaign.html.j2",
+        _TEMPLATE,
         title=f"rotequil-logs report: {data.title}",
         figures=figures,
         data=page_data,
