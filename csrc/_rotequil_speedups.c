@@ -17,7 +17,7 @@
  *       sorts a chunk's messages by id, stably, with each id's size range.
  *   ulog_times(data, dpos, ids, at, out)
  *       every message's timestamp, in file order.
- *   time_stats(ts, sel, largest)
+ *   time_stats(ts, sel, largest), time_stats_spans(ts, order, spans, largest)
  *       what the adapter keeps of the timestamps of a topic no mapping reads.
  *   tlog_chain(data, out), x25(data, starts, lengths, extra, out)
  *       the tlog fast path's record chain and its packets' CRCs.
@@ -469,6 +469,43 @@ PyDoc_STRVAR(time_stats_doc,
 "largest sane one, the first and last sane one, and whether the sane ones\n"
 "never decrease (the four values are 0 when none is sane).");
 
+/* The statistics of ts[idx[j]] for j in [0, m) as time_stats returns them (NULL: IndexError set). */
+static PyObject *
+stats_of(const uint64_t *t, Py_ssize_t n, const int64_t *idx, Py_ssize_t m, uint64_t largest)
+{
+    Py_ssize_t j, n_absurd = 0, n_sane = 0;
+    uint64_t lo = 0, hi = 0, first = 0, last = 0;
+    int ordered = 1;
+
+    for (j = 0; j < m; j++) {
+        if (idx[j] < 0 || idx[j] >= n) {
+            PyErr_Format(PyExc_IndexError, "index %lld out of %zd timestamps", (long long)idx[j], n);
+            return NULL;
+        }
+        const uint64_t v = t[idx[j]];
+        if (v > largest) {
+            n_absurd++;
+            continue;
+        }
+        if (v == 0)
+            continue;
+        if (n_sane == 0) {
+            lo = hi = first = v;
+        } else {
+            if (v < last)
+                ordered = 0;
+            if (v < lo)
+                lo = v;
+            if (v > hi)
+                hi = v;
+        }
+        last = v;
+        n_sane++;
+    }
+    return Py_BuildValue("nnKKKKO", n_absurd, n_sane, (unsigned long long)lo, (unsigned long long)hi,
+                         (unsigned long long)first, (unsigned long long)last, ordered ? Py_True : Py_False);
+}
+
 static PyObject *
 time_stats(PyObject *self, PyObject *args)
 {
@@ -488,46 +525,75 @@ time_stats(PyObject *self, PyObject *args)
     got = 2;
     if (check_items(&ts, 8, "ts") < 0 || check_items(&sel, 8, "sel") < 0)
         goto done;
-    {
-        const uint64_t *t = (const uint64_t *)ts.buf;
-        const int64_t *idx = (const int64_t *)sel.buf;
-        const Py_ssize_t n = ts.len / 8, m = sel.len / 8;
-        Py_ssize_t j, n_absurd = 0, n_sane = 0;
-        uint64_t lo = 0, hi = 0, first = 0, last = 0;
-        int ordered = 1;
-
-        for (j = 0; j < m; j++) {
-            if (idx[j] < 0 || idx[j] >= n) {
-                PyErr_Format(PyExc_IndexError, "index %lld out of %zd timestamps", (long long)idx[j], n);
-                goto done;
-            }
-            const uint64_t v = t[idx[j]];
-            if (v > (uint64_t)largest) {
-                n_absurd++;
-                continue;
-            }
-            if (v == 0)
-                continue;
-            if (n_sane == 0) {
-                lo = hi = first = v;
-            } else {
-                if (v < last)
-                    ordered = 0;
-                if (v < lo)
-                    lo = v;
-                if (v > hi)
-                    hi = v;
-            }
-            last = v;
-            n_sane++;
-        }
-        result = Py_BuildValue("nnKKKKO", n_absurd, n_sane, (unsigned long long)lo, (unsigned long long)hi,
-                               (unsigned long long)first, (unsigned long long)last,
-                               ordered ? Py_True : Py_False);
-    }
+    result = stats_of((const uint64_t *)ts.buf, ts.len / 8, (const int64_t *)sel.buf, sel.len / 8,
+                      (uint64_t)largest);
 done:
     if (got >= 2)
         PyBuffer_Release(&sel);
+    PyBuffer_Release(&ts);
+    return result;
+}
+
+PyDoc_STRVAR(time_stats_spans_doc,
+"time_stats_spans(ts, order, spans, largest)\n"
+"--\n\n"
+"time_stats(ts, order[a:b], largest) for each (a, b) of `spans` (a list of\n"
+"pairs), in one call: a list of their tuples.");
+
+static PyObject *
+time_stats_spans(PyObject *self, PyObject *args)
+{
+    PyObject *o_ts, *o_order, *o_spans;
+    unsigned long long largest;
+    Py_buffer ts, order;
+    PyObject *result = NULL, *seq = NULL;
+    int got = 0;
+
+    if (!PyArg_ParseTuple(args, "OOOK:time_stats_spans", &o_ts, &o_order, &o_spans, &largest))
+        return NULL;
+    if (get_buffer(o_ts, &ts, 0, "ts") < 0)
+        return NULL;
+    got = 1;
+    if (get_buffer(o_order, &order, 0, "order") < 0)
+        goto done;
+    got = 2;
+    if (check_items(&ts, 8, "ts") < 0 || check_items(&order, 8, "order") < 0)
+        goto done;
+    seq = PySequence_Fast(o_spans, "spans must be a sequence of (start, stop) pairs");
+    if (seq == NULL)
+        goto done;
+    {
+        const Py_ssize_t k = PySequence_Fast_GET_SIZE(seq), m = order.len / 8;
+        const int64_t *idx = (const int64_t *)order.buf;
+        Py_ssize_t i;
+
+        result = PyList_New(k);
+        if (result == NULL)
+            goto done;
+        for (i = 0; i < k; i++) {
+            Py_ssize_t a, b;
+            PyObject *row;
+            if (!PyArg_ParseTuple(PySequence_Fast_GET_ITEM(seq, i), "nn", &a, &b)) {
+                Py_CLEAR(result);
+                goto done;
+            }
+            if (a < 0 || b < a || b > m) {
+                PyErr_Format(PyExc_IndexError, "span (%zd, %zd) out of %zd indexes", a, b, m);
+                Py_CLEAR(result);
+                goto done;
+            }
+            row = stats_of((const uint64_t *)ts.buf, ts.len / 8, idx + a, b - a, (uint64_t)largest);
+            if (row == NULL) {
+                Py_CLEAR(result);
+                goto done;
+            }
+            PyList_SET_ITEM(result, i, row);
+        }
+    }
+done:
+    Py_XDECREF(seq);
+    if (got >= 2)
+        PyBuffer_Release(&order);
     PyBuffer_Release(&ts);
     return result;
 }
@@ -682,6 +748,7 @@ static PyMethodDef methods[] = {
     {"group_ids", group_ids, METH_VARARGS, group_ids_doc},
     {"ulog_times", ulog_times, METH_VARARGS, ulog_times_doc},
     {"time_stats", time_stats, METH_VARARGS, time_stats_doc},
+    {"time_stats_spans", time_stats_spans, METH_VARARGS, time_stats_spans_doc},
     {"tlog_chain", tlog_chain, METH_VARARGS, tlog_chain_doc},
     {"x25", x25, METH_VARARGS, x25_doc},
     {NULL, NULL, 0, NULL},

@@ -631,22 +631,22 @@ class ULogReader:
         changes = tuple(
             ((float(t) - t0) / 1e6, str(k), v) for t, k, v in ulog.changed_parameters if float(t) <= limit
         )
+        levels: dict[Any, str] = {}  # pyulog's log level -> ours, looked up once per level
+
+        def level_of(m: Any) -> str:
+            if m.log_level not in levels:
+                name = m.log_level_str()
+                levels[m.log_level] = _LEVELS.get(name, name.lower())
+            return levels[m.log_level]
+
         messages = [
-            LogMessage(
-                t_s=(float(m.timestamp) - t0) / 1e6,
-                level=_LEVELS.get(m.log_level_str(), m.log_level_str().lower()),
-                text=m.message.strip(),
-            )
+            LogMessage(t_s=(float(m.timestamp) - t0) / 1e6, level=level_of(m), text=m.message.strip())
             for m in ulog.logged_messages
             if float(m.timestamp) <= limit
         ]
         for tagged in ulog.logged_messages_tagged.values():
             messages.extend(
-                LogMessage(
-                    t_s=(float(m.timestamp) - t0) / 1e6,
-                    level=_LEVELS.get(m.log_level_str(), m.log_level_str().lower()),
-                    text=m.message.strip(),
-                )
+                LogMessage(t_s=(float(m.timestamp) - t0) / 1e6, level=level_of(m), text=m.message.strip())
                 for m in tagged
                 if float(m.timestamp) <= limit
             )

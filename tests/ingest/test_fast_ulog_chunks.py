@@ -126,3 +126,27 @@ def test_unmapped_topic_whose_time_goes_backwards_identical(real_logs: Path, tmp
     assert log is not None and any("go backwards" in w for w in log.warnings)
     ulog = FastULog(bytes(data), wanted=wanted)
     assert any(n == name for n, _ in ulog.timestamp_only)
+
+
+@pytest.mark.real_logs
+@pytest.mark.parametrize("rel", REAL)
+def test_rare_messages_are_pyulogs_across_chunks(rel: str, real_logs: Path) -> None:
+    # the data section's rare messages (logging, tagged logging, parameter changes, dropouts, info,
+    # sync counts) as pyulog's own reader keeps them, with chunk boundaries everywhere
+    path = real_logs / rel
+    fast = FastULog(path.read_bytes(), wanted=wanted_topics(load_mapping("ulog")))
+    ref = ULog(str(path))
+
+    def logged(u: ULog) -> list[tuple[int, int, str]]:
+        return [(m.timestamp, m.log_level, m.message) for m in u.logged_messages]
+
+    assert logged(fast) == logged(ref)
+    assert {k: [(m.timestamp, m.message) for m in v] for k, v in fast.logged_messages_tagged.items()} == {
+        k: [(m.timestamp, m.message) for m in v] for k, v in ref.logged_messages_tagged.items()
+    }
+    assert fast.changed_parameters == ref.changed_parameters
+    assert [(d.timestamp, d.duration) for d in fast.dropouts] == [
+        (d.timestamp, d.duration) for d in ref.dropouts
+    ]
+    assert fast.msg_info_dict == ref.msg_info_dict
+    assert fast._sync_seq_cnt == ref._sync_seq_cnt

@@ -392,3 +392,30 @@ def test_x25_is_pymavlinks_crc(packets: list[tuple[bytes, int]]) -> None:
     if packets:
         with pytest.raises(IndexError):
             c.x25(data, starts, lengths + 1 + len(data), extra, out)
+
+
+def test_time_stats_spans_is_time_stats_per_span(c: Any) -> None:
+    rng = np.random.default_rng(5)
+    ts = rng.integers(0, 30, 400).astype(np.uint64)
+    ts[::37] = np.uint64(2**63)
+    order = rng.permutation(400).astype(np.int64)
+    spans = [(0, 0), (0, 50), (50, 51), (51, 300), (300, 400)]
+    assert c.time_stats_spans(ts, order, spans, _MAX_BOOT_US) == [
+        c.time_stats(ts, order[a:b], _MAX_BOOT_US) for a, b in spans
+    ]
+    with pytest.raises(IndexError):
+        c.time_stats_spans(ts, order, [(300, 401)], _MAX_BOOT_US)
+    # the fast path's batched summaries give what the numpy summaries give
+    results = []
+    for module in (c, None):
+        saved = compiled_mod.speedups
+        try:
+            compiled_mod.speedups = module
+            sums = [fast_ulog.TimeSummary(f"t{k}", 0) for k in range(len(spans))]
+            fast_ulog.TimeSummary.add_spans(
+                ts, order, [(sm, a, b) for sm, (a, b) in zip(sums, spans, strict=True)]
+            )
+        finally:
+            compiled_mod.speedups = saved
+        results.append([(s.count, s.n_absurd, s.n_sane, s.first, s.last, s.ordered) for s in sums])
+    assert results[0] == results[1]

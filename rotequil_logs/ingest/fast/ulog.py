@@ -56,6 +56,7 @@ _LOG = logging.getLogger(__name__)
 _HEADER_LEN = 16
 _D = ord("D")
 _A = ord("A")
+_S = ord("S")
 # data-section message types handled here with pyulog's own message classes
 _RARE = frozenset(b"IMPQALCOS")
 _RARE_TABLE = bytes(1 if t in _RARE else 0 for t in range(256))  # the compiled walk's view of _RARE
@@ -121,6 +122,9 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         self._fast_calls = 0
         self._fast_largest = 0
         self._fast_sizes: np.ndarray | None = None
+        self._ts_checked: dict[
+            int, Any
+        ] = {}  # msg_id -> its subscription, once its timestamp field is checked
         self.framing: Framing | None = None
         self.fallbacks: list[str] = []
         self.data_start: int | None = None  # where pyulog's definitions section ended
@@ -218,11 +222,14 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             last0 = last_run
 
             # the rare messages, in order, exactly as pyulog's data reader handles them
-            lasts = _lasts_before(d_at, ts_all, last0, o_at)
-            for o, last_ts in zip(o_at.tolist(), lasts, strict=True):
+            kinds = u8[o_at + 2] if o_at.size else np.zeros(0, dtype=np.uint8)
+            sync = kinds == _S
+            if sync.any():  # a sync message only counts (pyulog's reader): all of the chunk's at once
+                self._sync_seq_cnt = int(getattr(self, "_sync_seq_cnt")) + int(np.count_nonzero(sync))  # noqa: B009
+            rare_at = o_at[(kinds != _A) & ~sync]
+            lasts = _lasts_before(d_at, ts_all, last0, rare_at)
+            for o, last_ts in zip(rare_at.tolist(), lasts, strict=True):
                 t = data[o + 2]
-                if t == _A:
-                    continue
                 size = data[o] | (data[o + 1] << 8)
                 header.initialize(data[o : o + 3])
                 payload = data[o + 3 : o + 3 + size]
@@ -244,6 +251,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 for k in summaries:
                     whole[k] = True
                 summaries.clear()
+            summarised: list[tuple[TimeSummary, int, int]] = []  # (summary, start, stop in order)
             for msg_id, (a, b) in spans.items():
                 sub = self._subscriptions[msg_id]
                 if msg_id not in whole:
@@ -253,19 +261,20 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
                 if not (partial or whole[msg_id]):  # a topic no mapping reads: its times summarised
                     if msg_id not in summaries:
                         summaries[msg_id] = TimeSummary(str(sub.message_name), int(sub.multi_id))
-                    summaries[msg_id].add_at(ts_all, order[a:b])
+                    summarised.append((summaries[msg_id], a, b))
                     continue
                 if msg_id not in pieces:  # room for as many in the rest of the section, and 10 % more
                     guess = (b - a) * (limit - pos) / max(stop_pos - pos, 1)
                     most = (limit - pos) // (5 + sub.dtype.itemsize)
                     pieces[msg_id] = Growing(sub.dtype, max(b - a, min(int(1.1 * guess) + 64, most)))
                 pieces[msg_id].gather(u8, d_at[order[a:b]] + 5)  # where each message's record starts
-            del order, ts_all
+            TimeSummary.add_spans(ts_all, order, summarised)
+            del order, ts_all, summarised
             if d_at.size or o_at.size:
                 self._fast_largest = max(
                     self._fast_largest,
                     int(sizes.max()) if sizes.size else 0,
-                    max((data[o] | (data[o + 1] << 8)) for o in o_at.tolist()) if o_at.size else 0,
+                    int(_u16(u8, o_at).max()) if o_at.size else 0,
                 )
             chunks.append((pos, hi))
             if self._fast_drop is not None:
@@ -335,9 +344,11 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             if sub is None:
                 bad_at.append((first, f"data message id {msg_id} without subscription"))
                 continue
-            if "timestamp" not in (sub.dtype.names or ()) or sub.dtype["timestamp"] != np.dtype("<u8"):
-                bad_at.append((first, f"topic {sub.message_name!r} without a uint64 timestamp"))
-                continue
+            if self._ts_checked.get(msg_id) is not sub:  # once per subscription, not per chunk
+                if "timestamp" not in (sub.dtype.names or ()) or sub.dtype["timestamp"] != np.dtype("<u8"):
+                    bad_at.append((first, f"topic {sub.message_name!r} without a uint64 timestamp"))
+                    continue
+                self._ts_checked[msg_id] = sub
             if (
                 first >= a_pos.get(msg_id, -1)
                 and low - 2 >= sub.dtype.itemsize
@@ -437,8 +448,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
             self._logged_messages_tagged.setdefault(tagged.tag, []).append(tagged)
         elif t == self.MSG_TYPE_DROPOUT:
             self._dropouts.append(self.MessageDropout(body, header, last_ts))
-        elif t == self.MSG_TYPE_SYNC:
-            self._sync_seq_cnt = int(getattr(self, "_sync_seq_cnt")) + 1  # noqa: B009
+        # sync messages (only counted) are counted by the caller, a chunk at a time
 
     def _framing_from(self, start: int, stop: int) -> Framing | None:
         """What ``scan_framing`` finds, from the definitions walk plus this data-section walk."""
@@ -504,14 +514,30 @@ class TimeSummary:
         self.ordered = True
         self._prev = -1  # the last sane timestamp so far
 
+    @staticmethod
+    def add_spans(ts_all: np.ndarray, order: np.ndarray, spans: list[tuple[TimeSummary, int, int]]) -> None:
+        """For each ``(summary, a, b)``: ``summary.add_at(ts_all, order[a:b])``, with one compiled call for all."""
+        c = _compiled.speedups
+        if c is None or not spans:
+            for summary, a, b in spans:
+                summary.add_at(ts_all, order[a:b])
+            return
+        rows = c.time_stats_spans(ts_all, order, [(a, b) for _, a, b in spans], _MAX_BOOT_US)
+        for (summary, a, b), row in zip(spans, rows, strict=True):
+            summary._merge(b - a, row)
+
     def add_at(self, ts_all: np.ndarray, sel: np.ndarray) -> None:
         """Count the next timestamps ``ts_all[sel]`` (uint64; ``sel`` int64 indexes, in file order)."""
         c = _compiled.speedups
         if c is None:
             self.add(ts_all[sel])
             return
-        n_absurd, n_sane, lo, hi, first, last, ordered = c.time_stats(ts_all, sel, _MAX_BOOT_US)
-        self.count += int(sel.size)
+        self._merge(int(sel.size), c.time_stats(ts_all, sel, _MAX_BOOT_US))
+
+    def _merge(self, count: int, stats: tuple[int, int, int, int, int, int, bool]) -> None:
+        """Count ``count`` more timestamps whose compiled ``time_stats`` are ``stats``."""
+        n_absurd, n_sane, lo, hi, first, last, ordered = stats
+        self.count += count
         self.n_absurd += n_absurd
         if not n_sane:
             return
@@ -693,6 +719,9 @@ def _walk(
 ) -> _Walk:
     """Walk the message headers of a data section from ``start`` up to ``limit`` (``limit <= len(data)``).
 
+    With ``scratch`` the compiled walk writes into (and returns views of) its
+    buffers, which the next walk with it overwrites.
+
     One message after the other from ``start``, the walk stops at the first
     message that does not end by ``limit``, at a data message whose size no
     format can have (``size_ok``) and at a message of a type not handled
@@ -718,14 +747,15 @@ def _walk(
         buf.dts[:cap],
         buf.opos[:cap],
     )
-    return _Walk(  # copies of exactly what was walked: the buffers serve the next chunk
-        dpos=buf.dpos[:nd].copy(),
-        opos=buf.opos[:no].copy(),
+    # views of the buffers: a caller passing ``scratch`` is done with them before its next walk
+    return _Walk(
+        dpos=buf.dpos[:nd],
+        opos=buf.opos[:no],
         anomaly=None if anomaly < 0 else int(anomaly),
         stop=int(stop),
-        sizes=buf.dsize[:nd].copy(),
-        ids=buf.did[:nd].copy(),
-        first8=buf.dts[:nd].copy(),
+        sizes=buf.dsize[:nd],
+        ids=buf.did[:nd],
+        first8=buf.dts[:nd],
     )
 
 
