@@ -32,6 +32,9 @@ def _num(x: Any, fmt: str) -> str:
 #: the store hold every window. A long log of repeated hovers has hundreds, and rich takes about
 #: 2 ms per row to lay out.
 MAX_WINDOW_ROWS = 40
+#: At most this many phases on a flight's line (the first and last halves); ``--json`` and the
+#: store hold every phase. A log of hours of repeated flights has thousands.
+MAX_PHASES_SHOWN = 40
 
 
 def _print_phases_and_windows(flights: list[dict[str, Any]]) -> None:
@@ -40,7 +43,16 @@ def _print_phases_and_windows(flights: list[dict[str, Any]]) -> None:
     from rich.text import Text
 
     for f in flights:
-        phases = "  ".join(f"{p['name']} {p['start_s']:.1f}–{p['end_s']:.1f}" for p in f["phases"])
+        listed = [f"{p['name']} {p['start_s']:.1f}–{p['end_s']:.1f}" for p in f["phases"]]
+        if len(listed) > MAX_PHASES_SHOWN:
+            half = MAX_PHASES_SHOWN // 2
+            left_out = len(listed) - MAX_PHASES_SHOWN
+            listed = [
+                *listed[:half],
+                f"… {left_out} more phases (ingest --json and the store hold all) …",
+                *listed[-half:],
+            ]
+        phases = "  ".join(listed)
         offsets = ", ".join(
             f"{Path(a['source']).name} {a['offset_s']:+.3f} s ({a['method']}, {a['confidence']:.2f})"
             for a in f["alignment"][1:]

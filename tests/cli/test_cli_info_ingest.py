@@ -229,3 +229,34 @@ def test_a_long_windows_table_shows_its_ends_and_says_how_many_are_left_out(
     flight["windows"] = flight["windows"][:40]
     ingest_cli._print_phases_and_windows([flight])
     assert "3900.0–3920.0" in out.getvalue() and "more" not in out.getvalue()
+
+
+def test_a_long_phase_list_shows_its_ends_and_says_how_many_are_left_out(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import io
+
+    from rich.console import Console
+
+    from rotequil_logs.cli import ingest as ingest_cli
+
+    out = io.StringIO()
+    monkeypatch.setattr(ingest_cli, "err_console", Console(file=out, width=100_000, highlight=False))
+    flight = {
+        "name": "long",
+        "vehicle": "quad1",
+        "phases": [{"name": "hover", "start_s": 10.0 * k, "end_s": 10.0 * k + 5.0} for k in range(1000)],
+        "alignment": [{"source": "a.ulg", "offset_s": 0.0, "method": "primary", "confidence": 1.0}],
+        "windows": [],
+    }
+    ingest_cli._print_phases_and_windows([flight])
+    text = out.getvalue()
+    assert "hover 0.0–5.0" in text and "hover 190.0–195.0" in text  # the first 20
+    assert "hover 9800.0–9805.0" in text and "hover 9990.0–9995.0" in text  # the last 20
+    assert "hover 200.0–205.0" not in text and "hover 9790.0–9795.0" not in text
+    assert "960 more phases" in text
+    out.truncate(0)
+    out.seek(0)
+    flight["phases"] = flight["phases"][:40]
+    ingest_cli._print_phases_and_windows([flight])
+    assert "hover 390.0–395.0" in out.getvalue() and "more phases" not in out.getvalue()
