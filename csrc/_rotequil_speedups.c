@@ -3,9 +3,9 @@
  *
  * rotequil_logs.ingest.fast.ulog walks the message headers of a ULog data
  * section and gathers each topic's records, fast.tlog chains a tlog's records
- * and checks their CRCs; each loop has a pure numpy version
- * there (the reference these are tested against, and what runs when this
- * module was not built).  Nothing here knows what a topic or a stream is:
+ * and checks their CRCs; each loop has a pure numpy version there (the
+ * reference these are tested against, and what runs when this module was not
+ * built).  Nothing here knows what a topic or a stream is:
  *
  *   ulog_walk(data, start, limit, size_ok, rare, dpos, dsize, did, dts, opos)
  *       follows the 3-byte message headers from byte `start`, one message
@@ -15,9 +15,7 @@
  *       one record after the other.
  *   group_ids(ids, sizes, order)
  *       sorts a chunk's messages by id, stably, with each id's size range.
- *   ulog_times(data, dpos, ids, at, out)
- *       every message's timestamp, in file order.
- *   time_stats(ts, sel, largest), time_stats_spans(ts, order, spans, largest)
+ *   time_stats_spans(ts, order, spans, largest)
  *       what the adapter keeps of the timestamps of a topic no mapping reads.
  *   tlog_chain(data, out), x25(data, starts, lengths, extra, out)
  *       the tlog fast path's record chain and its packets' CRCs.
@@ -38,27 +36,52 @@
 #error "_rotequil_speedups needs a little-endian machine"
 #endif
 
-static int
-get_buffer(PyObject *obj, Py_buffer *view, int writable, const char *what)
+/* One buffer argument: the object, whether it is written, its item size (0: any) and its name. */
+typedef struct {
+    PyObject *obj;
+    int writable;
+    Py_ssize_t itemsize;
+    const char *name;
+} BufferArg;
+
+static void
+release(Py_buffer *views, int n)
 {
-    int flags = PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(obj, view, flags) < 0) {
-        PyErr_Clear();
-        PyErr_Format(PyExc_ValueError, "%s must be a contiguous%s buffer", what,
-                     writable ? " writable" : "");
-        return -1;
+    while (n-- > 0)
+        PyBuffer_Release(&views[n]);
+}
+
+/* Each of the n buffers of `args` into `views`, C-contiguous and of its item size; on failure the
+ * ones acquired are released, ValueError is set and -1 returned. */
+static int
+acquire(Py_buffer *views, const BufferArg *args, int n)
+{
+    int i;
+    for (i = 0; i < n; i++) {
+        const int flags = PyBUF_C_CONTIGUOUS | (args[i].writable ? PyBUF_WRITABLE : 0);
+        if (PyObject_GetBuffer(args[i].obj, &views[i], flags) < 0) {
+            PyErr_Clear();
+            PyErr_Format(PyExc_ValueError, "%s must be a contiguous%s buffer", args[i].name,
+                         args[i].writable ? " writable" : "");
+            release(views, i);
+            return -1;
+        }
+        if (args[i].itemsize &&
+            (views[i].itemsize != args[i].itemsize || views[i].len % args[i].itemsize != 0)) {
+            PyErr_Format(PyExc_ValueError, "%s must hold items of %zd bytes", args[i].name,
+                         args[i].itemsize);
+            release(views, i + 1);
+            return -1;
+        }
     }
     return 0;
 }
 
-static int
-check_items(Py_buffer *view, Py_ssize_t itemsize, const char *what)
+static PyObject *
+none(void)
 {
-    if (view->itemsize != itemsize || view->len % itemsize != 0) {
-        PyErr_Format(PyExc_ValueError, "%s must hold items of %zd bytes", what, itemsize);
-        return -1;
-    }
-    return 0;
+    Py_INCREF(Py_None);
+    return Py_None;
 }
 
 PyDoc_STRVAR(ulog_walk_doc,
@@ -84,65 +107,44 @@ ulog_walk(PyObject *self, PyObject *args)
 {
     PyObject *o_data, *o_ok, *o_rare, *o_dpos, *o_dsize, *o_did, *o_dts, *o_opos;
     Py_ssize_t start, limit;
-    Py_buffer data, ok, rare, dpos, dsize, did, dts, opos;
+    Py_buffer v[8];
     PyObject *result = NULL;
-    int got = 0;
 
     if (!PyArg_ParseTuple(args, "OnnOOOOOOO:ulog_walk", &o_data, &start, &limit, &o_ok, &o_rare,
                           &o_dpos, &o_dsize, &o_did, &o_dts, &o_opos))
         return NULL;
-    if (get_buffer(o_data, &data, 0, "data") < 0)
+    const BufferArg want[8] = {
+        {o_data, 0, 0, "data"}, {o_ok, 0, 0, "size_ok"}, {o_rare, 0, 0, "rare"}, {o_dpos, 1, 8, "dpos"},
+        {o_dsize, 1, 2, "dsize"}, {o_did, 1, 2, "did"}, {o_dts, 1, 8, "dts"}, {o_opos, 1, 8, "opos"},
+    };
+    if (acquire(v, want, 8) < 0)
         return NULL;
-    got = 1;
-    if (get_buffer(o_ok, &ok, 0, "size_ok") < 0)
-        goto done;
-    got = 2;
-    if (get_buffer(o_rare, &rare, 0, "rare") < 0)
-        goto done;
-    got = 3;
-    if (get_buffer(o_dpos, &dpos, 1, "dpos") < 0)
-        goto done;
-    got = 4;
-    if (get_buffer(o_dsize, &dsize, 1, "dsize") < 0)
-        goto done;
-    got = 5;
-    if (get_buffer(o_did, &did, 1, "did") < 0)
-        goto done;
-    got = 6;
-    if (get_buffer(o_dts, &dts, 1, "dts") < 0)
-        goto done;
-    got = 7;
-    if (get_buffer(o_opos, &opos, 1, "opos") < 0)
-        goto done;
-    got = 8;
-    if (ok.len != 65536 || rare.len != 256) {
+    const Py_buffer *data = &v[0], *ok = &v[1], *rare = &v[2], *dpos = &v[3], *dsize = &v[4],
+                    *did = &v[5], *dts = &v[6], *opos = &v[7];
+    if (ok->len != 65536 || rare->len != 256) {
         PyErr_SetString(PyExc_ValueError, "size_ok must hold 65536 bytes and rare 256");
         goto done;
     }
-    if (check_items(&dpos, 8, "dpos") < 0 || check_items(&dsize, 2, "dsize") < 0 ||
-        check_items(&did, 2, "did") < 0 || check_items(&dts, 8, "dts") < 0 ||
-        check_items(&opos, 8, "opos") < 0)
-        goto done;
     if (start < 0 || limit < 0) {
         PyErr_SetString(PyExc_ValueError, "start and limit must not be negative");
         goto done;
     }
     {
-        const uint8_t *u8 = (const uint8_t *)data.buf;
-        const uint8_t *size_ok = (const uint8_t *)ok.buf;
-        const uint8_t *is_rare = (const uint8_t *)rare.buf;
-        int64_t *d_out = (int64_t *)dpos.buf;
-        uint16_t *s_out = (uint16_t *)dsize.buf;
-        uint16_t *i_out = (uint16_t *)did.buf;
-        uint64_t *t_out = (uint64_t *)dts.buf;
-        int64_t *o_out = (int64_t *)opos.buf;
-        const Py_ssize_t d_cap = dpos.len / 8, o_cap = opos.len / 8;
-        const Py_ssize_t n = data.len;
+        const uint8_t *u8 = (const uint8_t *)data->buf;
+        const uint8_t *size_ok = (const uint8_t *)ok->buf;
+        const uint8_t *is_rare = (const uint8_t *)rare->buf;
+        int64_t *d_out = (int64_t *)dpos->buf;
+        uint16_t *s_out = (uint16_t *)dsize->buf;
+        uint16_t *i_out = (uint16_t *)did->buf;
+        uint64_t *t_out = (uint64_t *)dts->buf;
+        int64_t *o_out = (int64_t *)opos->buf;
+        const Py_ssize_t d_cap = dpos->len / 8, o_cap = opos->len / 8;
+        const Py_ssize_t n = data->len;
         const Py_ssize_t lim = limit < n ? limit : n;
         Py_ssize_t pos = start, nd = 0, no = 0, anomaly = -1;
         int full = 0;
 
-        if (dsize.len / 2 < d_cap || did.len / 2 < d_cap || dts.len / 8 < d_cap) {
+        if (dsize->len / 2 < d_cap || did->len / 2 < d_cap || dts->len / 8 < d_cap) {
             PyErr_SetString(PyExc_ValueError, "dsize, did and dts must hold as many items as dpos");
             goto done;
         }
@@ -192,21 +194,7 @@ ulog_walk(PyObject *self, PyObject *args)
         result = Py_BuildValue("nnnn", nd, no, anomaly, pos);
     }
 done:
-    if (got >= 8)
-        PyBuffer_Release(&opos);
-    if (got >= 7)
-        PyBuffer_Release(&dts);
-    if (got >= 6)
-        PyBuffer_Release(&did);
-    if (got >= 5)
-        PyBuffer_Release(&dsize);
-    if (got >= 4)
-        PyBuffer_Release(&dpos);
-    if (got >= 3)
-        PyBuffer_Release(&rare);
-    if (got >= 2)
-        PyBuffer_Release(&ok);
-    PyBuffer_Release(&data);
+    release(v, 8);
     return result;
 }
 
@@ -223,36 +211,28 @@ take(PyObject *self, PyObject *args)
 {
     PyObject *o_data, *o_off, *o_out;
     Py_ssize_t itemsize;
-    Py_buffer data, off, out;
+    Py_buffer v[3];
     PyObject *result = NULL;
-    int got = 0;
 
     if (!PyArg_ParseTuple(args, "OOnO:take", &o_data, &o_off, &itemsize, &o_out))
         return NULL;
-    if (get_buffer(o_data, &data, 0, "data") < 0)
+    const BufferArg want[3] = {{o_data, 0, 0, "data"}, {o_off, 0, 8, "offsets"}, {o_out, 1, 0, "out"}};
+    if (acquire(v, want, 3) < 0)
         return NULL;
-    got = 1;
-    if (get_buffer(o_off, &off, 0, "offsets") < 0)
-        goto done;
-    got = 2;
-    if (get_buffer(o_out, &out, 1, "out") < 0)
-        goto done;
-    got = 3;
-    if (check_items(&off, 8, "offsets") < 0)
-        goto done;
+    const Py_buffer *data = &v[0], *off = &v[1], *out = &v[2];
     if (itemsize <= 0) {
         PyErr_SetString(PyExc_ValueError, "itemsize must be positive");
         goto done;
     }
     {
-        const uint8_t *src = (const uint8_t *)data.buf;
-        uint8_t *dst = (uint8_t *)out.buf;
-        const int64_t *at = (const int64_t *)off.buf;
-        const Py_ssize_t count = off.len / 8;
-        const Py_ssize_t last = data.len - itemsize; /* the largest offset a record can start at */
+        const uint8_t *src = (const uint8_t *)data->buf;
+        uint8_t *dst = (uint8_t *)out->buf;
+        const int64_t *at = (const int64_t *)off->buf;
+        const Py_ssize_t count = off->len / 8;
+        const Py_ssize_t last = data->len - itemsize; /* the largest offset a record can start at */
         Py_ssize_t i, bad = -1;
 
-        if (count > out.len / itemsize) {
+        if (count > out->len / itemsize) {
             PyErr_SetString(PyExc_ValueError, "out is too small for the records");
             goto done;
         }
@@ -264,7 +244,7 @@ take(PyObject *self, PyObject *args)
         }
         if (bad >= 0) {
             PyErr_Format(PyExc_IndexError, "record %zd at byte %lld does not lie inside %zd bytes", bad,
-                         (long long)at[bad], data.len);
+                         (long long)at[bad], data->len);
             goto done;
         }
         Py_BEGIN_ALLOW_THREADS
@@ -282,18 +262,12 @@ take(PyObject *self, PyObject *args)
                 memcpy(dst + itemsize * i, src + at[i], (size_t)itemsize);
         }
         Py_END_ALLOW_THREADS
-        Py_INCREF(Py_None);
-        result = Py_None;
+        result = none();
     }
 done:
-    if (got >= 3)
-        PyBuffer_Release(&out);
-    if (got >= 2)
-        PyBuffer_Release(&off);
-    PyBuffer_Release(&data);
+    release(v, 3);
     return result;
 }
-
 
 PyDoc_STRVAR(group_ids_doc,
 "group_ids(ids, sizes, order)\n"
@@ -308,33 +282,24 @@ static PyObject *
 group_ids(PyObject *self, PyObject *args)
 {
     PyObject *o_ids, *o_sizes, *o_order;
-    Py_buffer ids, sizes, order;
+    Py_buffer v[3];
     PyObject *result = NULL;
     Py_ssize_t *next = NULL;
     uint16_t *lo = NULL, *hi = NULL;
-    int got = 0;
 
     if (!PyArg_ParseTuple(args, "OOO:group_ids", &o_ids, &o_sizes, &o_order))
         return NULL;
-    if (get_buffer(o_ids, &ids, 0, "ids") < 0)
+    const BufferArg want[3] = {{o_ids, 0, 2, "ids"}, {o_sizes, 0, 2, "sizes"}, {o_order, 1, 8, "order"}};
+    if (acquire(v, want, 3) < 0)
         return NULL;
-    got = 1;
-    if (get_buffer(o_sizes, &sizes, 0, "sizes") < 0)
-        goto done;
-    got = 2;
-    if (get_buffer(o_order, &order, 1, "order") < 0)
-        goto done;
-    got = 3;
-    if (check_items(&ids, 2, "ids") < 0 || check_items(&sizes, 2, "sizes") < 0 ||
-        check_items(&order, 8, "order") < 0)
-        goto done;
+    const Py_buffer *ids = &v[0], *sizes = &v[1], *order = &v[2];
     {
-        const uint16_t *id = (const uint16_t *)ids.buf, *sz = (const uint16_t *)sizes.buf;
-        int64_t *out = (int64_t *)order.buf;
-        const Py_ssize_t n = ids.len / 2;
+        const uint16_t *id = (const uint16_t *)ids->buf, *sz = (const uint16_t *)sizes->buf;
+        int64_t *out = (int64_t *)order->buf;
+        const Py_ssize_t n = ids->len / 2;
         Py_ssize_t i, k, total = 0;
 
-        if (sizes.len / 2 != n || order.len / 8 != n) {
+        if (sizes->len / 2 != n || order->len / 8 != n) {
             PyErr_SetString(PyExc_ValueError, "ids, sizes and order must hold as many items");
             goto done;
         }
@@ -377,99 +342,11 @@ done:
     PyMem_Free(next);
     PyMem_Free(lo);
     PyMem_Free(hi);
-    if (got >= 3)
-        PyBuffer_Release(&order);
-    if (got >= 2)
-        PyBuffer_Release(&sizes);
-    PyBuffer_Release(&ids);
+    release(v, 3);
     return result;
 }
 
-PyDoc_STRVAR(ulog_times_doc,
-"ulog_times(data, dpos, ids, at, out)\n"
-"--\n\n"
-"The little-endian uint64 at byte dpos[i] + at[ids[i]] of `data`, for each\n"
-"message i, into `out` (uint64): each message's timestamp, in file order.\n"
-"`dpos` is int64, `ids` uint16, `at` int64 (65536: where each id's timestamp\n"
-"lies from its message's start).  Raises IndexError when a timestamp does not\n"
-"lie inside `data`.");
-
-static PyObject *
-ulog_times(PyObject *self, PyObject *args)
-{
-    PyObject *o_data, *o_dpos, *o_ids, *o_at, *o_out;
-    Py_buffer data, dpos, ids, at, out;
-    PyObject *result = NULL;
-    int got = 0;
-
-    if (!PyArg_ParseTuple(args, "OOOOO:ulog_times", &o_data, &o_dpos, &o_ids, &o_at, &o_out))
-        return NULL;
-    if (get_buffer(o_data, &data, 0, "data") < 0)
-        return NULL;
-    got = 1;
-    if (get_buffer(o_dpos, &dpos, 0, "dpos") < 0)
-        goto done;
-    got = 2;
-    if (get_buffer(o_ids, &ids, 0, "ids") < 0)
-        goto done;
-    got = 3;
-    if (get_buffer(o_at, &at, 0, "at") < 0)
-        goto done;
-    got = 4;
-    if (get_buffer(o_out, &out, 1, "out") < 0)
-        goto done;
-    got = 5;
-    if (check_items(&dpos, 8, "dpos") < 0 || check_items(&ids, 2, "ids") < 0 ||
-        check_items(&at, 8, "at") < 0 || check_items(&out, 8, "out") < 0)
-        goto done;
-    {
-        const uint8_t *u8 = (const uint8_t *)data.buf;
-        const int64_t *pos = (const int64_t *)dpos.buf, *off = (const int64_t *)at.buf;
-        const uint16_t *id = (const uint16_t *)ids.buf;
-        uint64_t *ts = (uint64_t *)out.buf;
-        const Py_ssize_t n = dpos.len / 8;
-        Py_ssize_t i;
-
-        if (ids.len / 2 != n || out.len / 8 != n || at.len / 8 != 65536) {
-            PyErr_SetString(PyExc_ValueError, "dpos, ids and out must hold as many items, at 65536");
-            goto done;
-        }
-        for (i = 0; i < n; i++) {
-            const int64_t where = pos[i] + off[id[i]];
-            if (pos[i] < 0 || off[id[i]] < 0 || where > (int64_t)data.len - 8) {
-                PyErr_Format(PyExc_IndexError, "timestamp of message %zd does not lie inside %zd bytes", i,
-                             data.len);
-                goto done;
-            }
-            memcpy(ts + i, u8 + where, 8); /* the file is little-endian, as is this machine's uint64 */
-        }
-        Py_INCREF(Py_None);
-        result = Py_None;
-    }
-done:
-    if (got >= 5)
-        PyBuffer_Release(&out);
-    if (got >= 4)
-        PyBuffer_Release(&at);
-    if (got >= 3)
-        PyBuffer_Release(&ids);
-    if (got >= 2)
-        PyBuffer_Release(&dpos);
-    PyBuffer_Release(&data);
-    return result;
-}
-
-PyDoc_STRVAR(time_stats_doc,
-"time_stats(ts, sel, largest)\n"
-"--\n\n"
-"Statistics of the timestamps ts[sel[j]] (uint64 ts, int64 indexes sel), in\n"
-"the order of `sel`.  A timestamp is sane when it is neither 0 nor above\n"
-"`largest`.  Returns (n_absurd, n_sane, smallest, largest, first, last,\n"
-"ordered): how many are above `largest`, how many are sane, the smallest and\n"
-"largest sane one, the first and last sane one, and whether the sane ones\n"
-"never decrease (the four values are 0 when none is sane).");
-
-/* The statistics of ts[idx[j]] for j in [0, m) as time_stats returns them (NULL: IndexError set). */
+/* The statistics of ts[idx[j]] for j in [0, m) as time_stats_spans gives them (NULL: IndexError). */
 static PyObject *
 stats_of(const uint64_t *t, Py_ssize_t n, const int64_t *idx, Py_ssize_t m, uint64_t largest)
 {
@@ -482,89 +359,61 @@ stats_of(const uint64_t *t, Py_ssize_t n, const int64_t *idx, Py_ssize_t m, uint
             PyErr_Format(PyExc_IndexError, "index %lld out of %zd timestamps", (long long)idx[j], n);
             return NULL;
         }
-        const uint64_t v = t[idx[j]];
-        if (v > largest) {
+        const uint64_t value = t[idx[j]];
+        if (value > largest) {
             n_absurd++;
             continue;
         }
-        if (v == 0)
+        if (value == 0)
             continue;
         if (n_sane == 0) {
-            lo = hi = first = v;
+            lo = hi = first = value;
         } else {
-            if (v < last)
+            if (value < last)
                 ordered = 0;
-            if (v < lo)
-                lo = v;
-            if (v > hi)
-                hi = v;
+            if (value < lo)
+                lo = value;
+            if (value > hi)
+                hi = value;
         }
-        last = v;
+        last = value;
         n_sane++;
     }
     return Py_BuildValue("nnKKKKO", n_absurd, n_sane, (unsigned long long)lo, (unsigned long long)hi,
                          (unsigned long long)first, (unsigned long long)last, ordered ? Py_True : Py_False);
 }
 
-static PyObject *
-time_stats(PyObject *self, PyObject *args)
-{
-    PyObject *o_ts, *o_sel;
-    unsigned long long largest;
-    Py_buffer ts, sel;
-    PyObject *result = NULL;
-    int got = 0;
-
-    if (!PyArg_ParseTuple(args, "OOK:time_stats", &o_ts, &o_sel, &largest))
-        return NULL;
-    if (get_buffer(o_ts, &ts, 0, "ts") < 0)
-        return NULL;
-    got = 1;
-    if (get_buffer(o_sel, &sel, 0, "sel") < 0)
-        goto done;
-    got = 2;
-    if (check_items(&ts, 8, "ts") < 0 || check_items(&sel, 8, "sel") < 0)
-        goto done;
-    result = stats_of((const uint64_t *)ts.buf, ts.len / 8, (const int64_t *)sel.buf, sel.len / 8,
-                      (uint64_t)largest);
-done:
-    if (got >= 2)
-        PyBuffer_Release(&sel);
-    PyBuffer_Release(&ts);
-    return result;
-}
-
 PyDoc_STRVAR(time_stats_spans_doc,
 "time_stats_spans(ts, order, spans, largest)\n"
 "--\n\n"
-"time_stats(ts, order[a:b], largest) for each (a, b) of `spans` (a list of\n"
-"pairs), in one call: a list of their tuples.");
+"Statistics of the timestamps ts[order[a:b]] (uint64 ts, int64 indexes\n"
+"order), in the order of `order`, for each (a, b) of `spans` (a list of\n"
+"pairs).  A timestamp is sane when it is neither 0 nor above `largest`.\n"
+"Returns a list with one (n_absurd, n_sane, smallest, largest, first, last,\n"
+"ordered) per span: how many are above `largest`, how many are sane, the\n"
+"smallest and largest sane one, the first and last sane one, and whether the\n"
+"sane ones never decrease (the four values are 0 when none is sane).");
 
 static PyObject *
 time_stats_spans(PyObject *self, PyObject *args)
 {
     PyObject *o_ts, *o_order, *o_spans;
     unsigned long long largest;
-    Py_buffer ts, order;
+    Py_buffer v[2];
     PyObject *result = NULL, *seq = NULL;
-    int got = 0;
 
     if (!PyArg_ParseTuple(args, "OOOK:time_stats_spans", &o_ts, &o_order, &o_spans, &largest))
         return NULL;
-    if (get_buffer(o_ts, &ts, 0, "ts") < 0)
+    const BufferArg want[2] = {{o_ts, 0, 8, "ts"}, {o_order, 0, 8, "order"}};
+    if (acquire(v, want, 2) < 0)
         return NULL;
-    got = 1;
-    if (get_buffer(o_order, &order, 0, "order") < 0)
-        goto done;
-    got = 2;
-    if (check_items(&ts, 8, "ts") < 0 || check_items(&order, 8, "order") < 0)
-        goto done;
+    const Py_buffer *ts = &v[0], *order = &v[1];
     seq = PySequence_Fast(o_spans, "spans must be a sequence of (start, stop) pairs");
     if (seq == NULL)
         goto done;
     {
-        const Py_ssize_t k = PySequence_Fast_GET_SIZE(seq), m = order.len / 8;
-        const int64_t *idx = (const int64_t *)order.buf;
+        const Py_ssize_t k = PySequence_Fast_GET_SIZE(seq), m = order->len / 8;
+        const int64_t *idx = (const int64_t *)order->buf;
         Py_ssize_t i;
 
         result = PyList_New(k);
@@ -582,7 +431,7 @@ time_stats_spans(PyObject *self, PyObject *args)
                 Py_CLEAR(result);
                 goto done;
             }
-            row = stats_of((const uint64_t *)ts.buf, ts.len / 8, idx + a, b - a, (uint64_t)largest);
+            row = stats_of((const uint64_t *)ts->buf, ts->len / 8, idx + a, b - a, (uint64_t)largest);
             if (row == NULL) {
                 Py_CLEAR(result);
                 goto done;
@@ -592,12 +441,9 @@ time_stats_spans(PyObject *self, PyObject *args)
     }
 done:
     Py_XDECREF(seq);
-    if (got >= 2)
-        PyBuffer_Release(&order);
-    PyBuffer_Release(&ts);
+    release(v, 2);
     return result;
 }
-
 
 PyDoc_STRVAR(tlog_chain_doc,
 "tlog_chain(data, out)\n"
@@ -615,24 +461,18 @@ static PyObject *
 tlog_chain(PyObject *self, PyObject *args)
 {
     PyObject *o_data, *o_out;
-    Py_buffer data, out;
+    Py_buffer v[2];
     PyObject *result = NULL;
-    int got = 0;
 
     if (!PyArg_ParseTuple(args, "OO:tlog_chain", &o_data, &o_out))
         return NULL;
-    if (get_buffer(o_data, &data, 0, "data") < 0)
+    const BufferArg want[2] = {{o_data, 0, 0, "data"}, {o_out, 1, 8, "out"}};
+    if (acquire(v, want, 2) < 0)
         return NULL;
-    got = 1;
-    if (get_buffer(o_out, &out, 1, "out") < 0)
-        goto done;
-    got = 2;
-    if (check_items(&out, 8, "out") < 0)
-        goto done;
     {
-        const uint8_t *b = (const uint8_t *)data.buf;
-        int64_t *at = (int64_t *)out.buf;
-        const Py_ssize_t n = data.len, cap = out.len / 8;
+        const uint8_t *b = (const uint8_t *)v[0].buf;
+        int64_t *at = (int64_t *)v[1].buf;
+        const Py_ssize_t n = v[0].len, cap = v[1].len / 8;
         Py_ssize_t pos = 0, k = 0;
 
         if (cap < n / 18 + 1) {
@@ -656,9 +496,7 @@ tlog_chain(PyObject *self, PyObject *args)
         result = PyLong_FromSsize_t(k);
     }
 done:
-    if (got >= 2)
-        PyBuffer_Release(&out);
-    PyBuffer_Release(&data);
+    release(v, 2);
     return result;
 }
 
@@ -674,44 +512,32 @@ static PyObject *
 x25(PyObject *self, PyObject *args)
 {
     PyObject *o_data, *o_starts, *o_lengths, *o_extra, *o_out;
-    Py_buffer data, starts, lengths, extra, out;
+    Py_buffer v[5];
     PyObject *result = NULL;
-    int got = 0;
 
     if (!PyArg_ParseTuple(args, "OOOOO:x25", &o_data, &o_starts, &o_lengths, &o_extra, &o_out))
         return NULL;
-    if (get_buffer(o_data, &data, 0, "data") < 0)
+    const BufferArg want[5] = {
+        {o_data, 0, 0, "data"}, {o_starts, 0, 8, "starts"}, {o_lengths, 0, 8, "lengths"},
+        {o_extra, 0, 0, "extra"}, {o_out, 1, 2, "out"},
+    };
+    if (acquire(v, want, 5) < 0)
         return NULL;
-    got = 1;
-    if (get_buffer(o_starts, &starts, 0, "starts") < 0)
-        goto done;
-    got = 2;
-    if (get_buffer(o_lengths, &lengths, 0, "lengths") < 0)
-        goto done;
-    got = 3;
-    if (get_buffer(o_extra, &extra, 0, "extra") < 0)
-        goto done;
-    got = 4;
-    if (get_buffer(o_out, &out, 1, "out") < 0)
-        goto done;
-    got = 5;
-    if (check_items(&starts, 8, "starts") < 0 || check_items(&lengths, 8, "lengths") < 0 ||
-        check_items(&out, 2, "out") < 0)
-        goto done;
+    const Py_buffer *data = &v[0], *starts = &v[1], *lengths = &v[2], *extra = &v[3], *out = &v[4];
     {
-        const uint8_t *b = (const uint8_t *)data.buf, *ex = (const uint8_t *)extra.buf;
-        const int64_t *st = (const int64_t *)starts.buf, *ln = (const int64_t *)lengths.buf;
-        uint16_t *crc_out = (uint16_t *)out.buf;
-        const Py_ssize_t n = starts.len / 8;
+        const uint8_t *b = (const uint8_t *)data->buf, *ex = (const uint8_t *)extra->buf;
+        const int64_t *st = (const int64_t *)starts->buf, *ln = (const int64_t *)lengths->buf;
+        uint16_t *crc_out = (uint16_t *)out->buf;
+        const Py_ssize_t n = starts->len / 8;
         Py_ssize_t i;
 
-        if (lengths.len / 8 != n || extra.len != n || out.len / 2 != n) {
+        if (lengths->len / 8 != n || extra->len != n || out->len / 2 != n) {
             PyErr_SetString(PyExc_ValueError, "starts, lengths, extra and out must hold as many items");
             goto done;
         }
         for (i = 0; i < n; i++) {
-            if (st[i] < 0 || ln[i] < 0 || st[i] > (int64_t)data.len - ln[i]) {
-                PyErr_Format(PyExc_IndexError, "packet %zd does not lie inside %zd bytes", i, data.len);
+            if (st[i] < 0 || ln[i] < 0 || st[i] > (int64_t)data->len - ln[i]) {
+                PyErr_Format(PyExc_IndexError, "packet %zd does not lie inside %zd bytes", i, data->len);
                 goto done;
             }
         }
@@ -726,19 +552,10 @@ x25(PyObject *self, PyObject *args)
             }
             crc_out[i] = crc;
         }
-        Py_INCREF(Py_None);
-        result = Py_None;
+        result = none();
     }
 done:
-    if (got >= 5)
-        PyBuffer_Release(&out);
-    if (got >= 4)
-        PyBuffer_Release(&extra);
-    if (got >= 3)
-        PyBuffer_Release(&lengths);
-    if (got >= 2)
-        PyBuffer_Release(&starts);
-    PyBuffer_Release(&data);
+    release(v, 5);
     return result;
 }
 
@@ -746,8 +563,6 @@ static PyMethodDef methods[] = {
     {"ulog_walk", ulog_walk, METH_VARARGS, ulog_walk_doc},
     {"take", take, METH_VARARGS, take_doc},
     {"group_ids", group_ids, METH_VARARGS, group_ids_doc},
-    {"ulog_times", ulog_times, METH_VARARGS, ulog_times_doc},
-    {"time_stats", time_stats, METH_VARARGS, time_stats_doc},
     {"time_stats_spans", time_stats_spans, METH_VARARGS, time_stats_spans_doc},
     {"tlog_chain", tlog_chain, METH_VARARGS, tlog_chain_doc},
     {"x25", x25, METH_VARARGS, x25_doc},
@@ -756,7 +571,7 @@ static PyMethodDef methods[] = {
 
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_rotequil_speedups",
-    "Compiled inner loops of rotequil-logs' ULog fast path (the numpy versions are the reference).",
+    "Compiled inner loops of rotequil-logs' ULog and tlog fast paths (the numpy versions are the reference).",
     -1, methods, NULL, NULL, NULL, NULL,
 };
 

@@ -218,10 +218,14 @@ def test_time_stats_is_the_rule(values: list[int], rnd: Any, every: bool) -> Non
         if every
         else sorted(rnd.sample(range(len(values)), rnd.randint(0, len(values))))
     )
-    picked = [values[i] for i in sel]
+    (got,) = c.time_stats_spans(ts, np.array(sel, dtype=np.int64), [(0, len(sel))], _MAX_BOOT_US)
+    assert got == _stats_by_rule([values[i] for i in sel])
+
+
+def _stats_by_rule(picked: list[int]) -> tuple[int, int, int, int, int, int, bool]:
+    """What is kept of a topic's timestamps, typed out: absurd count, sane count, range, ends, order."""
     sane = [v for v in picked if v != 0 and v <= _MAX_BOOT_US]
-    got = c.time_stats(ts, np.array(sel, dtype=np.int64), _MAX_BOOT_US)
-    assert got == (
+    return (
         sum(v > _MAX_BOOT_US for v in picked),
         len(sane),
         min(sane, default=0),
@@ -244,30 +248,14 @@ def test_time_summary_compiled_and_numpy_agree(c: Any) -> None:
         try:
             compiled_mod.speedups = module
             sm = fast_ulog.TimeSummary("t", 0)
+            every = np.arange(5000, dtype=np.int64)
             for lo in range(0, 5000, 700):  # chunk after chunk, as the fast path adds them
-                sm.add_at(ts, np.arange(lo, min(lo + 700, 5000), dtype=np.int64))
+                fast_ulog.TimeSummary.add_spans(ts, every, [(sm, lo, min(lo + 700, 5000))])
         finally:
             compiled_mod.speedups = saved
         summaries.append((sm.count, sm.n_absurd, sm.n_sane, sm.first, sm.last, sm.ordered))
     assert summaries[0] == summaries[1]
     assert summaries[0][5] is False  # the unsorted half
-
-
-def test_ulog_times_reads_each_messages_timestamp(c: Any) -> None:
-    rng = np.random.default_rng(11)
-    data = rng.bytes(4000)
-    dpos = np.sort(rng.choice(3000, 50, replace=False)).astype(np.int64)
-    ids = rng.integers(0, 3, 50).astype(np.uint16)
-    at = np.full(1 << 16, -1, dtype=np.int64)
-    at[[0, 1, 2]] = [5, 9, 21]
-    out = np.empty(50, dtype=np.uint64)
-    c.ulog_times(data, dpos, ids, at, out)
-    assert out.tolist() == [
-        struct.unpack_from("<Q", data, int(p) + int(at[i]))[0] for p, i in zip(dpos, ids, strict=True)
-    ]
-    ids[3] = 7  # an id without a timestamp offset
-    with pytest.raises(IndexError):
-        c.ulog_times(data, dpos, ids, at, out)
 
 
 def test_walk_refuses_bad_buffers(c: Any) -> None:
@@ -394,14 +382,14 @@ def test_x25_is_pymavlinks_crc(packets: list[tuple[bytes, int]]) -> None:
             c.x25(data, starts, lengths + 1 + len(data), extra, out)
 
 
-def test_time_stats_spans_is_time_stats_per_span(c: Any) -> None:
+def test_time_stats_spans_is_the_rule_per_span(c: Any) -> None:
     rng = np.random.default_rng(5)
     ts = rng.integers(0, 30, 400).astype(np.uint64)
     ts[::37] = np.uint64(2**63)
     order = rng.permutation(400).astype(np.int64)
     spans = [(0, 0), (0, 50), (50, 51), (51, 300), (300, 400)]
     assert c.time_stats_spans(ts, order, spans, _MAX_BOOT_US) == [
-        c.time_stats(ts, order[a:b], _MAX_BOOT_US) for a, b in spans
+        _stats_by_rule([int(v) for v in ts[order[a:b]]]) for a, b in spans
     ]
     with pytest.raises(IndexError):
         c.time_stats_spans(ts, order, [(300, 401)], _MAX_BOOT_US)

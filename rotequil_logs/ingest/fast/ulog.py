@@ -516,26 +516,22 @@ class TimeSummary:
 
     @staticmethod
     def add_spans(ts_all: np.ndarray, order: np.ndarray, spans: list[tuple[TimeSummary, int, int]]) -> None:
-        """For each ``(summary, a, b)``: ``summary.add_at(ts_all, order[a:b])``, with one compiled call for all."""
+        """For each ``(summary, a, b)``: ``summary.add(ts_all[order[a:b]])``, with one compiled call for all.
+
+        ``ts_all`` are a chunk's timestamps (uint64), ``order`` int64 indexes
+        into it (:func:`_group`), each span a topic's, in file order.
+        """
         c = _compiled.speedups
         if c is None or not spans:
             for summary, a, b in spans:
-                summary.add_at(ts_all, order[a:b])
+                summary.add(ts_all[order[a:b]])
             return
         rows = c.time_stats_spans(ts_all, order, [(a, b) for _, a, b in spans], _MAX_BOOT_US)
         for (summary, a, b), row in zip(spans, rows, strict=True):
             summary._merge(b - a, row)
 
-    def add_at(self, ts_all: np.ndarray, sel: np.ndarray) -> None:
-        """Count the next timestamps ``ts_all[sel]`` (uint64; ``sel`` int64 indexes, in file order)."""
-        c = _compiled.speedups
-        if c is None:
-            self.add(ts_all[sel])
-            return
-        self._merge(int(sel.size), c.time_stats(ts_all, sel, _MAX_BOOT_US))
-
     def _merge(self, count: int, stats: tuple[int, int, int, int, int, int, bool]) -> None:
-        """Count ``count`` more timestamps whose compiled ``time_stats`` are ``stats``."""
+        """Count ``count`` more timestamps whose compiled statistics (``time_stats_spans``) are ``stats``."""
         n_absurd, n_sane, lo, hi, first, last, ordered = stats
         self.count += count
         self.n_absurd += n_absurd
