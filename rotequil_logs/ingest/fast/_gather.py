@@ -9,7 +9,7 @@ import numpy.typing as npt
 
 from . import _compiled
 
-__all__ = ["Growing", "gather"]
+__all__ = ["Growing", "byte_rows", "gather"]
 
 
 def gather(u8: np.ndarray, dtype: npt.DTypeLike, offsets: np.ndarray) -> np.ndarray[Any, Any]:
@@ -36,7 +36,7 @@ def gather(u8: np.ndarray, dtype: npt.DTypeLike, offsets: np.ndarray) -> np.ndar
     """
     dt = np.dtype(dtype)
     c = _compiled.speedups
-    if c is not None:
+    if c is not None and u8.flags.c_contiguous:
         records: np.ndarray[Any, Any] = np.empty(np.shape(offsets)[0], dtype=dt)
         c.take(u8, np.asarray(offsets, dtype=np.int64), dt.itemsize, records.view(np.uint8))
         return records
@@ -46,6 +46,17 @@ def gather(u8: np.ndarray, dtype: npt.DTypeLike, offsets: np.ndarray) -> np.ndar
     every = np.ndarray((count,), dtype=raw, buffer=u8, offset=0, strides=(1,))
     out: np.ndarray[Any, Any] = every[offsets]
     return out if raw is dt else out.view(dt)
+
+
+def byte_rows(u8: np.ndarray, offsets: np.ndarray, width: int) -> np.ndarray[Any, Any]:
+    """The ``width`` bytes at each byte offset of ``u8``, one row each: a new ``(len(offsets), width)`` uint8 array.
+
+    :func:`gather` of ``width``-byte opaque records, seen as bytes.
+    """
+    out: np.ndarray[Any, Any] = (
+        gather(u8, np.dtype((np.void, width)), offsets).view(np.uint8).reshape(-1, width)
+    )
+    return out
 
 
 class Growing:

@@ -28,7 +28,8 @@ from typing import Any, Literal
 import numpy as np
 
 from ..ros_common import MAX_FLAT_ARRAY
-from . import _compiled
+from ._gather import byte_rows
+from ._gather import gather as gather_records
 
 __all__ = ["Decoded", "Plan", "UnsupportedLayoutError", "Wire", "compile_plan", "decode", "gather"]
 
@@ -361,20 +362,8 @@ def _records(buf: np.ndarray, dtype: np.dtype[Any]) -> np.ndarray:
 
 
 def gather(buf: np.ndarray, pos: np.ndarray, dtype: np.dtype[Any]) -> np.ndarray:
-    """The record of ``dtype`` at each byte position ``pos`` of ``buf`` (one copy of ``itemsize`` bytes each).
-
-    Copied by the compiled ``take`` where it is installed (:mod:`._compiled`),
-    else by numpy's fancy indexing of the one-byte-strided view: the same bytes.
-    """
-    if pos.size == 0:
-        return np.zeros(0, dtype=dtype)
-    c = _compiled.speedups
-    if c is not None and buf.flags.c_contiguous:
-        records: np.ndarray = np.empty(pos.size, dtype=dtype)
-        c.take(buf, np.ascontiguousarray(pos, dtype=np.int64), dtype.itemsize, records.view(np.uint8))
-        return records
-    out: np.ndarray = _records(buf, dtype)[pos]
-    return out
+    """The record of ``dtype`` at each byte position ``pos`` of ``buf``: :func:`._gather.gather`, in this module's argument order."""
+    return gather_records(buf, dtype, pos)
 
 
 @dataclass(frozen=True, slots=True)
@@ -517,7 +506,7 @@ def _ascii_ok(buf: np.ndarray, pos: np.ndarray, count: np.ndarray, *, terminated
     c0 = int(count[0])
     if c0 > 0 and bool((count == c0).all()):
         # one length (the usual frame_id): the strings as an (n, length) byte matrix
-        mat = gather(buf, pos, np.dtype((np.void, c0))).view(np.uint8).reshape(-1, c0)
+        mat = byte_rows(buf, pos, c0)
         if terminated and bool((mat[:, -1] != 0).any()):
             return False
         return bool((mat < 0x80).all())

@@ -28,6 +28,7 @@ import numpy as np
 
 from ..base import describe_error
 from ..ros_common import RosCollector
+from ._gather import byte_rows
 from .cdr import Decoded, Plan, UnsupportedLayoutError, compile_plan, decode, gather
 from .common import (
     Bulk,
@@ -472,7 +473,7 @@ def _locate(data: np.ndarray, offs: np.ndarray, conn: int, arr: np.ndarray) -> t
         raise _FallbackError("a message header has an unexpected layout")
     if layout.get("conn", (0, 0))[1] != 4 or layout.get("time", (0, 0))[1] != 8:
         raise _FallbackError("a message header has an unexpected layout")
-    hdr = gather(data, offs + 4, np.dtype((np.void, h0))).view(np.uint8).reshape(-1, h0)
+    hdr = byte_rows(data, offs + 4, h0)
     if not bool((hdr[:, const] == np.frombuffer(head, np.uint8)[const]).all()):
         raise _FallbackError("a message header differs from the others")
     op = hdr[:, layout["op"][0]]

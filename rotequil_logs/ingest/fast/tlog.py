@@ -49,6 +49,7 @@ from ..tlog import (
     _split_arrays,
 )
 from . import _compiled
+from ._gather import byte_rows
 
 __all__ = ["read_fast"]
 
@@ -312,16 +313,9 @@ def read_fast(
     # zero padding past the end: fixed-width windows of any record (the MAVLink 2 payload padding too)
     padded = np.concatenate([b, np.zeros(_MAX_RECORD, dtype=np.uint8)])
 
-    c = _compiled.speedups
-
     def windows(at: np.ndarray, width: int) -> np.ndarray:
         """The ``width`` bytes at each offset ``at`` of the padded file, one row each (a copy)."""
-        if c is not None:
-            rows = np.empty((at.size, width), dtype=np.uint8)
-            c.take(padded, np.ascontiguousarray(at, dtype=np.int64), width, rows)
-            return rows
-        out: np.ndarray = np.lib.stride_tricks.sliding_window_view(padded, width)[at]
-        return out
+        return byte_rows(padded, at, width)
 
     t_raw = np.ascontiguousarray(windows(starts, 8)).view(">u8").ravel()
     stamp_s = t_raw.astype(np.float64) * 1.0e-6
