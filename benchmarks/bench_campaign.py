@@ -64,20 +64,17 @@ def timed_put_many(self, *a, **k):
     finally:
         spent["store_s"] += T() - s
 store_mod.Store.put_many = timed_put_many
-run = pipeline.run_campaign
-def timed_run(*a, **k):
-    marks["start"] = T()
-    out = run(*a, **k)
-    marks["flights"] = T()
-    return out
-pipeline.run_campaign = timed_run
-figures = campaign._figures
-def timed_figures(*a, **k):
-    marks["report_start"] = T()
-    out = figures(*a, **k)
-    marks["figures"] = T()
-    return out
-campaign._figures = timed_figures
+# module.name wrapped to note when each call starts (marks[before]) and ends (marks[after])
+def mark(module, name, before, after):
+    fn = getattr(module, name)
+    def marked(*a, **k):
+        marks[before] = T()
+        out = fn(*a, **k)
+        marks[after] = T()
+        return out
+    setattr(module, name, marked)
+mark(pipeline, "run_campaign", "start", "flights")
+mark(campaign, "_figures", "report_start", "figures")
 jobs, folder = int(sys.argv[1]), Path(sys.argv[2])
 shutil.rmtree(folder, ignore_errors=True)
 run_cli.run_pipeline(Path(sys.argv[3]), store=folder / "store", out=folder / "report.html", json_out=False, jobs=jobs)
