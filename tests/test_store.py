@@ -12,8 +12,11 @@ import fcntl
 import gzip
 import hashlib
 import json
+import os
 import shutil
+import signal
 import threading
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -140,6 +143,20 @@ def put_flight(
         phases=phases_for(n_phases),
         windows=[window(start_s=float(k)) for k in range(n_phases)],
     )
+
+
+def kill_at(step: str, nth: int) -> Callable[[str], None]:
+    """A store ``fault_hook`` that SIGKILLs this process the ``nth`` time the write reaches ``step``."""
+    seen = 0
+
+    def hook(s: str) -> None:
+        nonlocal seen
+        if s == step:
+            seen += 1
+            if seen == nth:
+                os.kill(os.getpid(), signal.SIGKILL)
+
+    return hook
 
 
 def check_consistent(root: Path, *, swept: bool = False) -> dict[str, dict[str, Any]]:

@@ -114,38 +114,26 @@ def test_a_bad_phase_in_a_batch_writes_none_of_it(tmp_path: Path) -> None:
 
 # a batch of two flights (a replacement of "a" and a new "b") killed at the nth `step`
 _KILL_BATCH = """
-import os, signal, sys
+import sys
 from pathlib import Path
 from rotequil_logs.store import Store
+from tests.test_store import kill_at
 from tests.test_store_batch import flight_write
 root, step, nth = Path(sys.argv[1]), sys.argv[2], int(sys.argv[3])
-seen = 0
-def hook(s):
-    global seen
-    if s == step:
-        seen += 1
-        if seen == nth:
-            os.kill(os.getpid(), signal.SIGKILL)
-Store(root, fault_hook=hook).put_many([flight_write(root, "a", "new"), flight_write(root, "b", "new")])
+Store(root, fault_hook=kill_at(step, nth)).put_many([flight_write(root, "a", "new"), flight_write(root, "b", "new")])
 print("survived")
 """
 
 # flights added to an inline StoreWriter committing each at once, killed in the nth batch at `step`
 _KILL_WRITER = """
-import os, signal, sys
+import sys
 from pathlib import Path
 from rotequil_logs.pipeline import StoreWriter
 from rotequil_logs.store import Store
+from tests.test_store import kill_at
 from tests.test_store_batch import flight_write
 root, step, nth = Path(sys.argv[1]), sys.argv[2], int(sys.argv[3])
-seen = 0
-def hook(s):
-    global seen
-    if s == step:
-        seen += 1
-        if seen == nth:
-            os.kill(os.getpid(), signal.SIGKILL)
-with StoreWriter(Store(root, fault_hook=hook), interval_s=0.0, background=False) as writer:
+with StoreWriter(Store(root, fault_hook=kill_at(step, nth)), interval_s=0.0, background=False) as writer:
     for name in ("p", "q", "r"):
         writer.add(flight_write(root, name, "v1"))
 print("survived")

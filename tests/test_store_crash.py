@@ -30,17 +30,11 @@ SAMPLE = REPO / "sample_data" / "formats"
 
 # put_flight(root, name, marker, n_phases, extra) with a hook that SIGKILLs at the nth `step`
 _KILL_AT = """
-import os, signal, sys
+import sys
 from pathlib import Path
-from tests.test_store import put_flight
+from tests.test_store import kill_at, put_flight
 root, name, marker, step, nth, n_phases, extra = sys.argv[1:]
-seen = 0
-def hook(s):
-    global seen
-    if s == step:
-        seen += 1
-        if seen == int(nth):
-            os.kill(os.getpid(), signal.SIGKILL)
+hook = kill_at(step, int(nth))
 put_flight(Path(root), name, marker, n_phases=int(n_phases), extra=extra == "1", fault_hook=hook)
 print("survived")
 """
