@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
 import subprocess
@@ -199,17 +200,24 @@ def _window_doc(k: int) -> dict[str, object]:
     }
 
 
-def test_a_long_windows_table_shows_its_ends_and_says_how_many_are_left_out(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
-    import io
+def _captured_stderr(monkeypatch: pytest.MonkeyPatch, width: int) -> io.StringIO:
+    """What ``ingest``'s stderr console prints, into a StringIO (a console ``width`` columns wide)."""
 
     from rich.console import Console
 
     from rotequil_logs.cli import ingest as ingest_cli
 
     out = io.StringIO()
-    monkeypatch.setattr(ingest_cli, "err_console", Console(file=out, width=200, highlight=False))
+    monkeypatch.setattr(ingest_cli, "err_console", Console(file=out, width=width, highlight=False))
+    return out
+
+
+def test_a_long_windows_table_shows_its_ends_and_says_how_many_are_left_out(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from rotequil_logs.cli import ingest as ingest_cli
+
+    out = _captured_stderr(monkeypatch, 200)
     flight = {
         "name": "[bold]hostile[/bold]",
         "vehicle": "quad1",
@@ -234,14 +242,9 @@ def test_a_long_windows_table_shows_its_ends_and_says_how_many_are_left_out(
 def test_a_long_phase_list_shows_its_ends_and_says_how_many_are_left_out(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    import io
-
-    from rich.console import Console
-
     from rotequil_logs.cli import ingest as ingest_cli
 
-    out = io.StringIO()
-    monkeypatch.setattr(ingest_cli, "err_console", Console(file=out, width=100_000, highlight=False))
+    out = _captured_stderr(monkeypatch, 100_000)
     flight = {
         "name": "long",
         "vehicle": "quad1",
