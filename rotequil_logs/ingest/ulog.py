@@ -236,35 +236,16 @@ class _ReadBudgetExceededError(Exception):
     """pyulog read far more bytes than the file holds (it is looping over damaged headers)."""
 
 
-class _BudgetedFile(io.BytesIO):
-    """An in-memory copy of the log that stops pyulog once it has read ``budget`` bytes or made
-    ``calls`` reads.
+class _BudgetedView:
+    """The log's bytes (in memory or a read-only map) as a file that stops pyulog once it has
+    read ``budget`` bytes or made ``calls`` reads.
 
     A well-formed log needs at most two reads per message of at least three
     bytes, so fewer reads than bytes; a reader looping over the same messages
-    exceeds that quickly even when each read is small.
-    """
-
-    def __init__(self, data: bytes, budget: int, calls: int) -> None:
-        super().__init__(data)
-        self._left = budget
-        self._calls = calls
-
-    def read(self, size: int | None = -1, /) -> bytes:
-        out = super().read(size)
-        self._left -= len(out)
-        self._calls -= 1
-        if self._left < 0 or self._calls < 0:
-            raise _ReadBudgetExceededError
-        return out
-
-
-class _BudgetedView:
-    """:class:`_BudgetedFile` over a memory-mapped file: reads copy only the bytes asked for.
-
-    ``io.BytesIO`` would copy the whole map; this keeps BytesIO's position
-    rules (a relative or end seek stops at 0, a negative absolute seek is a
-    ``ValueError``) so pyulog sees the same file either way.
+    exceeds that quickly even when each read is small. Reads copy only the
+    bytes asked for (``io.BytesIO`` would copy a whole map); the position
+    rules are BytesIO's (a relative or end seek stops at 0, a negative
+    absolute seek is a ``ValueError``), so pyulog sees the same file either way.
     """
 
     def __init__(self, data: FileBytes, budget: int, calls: int) -> None:
@@ -693,11 +674,7 @@ class ULogReader:
         try:
             with contextlib.redirect_stdout(captured):
                 parsed = _neutralise(data, defs) if defs.bad else data
-                source: Any = (
-                    _BudgetedFile(parsed, budget, calls)
-                    if isinstance(parsed, bytes)
-                    else _BudgetedView(parsed, budget, calls)
-                )
+                source: Any = _BudgetedView(parsed, budget, calls)
                 ulog = (
                     ULog(source)
                     if self.engine == "library"

@@ -135,3 +135,30 @@ def test_engine_names(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     assert resolve_engine("fast") == "fast"
     with pytest.raises(ConfigError, match=r"unknown decoding engine 'numba'; use one of library, fast"):
         open_log(_simulated(tmp_path), engine="numba")  # type: ignore[arg-type]
+
+
+def test_the_budgeted_view_reads_and_seeks_as_bytesio() -> None:
+    # pyulog reads every ULog through _BudgetedView (bytes or a map): it must see what BytesIO shows
+    import io
+    import random
+
+    from rotequil_logs.ingest.ulog import _BudgetedView
+
+    rnd = random.Random(3)
+    data = bytes(range(256)) * 4
+    for _ in range(200):
+        ref, view = io.BytesIO(data), _BudgetedView(data, 1 << 40, 1 << 40)
+        for _ in range(20):
+            if rnd.random() < 0.5:
+                size = rnd.choice([-1, None, 0, 1, 7, 100, 5000])
+                assert view.read(size) == ref.read(size)
+            else:
+                offset, whence = rnd.randint(-2000, 2000), rnd.randint(0, 2)
+                if whence == 0 and offset < 0:
+                    with pytest.raises(ValueError):
+                        ref.seek(offset, whence)
+                    with pytest.raises(ValueError):
+                        view.seek(offset, whence)
+                else:
+                    assert view.seek(offset, whence) == ref.seek(offset, whence)
+            assert view.tell() == ref.tell()
