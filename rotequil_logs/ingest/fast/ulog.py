@@ -77,7 +77,7 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         The whole file (bytes, or a read-only memory map of it).
     log_file : file-like, optional
         What pyulog reads the header and definitions from (default: a
-        ``BytesIO`` over bytes, a view reader over a map); must hold the
+        view reader over ``data``, as the adapter's); must hold the
         same bytes as ``data``.
     wanted : callable, optional
         ``wanted(topic_name)`` is True for topics whose fields are decoded;
@@ -112,8 +112,6 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         wanted: Callable[[str], bool] | None = None,
         drop_pages: Callable[[int, int], None] | None = None,
     ) -> None:
-        import io
-
         self._fast_data = data
         self._fast_wanted = wanted
         self._fast_drop = drop_pages
@@ -128,8 +126,8 @@ class FastULog(ULog):  # type: ignore[misc]  # pyulog is untyped
         self.framing: Framing | None = None
         self.fallbacks: list[str] = []
         self.data_start: int | None = None  # where pyulog's definitions section ended
-        if log_file is None:  # a map is read through a view: io.BytesIO would copy all of it
-            log_file = io.BytesIO(data) if isinstance(data, bytes) else _BudgetedView(data, 1 << 62, 1 << 62)
+        if log_file is None:  # the adapter's reader, without its read budget
+            log_file = _BudgetedView(data, 1 << 62, 1 << 62)
         super().__init__(log_file)
 
     def release_file(self) -> None:
