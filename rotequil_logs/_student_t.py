@@ -18,9 +18,11 @@ Here, in plain :mod:`math`:
   26.7.5), whose first omitted term is below 1e-16 there. ν = 1 (Cauchy) and ν = 2 have closed
   forms.
 
-Both accept ν ≥ 1, which is where the callers clamp it. ``run``, ``report`` and
-``calibrate`` use :mod:`rotequil_logs._student` (scipy.special's values, bit for bit)
-instead, since they import scipy for other work anyway.
+Both accept ν ≥ 1, which is where the callers clamp it. Every Student-t number of the tool
+comes from here: the windows' intervals (``ingest``), the campaign comparison and fits, the
+report and the calibration pages' fit bands, so that ``run`` and ``report`` import no scipy
+(``scipy.special`` alone took 0.12–0.25 s of every ``run``). ``calibrate`` still imports
+:mod:`scipy.stats` for its own fits.
 
 Examples
 --------

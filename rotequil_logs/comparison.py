@@ -60,15 +60,17 @@ def _label(w: Window) -> str:
 
 
 def _t_ppf(q: float, dof: float) -> float:
-    from ._student import t_ppf  # scipy.stats.t.ppf's value, without importing scipy.stats
+    from ._student_t import MIN_DOF, t_ppf
 
-    return t_ppf(q, dof)
+    # every dof here is at least 1 (n_eff − 1 clamped, n − 1, or Welch–Satterthwaite's, which is
+    # at least the smallest of its parts): the clamp only absorbs the last bit of rounding
+    return t_ppf(q, max(dof, MIN_DOF))
 
 
 def _t_sf(x: float, dof: float) -> float:
-    from ._student import t_sf
+    from ._student_t import MIN_DOF, t_sf
 
-    return t_sf(x, dof)
+    return t_sf(x, max(dof, MIN_DOF))
 
 
 def window_std_error(w: Window) -> tuple[float, float]:

@@ -979,15 +979,12 @@ FLIGHT_MODULES: tuple[str, ...] = (
 
 
 #: Modules the campaign fits (:func:`campaign_result`) import: :func:`run_campaign` imports them
-#: while worker processes run the flights, instead of after them with the workers idle (and
-#: instead of before the workers are forked, when they would wait for it: ~0.25 s for
-#: scipy.special, which no flight needs).
+#: while worker processes run the flights, instead of after them with the workers idle. They
+#: import no scipy: the fits are closed-form and their Student-t quantiles come from
+#: :mod:`rotequil_logs._student_t`.
 FIT_MODULES: tuple[str, ...] = (
     "rotequil_logs.comparison",
     "rotequil_logs.model",
-    "rotequil_logs._student",
-    "scipy.special",
-    "scipy.optimize",
 )
 
 

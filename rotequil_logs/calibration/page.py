@@ -40,7 +40,7 @@ def _add_fit_panels(fig: Any, cal: Calibration, *, fit_row: int, residual_row: i
     """Plateau means, the fit and its band (``fit_row``); residuals with the band about zero."""
     import plotly.graph_objects as go
 
-    from .._student import t_ppf
+    from .._student_t import t_ppf
     from ..report.page import plotly_text
 
     used = [p for p in cal.plateaus if p.used]

@@ -17,10 +17,16 @@ Statistics
     since 1/x is monotone). Windows are weighted equally; the t interval assumes the ratios
     scatter independently and roughly normally about 1/η.
 :func:`fit_efficiency_and_drag`
-    Nonlinear least squares in (η, k) on the power residuals (W) with
-    :func:`scipy.optimize.least_squares`, started from the exact linear solution (the model is
-    linear in 1/η and k/η). The covariance is ``s² (JᵀJ)⁻¹`` from the Jacobian J at the optimum,
+    Least squares in (η, k) on the power residuals (W). The model is linear in a = 1/η and
+    b = k/η, and (η, k) ↦ (1/η, k/η) is one-to-one for η > 0, so the minimum of the residual sum
+    of squares over (η, k) is the linear least-squares solution (a, b) mapped back:
+    η = 1/a, k = b/a, exactly (no iterative solver; the tests hold it to
+    :func:`scipy.optimize.least_squares` started elsewhere). The covariance is
+    ``s² (JᵀJ)⁻¹`` from the Jacobian J of the residuals in (η, k) at the optimum,
     ``s² = RSS / (n − 2)``, and the intervals are Student's t with n − 2 degrees of freedom.
+
+The Student-t quantiles come from :mod:`rotequil_logs._student_t` (plain :mod:`math`, within
+about 1e-13 relative of scipy's), so that fitting imports no scipy.
 """
 
 from __future__ import annotations
@@ -346,7 +352,7 @@ class EfficiencyDragFit:
 
 
 def _t_quantile(confidence: float, dof: int) -> float:
-    from .._student import t_ppf  # scipy.stats.t.ppf's value, without importing scipy.stats
+    from .._student_t import t_ppf
 
     return t_ppf(0.5 + confidence / 2.0, dof)
 
@@ -497,8 +503,6 @@ def fit_efficiency_and_drag(
     >>> round(fit.efficiency, 3), round(fit.drag_coeff_kg_m, 2)
     (0.77, 0.3)
     """
-    from scipy.optimize import least_squares
-
     conf = _check_confidence(confidence)
     model = check_induced_model(induced)
     n = len(windows)
@@ -519,25 +523,17 @@ def fit_efficiency_and_drag(
             "cannot separate the drag coefficient from the efficiency: the windows need at least two "
             f"distinct tangential speeds (fly rotating windows at several beta or omega); got speeds {speeds} m/s"
         )
+    # measured = a·induced + b·v³ with a = 1/η, b = k/η: the linear solution is the (η, k) optimum
     (a, b), *_ = np.linalg.lstsq(design, measured, rcond=None)
     if a <= 0.0:
         raise ModelDomainError(
             "the windows imply a non-positive efficiency (measured power falls with model power); "
             "check the windows' beta, omega and power"
         )
-
-    def residual(x: FloatArray) -> FloatArray:
-        return np.asarray((induced_w + x[1] * v3) / x[0] - measured, dtype=np.float64)
-
-    def jacobian(x: FloatArray) -> FloatArray:
-        return np.column_stack([-(induced_w + x[1] * v3) / x[0] ** 2, v3 / x[0]])
-
-    sol = least_squares(
-        residual, np.array([1.0 / a, b / a]), jac=jacobian, method="lm", xtol=1e-15, ftol=1e-15
-    )
-    eta, k = float(sol.x[0]), float(sol.x[1])
-    jac = jacobian(np.array([eta, k]))
-    resid = residual(np.array([eta, k]))
+    eta, k = 1.0 / float(a), float(b) / float(a)
+    # residuals (W) and their Jacobian in (η, k) at the optimum
+    resid = (induced_w + k * v3) / eta - measured
+    jac = np.column_stack([-(induced_w + k * v3) / eta**2, v3 / eta])
     dof = n - 2
     s2 = float(resid @ resid) / dof
     cov = s2 * np.linalg.inv(jac.T @ jac)
@@ -556,8 +552,8 @@ def fit_efficiency_and_drag(
         rms_residual_w=float(np.sqrt(np.mean(resid**2))),
         induced=model,
         method=(
-            "least squares in (eta, k) on power residuals (scipy.optimize.least_squares, from the linear "
-            "solution); covariance s^2 (J^T J)^-1 from the Jacobian; Student-t intervals with n-2 dof"
+            "least squares in (eta, k) on power residuals, solved exactly as linear least squares in "
+            "(1/eta, k/eta); covariance s^2 (J^T J)^-1 from the Jacobian; Student-t intervals with n-2 dof"
         ),
         residuals=_residuals(comps, induced_w, fitted),
     )

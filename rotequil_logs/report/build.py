@@ -292,7 +292,7 @@ def campaign_summary(result: CampaignResult) -> CampaignSummary:
     ``document`` is the pipeline's ``campaign`` JSON, so the page and
     ``run --json`` carry the same numbers.
     """
-    from .._student import t_ppf
+    from .._student_t import t_ppf
     from ..comparison import group_mean
 
     groups: dict[tuple[float, str], list[Window]] = {}

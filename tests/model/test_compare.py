@@ -201,3 +201,35 @@ def test_confidence_domain() -> None:
     wider = fit_efficiency(windows, confidence=0.99).efficiency_ci
     narrower = fit_efficiency(windows, confidence=0.9).efficiency_ci
     assert wider[0] < narrower[0] and wider[1] > narrower[1]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_joint_fit_is_the_nonlinear_least_squares_optimum(seed: int) -> None:
+    """The closed form (linear in 1/eta, k/eta) equals scipy's iterative minimum of the same residuals."""
+    from scipy.optimize import least_squares
+
+    rng = np.random.default_rng(seed)
+    windows = synthetic_windows(rng, drag_coeff_kg_m=K_KG_M, rel_noise=0.03, repeats=2)
+    fit = fit_efficiency_and_drag(windows)
+    # the model's induced power and tangential speed per window (tested on their own above)
+    comps = compare_windows(windows, drag_coeff_kg_m=0.0)
+    induced = np.array([c.model_power_w for c in comps])
+    v3 = np.array([c.tangential_speed_m_s for c in comps]) ** 3
+    measured = np.array([w.power_mean_w for w in windows])
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        return (induced + x[1] * v3) / x[0] - measured
+
+    # started well away from the optimum: the iteration, not the linear solution, finds it
+    ref = least_squares(residual, np.array([0.5, 0.0]), method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    assert fit.efficiency == pytest.approx(ref.x[0], rel=1e-9)
+    assert fit.drag_coeff_kg_m == pytest.approx(ref.x[1], rel=1e-7)
+    # covariance s^2 (J^T J)^-1 from scipy's own Jacobian at its optimum
+    jac = ref.jac
+    s2 = float(ref.fun @ ref.fun) / (len(windows) - 2)
+    cov = s2 * np.linalg.inv(jac.T @ jac)
+    assert np.allclose(np.array(fit.covariance), cov, rtol=1e-6)
+    from scipy import stats
+
+    half = float(np.sqrt(cov[0, 0])) * float(stats.t.ppf(0.975, len(windows) - 2))
+    assert fit.efficiency_ci[1] - fit.efficiency == pytest.approx(half, rel=1e-6)
