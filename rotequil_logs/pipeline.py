@@ -1226,6 +1226,7 @@ def run_campaign(
     prepare: Callable[[FlightResult], Any] | None = None,
     keep_logs: bool = True,
     on_result: OnResult | None = None,
+    meanwhile: Callable[[], object] | None = None,
 ) -> CampaignResult:
     """Process every flight of a pipeline, each alone, then the campaign fits.
 
@@ -1264,6 +1265,14 @@ def run_campaign(
         ``on_result(index, result)`` for each flight that succeeded, in the
         pipeline's order, as soon as it and every flight before it are done
         (e.g. :func:`store_flight`: the store written while later flights run).
+        With worker processes, what it submits to ``workers`` runs before the
+        flights not yet handed out: a worker has at most one more flight
+        queued than it runs, so such tasks are not left for the end.
+    meanwhile : callable, optional
+        With worker processes: called once (no arguments) as soon as the
+        first flights are handed to them, for work this process would
+        otherwise do after the flights (e.g. loading the report's page).
+        Not called when the flights run in this process or on Dask.
 
     Returns
     -------
@@ -1309,15 +1318,33 @@ def run_campaign(
                     done(i, i + 1, show=False)
             else:
                 import importlib
-                from concurrent.futures import as_completed
+                from concurrent.futures import FIRST_COMPLETED, wait
 
-                futures = {pool.submit(_campaign_task, *a): i for i, a in enumerate(args)}
+                # flights are handed out as workers free up (one queued beyond the workers), so
+                # that what on_result submits (a flight's figure) runs before the later flights
+                todo = list(enumerate(args))[::-1]
+                running: dict[Future[Any], int] = {}
+
+                def hand_out() -> None:
+                    while todo and len(running) <= pool.jobs:
+                        i, a = todo.pop()
+                        running[pool.submit(_campaign_task, *a)] = i
+
+                hand_out()
                 # while the workers run the flights: what the fits afterwards need, imported here
                 for module in FIT_MODULES:
                     importlib.import_module(module)
-                for k, fut in enumerate(as_completed(futures), start=1):
-                    outcomes[futures[fut]] = fut.result()
-                    done(futures[fut], k)
+                if meanwhile is not None:
+                    meanwhile()
+                n_done = 0
+                while running:
+                    finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for fut in sorted(finished, key=running.__getitem__):
+                        i = running.pop(fut)
+                        n_done += 1
+                        outcomes[i] = fut.result()
+                        done(i, n_done)
+                    hand_out()
         finally:
             if workers is None:
                 pool.close()

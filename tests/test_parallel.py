@@ -288,3 +288,71 @@ def test_campaign_modules_are_the_flight_modules_and_the_readers_of_its_formats(
     assert modules[: len(FLIGHT_MODULES)] == FLIGHT_MODULES
     assert {"pyulog", "rosbags.rosbag1"} <= set(modules)
     assert not any(m.startswith(("pymavlink", "mcap")) for m in modules)
+
+
+class _CountingWorkers:
+    """A real two-process pool that notes how many flights were handed out and not finished at each hand-out."""
+
+    def __init__(self) -> None:
+        from rotequil_logs.pipeline import Workers
+
+        self.pool = Workers(2).start()
+        self.jobs = self.pool.jobs
+        self.flights: list[Any] = []
+        self.outstanding: list[int] = []
+
+    def submit(self, fn: Any, *args: Any) -> Any:
+        future = self.pool.submit(fn, *args)
+        if getattr(fn, "__name__", "") == "_campaign_task":
+            self.outstanding.append(sum(not f.done() for f in self.flights))
+            self.flights.append(future)
+        return future
+
+    def close(self) -> None:
+        self.pool.close()
+
+
+def test_flights_are_handed_out_as_workers_free_up_and_meanwhile_runs_once(serial: CampaignResult) -> None:
+    workers = _CountingWorkers()
+    calls: list[int] = []
+    extra: list[Any] = []
+    try:
+        result = run_campaign(
+            load_pipeline(PIPELINE),
+            jobs=2,
+            workers=workers,  # type: ignore[arg-type]
+            meanwhile=lambda: calls.append(len(workers.flights)),
+            # a task submitted as a flight arrives is queued before the flights not yet handed out
+            on_result=lambda i, f: extra.append((len(workers.flights), workers.pool.submit(abs, -i))),
+        )
+        extra_values = [e[1].result() for e in extra]
+    finally:
+        workers.close()
+    assert _doc(result) == _doc(serial)
+    assert len(workers.flights) == 8
+    # never more than one flight queued beyond the two workers
+    assert max(workers.outstanding) <= 2
+    # meanwhile ran once, after the first hand-out (3 flights) and before the rest
+    assert calls == [3]
+    # the flights' on_result came while flights were still to be handed out
+    assert extra_values == list(range(8))
+    assert min(n for n, _ in extra) < 8
+
+
+def test_meanwhile_is_not_called_when_flights_run_here() -> None:
+    calls: list[int] = []
+    run_campaign(load_pipeline(PIPELINE), jobs=1, meanwhile=lambda: calls.append(1))
+    assert calls == []
+
+
+def test_a_calibration_figure_built_from_the_record_file_is_the_reports_own() -> None:
+    from rotequil_logs.calibration import Calibration
+    from rotequil_logs.calibration.page import calibration_fit_figure
+    from rotequil_logs.report.campaign import calibration_figure_data
+    from rotequil_logs.report.page import figure_data
+
+    record = load_pipeline(PIPELINE).vehicles[0].calibration
+    assert record is not None
+    built = calibration_figure_data(record)
+    assert built == figure_data(calibration_fit_figure(Calibration.load(record)))
+    assert any(t.get("name") == "plateaus (used)" for t in built["data"])

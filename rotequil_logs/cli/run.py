@@ -134,7 +134,10 @@ def run_pipeline(
     full-rate data. This process commits each flight to the store as soon as
     it and every flight before it are done (the store has one writer) and
     hands a flight's timeline figure to the workers once all its vehicles
-    are in; after the campaign fits the workers build the other figures.
+    are in (flights are handed out as workers free up, so the figure runs
+    before the later flights). While the first flights run it hands the
+    workers the calibration figures and loads the page; after the campaign
+    fits the workers build the summary figures.
     The store is written by :class:`~rotequil_logs.pipeline.StoreWriter`: the
     flights in order, a batch per catalog transaction (once a second while
     flights keep coming, then all the rest as soon as the last is in); with
@@ -155,7 +158,7 @@ def run_pipeline(
     )
     from ..report import render_report
     from ..report.build import campaign_document, flight_views, report_data_from_campaign
-    from ..report.campaign import flight_figure_data
+    from ..report.campaign import calibration_figure_data, flight_figure_data, prepare_report
     from ..report.data import MAX_POINTS
     from ..report.figures import warm_up
     from ..store import Store
@@ -190,6 +193,17 @@ def run_pipeline(
             figures_of_flights_done(index)
             writer.add(flight)
 
+        calibration_figures: dict[str, Any] = {}
+
+        def meanwhile() -> None:
+            """While the workers run the first flights: the calibration figures to them, the page here."""
+            for v in cfg.vehicles:
+                if v.calibration is not None and str(v.calibration) not in calibration_figures:
+                    calibration_figures[str(v.calibration)] = workers.submit(
+                        calibration_figure_data, v.calibration
+                    )
+            prepare_report()
+
         with progress_steps(total) as step:
             result = run_campaign(
                 cfg,
@@ -201,11 +215,14 @@ def run_pipeline(
                 prepare=prepare,
                 keep_logs=False,
                 on_result=commit,
+                meanwhile=meanwhile,
             )
         writer.flush()  # every flight is in: commit them while the report is made
         figures_of_flights_done(total)
         data = report_data_from_campaign(result, config=cfg, pipeline=pipeline)
-        page = render_report(data, workers=workers, flight_figures=figures)
+        page = render_report(
+            data, workers=workers, flight_figures=figures, calibration_figures=calibration_figures
+        )
         writer.close()  # a store that cannot be written stops the command before the report is
         report = write_text_atomic(out if out is not None else default_report(pipeline, cfg.report.out), page)
     show_warnings(data)

@@ -28,7 +28,14 @@ from .page import PageFigure, figure_data, prepare_page, render_page
 if TYPE_CHECKING:  # pragma: no cover
     from ..pipeline import Workers
 
-__all__ = ["flight_figure_data", "render_report", "report_page_data", "write_report"]
+__all__ = [
+    "calibration_figure_data",
+    "flight_figure_data",
+    "prepare_report",
+    "render_report",
+    "report_page_data",
+    "write_report",
+]
 
 
 #: The campaign report's template.
@@ -99,6 +106,11 @@ _SUMMARY: tuple[tuple[str, str, str], ...] = (
 )
 
 
+def prepare_report() -> None:
+    """Load now what rendering the report loads on first use (its template, plotly.js), e.g. while workers run."""
+    prepare_page(_TEMPLATE)
+
+
 def _summary_figure(builder: str, data: ReportData) -> dict[str, Any]:
     from . import figures
 
@@ -127,29 +139,46 @@ def _calibration_figure(calibration: Any) -> dict[str, Any]:
     return figure_data(calibration_fit_figure(calibration))
 
 
-def _figures(
-    data: ReportData, workers: Workers | None = None, flight_figures: Mapping[str, Any] | None = None
-) -> tuple[list[PageFigure], dict[str, Any]]:
-    """Every figure of the report, built by ``workers`` where given (all at once), else here.
+def calibration_figure_data(record: str | PathLike[str]) -> dict[str, Any]:
+    """The report's figure of one calibration record file, as page data (what a worker builds).
 
-    The calibration figures are always built here (see below).
+    Parameters
+    ----------
+    record : path
+        The record (``calibration/VEHICLE.json``), as a flight result's
+        :attr:`~rotequil_logs.pipeline.FlightResult.calibration_record` names it.
     """
+    from ..calibration import Calibration
+
+    return _calibration_figure(Calibration.load(record))
+
+
+def _figures(
+    data: ReportData,
+    workers: Workers | None = None,
+    flight_figures: Mapping[str, Any] | None = None,
+    calibration_figures: Mapping[str, Any] | None = None,
+) -> tuple[list[PageFigure], dict[str, Any]]:
+    """Every figure of the report, built by ``workers`` where given (all at once), else here."""
     run: Any = workers.submit if workers is not None else (lambda fn, *a: _Done(fn(*a)))
     made = flight_figures or {}
+    made_calibrations = calibration_figures or {}
     # the figures are independent: all submitted first, so the workers build them side by side
     summary_jobs = [(div, run(_summary_figure, builder, data), cap) for div, builder, cap in _SUMMARY]
     flight_jobs = [
         made[f.name] if f.name in made else run(flight_figure_data, f, data.max_points) for f in data.flights
     ]
+    calibration_jobs = [
+        made_calibrations[c.path]
+        if c.path is not None and c.path in made_calibrations
+        else run(_calibration_figure, c.calibration)
+        for c in data.calibrations
+    ]
     if workers is not None and workers.jobs > 1:
         prepare_page(_TEMPLATE)  # this process waits for the figures: load the page meanwhile
-    # built here in any case, while the workers build the others: one per vehicle, and their fit
-    # intervals need scipy.special, which this process imported for the campaign fits and the
-    # workers (forked before it, to process flights, which need no scipy) would import again
-    calibration_jobs = [_Done(_calibration_figure(c.calibration)) for c in data.calibrations]
     summary = [PageFigure(div, job.result(), caption=cap) for div, job, cap in summary_jobs]
     flights = [PageFigure(f"flight-{i}", _value(job)) for i, job in enumerate(flight_jobs)]
-    calibrations = [PageFigure(f"calibration-{i}", job.result()) for i, job in enumerate(calibration_jobs)]
+    calibrations = [PageFigure(f"calibration-{i}", _value(job)) for i, job in enumerate(calibration_jobs)]
     ids = {
         "summary": summary,
         "flights": flights,
@@ -175,7 +204,11 @@ class _Done:
 
 
 def render_report(
-    data: ReportData, *, workers: Workers | None = None, flight_figures: Mapping[str, Any] | None = None
+    data: ReportData,
+    *,
+    workers: Workers | None = None,
+    flight_figures: Mapping[str, Any] | None = None,
+    calibration_figures: Mapping[str, Any] | None = None,
 ) -> str:
     """The campaign report as one self-contained HTML document.
 
@@ -190,6 +223,9 @@ def render_report(
     flight_figures : Mapping, optional
         Flight name -> its timeline figure made already (:func:`flight_figure_data`
         of the same flight view, or a Future of it), e.g. while other flights ran.
+    calibration_figures : Mapping, optional
+        Calibration record path (:attr:`CalibrationInfo.path`) -> its figure
+        made already (:func:`calibration_figure_data`, or a Future of it).
 
     Returns
     -------
@@ -199,7 +235,7 @@ def render_report(
     """
     from ..calibration.page import calibration_facts
 
-    figures, groups = _figures(data, workers, flight_figures)
+    figures, groups = _figures(data, workers, flight_figures, calibration_figures)
     page_data = report_page_data(data)
     return render_page(
         _TEMPLATE,
