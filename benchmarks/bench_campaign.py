@@ -126,6 +126,40 @@ print(json.dumps({"flights": len(flights), **out}))
 """
 
 
+# the modules `run_pipeline` imports (in this process, the one that forks the workers), as JSON
+_MODULES = r"""
+import json, shutil, sys
+from pathlib import Path
+import rotequil_logs.cli.run as run_cli
+jobs, folder = int(sys.argv[1]), Path(sys.argv[2])
+shutil.rmtree(folder, ignore_errors=True)
+run_cli.run_pipeline(Path(sys.argv[3]), store=folder / "store", out=folder / "report.html", json_out=False, jobs=jobs)
+print(json.dumps(sorted(sys.modules)))
+"""
+
+# `run_pipeline` timed after importing every module the command imports (the same set for both
+# job counts): what is left is the campaign's own work, its first-use costs and the workers'
+_AFTER = r"""
+import importlib, json, resource, shutil, sys, time
+from pathlib import Path
+jobs, folder = int(sys.argv[1]), Path(sys.argv[2])
+for name in json.loads(Path(sys.argv[4]).read_text()):
+    try:
+        importlib.import_module(name)
+    except Exception:
+        pass
+import rotequil_logs.cli.run as run_cli
+shutil.rmtree(folder, ignore_errors=True)
+me0 = resource.getrusage(resource.RUSAGE_SELF)
+t0 = time.perf_counter()
+run_cli.run_pipeline(Path(sys.argv[3]), store=folder / "store", out=folder / "report.html", json_out=False, jobs=jobs)
+wall = time.perf_counter() - t0
+me, ch = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+cpu = me.ru_utime + me.ru_stime - me0.ru_utime - me0.ru_stime + ch.ru_utime + ch.ru_stime
+print(json.dumps({"wall_s": wall, "cpu_s": cpu}))
+"""
+
+
 def _env(tree: Path) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     env["PYTHONPATH"] = str(tree)
@@ -212,6 +246,54 @@ def bench_stages(tree: Path, repeat: int, work: Path) -> None:
             print(f"  jobs={jobs}: " + ", ".join(f"{k[:-2]} {v:.2f}" for k, v in doc.items()))
 
 
+def bench_after_imports(tree: Path, repeat: int, work: Path) -> None:
+    """``run_pipeline`` with ``jobs`` 1 and 2 alternated, each in a fresh process after the command's imports."""
+    names: set[str] = set()
+    for jobs in (1, 2):  # the parent's modules: with workers it also imports the pool's
+        out = subprocess.run(
+            [sys.executable, "-c", _MODULES, str(jobs), str(work / f"modules-{jobs}"), str(PIPELINE)],
+            check=True,
+            capture_output=True,
+            text=True,
+            env=_env(tree),
+            cwd=tree,
+        )
+        names.update(json.loads(out.stdout.strip().splitlines()[-1]))
+    listing = work / "modules.json"
+    listing.write_text(json.dumps(sorted(names)))
+    runs: dict[int, list[dict[str, float]]] = {1: [], 2: []}
+    for i in range(repeat):
+        for jobs in (1, 2):
+            out = subprocess.run(
+                [
+                    sys.executable,
+                    "-c",
+                    _AFTER,
+                    str(jobs),
+                    str(work / f"after-{jobs}-{i}"),
+                    str(PIPELINE),
+                    str(listing),
+                ],
+                check=True,
+                capture_output=True,
+                text=True,
+                env=_env(tree),
+                cwd=tree,
+            )
+            runs[jobs].append(json.loads(out.stdout.strip().splitlines()[-1]))
+    print(
+        f"`run_pipeline` after the command's imports ({len(names)} modules imported first), "
+        f"fresh process each, {repeat} runs each:"
+    )
+    best = {}
+    for jobs in (1, 2):
+        walls = ", ".join(f"{r['wall_s']:.3f}" for r in runs[jobs])
+        best[jobs] = min(r["wall_s"] for r in runs[jobs])
+        cpu = min(r["cpu_s"] for r in runs[jobs])
+        print(f"  --jobs {jobs}: {walls} s (best {best[jobs]:.3f} s; CPU with workers {cpu:.2f} s)")
+    print(f"  speed-up of the bests: {best[1] / best[2]:.2f}x")
+
+
 def bench_store(tree: Path, repeat: int, work: Path) -> None:
     out = subprocess.run(
         [sys.executable, "-c", _STORE, str(repeat), str(work / "store"), str(PIPELINE)],
@@ -250,7 +332,9 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--baseline", metavar="REV", help="also time a checkout of this revision, alternated")
     ap.add_argument(
-        "--only", default="run,stages,store,info", help="comma-separated: run, stages, store, info"
+        "--only",
+        default="run,after,stages,store,info",
+        help="comma-separated: run, after, stages, store, info",
     )
     a = ap.parse_args()
     if not PIPELINE.is_file():
@@ -275,6 +359,8 @@ def main() -> int:
                 bench_run(trees, a.repeat, work)
             if "stages" in parts:
                 bench_stages(REPO, a.repeat, work)
+            if "after" in parts:
+                bench_after_imports(REPO, a.repeat, work)
             if "store" in parts:
                 bench_store(REPO, a.repeat, work)
             if "info" in parts:
