@@ -106,3 +106,16 @@ def test_sample_data_is_what_the_generator_writes(tmp_path: Path) -> None:
             new = json.loads((tmp_path / name).read_text())
             old = json.loads((SAMPLE / name).read_text())
             assert _close(new, old) == [], f"{name} is stale: regenerate sample_data/"
+
+
+def test_sample_module_help_prints_usage_and_writes_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from rotequil_logs.sim.sample import main
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as stop:
+        main(["--help"])
+    assert stop.value.code == 0
+    assert "usage: python -m rotequil_logs.sim.sample" in capsys.readouterr().out
+    assert list(tmp_path.iterdir()) == []

@@ -22,8 +22,7 @@ from __future__ import annotations
 
 import os
 import shutil
-import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from ..atomic import write_text_atomic
@@ -129,8 +128,21 @@ def bundled_pipeline_toml(
     )
 
 
-if __name__ == "__main__":  # pragma: no cover
-    out = Path(sys.argv[1] if len(sys.argv) > 1 else "sample_data")
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m rotequil_logs.sim.sample [OUT]``: write the sample data into ``OUT`` (``sample_data``).
+
+    Beside a ``pipelines/`` and a ``calibration/`` directory (the repository's
+    layout) it also rewrites ``pipelines/demo.toml``. ``--help`` only prints
+    the usage (it used to be taken for the output folder's name).
+    """
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m rotequil_logs.sim.sample",
+        description="Write the bundled sample data (and, in the repository, pipelines/demo.toml).",
+    )
+    parser.add_argument("out", nargs="?", default="sample_data", help="output folder (default: sample_data)")
+    out = Path(parser.parse_args(argv).out)
     files = write_sample_data(out)
     size = sum(p.stat().st_size for p in files)
     print(f"wrote {len(files)} files, {size / 1e6:.2f} MB")
@@ -139,3 +151,8 @@ if __name__ == "__main__":  # pragma: no cover
         target = pipelines / "demo.toml"
         write_text_atomic(target, bundled_pipeline_toml(out, pipelines, calibration))
         print(f"wrote {target}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
