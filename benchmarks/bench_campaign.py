@@ -1,6 +1,6 @@
 """The sample campaign with ``--jobs 1`` and ``--jobs 2``: the whole command, its stages, and ``info``.
 
-Run: ``python benchmarks/bench_campaign.py [--repeat 3] [--baseline REV] [--only run,stages,store,info]``.
+Run: ``python benchmarks/bench_campaign.py [--repeat 3] [--baseline REV] [--only run,after,paper,stages,store,info]``.
 
 1. ``run``: the whole command ``rotequil-logs run pipelines/demo.toml --store DIR
    --out FILE --jobs J`` in a fresh process (bytecode cached, as an installed
@@ -18,6 +18,12 @@ Run: ``python benchmarks/bench_campaign.py [--repeat 3] [--baseline REV] [--only
    new store and again replacing every flight, alternated, ``--repeat`` times.
 4. ``info``: ``rotequil-logs info LOG`` on the sample ULog and DataFlash logs,
    ``--repeat`` runs each.
+5. ``after``: ``run_pipeline`` in a fresh process that first imported every module the command
+   imports (listed from a run of each job count), ``--jobs`` 1 and 2 alternated: the campaign's own
+   work, first-use costs and the workers' overhead, without the imports.
+6. ``paper``: the whole ``run`` command on a paper-sized campaign written by ``simulate-campaign``
+   with its defaults (5 β × static and rotating, 40 s hovers, 20 vehicle flights) and calibrated
+   on its own bench data, ``--jobs`` 1 and 2 alternated.
 
 ``--baseline REV`` also runs (1) and (4) on a checkout of REV (``git worktree``
 in a temporary folder), alternated with the current tree in the same loop, so
@@ -246,6 +252,72 @@ def bench_stages(tree: Path, repeat: int, work: Path) -> None:
             print(f"  jobs={jobs}: " + ", ".join(f"{k[:-2]} {v:.2f}" for k, v in doc.items()))
 
 
+def _paper_campaign(tree: Path, work: Path) -> Path:
+    """A paper-sized simulated campaign (``simulate-campaign`` defaults: 5 β × static, rotating, 40 s
+    hovers, motion capture at 100 Hz), its vehicles calibrated on its own bench data; its pipeline."""
+    out = work / "paper"
+    cli = [sys.executable, "-m", "rotequil_logs"]
+    subprocess.run(
+        [*cli, "simulate-campaign", "--out", str(out)],
+        check=True,
+        capture_output=True,
+        env=_env(tree),
+        cwd=tree,
+    )
+    for v in ("quad1", "quad2"):
+        bench = out / "calibration" / "bench" / v
+        subprocess.run(
+            [
+                *cli,
+                "calibrate",
+                str(bench / f"{v}_bench.ulg"),
+                str(bench / f"{v}_psu.csv"),
+                "--vehicle",
+                v,
+                "--out",
+                str(out / "calibration" / f"{v}.json"),
+            ],
+            check=True,
+            capture_output=True,
+            env=_env(tree),
+            cwd=tree,
+        )
+    return out / "pipelines" / "campaign.toml"
+
+
+def bench_paper(tree: Path, repeat: int, work: Path) -> None:
+    """The whole ``run`` command on a paper-sized campaign (20 vehicle flights), ``--jobs`` 1 and 2 alternated."""
+    pipeline = _paper_campaign(tree, work)
+    runs: dict[int, list[dict[str, float]]] = {1: [], 2: []}
+    for i in range(repeat):
+        for jobs in (1, 2):
+            out = work / f"paper-run-{jobs}-{i}"
+            cmd = [
+                sys.executable,
+                "-m",
+                "rotequil_logs",
+                "run",
+                str(pipeline),
+                "--store",
+                str(out / "store"),
+                "--out",
+                str(out / "report.html"),
+                "--jobs",
+                str(jobs),
+            ]
+            runs[jobs].append(_timed(cmd, _env(tree), tree))
+    print(
+        f"whole `run` on a paper-sized campaign (simulate-campaign defaults: 10 flights, 20 vehicle flights), {repeat} runs each:"
+    )
+    best = {}
+    for jobs in (1, 2):
+        walls = ", ".join(f"{r['wall_s']:.2f}" for r in runs[jobs])
+        best[jobs] = min(r["wall_s"] for r in runs[jobs])
+        cpu = min(r["cpu_s"] for r in runs[jobs])
+        print(f"  --jobs {jobs}: {walls} s (best {best[jobs]:.2f} s; CPU with workers {cpu:.2f} s)")
+    print(f"  speed-up of the bests: {best[1] / best[2]:.2f}x")
+
+
 def bench_after_imports(tree: Path, repeat: int, work: Path) -> None:
     """``run_pipeline`` with ``jobs`` 1 and 2 alternated, each in a fresh process after the command's imports."""
     names: set[str] = set()
@@ -333,8 +405,8 @@ def main() -> int:
     ap.add_argument("--baseline", metavar="REV", help="also time a checkout of this revision, alternated")
     ap.add_argument(
         "--only",
-        default="run,after,stages,store,info",
-        help="comma-separated: run, after, stages, store, info",
+        default="run,after,paper,stages,store,info",
+        help="comma-separated: run, after, paper, stages, store, info",
     )
     a = ap.parse_args()
     if not PIPELINE.is_file():
@@ -361,6 +433,8 @@ def main() -> int:
                 bench_stages(REPO, a.repeat, work)
             if "after" in parts:
                 bench_after_imports(REPO, a.repeat, work)
+            if "paper" in parts:
+                bench_paper(REPO, a.repeat, work)
             if "store" in parts:
                 bench_store(REPO, a.repeat, work)
             if "info" in parts:
