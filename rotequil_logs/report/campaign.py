@@ -128,9 +128,9 @@ def flight_figure_data(flight: FlightView, max_points: int) -> dict[str, Any]:
     max_points : int
         :attr:`ReportData.max_points`.
     """
-    from .figures import flight_timeline_figure
+    from .figures import flight_timeline_figure_data
 
-    return figure_data(flight_timeline_figure(flight, max_points=max_points))
+    return flight_timeline_figure_data(flight, max_points=max_points)
 
 
 def _calibration_figure(calibration: Any) -> dict[str, Any]:

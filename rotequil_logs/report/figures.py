@@ -7,7 +7,10 @@ plotly is imported inside the functions.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -21,6 +24,7 @@ __all__ = [
     "PHASE_COLOURS",
     "VEHICLE_COLOURS",
     "flight_timeline_figure",
+    "flight_timeline_figure_data",
     "power_vs_beta_measured_figure",
     "power_vs_omega_measured_figure",
     "ratio_figure",
@@ -298,21 +302,27 @@ def power_vs_omega_measured_figure(data: ReportData) -> Any:
     return fig
 
 
-def flight_timeline_figure(flight: FlightView, *, max_points: int = 1200) -> Any:
-    """One flight's timeline: power, altitude, ω_C, β, tilt, voltage and current of every vehicle.
+@dataclass(frozen=True)
+class _Timeline:
+    """What a flight's timeline figure holds, before plotly (or :func:`flight_timeline_figure_data`) assembles it."""
 
-    Panels share the time axis (the first vehicle's timeline); the first
-    vehicle's phases are shaded across all panels and every vehicle's
-    windows are outlined in its colour. Traces are min-max downsampled to
-    ``max_points`` for display.
-    """
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
+    rows: int
+    #: (row, the scatter trace's properties; x and y as float32 arrays)
+    traces: list[tuple[int, dict[str, Any]]]
+    shapes: list[dict[str, Any]]
+    annotations: list[dict[str, Any]]
+    #: (row, its y-axis title)
+    y_titles: list[tuple[int, str]]
+    x_title: str
+    #: the layout's last update: title, height, legend, margin, hovermode
+    layout: dict[str, Any]
 
+
+def _timeline(flight: FlightView, max_points: int) -> _Timeline:
     kinds: list[TraceKind] = [k for k in TRACE_KINDS if any(k in v.traces for v in flight.vehicles)]
     if not kinds:
         kinds = ["power_w"]
-    fig = make_subplots(rows=len(kinds), cols=1, shared_xaxes=True, vertical_spacing=0.025)
+    traces: list[tuple[int, dict[str, Any]]] = []
     for vi, v in enumerate(flight.vehicles):
         colour = VEHICLE_COLOURS[vi % len(VEHICLE_COLOURS)]
         for row, kind in enumerate(kinds, start=1):
@@ -324,20 +334,21 @@ def flight_timeline_figure(flight: FlightView, *, max_points: int = 1200) -> Any
                 y = trace.values.astype(np.float32)
             else:
                 t, y = minmax_downsample(trace.t_s + v.time_offset_s, trace.values, max_points)
-            fig.add_trace(
-                go.Scatter(
-                    x=t,
-                    y=y,
-                    mode="lines",
-                    line={"color": colour, "width": 1.3},
-                    name=plotly_text(v.vehicle),
-                    legendgroup=f"vehicle{vi}",
-                    showlegend=row == 1 or all(kk not in v.traces for kk in kinds[: row - 1]),
-                    hovertemplate=plotly_text(f"{v.vehicle} {TRACE_LABELS[kind]}")
-                    + ": %{y:.4g} at %{x:.2f} s<extra></extra>",
-                ),
-                row=row,
-                col=1,
+            traces.append(
+                (
+                    row,
+                    {
+                        "x": t,
+                        "y": y,
+                        "mode": "lines",
+                        "line": {"color": colour, "width": 1.3},
+                        "name": plotly_text(v.vehicle),
+                        "legendgroup": f"vehicle{vi}",
+                        "showlegend": row == 1 or all(kk not in v.traces for kk in kinds[: row - 1]),
+                        "hovertemplate": plotly_text(f"{v.vehicle} {TRACE_LABELS[kind]}")
+                        + ": %{y:.4g} at %{x:.2f} s<extra></extra>",
+                    },
+                )
             )
     # shapes spanning every panel (x on the shared time axis, y over the whole plot area), added at once
     shapes: list[dict[str, Any]] = []
@@ -388,21 +399,104 @@ def flight_timeline_figure(flight: FlightView, *, max_points: int = 1200) -> Any
                     "line": {"color": colour, "width": 1.5, "dash": "dash"},
                 }
             )
-    fig.update_layout(shapes=shapes, annotations=annotations)
-    for row, kind in enumerate(kinds, start=1):
-        fig.update_yaxes(title_text=TRACE_LABELS[kind], row=row, col=1, title_font={"size": 11})
-    fig.update_xaxes(title_text="time on the flight's timeline (s)", row=len(kinds), col=1)
     mode = flight.mode or "mode not given"
     beta = f", β = {flight.beta_ref_deg:g}°" if flight.beta_ref_deg is not None else ""
-    fig.update_layout(
-        title=plotly_text(f"{flight.name} ({mode}{beta}): phases shaded, windows dashed"),
-        height=170 * len(kinds) + 120,
-        template="plotly_white",
-        legend={"orientation": "h", "y": 1.02, "x": 1.0, "xanchor": "right", "yanchor": "bottom"},
-        margin={"t": 90},
-        hovermode="x",
+    return _Timeline(
+        rows=len(kinds),
+        traces=traces,
+        shapes=shapes,
+        annotations=annotations,
+        y_titles=[(row, TRACE_LABELS[kind]) for row, kind in enumerate(kinds, start=1)],
+        x_title="time on the flight's timeline (s)",
+        layout={
+            "title": plotly_text(f"{flight.name} ({mode}{beta}): phases shaded, windows dashed"),
+            "height": 170 * len(kinds) + 120,
+            "legend": {"orientation": "h", "y": 1.02, "x": 1.0, "xanchor": "right", "yanchor": "bottom"},
+            "margin": {"t": 90},
+            "hovermode": "x",
+        },
     )
+
+
+#: Vertical gap between the timeline's panels (fraction of the plot height).
+_TIMELINE_SPACING = 0.025
+#: The y-axis title font of the timeline's panels.
+_TIMELINE_Y_TITLE_FONT = {"size": 11}
+
+
+def flight_timeline_figure(flight: FlightView, *, max_points: int = 1200) -> Any:
+    """One flight's timeline: power, altitude, ω_C, β, tilt, voltage and current of every vehicle.
+
+    Panels share the time axis (the first vehicle's timeline); the first
+    vehicle's phases are shaded across all panels and every vehicle's
+    windows are outlined in its colour. Traces are min-max downsampled to
+    ``max_points`` for display. :func:`flight_timeline_figure_data` gives the
+    same figure's page data without building plotly objects.
+    """
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    parts = _timeline(flight, max_points)
+    fig = make_subplots(rows=parts.rows, cols=1, shared_xaxes=True, vertical_spacing=_TIMELINE_SPACING)
+    for row, props in parts.traces:
+        fig.add_trace(go.Scatter(**props), row=row, col=1)
+    fig.update_layout(shapes=parts.shapes, annotations=parts.annotations)
+    for row, title in parts.y_titles:
+        fig.update_yaxes(title_text=title, row=row, col=1, title_font=_TIMELINE_Y_TITLE_FONT)
+    fig.update_xaxes(title_text=parts.x_title, row=parts.rows, col=1)
+    fig.update_layout(template="plotly_white", **parts.layout)
     return fig
+
+
+@cache
+def _subplots_layout_json(rows: int) -> str:
+    """The layout plotly's ``make_subplots`` gives the timeline's ``rows`` panels, with the template, as JSON."""
+    import plotly.io as pio
+    from plotly.subplots import make_subplots
+
+    fig = make_subplots(rows=rows, cols=1, shared_xaxes=True, vertical_spacing=_TIMELINE_SPACING)
+    fig.update_layout(template="plotly_white")
+    return json.dumps(json.loads(pio.to_json(fig, validate=False, engine="json"))["layout"])
+
+
+def _axis(letter: str, row: int) -> str:
+    return letter if row == 1 else f"{letter}{row}"
+
+
+def flight_timeline_figure_data(flight: FlightView, *, max_points: int = 1200) -> dict[str, Any]:
+    """:func:`flight_timeline_figure` as page data (``figure_data`` of it), without plotly's objects.
+
+    The layout of the panels and the template are plotly's own (``make_subplots`` once per
+    panel count, cached); the traces and the rest are put in place as plotly's ``Figure``
+    would put them, with arrays encoded by plotly's own typed-array encoder. Building the
+    plotly figure and serialising it costs ~60 ms a flight here, this a few; the tests hold
+    the two to the same data for every sample flight.
+    """
+    try:  # plotly >= 6 encodes arrays as typed arrays; older plotly: build its figure
+        from _plotly_utils.utils import to_typed_array_spec
+    except ImportError:  # pragma: no cover - plotly 5
+        from .page import figure_data
+
+        return figure_data(flight_timeline_figure(flight, max_points=max_points))
+
+    parts = _timeline(flight, max_points)
+    layout: dict[str, Any] = json.loads(_subplots_layout_json(parts.rows))
+    data = []
+    for row, props in parts.traces:
+        trace = {k: v for k, v in props.items() if k not in ("x", "y")}
+        trace["x"] = to_typed_array_spec(props["x"])
+        trace["y"] = to_typed_array_spec(props["y"])
+        data.append({**trace, "type": "scatter", "xaxis": _axis("x", row), "yaxis": _axis("y", row)})
+    for key, items in (("shapes", parts.shapes), ("annotations", parts.annotations)):
+        if items:  # plotly leaves an empty list out
+            layout[key] = items
+    for row, title in parts.y_titles:
+        layout[f"{_axis('yaxis', row)}"]["title"] = {"text": title, "font": dict(_TIMELINE_Y_TITLE_FONT)}
+    layout[_axis("xaxis", parts.rows)]["title"] = {"text": parts.x_title}
+    layout.update({**parts.layout, "title": {"text": parts.layout["title"]}})
+    # as JSON gives it back: tuples as lists, numpy scalars as floats
+    figure: dict[str, Any] = json.loads(json.dumps({"data": data, "layout": layout}, default=float))
+    return figure
 
 
 def warm_up() -> None:
