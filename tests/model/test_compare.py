@@ -218,7 +218,7 @@ def test_joint_fit_is_the_nonlinear_least_squares_optimum(seed: int) -> None:
     measured = np.array([w.power_mean_w for w in windows])
 
     def residual(x: np.ndarray) -> np.ndarray:
-        return (induced + x[1] * v3) / x[0] - measured
+        return np.asarray((induced + x[1] * v3) / x[0] - measured, dtype=np.float64)
 
     # started well away from the optimum: the iteration, not the linear solution, finds it
     ref = least_squares(residual, np.array([0.5, 0.0]), method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
