@@ -85,6 +85,7 @@ __all__ = [
     "Kinematics",
     "cable_angle_deg",
     "formation_kinematics",
+    "partner_used",
     "tilt_deg",
 ]
 
@@ -397,6 +398,56 @@ def _circle_kinematics(
     return cx, cy, radius, theta, beta
 
 
+def _vehicle_position(log: FlightLog, vehicle: str) -> Stream | None:
+    """The vehicle's position β is measured from: its motion-capture pose beside a payload, else its own."""
+    payload = log.streams.get("pose[payload]")
+    own_pose = log.streams.get(f"pose[{vehicle}]")
+    lp = log.streams.get("local_position")
+    if _has_xyz(payload) and _has_xyz(own_pose):
+        return own_pose
+    if _has_xyz(lp):
+        return lp
+    if _has_xyz(own_pose):
+        return own_pose
+    return None
+
+
+def partner_used(log: FlightLog, *, vehicle: str) -> bool:
+    """Whether :func:`formation_kinematics` of ``log`` would take β from a partner's position.
+
+    It does where the vehicle has a position and nothing sees the payload
+    (no ``pose[payload]``): with the payload seen, β is ``"mocap"`` whatever
+    the partner; without a vehicle position there is no separation.
+
+    Parameters
+    ----------
+    log : FlightLog
+        The vehicle's flight, joined with its motion capture where there is one.
+    vehicle : str
+        The vehicle's name (its motion-capture body is ``pose[<vehicle>]``).
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from rotequil_logs.streams import FlightLog, Provenance, Stream
+    >>> t = np.arange(0.0, 1.0, 0.1)
+    >>> xyz = {"x_m": 0 * t, "y_m": 0 * t, "z_m": 0 * t + 1.0}
+    >>> lp = Stream("local_position", t, xyz, Provenance("q.ulg", "", "lp"))
+    >>> log = FlightLog(Path("q.ulg"), "ulog", "", 1.0, streams={"local_position": lp})
+    >>> partner_used(log, vehicle="q")
+    True
+    >>> seen = Stream("pose[payload]", t, xyz, Provenance("m.bag", "", "p"))
+    >>> partner_used(FlightLog(Path("q.ulg"), "ulog", "", 1.0, streams={"local_position": lp, "pose[payload]": seen}), vehicle="q")
+    False
+    """
+    return not _has_xyz(log.streams.get("pose[payload]")) and _vehicle_position(log, vehicle) is not None
+
+
 def formation_kinematics(
     log: FlightLog,
     *,
@@ -433,14 +484,7 @@ def formation_kinematics(
     payload = log.streams.get("pose[payload]")
     own_pose = log.streams.get(f"pose[{vehicle}]")
     lp = log.streams.get("local_position")
-    if _has_xyz(payload) and _has_xyz(own_pose):
-        vpos: Stream | None = own_pose
-    elif _has_xyz(lp):
-        vpos = lp
-    elif _has_xyz(own_pose):
-        vpos = own_pose
-    else:
-        vpos = None
+    vpos = _vehicle_position(log, vehicle)
     att = log.streams.get("attitude")
     if not _has_quat(att):
         att = own_pose if _has_quat(own_pose) else None

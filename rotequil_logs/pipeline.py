@@ -33,7 +33,7 @@ from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, get_args
 
-from .errors import AlignmentError, MissingSignalError, RotequilError
+from .errors import MissingSignalError, RotequilError
 from .options import SegmentationOptions, WindowOptions
 from .results import Alignment, Phase, SourceInfo, Window
 from .vocab import FlightMode
@@ -54,12 +54,14 @@ __all__ = [
     "FlightError",
     "FlightResult",
     "IngestResult",
+    "PartnerUse",
     "PreparedFlight",
     "ProcessOptions",
     "Requirement",
     "StoreWriter",
     "Workers",
     "campaign_modules",
+    "campaign_partners",
     "campaign_result",
     "campaign_tasks",
     "classify_source",
@@ -80,6 +82,9 @@ Requirement = Literal["power", "pose", "attitude"]
 REQUIREMENTS: tuple[Requirement, ...] = get_args(Requirement)
 
 SourceLike = str | PathLike[str]
+
+#: When :func:`process_flight` reads its partners: always, or only where the kinematics uses one.
+PartnerUse = Literal["always", "needed"]
 
 
 @dataclass(frozen=True)
@@ -292,6 +297,7 @@ def process_flight(
     params: SystemParams | None = None,
     options: ProcessOptions | None = None,
     partners: Sequence[SourceLike | FlightLog] = (),
+    partners_when: PartnerUse = "always",
 ) -> FlightResult:
     """Process one vehicle's flight from its sources.
 
@@ -312,7 +318,16 @@ def process_flight(
     partners : sequence of path or FlightLog
         The other vehicles' own logs of the same formation flight: aligned
         onto this vehicle's clock and used for the kinematics (β from the
-        vehicles' separation where no motion capture sees the payload).
+        vehicles' separation where no motion capture sees the payload). A
+        partner that cannot be read or aligned is left out with a warning
+        naming it; the flight goes on.
+    partners_when : {"always", "needed"}
+        ``"always"``: every partner is read, aligned and listed in the
+        result's sources and alignment (what ``ingest`` does). ``"needed"``:
+        only where the kinematics would use one
+        (:func:`rotequil_logs.kinematics.partner_used`: the vehicle has a
+        position and no source sees the payload); elsewhere they are not read
+        at all and the result is the one without partners.
 
     Returns
     -------
@@ -326,7 +341,7 @@ def process_flight(
     from . import flight as flight_mod
     from .calibration import Calibration, apply_to_log, coverage_warning, identity_calibration
     from .calibration.vehicle import check_calibration_vehicle, log_vehicle_ids
-    from .kinematics import formation_kinematics
+    from .kinematics import formation_kinematics, partner_used
     from .model.params import SystemParams
     from .segment import segment
     from .timeline import align, join, shift
@@ -374,27 +389,33 @@ def process_flight(
         SourceInfo(str(primary.source), primary.format, primary.sha256, 0.0, "vehicle")
     ]
     pose_sources: list[tuple[FlightLog, Alignment]] = []
-    partner_logs: list[FlightLog] = []
-    for log, role in [*others, *((p, "partner") for p in _open_all(partners, opts))]:
+    for log, role in others:
         forced_offset = _offset_for(Path(log.source), opts.offsets_s)
-        try:
-            found = align(primary, log, vehicle=name, forced_offset_s=forced_offset, name=str(log.source))
-        except AlignmentError as err:
-            if role != "partner":
-                raise
-            # a partner only informs the kinematics: without a clock it is left out, loudly
-            warnings.append(f"{Path(log.source).name}: not used for the formation kinematics: {err}")
-            continue
+        found = align(primary, log, vehicle=name, forced_offset_s=forced_offset, name=str(log.source))
         alignment.append(found)
         infos.append(SourceInfo(str(log.source), log.format, log.sha256, found.offset_s, role))
-        if role == "partner":
-            partner_logs.append(shift(log, found.offset_s))
-        else:  # a second vehicle log of the same vehicle, or motion capture: its streams join
-            # its reader's "no battery data, read as a pose source" note is what role "pose" says
-            note = f"{Path(log.source).name}: no battery data"
-            quiet = tuple(w for w in log.warnings if not (role == "pose" and w.startswith(note)))
-            pose_sources.append((dataclasses.replace(log, warnings=quiet), found))
+        # a second vehicle log of the same vehicle, or motion capture: its streams join; its
+        # reader's "no battery data, read as a pose source" note is what role "pose" says
+        note = f"{Path(log.source).name}: no battery data"
+        quiet = tuple(w for w in log.warnings if not (role == "pose" and w.startswith(note)))
+        pose_sources.append((dataclasses.replace(log, warnings=quiet), found))
     joined = join(primary, pose_sources) if pose_sources else primary
+    partner_logs: list[FlightLog] = []
+    if partners and (partners_when == "always" or partner_used(joined, vehicle=name)):
+        for given in partners:
+            # a partner only informs the kinematics: one that cannot be read or has no clock
+            # shared with this vehicle's is left out, loudly
+            try:
+                (log,) = _open_all([given], opts)
+                forced_offset = _offset_for(Path(log.source), opts.offsets_s)
+                found = align(primary, log, vehicle=name, forced_offset_s=forced_offset, name=str(log.source))
+            except RotequilError as err:
+                label = Path(given if isinstance(given, str | PathLike) else given.source).name
+                warnings.append(f"{label}: not used for the formation kinematics: {err}")
+                continue
+            alignment.append(found)
+            infos.append(SourceInfo(str(log.source), log.format, log.sha256, found.offset_s, "partner"))
+            partner_logs.append(shift(log, found.offset_s))
     if opts.require:
         _check_requirements(joined, opts.require, [Path(s) for s in (i.path for i in infos)])
 
@@ -937,8 +958,26 @@ def campaign_tasks(config: PipelineConfig) -> list[tuple[str, str, list[Path]]]:
     return [(f.name, v, f.sources(v)) for f in config.flights for v in f.vehicles]
 
 
+def campaign_partners(config: PipelineConfig, flight_name: str, vehicle: str) -> list[Path]:
+    """The formation partners of ``vehicle`` in a pipeline's flight: the other vehicles' own logs.
+
+    Every other vehicle's ``[flights.logs]`` entry, in the file's order (the
+    ``shared`` sources are not partners: every vehicle sees them already).
+    """
+    flight = next(f for f in config.flights if f.name == flight_name)
+    return [p for other in flight.vehicles if other != vehicle for p in flight.logs[other]]
+
+
 def process_campaign_flight(config: PipelineConfig, flight_name: str, vehicle: str) -> FlightResult:
-    """Process one vehicle's flight of a pipeline (what a worker runs)."""
+    """Process one vehicle's flight of a pipeline (what a worker runs).
+
+    The vehicle's own logs and the flight's shared ones are its sources; the
+    other vehicles' own logs (:func:`campaign_partners`) are its formation
+    partners, as ``ingest`` of the same logs makes them, read only where the
+    kinematics uses one (``partners_when="needed"`` of :func:`process_flight`:
+    no source sees the payload), so a flight with motion capture of the
+    payload costs no partner reads and its result is unchanged by them.
+    """
     flight = next(f for f in config.flights if f.name == flight_name)
     record = config.vehicle(vehicle).calibration
     options = ProcessOptions(
@@ -951,7 +990,13 @@ def process_campaign_flight(config: PipelineConfig, flight_name: str, vehicle: s
         window=config.window,
     )
     return process_flight(
-        flight.sources(vehicle), vehicle=vehicle, calibration=record, params=config.params, options=options
+        flight.sources(vehicle),
+        vehicle=vehicle,
+        calibration=record,
+        params=config.params,
+        options=options,
+        partners=campaign_partners(config, flight_name, vehicle),
+        partners_when="needed",
     )
 
 
