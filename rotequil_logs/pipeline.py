@@ -61,6 +61,7 @@ __all__ = [
     "StoreWriter",
     "Workers",
     "campaign_modules",
+    "campaign_options",
     "campaign_partners",
     "campaign_result",
     "campaign_tasks",
@@ -958,6 +959,20 @@ def campaign_tasks(config: PipelineConfig) -> list[tuple[str, str, list[Path]]]:
     return [(f.name, v, f.sources(v)) for f in config.flights for v in f.vehicles]
 
 
+def campaign_options(config: PipelineConfig, flight_name: str) -> ProcessOptions:
+    """How a pipeline's flight is processed: its β, mode, name, offsets and tags, the pipeline's tables."""
+    flight = next(f for f in config.flights if f.name == flight_name)
+    return ProcessOptions(
+        beta_ref_deg=flight.beta_deg,
+        mode=flight.mode,
+        name=flight.name,
+        offsets_s=dict(flight.offsets),
+        tags=dict(flight.tags),
+        segmentation=config.segmentation,
+        window=config.window,
+    )
+
+
 def campaign_partners(config: PipelineConfig, flight_name: str, vehicle: str) -> list[Path]:
     """The formation partners of ``vehicle`` in a pipeline's flight: the other vehicles' own logs.
 
@@ -979,22 +994,12 @@ def process_campaign_flight(config: PipelineConfig, flight_name: str, vehicle: s
     payload costs no partner reads and its result is unchanged by them.
     """
     flight = next(f for f in config.flights if f.name == flight_name)
-    record = config.vehicle(vehicle).calibration
-    options = ProcessOptions(
-        beta_ref_deg=flight.beta_deg,
-        mode=flight.mode,
-        name=flight.name,
-        offsets_s=dict(flight.offsets),
-        tags=dict(flight.tags),
-        segmentation=config.segmentation,
-        window=config.window,
-    )
     return process_flight(
         flight.sources(vehicle),
         vehicle=vehicle,
-        calibration=record,
+        calibration=config.vehicle(vehicle).calibration,
         params=config.params,
-        options=options,
+        options=campaign_options(config, flight_name),
         partners=campaign_partners(config, flight_name, vehicle),
         partners_when="needed",
     )
