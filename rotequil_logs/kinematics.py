@@ -27,6 +27,7 @@ Where β comes from (``beta_source``), in order of preference:
 ``"vehicles"``
     both vehicles' positions (``partner``, on the same timeline and in the same
     world frame): their separation is ``2 ℓ sin β``; the axis is the midpoint.
+    :func:`partner_used` says whether a log's kinematics would use a partner.
 ``"circle"``
     one vehicle's circular motion about the formation axis: a least-squares
     circle through the last :data:`CIRCLE_WINDOW_S` of horizontal positions

@@ -337,7 +337,8 @@ def process_flight(
     Raises
     ------
     RotequilError
-        Any user error (unreadable source, wrong calibration, unmet ``--require``...).
+        Any user error (unreadable source, wrong calibration, unmet ``--require``,
+        an unknown ``partners_when``...).
     """
     from . import flight as flight_mod
     from .calibration import Calibration, apply_to_log, coverage_warning, identity_calibration
@@ -359,6 +360,12 @@ def process_flight(
         record = Calibration.load(calibration)
     if not sources:
         raise RotequilError("a flight needs at least one source log.")
+    if partners_when not in get_args(PartnerUse):
+        from .errors import ConfigError
+
+        raise ConfigError(
+            f"partners_when must be one of {', '.join(get_args(PartnerUse))} (got {partners_when!r})."
+        )
 
     logs = _open_all(sources, opts, vehicle=vehicle)
     roles = [classify_source(log) for log in logs]

@@ -16,6 +16,7 @@ import pytest
 from pyulog import ULog
 
 from rotequil_logs.config import PipelineConfig, load_pipeline
+from rotequil_logs.errors import ConfigError
 from rotequil_logs.pipeline import (
     CampaignResult,
     FlightResult,
@@ -181,6 +182,8 @@ def test_process_flight_reads_partners_always_or_only_where_needed() -> None:
     used = process_flight([Q1], vehicle="quad1", partners=[Q2], partners_when="needed")
     assert used.kinematics.beta_source == "vehicles"
     assert [s.role for s in used.sources] == ["vehicle", "partner"]
+    with pytest.raises(ConfigError, match="partners_when must be one of always, needed"):
+        process_flight([Q1], partners=[Q2], partners_when="sometimes")  # type: ignore[arg-type]
 
 
 def test_campaign_partners_are_the_other_vehicles_own_logs(tmp_path: Path) -> None:
@@ -215,11 +218,11 @@ def test_a_partner_that_cannot_be_read_leaves_the_flight_standing_with_a_warning
     assert [s.role for s in quad1.sources] == ["vehicle"]
     # without a partner nor motion capture, the rotating vehicle's β is its circle's
     assert [w.beta_source for w in quad1.windows] == ["circle"]
-    alone = process_flight([Q1], vehicle="quad1", options=dataclass_options(config))
+    alone = process_flight([Q1], vehicle="quad1", options=_flight_options(config))
     assert [w.to_dict() for w in quad1.windows] == [w.to_dict() for w in alone.windows]
 
 
-def dataclass_options(config: PipelineConfig) -> ProcessOptions:
+def _flight_options(config: PipelineConfig) -> ProcessOptions:
     """The options :func:`process_campaign_flight` gives the flight ``rot_b45``."""
     return ProcessOptions(
         beta_ref_deg=45.0,
