@@ -59,7 +59,7 @@ from .model._domain import STANDARD_GRAVITY_M_S2
 from .model.params import SystemParams
 from .options import SegmentationOptions, WindowOptions
 from .streams import CANONICAL_COLUMNS
-from .vocab import FORMAT_NAMES, FlightMode
+from .vocab import FORMAT_NAMES, FlightMode, StreamOrigin
 
 __all__ = [
     "SHARED_LOGS",
@@ -717,6 +717,9 @@ class StreamRule(_Config):
         A fixed instance label for the stream (``pose[payload]``).
     labels : dict of str to dict of int to str
         Names of integer codes of a column (flight-mode numbers).
+    origin : {"onboard", "external"} or None
+        Who produced the values (:attr:`rotequil_logs.streams.Provenance.origin`):
+        the vehicle's own estimator, or a system outside it (motion capture).
     """
 
     kind: Name
@@ -730,6 +733,7 @@ class StreamRule(_Config):
     labels: dict[str, dict[int, Annotated[str, Field(strict=True)]]] = {}
     euler: EulerSpec | None = None
     instance: Name | None = None
+    origin: StreamOrigin | None = None
 
     @field_validator("kind")
     @classmethod

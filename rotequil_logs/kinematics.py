@@ -19,11 +19,16 @@ uniform grid over ``[0, duration_s]`` with the columns
 Where β comes from (``beta_source``), in order of preference:
 
 ``"mocap"``
-    the payload's position ``pose[payload]`` and the vehicle's (``pose[<vehicle>]``
-    from the same motion capture, else its ``local_position``): β is the angle of
-    vehicle − payload from vertical, and the axis passes through the payload.
-    A Crazyflie logs its own position and the payload's, so its cable angle comes
-    from this same path (:func:`cable_angle_deg`).
+    the payload's position ``pose[payload]`` measured by motion capture, and the
+    vehicle's (``pose[<vehicle>]`` from the same motion capture, else its
+    ``local_position``): β is the angle of vehicle − payload from vertical
+    (:func:`cable_angle_deg`), and the axis passes through the payload.
+``"onboard"``
+    the same geometry, from a ``pose[payload]`` that is the vehicle's own
+    estimate of the payload's position (its stream's ``provenance.origin`` is
+    ``"onboard"``, from the mapping rule's ``origin``): a Crazyflie running the
+    col-trans payload controller logs its estimate of the payload beside its own
+    position. Nothing outside the vehicle measured the angle.
 ``"vehicles"``
     both vehicles' positions (``partner``, on the same timeline and in the same
     world frame): their separation is ``2 ℓ sin β``; the axis is the midpoint.
@@ -114,7 +119,7 @@ class Kinematics:
     stream : Stream or None
         The ``kinematics`` stream (columns :data:`KINEMATICS_COLUMNS`) on the
         flight's timeline; None when the log holds neither positions nor attitude.
-    beta_source : {"mocap", "vehicles", "circle", "reference", "none"}
+    beta_source : {"mocap", "onboard", "vehicles", "circle", "reference", "none"}
         Where ``beta_deg`` comes from (module docstring).
     warnings : tuple of str
         Doubts found on the way (a tether distance unlike ℓ, β measured only
@@ -471,7 +476,8 @@ def formation_kinematics(
             b_beta = cable_angle_deg(v, o)
             b_cx, b_cy = o[:, 0], o[:, 1]
             b_radius = np.hypot(r[:, 0], r[:, 1])
-            source = "mocap"
+            # who located the payload: its stream's mapping says (a pose is a tracked body unless marked)
+            source = "onboard" if other.provenance.origin == "onboard" else "mocap"
             fin = np.isfinite(r).all(axis=1)
             dist = float(np.median(np.linalg.norm(r[fin], axis=1))) if fin.any() else float("nan")
             if np.isfinite(dist) and abs(dist - ell) > 0.25 * ell:
@@ -524,6 +530,7 @@ def formation_kinematics(
     fields = {
         "beta_deg": {
             "mocap": "angle of vehicle - pose[payload] from vertical",
+            "onboard": "angle of vehicle - pose[payload] from vertical, pose[payload] the vehicle's own estimate",
             "vehicles": "asin(separation / 2 l) with the partner's local_position",
             "circle": "asin(R / l), R from a circle fit of the vehicle's path",
             "reference": "the reference angle given by the user",

@@ -8,6 +8,8 @@ Layout of a store directory (default ``.rotequil/`` under the working directory)
     flights/<flight_id>.<version>/flight.json        summary, sources, calibration, phases,
                                                      windows, metadata, parameters, messages
     flights/<flight_id>.<version>/<stream>.parquet   t_s + columns, provenance in the schema metadata
+                                                     (source, sha256, topic, fields; origin
+                                                     where the mapping gives one)
 
 (``<version>`` is a random token; a store migrated from version 1 keeps its
 folders named ``<flight_id>``. ``flights.directory`` names the folder.)
@@ -1508,17 +1510,18 @@ def _write_parquet(path: Path, stream: Stream) -> None:
         names=names,
     )
     prov = stream.provenance
+    provenance: dict[str, Any] = {
+        "source": prov.source,
+        "sha256": prov.sha256,
+        "topic": prov.topic,
+        "fields": dict(prov.fields),
+    }
+    if prov.origin is not None:  # only where a mapping says (files without it read as None)
+        provenance["origin"] = prov.origin
     table = table.replace_schema_metadata(
         {
             "rotequil.stream": stream.name,
-            "rotequil.provenance": json.dumps(
-                {
-                    "source": prov.source,
-                    "sha256": prov.sha256,
-                    "topic": prov.topic,
-                    "fields": dict(prov.fields),
-                }
-            ),
+            "rotequil.provenance": json.dumps(provenance),
             "rotequil.labels": json.dumps(
                 {k: {str(i): v for i, v in d.items()} for k, d in stream.labels.items()}
             ),

@@ -42,6 +42,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import MissingSignalError
+from .vocab import StreamOrigin
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -91,7 +92,8 @@ CANONICAL_COLUMNS: Mapping[str, Mapping[str, str]] = {
     "landed": {"landed": "1 while the autopilot says landed, 0 otherwise"},
     "flight_mode": {"mode_id": "autopilot flight-mode number (names in Stream.labels)"},
     "pose": {
-        "x_m": "east, m (world ENU; one stream per tracked body, pose[<body>])",
+        "x_m": "east, m (world ENU; one stream per tracked body, pose[<body>]; Provenance.origin says "
+        "when it is the vehicle's own estimate instead)",
         "y_m": "north, m",
         "z_m": "up, m",
         "qw": "quaternion scalar part (FLU body to ENU world)",
@@ -146,12 +148,19 @@ class Provenance:
         Source topic or message type with instance, e.g. ``battery_status[1]``.
     fields : Mapping[str, str]
         Canonical column -> the source-field expression it was computed from.
+    origin : {"onboard", "external"} or None
+        Who produced the values, where the mapping rule says (its ``origin``):
+        ``"onboard"``, the vehicle's own estimator or controller (a Crazyflie's
+        estimate of its payload's position); ``"external"``, a system outside
+        the vehicle (motion capture). None where the rule does not say: a
+        ``pose[<body>]`` stream is then a tracked body, the kind's convention.
     """
 
     source: str
     sha256: str
     topic: str
     fields: Mapping[str, str] = field(default_factory=dict)
+    origin: StreamOrigin | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -48,12 +48,14 @@ __all__ = [
     "MODES",
     "PHASE_NAMES",
     "POWER_SOURCES",
+    "STREAM_ORIGINS",
     "WRITABLE_FORMATS",
     "BetaSource",
     "FlightMode",
     "FormatName",
     "PhaseName",
     "PowerSource",
+    "StreamOrigin",
     "canonical_format",
     "check_mode",
     "check_phase",
@@ -92,7 +94,16 @@ PowerSource = Literal["electrical", "thrust"]
 POWER_SOURCES: tuple[PowerSource, ...] = get_args(PowerSource)
 
 #: Where a tether angle comes from: measured from poses, or the reference the user gave.
-BetaSource = Literal["mocap", "vehicles", "circle", "reference", "none"]
+#: ``mocap`` and ``onboard`` are the same geometry (vehicle minus payload position); they differ in
+#: who located the payload: a system outside the vehicles (motion capture) or the vehicle's own
+#: estimator (:data:`StreamOrigin`; :mod:`rotequil_logs.kinematics` lists them all).
+BetaSource = Literal["mocap", "onboard", "vehicles", "circle", "reference", "none"]
+
+#: Who produced a stream's values, where its mapping says (``origin`` of a ``[[stream]]`` rule):
+#: ``onboard``, the vehicle's own estimator or controller (a Crazyflie's estimate of its payload's
+#: position); ``external``, a system outside the vehicle (motion capture).
+StreamOrigin = Literal["onboard", "external"]
+STREAM_ORIGINS: tuple[StreamOrigin, ...] = get_args(StreamOrigin)
 
 
 def canonical_format(name: str) -> FormatName:

@@ -295,7 +295,7 @@ def compute_windows(
     beta_ref_deg : float or None
         The reference tether angle (``--beta``), used where the kinematics have no β.
     beta_source : BetaSource
-        Where the kinematics' β comes from (``"mocap"``, ``"vehicles"``, ``"circle"``); windows
+        Where the kinematics' β comes from (``"mocap"``, ``"onboard"``, ``"vehicles"``, ``"circle"``); windows
         that fall back to ``beta_ref_deg`` say ``"reference"``, those without any β ``"none"``.
     omega_ref_rad_s : float, optional
         Formation rate assumed where the kinematics have no ω_C (e.g. 0 for a static flight

@@ -206,6 +206,10 @@ BAD_MAPPINGS: dict[str, tuple[str | bytes, tuple[str, ...]]] = {
         '[[stream]]\nkind = "batery"\ntopic = "/bat"\ncolumns = { current_a = "i" }\n',
         ("stream[0].kind is 'batery'", "did you mean 'battery'?"),
     ),
+    "unknown-origin": (
+        '[[stream]]\nkind = "pose"\ntopic = "/p"\norigin = "mocap"\ncolumns = { x_m = "x" }\n',
+        ("stream[0].origin is 'mocap'", "expected 'onboard' or 'external'"),
+    ),
     "matches-nothing": (
         '[[stream]]\nkind = "battery"\ncolumns = { current_a = "i" }\n',
         ("stream[0]", "topic"),

@@ -13,7 +13,9 @@ import math
 from pathlib import Path
 from typing import Any
 
+import duckdb
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
@@ -29,9 +31,13 @@ pytestmark = pytest.mark.real_logs
 
 
 @pytest.fixture(scope="module")
-def flight(real_logs: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, Any]]:
+def store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("store")
+
+
+@pytest.fixture(scope="module")
+def flight(real_logs: Path, store: Path) -> dict[str, dict[str, Any]]:
     cf = real_logs / "crazyflie"
-    store = tmp_path_factory.mktemp("store")
     res = runner.invoke(
         app,
         [
@@ -113,3 +119,25 @@ def test_cable_angle_from_positions_agrees_with_the_controllers_estimate(
         cz = cable["uz_norm"]  # unit vector payload -> vehicle, the controller's estimate (qi)
         controller_deg = float(np.nanmean(np.degrees(np.arccos(np.clip(cz, -1.0, 1.0)))))
         assert w["beta_mean_deg"] == pytest.approx(controller_deg, abs=0.5)
+
+
+def test_beta_is_labelled_the_vehicles_own_estimate_not_motion_capture(
+    flight: dict[str, dict[str, Any]], store: Path
+) -> None:
+    """These logs carry each vehicle's estimate of the payload position (stateEstimateZ.px..pz, MANIFEST.md)."""
+    for v in ("cf3", "cf9"):
+        (w,) = flight[v]["windows"]
+        assert w["beta_source"] == "onboard"
+    # the store says the same: the windows table, and the payload stream's provenance
+    con = duckdb.connect(str(store / "catalog.duckdb"), read_only=True)
+    try:
+        labels = con.sql("SELECT beta_source FROM windows").fetchall()
+        folders = [d for (d,) in con.sql("SELECT directory FROM flights ORDER BY vehicle").fetchall()]
+    finally:
+        con.close()
+    assert labels == [("onboard",), ("onboard",)]
+    for folder in folders:
+        meta = pq.read_schema(store / "flights" / folder / "pose@payload.parquet").metadata
+        prov = json.loads(meta[b"rotequil.provenance"])
+        assert prov["origin"] == "onboard"
+        assert prov["fields"]["x_m"].startswith("stateEstimateZ.px")

@@ -35,7 +35,7 @@ import numpy.typing as npt
 
 from ..errors import CalibrationError
 from ..stats import integrate, time_weighted_mean
-from ..streams import FlightLog, Provenance, Stream
+from ..streams import FlightLog, Stream
 from .record import Calibration
 
 FloatArray = npt.NDArray[np.float64]
@@ -119,12 +119,7 @@ def apply_calibration(stream: Stream, calibration: Calibration) -> Stream:
     src["current_true_a"] = f"{calibration.slope!r} * current_a + {calibration.offset_a!r} ({how})"
     src["power_w"] = "voltage_v * current_true_a"
     src["power_prop_w"] = f"power_w - {calibration.idle_power_w!r} (idle power)"
-    prov = Provenance(
-        source=stream.provenance.source,
-        sha256=stream.provenance.sha256,
-        topic=stream.provenance.topic,
-        fields=src,
-    )
+    prov = dataclasses.replace(stream.provenance, fields=src)
     return dataclasses.replace(stream, columns=columns, provenance=prov)
 
 

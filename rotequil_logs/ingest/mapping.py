@@ -30,6 +30,8 @@ Mapping file layout (``mappings/<format>.toml``)::
     fields = ["roll", "pitch", "-yaw"]   # "-field" negates
     convert = "none"              # frame of the angles' rotation: body FLU -> world ENU as is
     # instance = "payload"        # optional: a fixed stream label (pose[payload])
+    # origin = "onboard"          # optional: who produced the values, "onboard" (the vehicle's
+    #                             # own estimate) or "external" (motion capture): Provenance.origin
 
 Several ``[[stream]]`` entries of one kind are alternatives in order of
 preference (new PX4 topic first, older one after): the first whose topic is
@@ -60,6 +62,7 @@ from ..config import ColumnSpec, StreamRule, parse_toml, read_toml, validate_map
 from ..errors import ConfigError
 from ..frames import EULER_SCRATCH_BUFFERS, Q_FLU_TO_FRD, Q_NED_TO_ENU, euler_zyx_rows
 from ..streams import FloatArray, Provenance, Stream
+from ..vocab import StreamOrigin
 
 __all__ = [
     "LoadedMapping",
@@ -505,6 +508,7 @@ class _Rule:
     euler: tuple[tuple[str, ...], str] | None = None
     index_start: int = 0
     instance: str | None = None
+    origin: StreamOrigin | None = None
 
     def matches(self, table: TopicTable) -> bool:
         if self.topic is not None and table.name != self.topic:
@@ -547,6 +551,7 @@ def _rule(entry: StreamRule) -> _Rule:
         euler=None if entry.euler is None else (tuple(entry.euler.fields), entry.euler.convert),
         index_start=0 if idx is None else idx.start,
         instance=entry.instance,
+        origin=entry.origin,
     )
 
 
@@ -726,7 +731,9 @@ def _stream_from(
         name=name,
         t_s=np.ascontiguousarray(t, dtype=np.float64),
         columns=cols,
-        provenance=Provenance(source=source, sha256=sha256, topic=table.key, fields=fields),
+        provenance=Provenance(
+            source=source, sha256=sha256, topic=table.key, fields=fields, origin=rule.origin
+        ),
         labels={col: dict(table) for col, table in rule.labels.items()},  # the rule's are shared
     )
 

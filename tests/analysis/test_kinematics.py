@@ -15,6 +15,7 @@ from rotequil_logs.kinematics import KINEMATICS_COLUMNS, cable_angle_deg, format
 from rotequil_logs.model.params import SystemParams
 from rotequil_logs.streams import FlightLog, Stream
 from rotequil_logs.timeline import align, join, shift
+from rotequil_logs.vocab import StreamOrigin
 
 from .synth import Profile, mocap_log, positions, rotating_profile, vehicle_log
 
@@ -166,3 +167,27 @@ def test_sample_campaign_beta_omega_tilt(flight: str) -> None:
             )
         else:
             assert abs(omega) < 0.02
+
+
+@pytest.mark.parametrize(
+    ("origin", "label"), [("onboard", "onboard"), ("external", "mocap"), (None, "mocap")]
+)
+def test_beta_source_says_who_located_the_payload(origin: StreamOrigin | None, label: str) -> None:
+    """The same payload track labels β by its stream's origin: the vehicle's own estimate, or motion capture."""
+    p = rotating_profile()
+    v = vehicle_log(p, states=False)
+    tracked = mocap_log(p, t_start=0.0, rate_hz=50.0, utc_error_s=None).stream("pose[payload]")
+    payload = dataclasses.replace(tracked, provenance=dataclasses.replace(tracked.provenance, origin=origin))
+    log = dataclasses.replace(v, streams={**v.streams, "pose[payload]": payload})
+    k = formation_kinematics(log, vehicle="cf3", params=PARAMS)
+    assert k.beta_source == label
+    assert k.stream is not None
+    if label == "onboard":
+        assert "own estimate" in k.stream.provenance.fields["beta_deg"]
+    # the label is all that changes: the angle is the same geometry, sample for sample
+    unmarked = dataclasses.replace(v, streams={**v.streams, "pose[payload]": tracked})
+    ref = formation_kinematics(unmarked, vehicle="cf3", params=PARAMS).stream
+    assert ref is not None
+    for col in KINEMATICS_COLUMNS:
+        np.testing.assert_array_equal(k.stream[col], ref[col])
+    assert abs(_hover_mean(k.stream, "beta_deg") - p.beta_deg) < 0.5

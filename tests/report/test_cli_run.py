@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
@@ -118,6 +119,26 @@ def test_campaign_numbers_agree_with_the_windows_and_the_simulator_truth(
     windows = [w for f in doc["flights"] for w in f["windows"]]
     ratios = [w["model_power_w"] / w["power_mean_w"] for w in windows]
     assert min(ratios) <= eta <= max(ratios)
+
+
+def test_sample_campaign_beta_is_measured_by_motion_capture(
+    demo_run: tuple[Path, dict[str, Any], str],
+) -> None:
+    """The sample campaign's payload is tracked by motion capture (its ROS 1 bags), so β says ``mocap``."""
+    out, doc, _ = demo_run
+    windows = [w for f in doc["flights"] for w in f["windows"]]
+    assert len(windows) == 8 and {w["beta_source"] for w in windows} == {"mocap"}
+    for f in doc["flights"]:
+        (mocap,) = [s for s in f["sources"] if s["role"] == "pose"]
+        assert mocap["path"].endswith("_mocap.bag") and mocap["format"] == "ros1"
+    # the stored payload streams come from the bags' motion-capture topics and claim no on-board origin
+    stored = sorted((out / "store" / "flights").glob("*/pose@payload.parquet"))
+    assert len(stored) == 8
+    for path in stored:
+        prov = json.loads(pq.read_schema(path).metadata[b"rotequil.provenance"])
+        assert prov["source"].endswith("_mocap.bag") and "origin" not in prov
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert "(mocap)" in page and "(onboard)" not in page
 
 
 @pytest.mark.browser
