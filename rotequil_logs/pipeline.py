@@ -390,10 +390,14 @@ def process_flight(
         if role == "partner":
             partner_logs.append(shift(log, found.offset_s))
         else:  # a second vehicle log of the same vehicle, or motion capture: its streams join
-            # its reader's "no battery data, read as a pose source" note is what role "pose" says
-            note = f"{Path(log.source).name}: no battery data"
-            quiet = tuple(w for w in log.warnings if not (role == "pose" and w.startswith(note)))
-            pose_sources.append((dataclasses.replace(log, warnings=quiet), found))
+            if role == "pose" and log.pose_source_note:
+                # the reader's note that it read the log as a pose source is what role "pose" says
+                log = dataclasses.replace(
+                    log,
+                    warnings=tuple(w for w in log.warnings if w != log.pose_source_note),
+                    pose_source_note="",
+                )
+            pose_sources.append((log, found))
     joined = join(primary, pose_sources) if pose_sources else primary
     if opts.require:
         _check_requirements(joined, opts.require, [Path(s) for s in (i.path for i in infos)])

@@ -302,6 +302,14 @@ class FlightLog:
     details : Mapping[str, Any]
         Format-specific structured facts, JSON-ready (for a Crazyflie log: its
         event types, CRC status and ring-buffer gaps); ``info`` shows them.
+    pose_source_note : str
+        The one of ``warnings`` in which the reader says the log has no battery
+        data and was read as a pose source instead (the ROS and MCAP readers'
+        "no battery data ...; read as a pose/IMU source: ..."), or ``""``. It
+        is the reader's statement of the log's role, as data: a warning while
+        the log stands for a vehicle's own, moot once it joins a vehicle's
+        flight as a pose source, where
+        :func:`~rotequil_logs.pipeline.process_flight` leaves it out.
     """
 
     source: Path
@@ -317,6 +325,7 @@ class FlightLog:
     warnings: tuple[str, ...] = ()
     metadata: Mapping[str, str] = field(default_factory=dict)
     details: Mapping[str, Any] = field(default_factory=dict)
+    pose_source_note: str = ""
 
     def __iter__(self) -> Iterator[Stream]:
         return iter(self.streams.values())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -13,6 +14,7 @@ from typer.testing import CliRunner
 from rotequil_logs.calibration import Calibration
 from rotequil_logs.cli import app
 from rotequil_logs.errors import MissingSignalError
+from rotequil_logs.ingest import open_log
 from rotequil_logs.pipeline import ProcessOptions, classify_source, ingest_logs, process_flight
 
 REPO = Path(__file__).resolve().parents[1]
@@ -62,6 +64,47 @@ def test_pose_only_source_joins_the_vehicle_flight() -> None:
     (flight,) = result.flights
     assert [s.role for s in flight.sources] == ["vehicle", "pose"]
     assert classify_source(flight.log) == "vehicle"
+
+
+def test_a_pose_source_joined_to_a_flight_carries_no_no_battery_warning() -> None:
+    mocap = open_log(MOCAP)
+    # read alone, the motion-capture bag says it has no battery data, and its reader says as data
+    # that this warning is its role: a pose source
+    assert not mocap.streams_of("battery") and classify_source(mocap) == "pose"
+    assert mocap.pose_source_note in mocap.warnings
+    assert mocap.pose_source_note.startswith(f"{MOCAP.name}: no battery data")
+    (flight,) = ingest_logs([QUAD1, MOCAP], vehicle="quad1").flights
+    assert [s.role for s in flight.sources] == ["vehicle", "pose"]
+    assert "pose[payload]" in flight.log.streams  # joined
+    assert not [w for w in flight.summary["warnings"] if "no battery" in w]
+    assert not [w for w in flight.log.warnings if "no battery" in w]
+    # the bag on its own is its flight's only source: the note is a warning there
+    assert mocap.pose_source_note in process_flight([MOCAP]).summary["warnings"]
+
+
+def test_the_pose_note_is_dropped_by_the_role_the_reader_reports_not_by_its_wording() -> None:
+    mocap = open_log(MOCAP)
+    lookalike = f"{MOCAP.name}: no battery data were lost, but 3 pose messages were cut short."
+    reworded = "only tracked bodies here: read as a pose source."
+    log = dataclasses.replace(mocap, warnings=(lookalike, reworded), pose_source_note=reworded)
+    warnings = process_flight([QUAD1, log], vehicle="quad1").summary["warnings"]
+    assert f"{MOCAP}: {lookalike}" in warnings  # begins like the note, but is not the reader's note
+    assert not [w for w in warnings if reworded in w]
+
+
+@pytest.mark.real_logs
+def test_a_vehicle_log_without_battery_still_warns(real_logs: Path) -> None:
+    """A robot's own log (odometry, no battery) is a vehicle source: its "no battery data" stays a warning."""
+    path = real_logs / "mcap" / "nav2_turtlebot.mcap"
+    log = open_log(path)
+    assert classify_source(log) == "vehicle" and not log.streams_of("battery")
+    note = log.pose_source_note
+    assert note.startswith(f"{path.name}: no battery data") and "local_position from /odom" in note
+    assert note in process_flight([log]).summary["warnings"]
+    # joined to another vehicle log (clock forced), it is a second vehicle log, not a pose source: kept
+    joined = process_flight([QUAD1, log], options=ProcessOptions(offsets_s={path.name: 0.0}))
+    assert [s.role for s in joined.sources] == ["vehicle", "vehicle"]
+    assert f"{path}: {note}" in joined.summary["warnings"]
 
 
 def test_require_lists_what_the_sources_provide() -> None:

@@ -771,10 +771,13 @@ class RosCollector:
         canon = self._finish_streams(canon, by_key)
 
         warn.extend(battery_sign_warnings(canon, {b.table.name: b.table for b in built}, name))
+        pose_note = ""
         if self.kinds is None or "battery" in self.kinds:
             note = _no_battery_note(canon, topics, name)
             if note:
                 warn.append(note)
+                if canon:  # read as a pose/IMU source: the note states the log's role, as data too
+                    pose_note = note
         kinds_found = {s.kind for s in canon.values()}
         if "battery" in kinds_found:
             meta["source_role"] = "vehicle"
@@ -802,6 +805,7 @@ class RosCollector:
             messages=messages,
             warnings=tuple(warn),
             metadata=meta,
+            pose_source_note=pose_note,
         )
 
     @staticmethod

@@ -55,6 +55,7 @@ def assert_same_log(ref: FlightLog, fast: FlightLog) -> None:
     assert ref.messages == fast.messages
     assert dict(ref.metadata) == dict(fast.metadata)
     assert ref.warnings == fast.warnings
+    assert ref.pose_source_note == fast.pose_source_note
 
 
 def assert_engines_agree(path: Path) -> FlightLog | None:

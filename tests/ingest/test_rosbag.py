@@ -99,6 +99,10 @@ def test_real_bag_matches_facts(real_logs: Path, facts: dict[str, Any], key: str
     if want["battery"] is None:
         assert not log.streams_of("battery")
         assert any("no battery data" in w and "read as a pose/IMU source" in w for w in log.warnings)
+        # the reader states the role as data too: that warning is the log's pose-source note
+        assert log.pose_source_note in log.warnings and "read as a pose/IMU source" in log.pose_source_note
+    else:
+        assert log.pose_source_note == ""
     assert _listing(path.parent) == before  # nothing written next to the source
 
 
@@ -450,3 +454,20 @@ def test_reader_can_be_called_directly_on_a_mcap_storage_file(tmp_path: Path) ->
     log: FlightLog = Ros2BagReader().read(bag / "bag.mcap")
     assert log.format == "ros2"
     assert sum(t.count for t in log.topics) == len(known_ros_messages())
+
+
+def test_a_bag_with_nothing_mapped_warns_but_is_no_pose_source(tmp_path: Path) -> None:
+    """No battery and no pose either: the warning says so, and the reader claims no pose-source role."""
+    msgs = [
+        RosMessage(
+            topic="/lab/notes",  # a type no mapping rule reads
+            msgtype="std_msgs/msg/String",
+            log_time_ns=START_NS + i * 20_000_000,
+            data={"data": f"note {i}"},
+        )
+        for i in range(20)
+    ]
+    log = open_log(write_ros1_bag(tmp_path / "lab.bag", msgs))
+    assert not log.streams
+    assert any("no battery data" in w and "no pose, attitude or IMU data either" in w for w in log.warnings)
+    assert log.pose_source_note == ""
