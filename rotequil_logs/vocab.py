@@ -48,7 +48,6 @@ __all__ = [
     "MODES",
     "PHASE_NAMES",
     "POWER_SOURCES",
-    "STREAM_ORIGINS",
     "WRITABLE_FORMATS",
     "BetaSource",
     "FlightMode",
@@ -103,7 +102,6 @@ BetaSource = Literal["mocap", "onboard", "vehicles", "circle", "reference", "non
 #: ``onboard``, the vehicle's own estimator or controller (a Crazyflie's estimate of its payload's
 #: position); ``external``, a system outside the vehicle (motion capture).
 StreamOrigin = Literal["onboard", "external"]
-STREAM_ORIGINS: tuple[StreamOrigin, ...] = get_args(StreamOrigin)
 
 
 def canonical_format(name: str) -> FormatName:

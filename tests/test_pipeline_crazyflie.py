@@ -13,7 +13,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-import duckdb
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
@@ -22,6 +21,7 @@ from typer.testing import CliRunner
 from rotequil_logs.cli import app
 from rotequil_logs.ingest import open_log
 from rotequil_logs.ingest.crazyflie import align_payload
+from rotequil_logs.store import Store
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "pipelines" / "crazyflie.toml"
@@ -128,16 +128,16 @@ def test_beta_is_labelled_the_vehicles_own_estimate_not_motion_capture(
     for v in ("cf3", "cf9"):
         (w,) = flight[v]["windows"]
         assert w["beta_source"] == "onboard"
-    # the store says the same: the windows table, and the payload stream's provenance
-    con = duckdb.connect(str(store / "catalog.duckdb"), read_only=True)
-    try:
-        labels = con.sql("SELECT beta_source FROM windows").fetchall()
-        folders = [d for (d,) in con.sql("SELECT directory FROM flights ORDER BY vehicle").fetchall()]
-    finally:
-        con.close()
-    assert labels == [("onboard",), ("onboard",)]
-    for folder in folders:
-        meta = pq.read_schema(store / "flights" / folder / "pose@payload.parquet").metadata
-        prov = json.loads(meta[b"rotequil.provenance"])
-        assert prov["origin"] == "onboard"
-        assert prov["fields"]["x_m"].startswith("stateEstimateZ.px")
+    # the store says the same: its windows table, and the payload stream's provenance in the file
+    # and read back
+    st = Store(store)
+    rows = st.flights()
+    assert sorted(r["vehicle"] for r in rows) == ["cf3", "cf9"]
+    for row in rows:
+        (w,) = st.windows(row["flight_id"])
+        assert w.beta_source == "onboard"
+        meta = pq.read_schema(store / "flights" / row["directory"] / "pose@payload.parquet").metadata
+        assert json.loads(meta[b"rotequil.provenance"])["origin"] == "onboard"
+        prov = st.load_stream(row["flight_id"], "pose[payload]").provenance
+        assert prov.origin == "onboard" and prov.fields["x_m"].startswith("stateEstimateZ.px")
+    assert st.query("SELECT DISTINCT beta_source FROM windows") == [{"beta_source": "onboard"}]
