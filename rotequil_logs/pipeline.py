@@ -402,11 +402,15 @@ def process_flight(
         found = align(primary, log, vehicle=name, forced_offset_s=forced_offset, name=str(log.source))
         alignment.append(found)
         infos.append(SourceInfo(str(log.source), log.format, log.sha256, found.offset_s, role))
-        # a second vehicle log of the same vehicle, or motion capture: its streams join; its
-        # reader's "no battery data, read as a pose source" note is what role "pose" says
-        note = f"{Path(log.source).name}: no battery data"
-        quiet = tuple(w for w in log.warnings if not (role == "pose" and w.startswith(note)))
-        pose_sources.append((dataclasses.replace(log, warnings=quiet), found))
+        # a second vehicle log of the same vehicle, or motion capture: its streams join
+        if role == "pose" and log.pose_source_note:
+            # the reader's note that it read the log as a pose source is what role "pose" says
+            log = dataclasses.replace(
+                log,
+                warnings=tuple(w for w in log.warnings if w != log.pose_source_note),
+                pose_source_note="",
+            )
+        pose_sources.append((log, found))
     joined = join(primary, pose_sources) if pose_sources else primary
     partner_logs: list[FlightLog] = []
     if partners and (partners_when == "always" or partner_used(joined, vehicle=name)):
