@@ -62,3 +62,27 @@ def test_ingest_with_windows_imports_no_scipy(tmp_path: Path, logs: list[Path]) 
             assert flight["alignment"], flight["alignment"]
     heavy = [m for m in ("scipy", "plotly", "jinja2", "pandas") if m in probe["roots"]]
     assert heavy == []
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_run_with_its_fits_and_report_imports_no_scipy(tmp_path: Path, jobs: str) -> None:
+    """The campaign fits (η, the joint η-and-drag fit, the savings' Welch tests) need no scipy."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    report = tmp_path / "modules.json"
+    pipeline = REPO / "pipelines" / "demo.toml"
+    args = ["run", str(pipeline), "--store", str(tmp_path / "store"), "--out", str(tmp_path / "r.html")]
+    run = subprocess.run(
+        [sys.executable, "-c", _PROBE, str(report), *args, "--jobs", jobs, "--json"],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
+    probe = json.loads(report.read_text())
+    assert probe["code"] == 0, run.stderr
+    campaign = json.loads(run.stdout)["campaign"]
+    # the fits ran here: η with its interval, and each β's saving with its interval and p-value
+    assert campaign["eta"] is not None and campaign["eta_ci95"] is not None
+    assert campaign["rows"] and all(r["p_value"] is not None for r in campaign["rows"])
+    assert (tmp_path / "r.html").is_file()
+    assert "scipy" not in probe["roots"]

@@ -503,9 +503,11 @@ def warm_up() -> None:
     """Build and serialise one tiny figure the way the report does, discarding it.
 
     plotly imports its trace types, validators and the report's template on
-    the first figure a process makes (about half a second here). A process
-    that forks workers to build figures calls this first, so each worker
-    inherits that instead of repeating it.
+    the first figure a process makes (about 0.1 s here once plotly itself is
+    imported). A process that forks workers to build figures calls this
+    first, so each worker inherits that instead of repeating it; the flight
+    timelines (:func:`flight_timeline_figure_data`) take their subplot
+    layouts from plotly in each process as they need them.
     """
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
