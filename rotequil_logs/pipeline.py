@@ -1098,9 +1098,6 @@ class Workers:
         Worker processes (1: none, every task runs in this process).
     preload : sequence of str
         Modules to import before the workers start.
-    warm : sequence of callable
-        Called (no arguments) after the imports, before the workers start:
-        first-use work a library caches (e.g. :func:`rotequil_logs.report.figures.warm_up`).
 
     Raises
     ------
@@ -1114,16 +1111,13 @@ class Workers:
     [8, 9]
     """
 
-    def __init__(
-        self, jobs: int = 1, *, preload: Sequence[str] = (), warm: Sequence[Callable[[], object]] = ()
-    ) -> None:
+    def __init__(self, jobs: int = 1, *, preload: Sequence[str] = ()) -> None:
         from .errors import ConfigError
 
         if jobs < 1:
             raise ConfigError(f"jobs must be at least 1 (got {jobs}).")
         self.jobs = jobs
         self._preload = tuple(preload)
-        self._warm = tuple(warm)
         self._pool: Any = None
 
     def __enter__(self) -> Workers:
@@ -1157,8 +1151,6 @@ class Workers:
 
             for name in self._preload:
                 importlib.import_module(name)
-            for warm in self._warm:
-                warm()
             methods = multiprocessing.get_all_start_methods()
             context = multiprocessing.get_context("fork" if "fork" in methods else None)
             pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=context)

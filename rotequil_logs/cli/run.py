@@ -160,7 +160,6 @@ def run_pipeline(
     from ..report.build import campaign_document, flight_views, report_data_from_campaign
     from ..report.campaign import calibration_figure_data, flight_figure_data, prepare_report
     from ..report.data import MAX_POINTS
-    from ..report.figures import warm_up
     from ..store import Store
 
     cfg = load_pipeline(pipeline)
@@ -176,7 +175,7 @@ def run_pipeline(
     figures: dict[str, Any] = {}
 
     with (
-        Workers(pool_jobs, preload=preload, warm=[warm_up]).start() as workers,  # forked before any thread
+        Workers(pool_jobs, preload=preload).start() as workers,  # forked before any thread
         # the flights in the pipeline's order, a batch per commit; in a thread while workers compute
         StoreWriter(target, background=executor == "dask" or pool_jobs > 1) as writer,
     ):

@@ -497,24 +497,3 @@ def flight_timeline_figure_data(flight: FlightView, *, max_points: int = 1200) -
     # as JSON gives it back: tuples as lists, numpy scalars as floats
     figure: dict[str, Any] = json.loads(json.dumps({"data": data, "layout": layout}, default=float))
     return figure
-
-
-def warm_up() -> None:
-    """Build and serialise one tiny figure the way the report does, discarding it.
-
-    plotly imports its trace types, validators and the report's template on
-    the first figure a process makes (about 0.1 s here once plotly itself is
-    imported). A process that forks workers to build figures calls this
-    first, so each worker inherits that instead of repeating it; the flight
-    timelines (:func:`flight_timeline_figure_data`) take their subplot
-    layouts from plotly in each process as they need them.
-    """
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
-
-    from .page import figure_data
-
-    fig = make_subplots(rows=2, cols=1, shared_xaxes=True)
-    fig.add_trace(go.Scatter(x=np.zeros(2, dtype=np.float32), y=np.ones(2, dtype=np.float32)), row=1, col=1)
-    fig.update_layout(template="plotly_white", shapes=[{"type": "rect", "x0": 0, "x1": 1, "y0": 0, "y1": 1}])
-    figure_data(fig)
