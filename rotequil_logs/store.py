@@ -1552,16 +1552,25 @@ def _float64_array(pa: Any, values: Any) -> Any:
 
 
 def _read_parquet(path: Path, name: str) -> Stream:
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     try:
-        table = pq.read_table(path)
+        # the file's reader, not read_table: that goes through pyarrow's dataset layer and a thread
+        # pool, ~8 ms a small file against ~0.5 (and 0.2 s to import the layer the first time)
+        with pq.ParquetFile(path) as parquet:
+            table = parquet.read()
     except FileNotFoundError:
         raise
     except OSError as err:
         if getattr(err, "errno", None) == errno.ENOENT or not path.exists():
             raise FileNotFoundError(errno.ENOENT, "no such file", str(path)) from err
         raise StoreError(f"{path}: the stored stream cannot be read ({_first_line(err)}).") from err
+    except pa.ArrowException as err:  # not Parquet (truncated, overwritten): ArrowInvalid, a ValueError
+        raise StoreError(
+            f"{path}: the stored stream is damaged ({_first_line(err)}); the store was changed by hand "
+            "or damaged: run or ingest the flight again."
+        ) from err
     meta = table.schema.metadata or {}
     prov = json.loads(meta.get(b"rotequil.provenance", b"{}"))
     labels = json.loads(meta.get(b"rotequil.labels", b"{}"))

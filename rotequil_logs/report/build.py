@@ -524,33 +524,41 @@ def flight_results_from_store(store: Store, *, names: Sequence[str] | None = Non
             f"{store.root} is not a result store (no {store.catalog_path.name}); "
             "run `rotequil-logs run PIPELINE.toml --store DIR` first."
         )
-    rows = store.flights()
-    if names is not None:
-        wanted = list(names)
-        rows = sorted((r for r in rows if r.get("name") in wanted), key=lambda r: wanted.index(r["name"]))
-    if not rows:
-        raise StoreError(
-            f"store {store.root} holds no flights{' of the pipeline' if names is not None else ''}; "
-            "run `rotequil-logs run PIPELINE.toml` to fill it."
-        )
+    # every catalog query in one connection (each would open the catalog again, ~13 ms a query);
+    # the streams' Parquet files are read after it, so writers wait only for the catalog reads
+    with store.reading():
+        rows = store.flights()
+        if names is not None:
+            wanted = list(names)
+            rows = sorted((r for r in rows if r.get("name") in wanted), key=lambda r: wanted.index(r["name"]))
+        if not rows:
+            raise StoreError(
+                f"store {store.root} holds no flights{' of the pipeline' if names is not None else ''}; "
+                "run `rotequil-logs run PIPELINE.toml` to fill it."
+            )
+        catalog = [
+            (
+                row,
+                store.calibrations(str(row["flight_id"])),
+                [n for n in store.stream_names(str(row["flight_id"])) if stream_kind(n) in _REPORT_KINDS],
+                tuple(store.sources(str(row["flight_id"]))),
+                tuple(store.phases(str(row["flight_id"]))),
+                tuple(store.windows(str(row["flight_id"]))),
+            )
+            for row in rows
+        ]
     out = []
-    for row in rows:
+    for row, cal_rows, stream_names, sources, phases, windows in catalog:
         fid = str(row["flight_id"])
         summary = row.get("summary")
         doc: dict[str, Any] = json.loads(summary) if isinstance(summary, str) else dict(summary or {})
-        cal_rows = store.calibrations(fid)
         cal, cal_path, _ = _stored_calibration(store, cal_rows[0]) if cal_rows else (None, None, None)
         vehicle = str(row.get("vehicle") or "")
         if cal is None or (cal_rows and cal_rows[0].get("identity")):
             from ..calibration import identity_calibration
 
             cal, cal_path = identity_calibration(vehicle), None
-        streams = {
-            name: store.load_stream(fid, name)
-            for name in store.stream_names(fid)
-            if stream_kind(name) in _REPORT_KINDS
-        }
-        sources = tuple(store.sources(fid))
+        streams = {name: store.load_stream(fid, name) for name in stream_names}
         log = FlightLog(
             source=Path(str(row.get("source_path") or (sources[0].path if sources else fid))),
             format=str(row.get("format") or ""),
@@ -576,8 +584,8 @@ def flight_results_from_store(store: Store, *, names: Sequence[str] | None = Non
                 if isinstance(row.get("tags"), str)
                 else dict(row.get("tags") or {}),
                 alignment=_alignment_from(doc.get("alignment")),
-                phases=tuple(store.phases(fid)),
-                windows=tuple(store.windows(fid)),
+                phases=phases,
+                windows=windows,
                 warnings=tuple(str(w) for w in doc.get("warnings") or ()),
             )
         )

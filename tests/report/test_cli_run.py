@@ -188,6 +188,45 @@ def test_report_from_the_store_gives_the_same_numbers_without_reading_logs(
     assert again["campaign"]["eta"] == pytest.approx(doc["campaign"]["eta"], rel=1e-9)
 
 
+def test_report_reads_the_catalog_through_one_connection(
+    demo_run: tuple[Path, dict[str, Any], str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from rotequil_logs.report.build import flight_results_from_store
+    from rotequil_logs.store import Store
+
+    out, doc, _ = demo_run
+    opened: list[bool] = []
+    connect = Store._connect
+
+    def counted(self: Store, *, read_only: bool) -> Any:
+        opened.append(read_only)
+        return connect(self, read_only=read_only)
+
+    monkeypatch.setattr(Store, "_connect", counted)
+    results = flight_results_from_store(Store(out / "store"))
+    assert len(results) == len(doc["flights"]) == 8
+    assert all(r.windows and r.phases and r.log.streams for r in results)
+    # one read-only catalog connection for every flight's rows (it was about four per flight)
+    assert opened == [True]
+
+
+def test_a_damaged_stored_stream_is_one_sentence(
+    demo_run: tuple[Path, dict[str, Any], str], tmp_path: Path
+) -> None:
+    out, _, _ = demo_run
+    store = tmp_path / "store"
+    shutil.copytree(out / "store", store)
+    (victim,) = sorted(store.glob("flights/*/battery@0.parquet"))[:1]
+    victim.write_bytes(b"not parquet")
+    result = runner.invoke(
+        app, ["report", str(DEMO), "--store", str(store), "--out", str(tmp_path / "r.html")]
+    )
+    assert result.exit_code == 2
+    assert "Traceback" not in result.stderr and "internal error" not in result.stderr
+    assert str(victim) in result.stderr and "damaged" in result.stderr
+    assert not (tmp_path / "r.html").exists()
+
+
 def test_report_needs_a_store_that_exists(tmp_path: Path) -> None:
     result = runner.invoke(
         app, ["report", "--store", str(tmp_path / "nothing"), "--out", str(tmp_path / "r.html")]
