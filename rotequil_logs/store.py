@@ -1240,7 +1240,19 @@ class Store:
         """The stored ``flight.json`` document of a flight."""
 
         def read(folder: Path) -> dict[str, Any]:
-            doc: dict[str, Any] = json.loads((folder / "flight.json").read_text(encoding="utf-8"))
+            path = folder / "flight.json"
+            try:
+                doc = json.loads(path.read_text(encoding="utf-8"))
+            except (UnicodeDecodeError, json.JSONDecodeError) as err:
+                raise StoreError(
+                    f"{path}: the flight's document is damaged ({err}); the store was changed by hand "
+                    "or damaged: run or ingest the flight again."
+                ) from err
+            if not isinstance(doc, dict):
+                raise StoreError(
+                    f"{path}: the flight's document is not a JSON object; the store was changed by hand "
+                    "or damaged: run or ingest the flight again."
+                )
             return doc
 
         result: dict[str, Any] = self._read_in_flight(flight_id, read)

@@ -210,14 +210,24 @@ def test_report_reads_the_catalog_through_one_connection(
     assert opened == [True]
 
 
-def test_a_damaged_stored_stream_is_one_sentence(
-    demo_run: tuple[Path, dict[str, Any], str], tmp_path: Path
+@pytest.mark.parametrize(
+    ("pattern", "damage"),
+    [
+        ("battery@0.parquet", b"not parquet"),
+        ("flight.json", b"{bad"),
+        ("flight.json", b"[1, 2]"),
+        ("flight.json", b"\xff\xfe"),
+    ],
+    ids=["stream", "document", "document-not-an-object", "document-not-utf8"],
+)
+def test_a_damaged_stored_file_is_one_sentence(
+    demo_run: tuple[Path, dict[str, Any], str], tmp_path: Path, pattern: str, damage: bytes
 ) -> None:
     out, _, _ = demo_run
     store = tmp_path / "store"
     shutil.copytree(out / "store", store)
-    (victim,) = sorted(store.glob("flights/*/battery@0.parquet"))[:1]
-    victim.write_bytes(b"not parquet")
+    victim = sorted(store.glob(f"flights/*/{pattern}"))[0]
+    victim.write_bytes(damage)
     result = runner.invoke(
         app, ["report", str(DEMO), "--store", str(store), "--out", str(tmp_path / "r.html")]
     )
