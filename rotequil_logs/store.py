@@ -1583,14 +1583,21 @@ def _read_parquet(path: Path, name: str) -> Stream:
             f"{path}: the stored stream is damaged ({_first_line(err)}); the store was changed by hand "
             "or damaged: run or ingest the flight again."
         ) from err
-    meta = table.schema.metadata or {}
-    prov = json.loads(meta.get(b"rotequil.provenance", b"{}"))
-    labels = json.loads(meta.get(b"rotequil.labels", b"{}"))
-    cols = {c: table.column(c).to_numpy().astype(np.float64) for c in table.column_names if c != "t_s"}
-    return Stream(
-        name=name,
-        t_s=table.column("t_s").to_numpy().astype(np.float64),
-        columns=cols,
-        provenance=Provenance(**prov) if prov else Provenance("", "", ""),
-        labels={k: {int(i): v for i, v in d.items()} for k, d in labels.items()},
-    )
+    try:
+        meta = table.schema.metadata or {}
+        prov = json.loads(meta.get(b"rotequil.provenance", b"{}"))
+        labels = json.loads(meta.get(b"rotequil.labels", b"{}"))
+        cols = {c: table.column(c).to_numpy().astype(np.float64) for c in table.column_names if c != "t_s"}
+        return Stream(
+            name=name,
+            t_s=table.column("t_s").to_numpy().astype(np.float64),
+            columns=cols,
+            provenance=Provenance(**prov) if prov else Provenance("", "", ""),
+            labels={k: {int(i): v for i, v in d.items()} for k, d in labels.items()},
+        )
+    except (KeyError, TypeError, ValueError, AttributeError, pa.ArrowException) as err:
+        # Parquet, but not a stream this tool wrote: no t_s column, foreign or broken metadata
+        raise StoreError(
+            f"{path}: the stored stream is damaged ({type(err).__name__}: {_first_line(err)}); the store "
+            "was changed by hand or damaged: run or ingest the flight again."
+        ) from err

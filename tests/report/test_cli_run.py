@@ -210,24 +210,50 @@ def test_report_reads_the_catalog_through_one_connection(
     assert opened == [True]
 
 
+def _foreign_parquet(path: Path) -> None:  # Parquet, but no t_s column
+    import pyarrow as pa
+
+    pq.write_table(pa.table({"x": [1.0, 2.0]}), path)
+
+
+def _broken_metadata(path: Path) -> None:  # this tool's columns, its provenance metadata not JSON
+    table = pq.read_table(path)
+    pq.write_table(table.replace_schema_metadata({b"rotequil.provenance": b"{bad"}), path)
+
+
 @pytest.mark.parametrize(
     ("pattern", "damage"),
     [
         ("battery@0.parquet", b"not parquet"),
+        ("battery@0.parquet", _foreign_parquet),
+        ("battery@0.parquet", _broken_metadata),
         ("flight.json", b"{bad"),
         ("flight.json", b"[1, 2]"),
         ("flight.json", b"\xff\xfe"),
     ],
-    ids=["stream", "document", "document-not-an-object", "document-not-utf8"],
+    ids=[
+        "stream",
+        "stream-foreign",
+        "stream-metadata",
+        "document",
+        "document-not-an-object",
+        "document-not-utf8",
+    ],
 )
 def test_a_damaged_stored_file_is_one_sentence(
-    demo_run: tuple[Path, dict[str, Any], str], tmp_path: Path, pattern: str, damage: bytes
+    demo_run: tuple[Path, dict[str, Any], str],
+    tmp_path: Path,
+    pattern: str,
+    damage: bytes | Callable[[Path], None],
 ) -> None:
     out, _, _ = demo_run
     store = tmp_path / "store"
     shutil.copytree(out / "store", store)
     victim = sorted(store.glob(f"flights/*/{pattern}"))[0]
-    victim.write_bytes(damage)
+    if isinstance(damage, bytes):
+        victim.write_bytes(damage)
+    else:
+        damage(victim)
     result = runner.invoke(
         app, ["report", str(DEMO), "--store", str(store), "--out", str(tmp_path / "r.html")]
     )
