@@ -198,57 +198,76 @@ def _warm(tree: Path) -> None:
     )
 
 
+def _child_json(script: str, args: list[str], tree: Path) -> Any:
+    """``python -c script *args`` in a fresh process importing ``tree``; the JSON of its last stdout line."""
+    out = subprocess.run(
+        [sys.executable, "-c", script, *args],
+        check=True,
+        capture_output=True,
+        text=True,
+        env=_env(tree),
+        cwd=tree,
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _run_command(pipeline: Path, out: Path, jobs: int) -> list[str]:
+    """The whole ``rotequil-logs run`` command of ``pipeline`` into ``out`` with ``jobs`` workers."""
+    return [
+        sys.executable,
+        "-m",
+        "rotequil_logs",
+        "run",
+        str(pipeline),
+        "--store",
+        str(out / "store"),
+        "--out",
+        str(out / "report.html"),
+        "--jobs",
+        str(jobs),
+    ]
+
+
+def _print_jobs(runs: dict[int, list[dict[str, float]]], *, digits: int = 2, label: str = "") -> None:
+    """Every wall time per job count, the best, the CPU (and peak RSS where measured), the speed-up."""
+    best = {}
+    for jobs in (1, 2):
+        walls = ", ".join(f"{r['wall_s']:.{digits}f}" for r in runs[jobs])
+        best[jobs] = min(r["wall_s"] for r in runs[jobs])
+        cpu = min(r["cpu_s"] for r in runs[jobs])
+        rss = (
+            f"; peak RSS {max(r['max_rss_mb'] for r in runs[jobs]):.0f} MB"
+            if all("max_rss_mb" in r for r in runs[jobs])
+            else ""
+        )
+        print(
+            f"  {label}--jobs {jobs}: {walls} s (best {best[jobs]:.{digits}f} s; CPU with workers "
+            f"{cpu:.2f} s{rss})"
+        )
+    print(f"  {label}speed-up of the bests: {best[1] / best[2]:.2f}x")
+
+
 def bench_run(trees: dict[str, Path], repeat: int, work: Path) -> None:
     results: dict[tuple[str, int], list[dict[str, float]]] = {}
     for i in range(repeat):
         for name, tree in trees.items():
             for jobs in (1, 2):
-                out = work / f"run-{name}-{jobs}-{i}"
-                cmd = [
-                    sys.executable,
-                    "-m",
-                    "rotequil_logs",
-                    "run",
-                    str(tree / "pipelines" / "demo.toml"),
-                    "--store",
-                    str(out / "store"),
-                    "--out",
-                    str(out / "report.html"),
-                    "--jobs",
-                    str(jobs),
-                ]
+                cmd = _run_command(tree / "pipelines" / "demo.toml", work / f"run-{name}-{jobs}-{i}", jobs)
                 results.setdefault((name, jobs), []).append(_timed(cmd, _env(tree), tree))
     print(
         f"whole `rotequil-logs run pipelines/demo.toml --store DIR --out FILE --jobs J`, {repeat} runs each:"
     )
     for name in trees:
-        best = {}
-        for jobs in (1, 2):
-            runs = results[(name, jobs)]
-            walls = ", ".join(f"{r['wall_s']:.2f}" for r in runs)
-            best[jobs] = min(r["wall_s"] for r in runs)
-            cpu = min(r["cpu_s"] for r in runs)
-            rss = max(r["max_rss_mb"] for r in runs)
-            print(
-                f"  {name:>8} --jobs {jobs}: {walls} s (best {best[jobs]:.2f} s; CPU with workers "
-                f"{cpu:.2f} s; peak RSS {rss:.0f} MB)"
-            )
-        print(f"  {name:>8} speed-up of the bests: {best[1] / best[2]:.2f}x")
+        _print_jobs({jobs: results[(name, jobs)] for jobs in (1, 2)}, label=f"{name:>8} ")
 
 
 def bench_stages(tree: Path, repeat: int, work: Path) -> None:
     print("stages of `run` in one fresh process each (s):")
     for i in range(repeat):
         for jobs in (1, 2):
-            out = subprocess.run(
-                [sys.executable, "-c", _STAGES, str(jobs), str(work / f"stages-{jobs}-{i}"), str(PIPELINE)],
-                check=True,
-                capture_output=True,
-                text=True,
-                env=_env(tree),
-                cwd=tree,
+            doc: dict[str, Any] = _child_json(
+                _STAGES, [str(jobs), str(work / f"stages-{jobs}-{i}"), str(PIPELINE)], tree
             )
-            doc: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
             print(f"  jobs={jobs}: " + ", ".join(f"{k[:-2]} {v:.2f}" for k, v in doc.items()))
 
 
@@ -291,91 +310,35 @@ def bench_paper(tree: Path, repeat: int, work: Path) -> None:
     runs: dict[int, list[dict[str, float]]] = {1: [], 2: []}
     for i in range(repeat):
         for jobs in (1, 2):
-            out = work / f"paper-run-{jobs}-{i}"
-            cmd = [
-                sys.executable,
-                "-m",
-                "rotequil_logs",
-                "run",
-                str(pipeline),
-                "--store",
-                str(out / "store"),
-                "--out",
-                str(out / "report.html"),
-                "--jobs",
-                str(jobs),
-            ]
+            cmd = _run_command(pipeline, work / f"paper-run-{jobs}-{i}", jobs)
             runs[jobs].append(_timed(cmd, _env(tree), tree))
     print(
         f"whole `run` on a paper-sized campaign (simulate-campaign defaults: 10 flights, 20 vehicle flights), {repeat} runs each:"
     )
-    best = {}
-    for jobs in (1, 2):
-        walls = ", ".join(f"{r['wall_s']:.2f}" for r in runs[jobs])
-        best[jobs] = min(r["wall_s"] for r in runs[jobs])
-        cpu = min(r["cpu_s"] for r in runs[jobs])
-        print(f"  --jobs {jobs}: {walls} s (best {best[jobs]:.2f} s; CPU with workers {cpu:.2f} s)")
-    print(f"  speed-up of the bests: {best[1] / best[2]:.2f}x")
+    _print_jobs(runs)
 
 
 def bench_after_imports(tree: Path, repeat: int, work: Path) -> None:
     """``run_pipeline`` with ``jobs`` 1 and 2 alternated, each in a fresh process after the command's imports."""
     names: set[str] = set()
     for jobs in (1, 2):  # the parent's modules: with workers it also imports the pool's
-        out = subprocess.run(
-            [sys.executable, "-c", _MODULES, str(jobs), str(work / f"modules-{jobs}"), str(PIPELINE)],
-            check=True,
-            capture_output=True,
-            text=True,
-            env=_env(tree),
-            cwd=tree,
-        )
-        names.update(json.loads(out.stdout.strip().splitlines()[-1]))
+        names.update(_child_json(_MODULES, [str(jobs), str(work / f"modules-{jobs}"), str(PIPELINE)], tree))
     listing = work / "modules.json"
     listing.write_text(json.dumps(sorted(names)))
     runs: dict[int, list[dict[str, float]]] = {1: [], 2: []}
     for i in range(repeat):
         for jobs in (1, 2):
-            out = subprocess.run(
-                [
-                    sys.executable,
-                    "-c",
-                    _AFTER,
-                    str(jobs),
-                    str(work / f"after-{jobs}-{i}"),
-                    str(PIPELINE),
-                    str(listing),
-                ],
-                check=True,
-                capture_output=True,
-                text=True,
-                env=_env(tree),
-                cwd=tree,
-            )
-            runs[jobs].append(json.loads(out.stdout.strip().splitlines()[-1]))
+            args = [str(jobs), str(work / f"after-{jobs}-{i}"), str(PIPELINE), str(listing)]
+            runs[jobs].append(_child_json(_AFTER, args, tree))
     print(
         f"`run_pipeline` after the command's imports ({len(names)} modules imported first), "
         f"fresh process each, {repeat} runs each:"
     )
-    best = {}
-    for jobs in (1, 2):
-        walls = ", ".join(f"{r['wall_s']:.3f}" for r in runs[jobs])
-        best[jobs] = min(r["wall_s"] for r in runs[jobs])
-        cpu = min(r["cpu_s"] for r in runs[jobs])
-        print(f"  --jobs {jobs}: {walls} s (best {best[jobs]:.3f} s; CPU with workers {cpu:.2f} s)")
-    print(f"  speed-up of the bests: {best[1] / best[2]:.2f}x")
+    _print_jobs(runs, digits=3)
 
 
 def bench_store(tree: Path, repeat: int, work: Path) -> None:
-    out = subprocess.run(
-        [sys.executable, "-c", _STORE, str(repeat), str(work / "store"), str(PIPELINE)],
-        check=True,
-        capture_output=True,
-        text=True,
-        env=_env(tree),
-        cwd=tree,
-    )
-    doc: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+    doc: dict[str, Any] = _child_json(_STORE, [str(repeat), str(work / "store"), str(PIPELINE)], tree)
     n = doc.pop("flights")
     print(
         f"the store alone, the campaign's {n} flights (Store.put per flight / one Store.put_many), best of {repeat}:"
