@@ -6,7 +6,6 @@ import dataclasses
 import importlib
 import json
 import pickle
-import re
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +15,7 @@ import pytest
 from rotequil_logs.config import load_pipeline
 from rotequil_logs.errors import ConfigError
 from rotequil_logs.pipeline import CampaignResult, FlightResult, IngestResult, ingest_logs, run_campaign
+from tests.campaign_runs import MADE_AT, page_without_time, run_json, stored_bytes
 
 ROOT = Path(__file__).resolve().parents[1]
 PIPELINE = ROOT / "pipelines" / "demo.toml"
@@ -127,28 +127,17 @@ def test_run_command_jobs_and_dask(tmp_path: Path) -> None:
     )  # the test extra installs it: fails, never skips
 
     def run(tag: str, *extra: str) -> dict[str, Any]:
-        args = ["run", str(PIPELINE), "--store", str(tmp_path / tag), "--out", str(tmp_path / f"{tag}.html")]
-        res = subprocess.run(
-            [sys.executable, "-m", "rotequil_logs", *args, "--json", *extra],
-            capture_output=True,
-            text=True,
-            env={**os.environ, "PYTHONPATH": str(ROOT)},
-            check=False,
-        )
-        assert res.returncode == 0, res.stderr
-        doc: dict[str, Any] = json.loads(res.stdout)
-        return {k: v for k, v in doc.items() if k != "report"}
+        return run_json(PIPELINE, tmp_path, tag, *extra)
 
     one = run("one")
     assert len(one["flights"]) >= 4
     assert run("two", "--jobs", "2") == one
     # the same report page (but for the time it was made) and the same stored streams, byte for byte
-    made = re.compile(r"20\d\d-\d\d-\d\dT\d\d:\d\d:\d\d\+00:00")
-    pages = [made.sub("T", (tmp_path / f"{tag}.html").read_text(encoding="utf-8")) for tag in ("one", "two")]
-    assert len(made.findall((tmp_path / "one.html").read_text(encoding="utf-8"))) >= 1
+    pages = [page_without_time(tmp_path / f"{tag}.html") for tag in ("one", "two")]
+    assert len(MADE_AT.findall((tmp_path / "one.html").read_text(encoding="utf-8"))) >= 1
     assert pages[0] == pages[1]
-    stored = _stored_bytes(tmp_path / "one")
-    assert len(stored) >= 8 * 5 and _stored_bytes(tmp_path / "two") == stored
+    stored = stored_bytes(tmp_path / "one")
+    assert len(stored) >= 8 * 5 and stored_bytes(tmp_path / "two") == stored
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=False, protocol="tcp", dashboard_address=None
     ) as cluster:
@@ -164,16 +153,6 @@ def test_run_command_jobs_and_dask(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------------ the pool and what workers send back
-
-
-def _stored_bytes(store_dir: Path) -> dict[str, bytes]:
-    """Every file of every stored flight, by ``<flight id>/<file>`` (the folder's random version dropped)."""
-    out = {}
-    for folder in sorted((store_dir / "flights").iterdir()):
-        fid = folder.name.rsplit(".", 1)[0]
-        for f in sorted(folder.glob("*.parquet")):
-            out[f"{fid}/{f.name}"] = f.read_bytes()
-    return out
 
 
 def test_prepared_lean_results_store_and_draw_what_whole_results_do(
@@ -204,7 +183,7 @@ def test_prepared_lean_results_store_and_draw_what_whole_results_do(
         store_flight(whole, f)
     for f in lean.flights:
         store_flight(prepared, f)
-    expected, got = _stored_bytes(tmp_path / "whole"), _stored_bytes(tmp_path / "prepared")
+    expected, got = stored_bytes(tmp_path / "whole"), stored_bytes(tmp_path / "prepared")
     assert len(expected) >= 8 * 5 and got == expected
     serial_page = render_report(
         dataclasses.replace(report_data_from_campaign(serial, config=cfg), created_utc="T")

@@ -4,12 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import re
-import subprocess
-import sys
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
@@ -26,6 +21,7 @@ from rotequil_logs.pipeline import (
     process_flight,
     run_campaign,
 )
+from tests.campaign_runs import page_without_time, run_json, stored_bytes
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMPAIGN = ROOT / "sample_data" / "campaign"
@@ -246,14 +242,6 @@ def test_a_partner_without_a_shared_clock_is_left_out_with_a_warning() -> None:
     assert res.kinematics.beta_source == "circle"
 
 
-def _stored_bytes(store_dir: Path) -> dict[str, bytes]:
-    out = {}
-    for folder in sorted((store_dir / "flights").iterdir()):
-        for f in sorted(folder.glob("*.parquet")):
-            out[f"{folder.name.rsplit('.', 1)[0]}/{f.name}"] = f.read_bytes()
-    return out
-
-
 def test_run_jobs_2_same_as_jobs_1_with_partners(
     tmp_path: Path, no_mocap: tuple[PipelineConfig, CampaignResult]
 ) -> None:
@@ -261,24 +249,10 @@ def test_run_jobs_2_same_as_jobs_1_with_partners(
     assert _doc(run_campaign(config, jobs=2)) == _doc(serial)
     path = _pipeline(tmp_path, {"quad1": [Q1], "quad2": [Q2]})
 
-    def run(tag: str, *extra: str) -> dict[str, Any]:
-        args = ["run", str(path), "--store", str(tmp_path / tag), "--out", str(tmp_path / f"{tag}.html")]
-        res = subprocess.run(
-            [sys.executable, "-m", "rotequil_logs", *args, "--json", *extra],
-            capture_output=True,
-            text=True,
-            env={**os.environ, "PYTHONPATH": str(ROOT)},
-            check=False,
-        )
-        assert res.returncode == 0, res.stderr
-        doc: dict[str, Any] = json.loads(res.stdout)
-        return {k: v for k, v in doc.items() if k != "report"}
-
-    one = run("one")
+    one = run_json(path, tmp_path, "one")
     assert [w["beta_source"] for f in one["flights"] for w in f["windows"]] == ["vehicles", "vehicles"]
-    assert run("two", "--jobs", "2") == one
-    made = re.compile(r"20\d\d-\d\d-\d\dT\d\d:\d\d:\d\d\+00:00")
-    pages = [made.sub("T", (tmp_path / f"{tag}.html").read_text(encoding="utf-8")) for tag in ("one", "two")]
+    assert run_json(path, tmp_path, "two", "--jobs", "2") == one
+    pages = [page_without_time(tmp_path / f"{tag}.html") for tag in ("one", "two")]
     assert pages[0] == pages[1]
-    stored = _stored_bytes(tmp_path / "one")
-    assert len(stored) >= 2 * 5 and _stored_bytes(tmp_path / "two") == stored
+    stored = stored_bytes(tmp_path / "one")
+    assert len(stored) >= 2 * 5 and stored_bytes(tmp_path / "two") == stored
