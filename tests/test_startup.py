@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -31,6 +32,23 @@ with open(out, "w") as fh:
 """
 
 
+def _probe(tmp_path: Path, args: list[str]) -> tuple[dict[str, Any], list[str]]:
+    """The CLI with ``args`` in a fresh process: its JSON document and the top-level modules it held."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    report = tmp_path / "modules.json"
+    run = subprocess.run(
+        [sys.executable, "-c", _PROBE, str(report), *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
+    probe = json.loads(report.read_text())
+    assert probe["code"] == 0, run.stderr
+    doc: dict[str, Any] = json.loads(run.stdout)
+    return doc, list(probe["roots"])
+
+
 @pytest.mark.parametrize(
     "logs",
     [
@@ -41,48 +59,28 @@ with open(out, "w") as fh:
     ids=["one-ulog", "formation-with-mocap"],
 )
 def test_ingest_with_windows_imports_no_scipy(tmp_path: Path, logs: list[Path]) -> None:
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    report = tmp_path / "modules.json"
     args = ["ingest", *map(str, logs), "--store", str(tmp_path / "store"), "--json"]
-    run = subprocess.run(
-        [sys.executable, "-c", _PROBE, str(report), *args],
-        capture_output=True,
-        text=True,
-        env=env,
-        check=False,
-    )
-    probe = json.loads(report.read_text())
-    assert probe["code"] == 0, run.stderr
-    flights = json.loads(run.stdout)["flights"]
+    doc, roots = _probe(tmp_path, args)
+    flights = doc["flights"]
     assert len(flights) == len(logs) - (1 if len(logs) > 1 else 0)  # one per vehicle; the mocap joins them
     for flight in flights:
         # the windows' 95 % intervals (Student t at n_eff - 1) were computed in this process
         assert flight["windows"] and all(w["power_ci95_w"] is not None for w in flight["windows"])
         if len(logs) > 1:
             assert flight["alignment"], flight["alignment"]
-    heavy = [m for m in ("scipy", "plotly", "jinja2", "pandas") if m in probe["roots"]]
+    heavy = [m for m in ("scipy", "plotly", "jinja2", "pandas") if m in roots]
     assert heavy == []
 
 
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_run_with_its_fits_and_report_imports_no_scipy(tmp_path: Path, jobs: str) -> None:
     """The campaign fits (η, the joint η-and-drag fit, the savings' Welch tests) need no scipy."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    report = tmp_path / "modules.json"
     pipeline = REPO / "pipelines" / "demo.toml"
     args = ["run", str(pipeline), "--store", str(tmp_path / "store"), "--out", str(tmp_path / "r.html")]
-    run = subprocess.run(
-        [sys.executable, "-c", _PROBE, str(report), *args, "--jobs", jobs, "--json"],
-        capture_output=True,
-        text=True,
-        env=env,
-        check=False,
-    )
-    probe = json.loads(report.read_text())
-    assert probe["code"] == 0, run.stderr
-    campaign = json.loads(run.stdout)["campaign"]
+    doc, roots = _probe(tmp_path, [*args, "--jobs", jobs, "--json"])
+    campaign = doc["campaign"]
     # the fits ran here: η with its interval, and each β's saving with its interval and p-value
     assert campaign["eta"] is not None and campaign["eta_ci95"] is not None
     assert campaign["rows"] and all(r["p_value"] is not None for r in campaign["rows"])
     assert (tmp_path / "r.html").is_file()
-    assert "scipy" not in probe["roots"]
+    assert "scipy" not in roots
