@@ -536,20 +536,23 @@ def flight_results_from_store(store: Store, *, names: Sequence[str] | None = Non
                 f"store {store.root} holds no flights{' of the pipeline' if names is not None else ''}; "
                 "run `rotequil-logs run PIPELINE.toml` to fill it."
             )
-        catalog = [
-            (
-                row,
-                store.calibrations(str(row["flight_id"])),
-                [n for n in store.stream_names(str(row["flight_id"])) if stream_kind(n) in _REPORT_KINDS],
-                tuple(store.sources(str(row["flight_id"]))),
-                tuple(store.phases(str(row["flight_id"]))),
-                tuple(store.windows(str(row["flight_id"]))),
+        catalog = []
+        for row in rows:
+            fid = str(row["flight_id"])
+            names_here = [n for n in store.stream_names(fid) if stream_kind(n) in _REPORT_KINDS]
+            catalog.append(
+                (
+                    fid,
+                    row,
+                    store.calibrations(fid),
+                    names_here,
+                    tuple(store.sources(fid)),
+                    tuple(store.phases(fid)),
+                    tuple(store.windows(fid)),
+                )
             )
-            for row in rows
-        ]
     out = []
-    for row, cal_rows, stream_names, sources, phases, windows in catalog:
-        fid = str(row["flight_id"])
+    for fid, row, cal_rows, stream_names, sources, phases, windows in catalog:
         summary = row.get("summary")
         doc: dict[str, Any] = json.loads(summary) if isinstance(summary, str) else dict(summary or {})
         cal, cal_path, _ = _stored_calibration(store, cal_rows[0]) if cal_rows else (None, None, None)

@@ -491,7 +491,7 @@ def flight_timeline_figure_data(flight: FlightView, *, max_points: int = 1200) -
         if items:  # plotly leaves an empty list out
             layout[key] = items
     for row, title in parts.y_titles:
-        layout[f"{_axis('yaxis', row)}"]["title"] = {"text": title, "font": dict(_TIMELINE_Y_TITLE_FONT)}
+        layout[_axis("yaxis", row)]["title"] = {"text": title, "font": dict(_TIMELINE_Y_TITLE_FONT)}
     layout[_axis("xaxis", parts.rows)]["title"] = {"text": parts.x_title}
     layout.update({**parts.layout, "title": {"text": parts.layout["title"]}})
     # as JSON gives it back: tuples as lists, numpy scalars as floats
