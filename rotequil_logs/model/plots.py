@@ -22,7 +22,9 @@ from .power import InducedModel, power_analysis, vehicle_power_w
 __all__ = [
     "power_analysis_html",
     "power_vs_beta_figure",
+    "power_vs_beta_figure_spec",
     "power_vs_omega_figure",
+    "power_vs_omega_figure_spec",
     "write_power_analysis_html",
 ]
 
@@ -41,6 +43,89 @@ def _model_label(induced: InducedModel, drag_coeff_kg_m: float) -> str:
     return "beyond the paper: " + ", ".join(parts)
 
 
+def power_vs_beta_figure_spec(
+    *,
+    params: SystemParams | None = None,
+    induced: InducedModel = "actuator_disk",
+    drag_coeff_kg_m: float = 0.0,
+    highlight_beta_deg: Sequence[float] = (),
+    beta_max_deg: float = 80.0,
+) -> dict[str, Any]:
+    """:func:`power_vs_beta_figure` as a figure spec (plotly's JSON form, no plotly objects).
+
+    Parameters
+    ----------
+    params : SystemParams, optional
+        The system; default the paper's vehicle.
+    induced : {"actuator_disk", "glauert"}, optional
+        Induced-power model; default the paper's.
+    drag_coeff_kg_m : float, optional
+        Parasitic-drag coefficient (kg/m); default 0.
+    highlight_beta_deg : sequence of float, optional
+        Tether angles (deg) to mark on both curves.
+    beta_max_deg : float, optional
+        Right end of the β axis (deg), < 90 (static power diverges at 90).
+
+    Returns
+    -------
+    dict
+        ``{"data": [trace, ...], "layout": {...}}`` (:mod:`rotequil_logs.report.plotly_json`):
+        the static and rotating curves (x: β in deg, y: W, 161 points from 0 to
+        ``beta_max_deg``), then, with ``highlight_beta_deg``, their marks.
+
+    Raises
+    ------
+    ModelDomainError
+        If ``beta_max_deg`` or a highlighted angle is outside the model's domain.
+    """
+    p = SystemParams() if params is None else params
+    beta = np.linspace(0.0, float(check_beta_deg(beta_max_deg)), 161)
+    pa = power_analysis(beta, params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m)
+    data: list[dict[str, Any]] = [
+        {"type": "scatter", "x": beta, "y": pa.power_static_w, "mode": "lines", "name": "static (ω_C = 0)"},
+        {
+            "type": "scatter",
+            "x": beta,
+            "y": pa.power_rotating_w,
+            "mode": "lines",
+            "name": "rotating (ω_C = ω*)",
+        },
+    ]
+    if len(highlight_beta_deg):
+        marks = power_analysis(
+            list(highlight_beta_deg), params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m
+        )
+        data.append(
+            {
+                "type": "scatter",
+                "x": marks.beta_deg,
+                "y": marks.power_static_w,
+                "mode": "markers",
+                "name": "static, requested β",
+                "customdata": marks.saving_pct,
+                "hovertemplate": "β %{x:.1f}°: %{y:.1f} W (saving %{customdata:.1f} %)<extra></extra>",
+            }
+        )
+        data.append(
+            {
+                "type": "scatter",
+                "x": marks.beta_deg,
+                "y": marks.power_rotating_w,
+                "mode": "markers",
+                "name": "rotating, requested β",
+            }
+        )
+    layout = {
+        "title": {
+            "text": f"Power per vehicle vs tether angle — {_model_label(pa.induced, pa.drag_coeff_kg_m)}"
+        },
+        "xaxis": {"title": {"text": "tether angle β (deg)"}},
+        "yaxis": {"title": {"text": "power per vehicle (W)"}},
+        "template": "plotly_white",
+    }
+    return {"data": data, "layout": layout}
+
+
 def power_vs_beta_figure(
     *,
     params: SystemParams | None = None,
@@ -50,6 +135,8 @@ def power_vs_beta_figure(
     beta_max_deg: float = 80.0,
 ) -> Any:
     """Power of one vehicle versus tether angle, static and rotating at ω* (the paper's Fig. power-beta).
+
+    The plotly figure of :func:`power_vs_beta_figure_spec`.
 
     Parameters
     ----------
@@ -68,40 +155,101 @@ def power_vs_beta_figure(
     -------
     plotly.graph_objects.Figure
     """
-    import plotly.graph_objects as go
+    from ..report.plotly_json import plotly_figure
 
-    p = SystemParams() if params is None else params
-    beta = np.linspace(0.0, float(check_beta_deg(beta_max_deg)), 161)
-    pa = power_analysis(beta, params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m)
-    fig = go.Figure()
-    fig.add_trace(go.Scatter(x=beta, y=pa.power_static_w, mode="lines", name="static (ω_C = 0)"))
-    fig.add_trace(go.Scatter(x=beta, y=pa.power_rotating_w, mode="lines", name="rotating (ω_C = ω*)"))
-    if len(highlight_beta_deg):
-        marks = power_analysis(
-            list(highlight_beta_deg), params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m
+    return plotly_figure(
+        power_vs_beta_figure_spec(
+            params=params,
+            induced=induced,
+            drag_coeff_kg_m=drag_coeff_kg_m,
+            highlight_beta_deg=highlight_beta_deg,
+            beta_max_deg=beta_max_deg,
         )
-        fig.add_trace(
-            go.Scatter(
-                x=marks.beta_deg,
-                y=marks.power_static_w,
-                mode="markers",
-                name="static, requested β",
-                customdata=marks.saving_pct,
-                hovertemplate="β %{x:.1f}°: %{y:.1f} W (saving %{customdata:.1f} %)<extra></extra>",
-            )
-        )
-        fig.add_trace(
-            go.Scatter(
-                x=marks.beta_deg, y=marks.power_rotating_w, mode="markers", name="rotating, requested β"
-            )
-        )
-    fig.update_layout(
-        title=f"Power per vehicle vs tether angle — {_model_label(pa.induced, pa.drag_coeff_kg_m)}",
-        xaxis_title="tether angle β (deg)",
-        yaxis_title="power per vehicle (W)",
-        template="plotly_white",
     )
-    return fig
+
+
+def power_vs_omega_figure_spec(
+    beta_deg: Sequence[float],
+    *,
+    params: SystemParams | None = None,
+    induced: InducedModel = "actuator_disk",
+    drag_coeff_kg_m: float = 0.0,
+    omega_max_factor: float = 1.75,
+) -> dict[str, Any]:
+    """:func:`power_vs_omega_figure` as a figure spec (plotly's JSON form, no plotly objects).
+
+    Parameters
+    ----------
+    beta_deg : sequence of float
+        Tether angles (deg); at most :data:`MAX_OMEGA_CURVES` evenly picked curves are drawn.
+    params : SystemParams, optional
+        The system; default the paper's vehicle.
+    induced : {"actuator_disk", "glauert"}, optional
+        Induced-power model; default the paper's.
+    drag_coeff_kg_m : float, optional
+        Parasitic-drag coefficient (kg/m); default 0.
+    omega_max_factor : float, optional
+        The ω_C axis runs to this multiple of the largest ω*.
+
+    Returns
+    -------
+    dict
+        ``{"data": [trace, ...], "layout": {...}}`` (:mod:`rotequil_logs.report.plotly_json`):
+        one curve per tether angle (x: ω_C in rad/s, 401 points; y: W), then, if any
+        angle was given, the markers at ω*.
+
+    Raises
+    ------
+    ModelDomainError
+        If a tether angle is outside the model's domain.
+    """
+    p = SystemParams() if params is None else params
+    betas = sorted(set(np.ravel(check_beta_deg(list(beta_deg))).tolist()))
+    if len(betas) > MAX_OMEGA_CURVES:
+        picks = np.linspace(0, len(betas) - 1, MAX_OMEGA_CURVES).round().astype(int)
+        betas = [betas[i] for i in picks]
+    kw = {
+        "quad_mass_kg": p.quad_mass_kg,
+        "payload_mass_kg": p.payload_mass_kg,
+        "tether_length_m": p.tether_length_m,
+        "g_m_s2": p.g_m_s2,
+    }
+    w_star = omega_star_rad_s(np.array(betas, dtype=np.float64), **kw)
+    omega = np.linspace(0.0, omega_max_factor * float(np.max(w_star)) if betas else 1.0, 401)
+    data: list[dict[str, Any]] = []
+    for beta in betas:
+        eq = equilibrium(beta, omega, params=p)
+        power = vehicle_power_w(
+            eq.thrust_n, eq.tangential_speed_m_s, params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m
+        )
+        data.append({"type": "scatter", "x": omega, "y": power, "mode": "lines", "name": f"β = {beta:g}°"})
+    if betas:
+        eq_star = equilibrium(np.array(betas), w_star, params=p)
+        p_star = vehicle_power_w(
+            eq_star.thrust_n,
+            eq_star.tangential_speed_m_s,
+            params=p,
+            induced=induced,
+            drag_coeff_kg_m=drag_coeff_kg_m,
+        )
+        data.append(
+            {
+                "type": "scatter",
+                "x": w_star,
+                "y": p_star,
+                "mode": "markers",
+                "marker": {"symbol": "x", "size": 10, "color": "black"},
+                "name": "ω* (thrust vertical)",
+                "hovertemplate": "ω* %{x:.3f} rad/s: %{y:.1f} W<extra></extra>",
+            }
+        )
+    layout = {
+        "title": {"text": f"Power per vehicle vs formation rate — {_model_label(induced, drag_coeff_kg_m)}"},
+        "xaxis": {"title": {"text": "formation rate ω_C (rad/s)"}},
+        "yaxis": {"title": {"text": "power per vehicle (W)"}},
+        "template": "plotly_white",
+    }
+    return {"data": data, "layout": layout}
 
 
 def power_vs_omega_figure(
@@ -113,6 +261,8 @@ def power_vs_omega_figure(
     omega_max_factor: float = 1.75,
 ) -> Any:
     """Power of one vehicle versus formation rate ω_C for several β, minimum at ω* marked (Fig. power-omega).
+
+    The plotly figure of :func:`power_vs_omega_figure_spec`.
 
     Parameters
     ----------
@@ -131,54 +281,17 @@ def power_vs_omega_figure(
     -------
     plotly.graph_objects.Figure
     """
-    import plotly.graph_objects as go
+    from ..report.plotly_json import plotly_figure
 
-    p = SystemParams() if params is None else params
-    betas = sorted(set(np.ravel(check_beta_deg(list(beta_deg))).tolist()))
-    if len(betas) > MAX_OMEGA_CURVES:
-        picks = np.linspace(0, len(betas) - 1, MAX_OMEGA_CURVES).round().astype(int)
-        betas = [betas[i] for i in picks]
-    kw = {
-        "quad_mass_kg": p.quad_mass_kg,
-        "payload_mass_kg": p.payload_mass_kg,
-        "tether_length_m": p.tether_length_m,
-        "g_m_s2": p.g_m_s2,
-    }
-    w_star = omega_star_rad_s(np.array(betas, dtype=np.float64), **kw)
-    omega = np.linspace(0.0, omega_max_factor * float(np.max(w_star)) if betas else 1.0, 401)
-    fig = go.Figure()
-    for beta in betas:
-        eq = equilibrium(beta, omega, params=p)
-        power = vehicle_power_w(
-            eq.thrust_n, eq.tangential_speed_m_s, params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m
-        )
-        fig.add_trace(go.Scatter(x=omega, y=power, mode="lines", name=f"β = {beta:g}°"))
-    if betas:
-        eq_star = equilibrium(np.array(betas), w_star, params=p)
-        p_star = vehicle_power_w(
-            eq_star.thrust_n,
-            eq_star.tangential_speed_m_s,
-            params=p,
+    return plotly_figure(
+        power_vs_omega_figure_spec(
+            beta_deg,
+            params=params,
             induced=induced,
             drag_coeff_kg_m=drag_coeff_kg_m,
+            omega_max_factor=omega_max_factor,
         )
-        fig.add_trace(
-            go.Scatter(
-                x=w_star,
-                y=p_star,
-                mode="markers",
-                marker={"symbol": "x", "size": 10, "color": "black"},
-                name="ω* (thrust vertical)",
-                hovertemplate="ω* %{x:.3f} rad/s: %{y:.1f} W<extra></extra>",
-            )
-        )
-    fig.update_layout(
-        title=f"Power per vehicle vs formation rate — {_model_label(induced, drag_coeff_kg_m)}",
-        xaxis_title="formation rate ω_C (rad/s)",
-        yaxis_title="power per vehicle (W)",
-        template="plotly_white",
     )
-    return fig
 
 
 def power_analysis_html(

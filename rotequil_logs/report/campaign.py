@@ -112,10 +112,11 @@ def prepare_report() -> None:
 
 
 def _summary_figure(builder: str, data: ReportData) -> dict[str, Any]:
+    """The summary figure ``builder`` as page data, from its spec (``builder + "_spec"``), without plotly."""
     from . import figures
+    from .plotly_json import page_figure
 
-    figure: dict[str, Any] = figure_data(getattr(figures, builder)(data))
-    return figure
+    return page_figure(getattr(figures, f"{builder}_spec")(data))
 
 
 def flight_figure_data(flight: FlightView, max_points: int) -> dict[str, Any]:

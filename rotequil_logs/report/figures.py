@@ -1,8 +1,12 @@
 """The campaign report's figures, built from a :class:`~rotequil_logs.report.data.ReportData`.
 
-Each function returns a plotly ``Figure``; every string that came from a log
-or a config goes through :func:`~rotequil_logs.report.page.plotly_text`.
-plotly is imported inside the functions.
+The campaign summary's figures are written once, as figure specs
+(``*_figure_spec``: plain dicts in plotly's JSON form, see
+:mod:`.plotly_json`), which the report turns into page data without plotly;
+the ``*_figure`` functions return the plotly ``Figure`` of the same spec.
+Every string that came from a log or a config goes through
+:func:`~rotequil_logs.report.page.plotly_text`. plotly is imported inside the
+functions that return its figures.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from ..results import Window
 from .data import TRACE_KINDS, TRACE_LABELS, FlightView, ReportData, TraceKind
 from .downsample import minmax_downsample
 from .page import plotly_text
+from .plotly_json import hline, hline_annotation, hrect, plotly_figure
 
 __all__ = [
     "PHASE_COLOURS",
@@ -26,9 +31,13 @@ __all__ = [
     "flight_timeline_figure",
     "flight_timeline_figure_data",
     "power_vs_beta_measured_figure",
+    "power_vs_beta_measured_figure_spec",
     "power_vs_omega_measured_figure",
+    "power_vs_omega_measured_figure_spec",
     "ratio_figure",
+    "ratio_figure_spec",
     "saving_figure",
+    "saving_figure_spec",
 ]
 
 #: Shading of each phase on a flight's timeline.
@@ -82,8 +91,15 @@ def _ci_arrays(
 
 
 def _window_markers(
-    go: Any, items: list[tuple[FlightView, str, Window]], *, name: str, colour: str, y: str
-) -> Any:
+    items: list[tuple[FlightView, str, Window]],
+    *,
+    name: str,
+    colour: str,
+    y: str,
+    size: int = 6,
+    opacity: float = 0.45,
+) -> dict[str, Any]:
+    """One marker per window at its β (those without a β or a value left out): power or measured / model."""
     xs, ys, text = [], [], []
     for f, vehicle, w in items:
         beta = _beta_of(f, w)
@@ -93,67 +109,78 @@ def _window_markers(
         xs.append(beta)
         ys.append(val)
         text.append(plotly_text(f"{f.name} / {vehicle}, {w.phase} {w.start_s:.1f}–{w.end_s:.1f} s"))
-    return go.Scatter(
-        x=xs,
-        y=ys,
-        mode="markers",
-        name=name,
-        text=text,
-        marker={"size": 6, "color": colour, "opacity": 0.45, "symbol": "circle-open"},
-        hovertemplate="%{text}<br>β %{x:.1f}°: %{y:.3g}<extra></extra>",
-    )
+    return {
+        "type": "scatter",
+        "x": xs,
+        "y": ys,
+        "mode": "markers",
+        "name": name,
+        "text": text,
+        "marker": {"size": size, "color": colour, "opacity": opacity, "symbol": "circle-open"},
+        "hovertemplate": "%{text}<br>β %{x:.1f}°: %{y:.3g}<extra></extra>",
+    }
 
 
-def power_vs_beta_measured_figure(data: ReportData) -> Any:
-    """Model power over β (static and rotating at ω*) with the measured means ± std and every window.
+def _mean_marker(colour: str, size: int = 11) -> dict[str, Any]:
+    """The marker of a measured mean (a black-edged diamond)."""
+    return {"size": size, "color": colour, "symbol": "diamond", "line": {"width": 1, "color": "black"}}
 
-    When the campaign fitted η, the model divided by η is drawn as well.
+
+def power_vs_beta_measured_figure_spec(data: ReportData) -> dict[str, Any]:
+    """:func:`power_vs_beta_measured_figure` as a figure spec (plotly's JSON form, no plotly objects).
+
+    Parameters
+    ----------
+    data : ReportData
+        The campaign.
+
+    Returns
+    -------
+    dict
+        ``{"data": [...], "layout": {...}}`` (:mod:`.plotly_json`). Traces, in
+        order: the model's static and rotating curves (W over β in deg, to
+        15° past the largest β measured, at least 60°, at most 85°); with a
+        fitted η, both divided by η (dashed); every window's mean power, static
+        then rotating; the measured means ± std per β (W), static then rotating.
     """
-    import plotly.graph_objects as go
-
-    from ..model.plots import power_vs_beta_figure
+    from ..model.plots import power_vs_beta_figure_spec
     from ..model.power import power_analysis
 
     rows = data.campaign.rows
     beta_max = max([60.0, *(r.beta_deg + 15.0 for r in rows)])
-    fig = power_vs_beta_figure(params=data.params, beta_max_deg=min(beta_max, 85.0))
-    fig.data[0].name = "model, static"
-    fig.data[1].name = "model, rotating at ω*"
-    fig.data[0].line = {"color": STATIC_COLOUR}
-    fig.data[1].line = {"color": ROTATING_COLOUR}
+    spec = power_vs_beta_figure_spec(params=data.params, beta_max_deg=min(beta_max, 85.0))
+    traces: list[dict[str, Any]] = spec["data"]
+    static, rotating = traces[0], traces[1]
+    static.update(name="model, static", line={"color": STATIC_COLOUR})
+    rotating.update(name="model, rotating at ω*", line={"color": ROTATING_COLOUR})
     eta = data.campaign.eta
     if eta is not None and eta > 0:
-        beta = np.asarray(fig.data[0].x, dtype=np.float64)
+        beta = np.asarray(static["x"], dtype=np.float64)
         pa = power_analysis(beta, params=data.params)
-        fig.add_trace(
-            go.Scatter(
-                x=beta,
-                y=pa.power_static_w / eta,
-                mode="lines",
-                name=f"model / η (η = {eta:.3f}), static",
-                line={"color": STATIC_COLOUR, "dash": "dash"},
+        for mode, power, colour in (
+            ("static", pa.power_static_w, STATIC_COLOUR),
+            ("rotating", pa.power_rotating_w, ROTATING_COLOUR),
+        ):
+            traces.append(
+                {
+                    "type": "scatter",
+                    "x": beta,
+                    "y": power / eta,
+                    "mode": "lines",
+                    "name": f"model / η (η = {eta:.3f}), {mode}",
+                    "line": {"color": colour, "dash": "dash"},
+                }
             )
-        )
-        fig.add_trace(
-            go.Scatter(
-                x=beta,
-                y=pa.power_rotating_w / eta,
-                mode="lines",
-                name=f"model / η (η = {eta:.3f}), rotating",
-                line={"color": ROTATING_COLOUR, "dash": "dash"},
-            )
-        )
-    fig.add_trace(
-        _window_markers(go, _windows(data, "static"), name="windows, static", colour=STATIC_COLOUR, y="power")
+    traces.append(
+        _window_markers(_windows(data, "static"), name="windows, static", colour=STATIC_COLOUR, y="power")
     )
-    fig.add_trace(
+    traces.append(
         _window_markers(
-            go, _windows(data, "rotating"), name="windows, rotating", colour=ROTATING_COLOUR, y="power"
+            _windows(data, "rotating"), name="windows, rotating", colour=ROTATING_COLOUR, y="power"
         )
     )
     for mode, colour in (("static", STATIC_COLOUR), ("rotating", ROTATING_COLOUR)):
         sel = [r for r in rows if getattr(r, f"{mode}_power_w") is not None]
-        means = [getattr(r, f"{mode}_power_w") for r in sel]
         cis = [getattr(r, f"{mode}_ci95_w") for r in sel]
         custom = [
             [
@@ -163,117 +190,194 @@ def power_vs_beta_measured_figure(data: ReportData) -> Any:
             ]
             for r, ci in zip(sel, cis, strict=True)
         ]
-        fig.add_trace(
-            go.Scatter(
-                x=[r.beta_deg for r in sel],
-                y=means,
-                mode="markers",
-                name=f"measured {mode}: mean ± std",
-                marker={
-                    "size": 11,
-                    "color": colour,
-                    "symbol": "diamond",
-                    "line": {"width": 1, "color": "black"},
-                },
-                error_y={
+        traces.append(
+            {
+                "type": "scatter",
+                "x": [r.beta_deg for r in sel],
+                "y": [getattr(r, f"{mode}_power_w") for r in sel],
+                "mode": "markers",
+                "name": f"measured {mode}: mean ± std",
+                "marker": _mean_marker(colour),
+                "error_y": {
                     "type": "data",
                     "array": _err([getattr(r, f"{mode}_std_w") for r in sel]),
                     "visible": True,
                 },
-                customdata=custom,
-                hovertemplate=(
+                "customdata": custom,
+                "hovertemplate": (
                     "β %{x:.1f}°: %{y:.2f} W<br>95 % CI %{customdata[0]:.2f} – %{customdata[1]:.2f} W"
                     "<br>%{customdata[2]} windows<extra></extra>"
                 ),
-            )
+            }
         )
-    fig.update_layout(title="Power per vehicle vs tether angle: model and measured (mean ± std)")
-    return fig
+    spec["layout"]["title"] = {"text": "Power per vehicle vs tether angle: model and measured (mean ± std)"}
+    return spec
 
 
-def saving_figure(data: ReportData) -> Any:
-    """Saving static → rotating per β: measured with its 95 % interval, the model's curve."""
-    import plotly.graph_objects as go
+def power_vs_beta_measured_figure(data: ReportData) -> Any:
+    """Model power over β (static and rotating at ω*) with the measured means ± std and every window.
 
+    When the campaign fitted η, the model divided by η is drawn as well. The
+    plotly figure of :func:`power_vs_beta_measured_figure_spec`.
+    """
+    return plotly_figure(power_vs_beta_measured_figure_spec(data))
+
+
+def saving_figure_spec(data: ReportData) -> dict[str, Any]:
+    """:func:`saving_figure` as a figure spec (plotly's JSON form, no plotly objects).
+
+    Parameters
+    ----------
+    data : ReportData
+        The campaign.
+
+    Returns
+    -------
+    dict
+        ``{"data": [...], "layout": {...}}`` (:mod:`.plotly_json`): the model's
+        saving (%) over β (deg, 171 points to 15° past the largest β measured,
+        at least 60°, at most 85°), the measured savings with their 95 %
+        intervals (asymmetric error bars, p-value in the hover), and a dotted
+        line at 0 %.
+    """
     from ..model.power import power_analysis
 
     rows = [r for r in data.campaign.rows if r.saving_pct is not None]
     hi = max([60.0, *(r.beta_deg + 15.0 for r in data.campaign.rows)])
     beta = np.linspace(0.0, min(hi, 85.0), 171)
     pa = power_analysis(beta, params=data.params)
-    fig = go.Figure()
-    fig.add_trace(
-        go.Scatter(x=beta, y=pa.saving_pct, mode="lines", name="model saving", line={"color": "#555"})
-    )
     plus, minus = _ci_arrays([r.saving_pct for r in rows], [r.saving_ci95_pct for r in rows])
-    fig.add_trace(
-        go.Scatter(
-            x=[r.beta_deg for r in rows],
-            y=[r.saving_pct for r in rows],
-            mode="markers",
-            name="measured saving (95 % CI)",
-            marker={
-                "size": 11,
-                "color": ROTATING_COLOUR,
-                "symbol": "diamond",
-                "line": {"width": 1, "color": "black"},
+    traces: list[dict[str, Any]] = [
+        {
+            "type": "scatter",
+            "x": beta,
+            "y": pa.saving_pct,
+            "mode": "lines",
+            "name": "model saving",
+            "line": {"color": "#555"},
+        },
+        {
+            "type": "scatter",
+            "x": [r.beta_deg for r in rows],
+            "y": [r.saving_pct for r in rows],
+            "mode": "markers",
+            "name": "measured saving (95 % CI)",
+            "marker": _mean_marker(ROTATING_COLOUR),
+            "error_y": {
+                "type": "data",
+                "symmetric": False,
+                "array": plus,
+                "arrayminus": minus,
+                "visible": True,
             },
-            error_y={"type": "data", "symmetric": False, "array": plus, "arrayminus": minus, "visible": True},
-            customdata=[[float("nan") if r.p_value is None else r.p_value] for r in rows],
-            hovertemplate="β %{x:.1f}°: %{y:.2f} %<br>p = %{customdata[0]:.3g}<extra></extra>",
-        )
-    )
-    fig.add_hline(y=0.0, line_dash="dot")
-    fig.update_layout(
-        title="Saving of the rotating formation over the static one",
-        xaxis_title="tether angle β (deg)",
-        yaxis_title="saving (%)",
-        template="plotly_white",
-    )
-    return fig
+            "customdata": [[float("nan") if r.p_value is None else r.p_value] for r in rows],
+            "hovertemplate": "β %{x:.1f}°: %{y:.2f} %<br>p = %{customdata[0]:.3g}<extra></extra>",
+        },
+    ]
+    layout = {
+        "shapes": [hline(0.0, line={"dash": "dot"})],
+        "title": {"text": "Saving of the rotating formation over the static one"},
+        "xaxis": {"title": {"text": "tether angle β (deg)"}},
+        "yaxis": {"title": {"text": "saving (%)"}},
+        "template": "plotly_white",
+    }
+    return {"data": traces, "layout": layout}
+
+
+def saving_figure(data: ReportData) -> Any:
+    """Saving static → rotating per β: measured with its 95 % interval, the model's curve.
+
+    The plotly figure of :func:`saving_figure_spec`.
+    """
+    return plotly_figure(saving_figure_spec(data))
+
+
+def ratio_figure_spec(data: ReportData) -> dict[str, Any]:
+    """:func:`ratio_figure` as a figure spec (plotly's JSON form, no plotly objects).
+
+    Parameters
+    ----------
+    data : ReportData
+        The campaign.
+
+    Returns
+    -------
+    dict
+        ``{"data": [...], "layout": {...}}`` (:mod:`.plotly_json`): every
+        window's measured / model power over its β (deg), static then rotating;
+        with a fitted η a line at 1/η and, with its interval, the band of 1/η's
+        interval; a dotted line at 1 ("model").
+    """
+    traces = [
+        _window_markers(
+            _windows(data, "static"),
+            name="static windows",
+            colour=STATIC_COLOUR,
+            y="ratio",
+            size=9,
+            opacity=0.85,
+        ),
+        _window_markers(
+            _windows(data, "rotating"),
+            name="rotating windows",
+            colour=ROTATING_COLOUR,
+            y="ratio",
+            size=9,
+            opacity=0.85,
+        ),
+    ]
+    shapes: list[dict[str, Any]] = []
+    annotations: list[dict[str, Any]] = []
+    eta = data.campaign.eta
+    if eta is not None and eta > 0:
+        shapes.append(hline(1.0 / eta, line={"color": "black"}))
+        annotations.append(hline_annotation(1.0 / eta, f"1/η, η = {eta:.3f}"))
+        ci = data.campaign.eta_ci95
+        if ci is not None and ci[0] > 0 and ci[1] > 0:
+            shapes.append(hrect(1.0 / ci[1], 1.0 / ci[0], fillcolor="rgba(0,0,0,0.08)", line={"width": 0}))
+    shapes.append(hline(1.0, line={"dash": "dot"}))
+    annotations.append(hline_annotation(1.0, "model", position="bottom right"))
+    layout = {
+        "shapes": shapes,
+        "annotations": annotations,
+        "title": {"text": "Measured / model power per window"},
+        "xaxis": {"title": {"text": "tether angle β (deg)"}},
+        "yaxis": {"title": {"text": "measured / model"}},
+        "template": "plotly_white",
+    }
+    return {"data": traces, "layout": layout}
 
 
 def ratio_figure(data: ReportData) -> Any:
-    """Measured / model power of every window over β, with 1/η (the fitted efficiency) and its interval."""
-    import plotly.graph_objects as go
+    """Measured / model power of every window over β, with 1/η (the fitted efficiency) and its interval.
 
-    fig = go.Figure()
-    fig.add_trace(
-        _window_markers(go, _windows(data, "static"), name="static windows", colour=STATIC_COLOUR, y="ratio")
-    )
-    fig.add_trace(
-        _window_markers(
-            go, _windows(data, "rotating"), name="rotating windows", colour=ROTATING_COLOUR, y="ratio"
-        )
-    )
-    for trace in fig.data:
-        trace.marker.opacity = 0.85
-        trace.marker.size = 9
-    eta = data.campaign.eta
-    if eta is not None and eta > 0:
-        fig.add_hline(y=1.0 / eta, line_color="black", annotation_text=f"1/η, η = {eta:.3f}")
-        ci = data.campaign.eta_ci95
-        if ci is not None and ci[0] > 0 and ci[1] > 0:
-            fig.add_hrect(y0=1.0 / ci[1], y1=1.0 / ci[0], fillcolor="rgba(0,0,0,0.08)", line_width=0)
-    fig.add_hline(y=1.0, line_dash="dot", annotation_text="model", annotation_position="bottom right")
-    fig.update_layout(
-        title="Measured / model power per window",
-        xaxis_title="tether angle β (deg)",
-        yaxis_title="measured / model",
-        template="plotly_white",
-    )
-    return fig
+    The plotly figure of :func:`ratio_figure_spec`.
+    """
+    return plotly_figure(ratio_figure_spec(data))
 
 
-def power_vs_omega_measured_figure(data: ReportData) -> Any:
-    """Model power over ω_C for the campaign's tether angles, with the measured rotating windows."""
-    import plotly.graph_objects as go
+def power_vs_omega_measured_figure_spec(data: ReportData) -> dict[str, Any]:
+    """:func:`power_vs_omega_measured_figure` as a figure spec (plotly's JSON form, no plotly objects).
 
-    from ..model.plots import power_vs_omega_figure
+    Parameters
+    ----------
+    data : ReportData
+        The campaign.
+
+    Returns
+    -------
+    dict
+        ``{"data": [...], "layout": {...}}`` (:mod:`.plotly_json`): the model's
+        power (W) over ω_C (rad/s) for the flights' reference tether angles
+        (else the campaign's β, else 45° and 60°; see
+        :func:`~rotequil_logs.model.plots.power_vs_omega_figure_spec`), then
+        every rotating window with a measured ω_C at its mean ω_C and power.
+    """
+    from ..model.plots import power_vs_omega_figure_spec
 
     betas = sorted({f.beta_ref_deg for f in data.flights if f.beta_ref_deg is not None})
     betas = betas or sorted({r.beta_deg for r in data.campaign.rows}) or [45.0, 60.0]
-    fig = power_vs_omega_figure(betas, params=data.params)
+    spec = power_vs_omega_figure_spec(betas, params=data.params)
     xs, ys, text = [], [], []
     for f, vehicle, w in _windows(data, "rotating"):
         if w.omega_mean_rad_s is None or w.power_mean_w is None:
@@ -282,24 +386,30 @@ def power_vs_omega_measured_figure(data: ReportData) -> Any:
         ys.append(w.power_mean_w)
         beta = _beta_of(f, w)
         text.append(plotly_text(f"{f.name} / {vehicle}" + (f", β {beta:.1f}°" if beta is not None else "")))
-    fig.add_trace(
-        go.Scatter(
-            x=xs,
-            y=ys,
-            mode="markers",
-            name="measured rotating windows",
-            text=text,
-            marker={
-                "size": 10,
-                "color": ROTATING_COLOUR,
-                "symbol": "diamond",
-                "line": {"width": 1, "color": "black"},
-            },
-            hovertemplate="%{text}<br>ω_C %{x:.3f} rad/s: %{y:.2f} W<extra></extra>",
-        )
+    spec["data"].append(
+        {
+            "type": "scatter",
+            "x": xs,
+            "y": ys,
+            "mode": "markers",
+            "name": "measured rotating windows",
+            "text": text,
+            "marker": _mean_marker(ROTATING_COLOUR, size=10),
+            "hovertemplate": "%{text}<br>ω_C %{x:.3f} rad/s: %{y:.2f} W<extra></extra>",
+        }
     )
-    fig.update_layout(title="Power per vehicle vs formation rate: model and measured rotating windows")
-    return fig
+    spec["layout"]["title"] = {
+        "text": "Power per vehicle vs formation rate: model and measured rotating windows"
+    }
+    return spec
+
+
+def power_vs_omega_measured_figure(data: ReportData) -> Any:
+    """Model power over ω_C for the campaign's tether angles, with the measured rotating windows.
+
+    The plotly figure of :func:`power_vs_omega_measured_figure_spec`.
+    """
+    return plotly_figure(power_vs_omega_measured_figure_spec(data))
 
 
 @dataclass(frozen=True)
