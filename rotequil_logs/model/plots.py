@@ -1,7 +1,10 @@
-"""The two figures of the paper's power analysis, as plotly figures and one self-contained HTML page.
+"""The two figures of the paper's power analysis, as figure specs, plotly figures and one self-contained HTML page.
 
-plotly is imported inside the functions so importing this module (and ``rotequil-logs --help``)
-stays light. The page embeds plotly.js (no CDN): it opens offline.
+Each figure is written once, as a spec (``*_figure_spec``: plotly's JSON form, see
+:mod:`rotequil_logs.report.plotly_json`); ``*_figure`` gives its plotly ``Figure``, and the
+page is drawn from the specs without plotly's objects. plotly is imported inside the functions
+so importing this module (and ``rotequil-logs --help``) stays light. The page embeds plotly.js
+(no CDN): it opens offline.
 """
 
 from __future__ import annotations
@@ -303,7 +306,8 @@ def power_analysis_html(
 ) -> str:
     """One self-contained HTML page (plotly.js embedded once) with both power-analysis figures.
 
-    Rendered by the page layer (:mod:`rotequil_logs.report.page`).
+    Rendered by the page layer (:mod:`rotequil_logs.report.page`) from the
+    figures' specs (:func:`power_vs_beta_figure_spec`, :func:`power_vs_omega_figure_spec`).
 
     Parameters
     ----------
@@ -317,19 +321,22 @@ def power_analysis_html(
     str
         The HTML document.
     """
-    from ..report.page import PageFigure, figure_data, render_page
+    from ..report.page import PageFigure, render_page
+    from ..report.plotly_json import page_figure
 
     p = SystemParams() if params is None else params
-    fig_beta = power_vs_beta_figure(
+    fig_beta = power_vs_beta_figure_spec(
         params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m, highlight_beta_deg=beta_deg
     )
-    fig_omega = power_vs_omega_figure(beta_deg, params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m)
+    fig_omega = power_vs_omega_figure_spec(
+        beta_deg, params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m
+    )
     return render_page(
         "model.html.j2",
         title="rotequil-logs model: power analysis",
         figures=[
-            PageFigure("power-vs-beta", figure_data(fig_beta)),
-            PageFigure("power-vs-omega", figure_data(fig_omega)),
+            PageFigure("power-vs-beta", page_figure(fig_beta)),
+            PageFigure("power-vs-omega", page_figure(fig_omega)),
         ],
         system=", ".join(f"{k} = {v:g}" for k, v in p.to_dict().items()),
         model=_model_label(induced, drag_coeff_kg_m),

@@ -6,6 +6,7 @@ import base64
 import dataclasses
 import json
 import os
+import re
 import subprocess
 import sys
 from collections.abc import Callable
@@ -18,12 +19,20 @@ import pytest
 
 from rotequil_logs.config import load_pipeline
 from rotequil_logs.model.params import SystemParams
-from rotequil_logs.model.plots import MAX_OMEGA_CURVES, power_vs_beta_figure_spec, power_vs_omega_figure_spec
+from rotequil_logs.model.plots import (
+    MAX_OMEGA_CURVES,
+    power_analysis_html,
+    power_vs_beta_figure,
+    power_vs_beta_figure_spec,
+    power_vs_omega_figure,
+    power_vs_omega_figure_spec,
+)
 from rotequil_logs.pipeline import prepare_flight, run_campaign
 from rotequil_logs.report import figures
 from rotequil_logs.report.build import report_data_from_campaign
 from rotequil_logs.report.campaign import _SUMMARY, _summary_figure
 from rotequil_logs.report.data import MAX_POINTS, BetaRow, CampaignSummary, FlightView, ReportData
+from rotequil_logs.report.page import figure_data
 from rotequil_logs.report.plotly_json import page_figure
 
 from .plotly_reference import assert_same_as_plotly
@@ -286,6 +295,26 @@ def test_the_model_power_vs_omega(betas: list[float]) -> None:
     assert len(fig["data"]) == curves + (1 if betas else 0)
     if betas:
         assert fig["data"][-1]["name"] == "ω* (thrust vertical)"
+
+
+def test_the_model_page_draws_the_plotly_figures() -> None:
+    betas = [30.0, 45.0, 60.0]
+    page = power_analysis_html(betas, induced="glauert", drag_coeff_kg_m=0.01)
+    blocks = re.findall(
+        r'<script type="application/json" data-figure="([^"]+)">(.*?)</script>', page, re.DOTALL
+    )
+    drawn = {div: json.loads(text) for div, text in blocks}
+    reference = {
+        "power-vs-beta": figure_data(
+            power_vs_beta_figure(induced="glauert", drag_coeff_kg_m=0.01, highlight_beta_deg=betas)
+        ),
+        "power-vs-omega": figure_data(power_vs_omega_figure(betas, induced="glauert", drag_coeff_kg_m=0.01)),
+    }
+    assert list(drawn) == list(reference)
+    for div, fig in reference.items():
+        assert {k: drawn[div][k] for k in ("data", "layout")} == json.loads(
+            json.dumps(fig), parse_constant=lambda _: None
+        )
 
 
 # build every summary figure in a fresh process, then list the top-level modules it holds
