@@ -7,10 +7,8 @@ plotly is imported inside the functions.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cache
 from typing import Any
 
 import numpy as np
@@ -19,12 +17,14 @@ from ..results import Window
 from .data import TRACE_KINDS, TRACE_LABELS, FlightView, ReportData, TraceKind
 from .downsample import minmax_downsample
 from .page import plotly_text
+from .plotly_json import axis_ids, page_figure, plotly_figure, subplots
 
 __all__ = [
     "PHASE_COLOURS",
     "VEHICLE_COLOURS",
     "flight_timeline_figure",
     "flight_timeline_figure_data",
+    "flight_timeline_figure_spec",
     "power_vs_beta_measured_figure",
     "power_vs_omega_measured_figure",
     "ratio_figure",
@@ -304,7 +304,7 @@ def power_vs_omega_measured_figure(data: ReportData) -> Any:
 
 @dataclass(frozen=True)
 class _Timeline:
-    """What a flight's timeline figure holds, before plotly (or :func:`flight_timeline_figure_data`) assembles it."""
+    """What a flight's timeline figure holds, before :func:`flight_timeline_figure_spec` assembles it."""
 
     rows: int
     #: (row, the scatter trace's properties; x and y as float32 arrays)
@@ -424,76 +424,57 @@ _TIMELINE_SPACING = 0.025
 _TIMELINE_Y_TITLE_FONT = {"size": 11}
 
 
-def flight_timeline_figure(flight: FlightView, *, max_points: int = 1200) -> Any:
-    """One flight's timeline: power, altitude, ω_C, β, tilt, voltage and current of every vehicle.
+def flight_timeline_figure_spec(flight: FlightView, *, max_points: int = 1200) -> dict[str, Any]:
+    """One flight's timeline as a figure spec (:mod:`.plotly_json`): power, altitude, ω_C, β, tilt, voltage, current.
 
     Panels share the time axis (the first vehicle's timeline); the first
     vehicle's phases are shaded across all panels and every vehicle's
     windows are outlined in its colour. Traces are min-max downsampled to
-    ``max_points`` for display. :func:`flight_timeline_figure_data` gives the
-    same figure's page data without building plotly objects.
+    ``max_points`` for display.
+
+    Parameters
+    ----------
+    flight : FlightView
+        The flight, every vehicle.
+    max_points : int
+        Most points drawn per trace.
+
+    Returns
+    -------
+    dict
+        ``{"data": [...], "layout": {...}}`` in plotly's JSON form (x and y as float32 arrays).
     """
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
-
     parts = _timeline(flight, max_points)
-    fig = make_subplots(rows=parts.rows, cols=1, shared_xaxes=True, vertical_spacing=_TIMELINE_SPACING)
-    for row, props in parts.traces:
-        fig.add_trace(go.Scatter(**props), row=row, col=1)
-    fig.update_layout(shapes=parts.shapes, annotations=parts.annotations)
-    for row, title in parts.y_titles:
-        fig.update_yaxes(title_text=title, row=row, col=1, title_font=_TIMELINE_Y_TITLE_FONT)
-    fig.update_xaxes(title_text=parts.x_title, row=parts.rows, col=1)
-    fig.update_layout(template="plotly_white", **parts.layout)
-    return fig
-
-
-@cache
-def _subplots_layout_json(rows: int) -> str:
-    """The layout plotly's ``make_subplots`` gives the timeline's ``rows`` panels, with the template, as JSON."""
-    import plotly.io as pio
-    from plotly.subplots import make_subplots
-
-    fig = make_subplots(rows=rows, cols=1, shared_xaxes=True, vertical_spacing=_TIMELINE_SPACING)
-    fig.update_layout(template="plotly_white")
-    return json.dumps(json.loads(pio.to_json(fig, validate=False, engine="json"))["layout"])
-
-
-def _axis(letter: str, row: int) -> str:
-    return letter if row == 1 else f"{letter}{row}"
-
-
-def flight_timeline_figure_data(flight: FlightView, *, max_points: int = 1200) -> dict[str, Any]:
-    """:func:`flight_timeline_figure` as page data (``figure_data`` of it), without plotly's objects.
-
-    The layout of the panels and the template are plotly's own (``make_subplots`` once per
-    panel count, cached); the traces and the rest are put in place as plotly's ``Figure``
-    would put them, with arrays encoded by plotly's own typed-array encoder. Building the
-    plotly figure and serialising it costs ~60 ms a flight here, this a few; the tests hold
-    the two to the same data for every sample flight.
-    """
-    try:  # plotly >= 6 encodes arrays as typed arrays; older plotly: build its figure
-        from _plotly_utils.utils import to_typed_array_spec
-    except ImportError:  # pragma: no cover - plotly 5
-        from .page import figure_data
-
-        return figure_data(flight_timeline_figure(flight, max_points=max_points))
-
-    parts = _timeline(flight, max_points)
-    layout: dict[str, Any] = json.loads(_subplots_layout_json(parts.rows))
+    layout = subplots(parts.rows, shared_xaxes=True, vertical_spacing=_TIMELINE_SPACING)
     data = []
     for row, props in parts.traces:
-        trace = {k: v for k, v in props.items() if k not in ("x", "y")}
-        trace["x"] = to_typed_array_spec(props["x"])
-        trace["y"] = to_typed_array_spec(props["y"])
-        data.append({**trace, "type": "scatter", "xaxis": _axis("x", row), "yaxis": _axis("y", row)})
+        x_axis, y_axis = axis_ids(row)
+        data.append({"type": "scatter", **props, "xaxis": x_axis, "yaxis": y_axis})
     for key, items in (("shapes", parts.shapes), ("annotations", parts.annotations)):
         if items:  # plotly leaves an empty list out
             layout[key] = items
     for row, title in parts.y_titles:
-        layout[_axis("yaxis", row)]["title"] = {"text": title, "font": dict(_TIMELINE_Y_TITLE_FONT)}
-    layout[_axis("xaxis", parts.rows)]["title"] = {"text": parts.x_title}
-    layout.update({**parts.layout, "title": {"text": parts.layout["title"]}})
-    # as JSON gives it back: tuples as lists, numpy scalars as floats
-    figure: dict[str, Any] = json.loads(json.dumps({"data": data, "layout": layout}, default=float))
-    return figure
+        layout[_axis_key(axis_ids(row)[1])]["title"] = {"text": title, "font": dict(_TIMELINE_Y_TITLE_FONT)}
+    layout[_axis_key(axis_ids(parts.rows)[0])]["title"] = {"text": parts.x_title}
+    layout.update({**parts.layout, "title": {"text": parts.layout["title"]}, "template": "plotly_white"})
+    return {"data": data, "layout": layout}
+
+
+def _axis_key(axis_id: str) -> str:
+    """The layout key of an axis id (``x2`` → ``xaxis2``)."""
+    return f"{axis_id[0]}axis{axis_id[1:]}"
+
+
+def flight_timeline_figure(flight: FlightView, *, max_points: int = 1200) -> Any:
+    """:func:`flight_timeline_figure_spec` as a plotly ``Figure``."""
+    return plotly_figure(flight_timeline_figure_spec(flight, max_points=max_points))
+
+
+def flight_timeline_figure_data(flight: FlightView, *, max_points: int = 1200) -> dict[str, Any]:
+    """:func:`flight_timeline_figure_spec` as page data, without plotly's objects (a few ms a flight).
+
+    The same data as ``figure_data(flight_timeline_figure(...))``: building
+    and serialising plotly's figure costs ~60 ms a flight here, and the first
+    one in a process ~0.15 s more.
+    """
+    return page_figure(flight_timeline_figure_spec(flight, max_points=max_points))

@@ -142,10 +142,13 @@ def _finite(value: Any) -> Any:
 
 @cache
 def plotly_js() -> str:
-    """The plotly.js bundle shipped with the installed plotly (inlined once per page)."""
-    from plotly.offline import get_plotlyjs
+    """The plotly.js bundle shipped with the installed plotly (inlined once per page).
 
-    text: str = get_plotlyjs()
+    What ``plotly.offline.get_plotlyjs()`` gives, read without importing plotly.
+    """
+    from .plotly_json import package_data
+
+    text = package_data("plotly.min.js")
     if "</script" in text.lower():  # pragma: no cover - would break out of the inline block
         raise RuntimeError("the installed plotly.js contains '</script' and cannot be inlined")
     return text

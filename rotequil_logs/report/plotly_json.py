@@ -37,6 +37,7 @@ __all__ = [
     "hline",
     "hline_annotation",
     "hrect",
+    "package_data",
     "page_figure",
     "plotly_figure",
     "subplots",
@@ -63,16 +64,26 @@ _TYPED = {
 _SKIPPED_KEYS = frozenset({"geojson", "layer", "layers", "range"})
 
 
-@cache
-def _template_text(name: str) -> str:
+def package_data(name: str) -> str:
+    """The text of plotly's package data file ``name`` (``plotly.min.js``, ``templates/plotly.json``).
+
+    Read from the installed plotly's folder without importing plotly, as
+    plotly itself reads it (``pkgutil.get_data("plotly", "package_data/" + name)``).
+    """
     import importlib.util
     from pathlib import Path
 
     spec = importlib.util.find_spec("plotly")
     if spec is None or not spec.submodule_search_locations:  # pragma: no cover - plotly is a dependency
         raise ModuleNotFoundError("plotly is not installed")
-    path = Path(next(iter(spec.submodule_search_locations))) / "package_data" / "templates" / f"{name}.json"
-    return path.read_text(encoding="utf-8")
+    return (Path(next(iter(spec.submodule_search_locations))) / "package_data" / name).read_text(
+        encoding="utf-8"
+    )
+
+
+@cache
+def _template_text(name: str) -> str:
+    return package_data(f"templates/{name}.json")
 
 
 def template(name: str = DEFAULT_TEMPLATE) -> dict[str, Any]:
@@ -86,10 +97,22 @@ def template(name: str = DEFAULT_TEMPLATE) -> dict[str, Any]:
     return value
 
 
+@cache
+def typed_arrays() -> bool:
+    """Whether the installed plotly writes numpy arrays as typed arrays (plotly >= 6; before: lists)."""
+    from importlib.metadata import version
+
+    major = version("plotly").split(".", 1)[0]
+    return major.isdigit() and int(major) >= 6
+
+
 def _typed_array(array: np.ndarray) -> Any:
-    """``array`` as plotly.js's typed-array spec, as ``_plotly_utils.utils.to_typed_array_spec`` makes it."""
+    """``array`` as plotly.js's typed-array spec, as ``_plotly_utils.utils.to_typed_array_spec`` makes it.
+
+    With plotly < 6 (whose plotly.js may not read typed arrays), a list, as that plotly writes it.
+    """
     v = np.ascontiguousarray(array)
-    if v.size == 0:
+    if v.size == 0 or not typed_arrays():
         return v.tolist()
     if (
         v.dtype == np.int64 or v.dtype == np.uint64

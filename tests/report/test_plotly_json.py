@@ -31,6 +31,14 @@ def test_template_is_plotlys(name: str) -> None:
     assert pj.template(name) == figure_data(fig)["layout"]["template"]
 
 
+def test_plotly_js_is_plotlys_bundle() -> None:
+    from plotly.offline import get_plotlyjs
+
+    from rotequil_logs.report.page import plotly_js
+
+    assert plotly_js() == get_plotlyjs()
+
+
 def test_template_is_a_fresh_copy() -> None:
     first = pj.template()
     first["layout"]["font"] = {"size": 99}
@@ -57,6 +65,19 @@ def test_template_is_a_fresh_copy() -> None:
 def test_arrays_are_encoded_as_plotly_encodes_them(values: np.ndarray) -> None:
     reference = json.loads(json.dumps(to_typed_array_spec(values), default=lambda v: v.tolist()))
     assert canonical({"v": pj.encode_arrays(values)}) == canonical({"v": reference})
+
+
+def test_arrays_are_lists_where_plotly_is_older_than_6(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(pj, "typed_arrays", lambda: False)
+    assert pj.encode_arrays({"x": np.array([1.5, 2.0]), "n": np.arange(3)}) == {
+        "x": [1.5, 2.0],
+        "n": [0, 1, 2],
+    }
+
+
+def test_the_installed_plotly_writes_typed_arrays() -> None:
+    """This test environment has plotly >= 6: what plotly's own encoder does decides the answer."""
+    assert pj.typed_arrays() is isinstance(to_typed_array_spec(np.arange(3.0)), dict)
 
 
 def test_encode_walks_dicts_and_lists_and_leaves_ranges_as_lists() -> None:

@@ -1,4 +1,8 @@
-"""A flight's timeline figure as page data without plotly's objects: the same data as plotly's own figure."""
+"""A flight's timeline figure as page data without plotly's objects: the same data as plotly's own figure.
+
+The reference is the figure built with plotly's own API (``make_subplots``, ``add_trace(row=)``,
+``update_yaxes(row=)``) from the same parts, as the report built it before it had specs.
+"""
 
 from __future__ import annotations
 
@@ -13,19 +17,41 @@ import pytest
 
 from rotequil_logs.config import load_params, load_pipeline
 from rotequil_logs.pipeline import ingest_logs, prepare_flight, run_campaign
+from rotequil_logs.report import figures
 from rotequil_logs.report.build import flight_views, report_data_from_campaign
 from rotequil_logs.report.data import MAX_POINTS, FlightView
 from rotequil_logs.report.figures import flight_timeline_figure, flight_timeline_figure_data
 from rotequil_logs.report.page import figure_data
 
+from .plotly_reference import canonical
+
 ROOT = Path(__file__).resolve().parents[2]
 PIPELINE = ROOT / "pipelines" / "demo.toml"
 
 
+def _plotly_api_figure(view: FlightView, max_points: int) -> Any:
+    """The timeline assembled with plotly's own API from :func:`figures._timeline`'s parts."""
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    parts = figures._timeline(view, max_points)
+    fig = make_subplots(rows=parts.rows, cols=1, shared_xaxes=True, vertical_spacing=0.025)
+    for row, props in parts.traces:
+        fig.add_trace(go.Scatter(**props), row=row, col=1)
+    fig.update_layout(shapes=parts.shapes, annotations=parts.annotations)
+    for row, title in parts.y_titles:
+        fig.update_yaxes(title_text=title, row=row, col=1, title_font={"size": 11})
+    fig.update_xaxes(title_text=parts.x_title, row=parts.rows, col=1)
+    fig.update_layout(template="plotly_white", **parts.layout)
+    return fig
+
+
 def _same(view: FlightView, max_points: int) -> dict[str, Any]:
-    reference = figure_data(flight_timeline_figure(view, max_points=max_points))
+    reference = figure_data(_plotly_api_figure(view, max_points))
     fast = flight_timeline_figure_data(view, max_points=max_points)
-    assert fast == reference
+    assert canonical(fast) == canonical(reference)
+    # the public plotly figure is the same figure
+    assert canonical(figure_data(flight_timeline_figure(view, max_points=max_points))) == canonical(reference)
     return fast
 
 
