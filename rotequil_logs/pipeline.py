@@ -1025,9 +1025,16 @@ OnResult = Callable[[int, "FlightResult"], None]
 #: Modules a flight's processing imports: :class:`Workers` imports them before it forks its
 #: processes, so that each inherits them (and their memory, shared) instead of importing them
 #: again; a command that processes flights imports them anyway. A flight imports no scipy (its
-#: window intervals use :mod:`rotequil_logs._student_t`): only the campaign fits do.
+#: window intervals use :mod:`rotequil_logs._student_t`): only the campaign fits do. numpy's
+#: ``fft`` (the clock alignment) and ``ma`` are imported by numpy on first use, and
+#: ``importlib.resources``' readers by the first packaged mapping read.
 FLIGHT_MODULES: tuple[str, ...] = (
+    "numpy.fft",
+    "numpy.ma",
+    "importlib.readers",
+    "importlib.resources.readers",
     "rotequil_logs.ingest",
+    "rotequil_logs.ingest.mapping",
     "rotequil_logs.calibration",
     "rotequil_logs.calibration.align",
     "rotequil_logs.flight",
@@ -1049,19 +1056,54 @@ FIT_MODULES: tuple[str, ...] = (
 )
 
 
-#: The libraries each format's reader imports as it reads (:func:`campaign_modules`).
-READER_LIBRARIES: Mapping[str, tuple[str, ...]] = {
-    "ulog": ("pyulog",),
-    "dataflash": ("pymavlink.DFReader",),
-    "tlog": ("pymavlink.mavutil",),
-    "mcap": ("mcap.reader", "rosbags.typesys", "lz4.frame"),
-    "ros1": ("rosbags.rosbag1", "rosbags.typesys", "lz4.frame"),
-    "ros2": ("rosbags.rosbag2", "rosbags.typesys"),
+#: What the workers of ``run`` import besides a flight's modules: :func:`prepare_flight` (the
+#: store's Parquet encoding, the report's display traces) and the report's figures.
+PREPARE_MODULES: tuple[str, ...] = (
+    "pyarrow.parquet",
+    "rotequil_logs.store",
+    "rotequil_logs.report.build",
+    "rotequil_logs.report.campaign",
+    "rotequil_logs.report.figures",
+)
+
+
+#: What each format's reader imports as it reads (:func:`campaign_modules`): its adapter, its
+#: fast path and the library it keeps as the reference (and for what the fast path leaves to it).
+READER_MODULES: Mapping[str, tuple[str, ...]] = {
+    "ulog": ("rotequil_logs.ingest.ulog", "rotequil_logs.ingest.fast.ulog", "pyulog"),
+    "dataflash": (
+        "rotequil_logs.ingest.dataflash",
+        "rotequil_logs.ingest.fast.dataflash",
+        "pymavlink.DFReader",
+    ),
+    "tlog": ("rotequil_logs.ingest.tlog", "rotequil_logs.ingest.fast.tlog", "pymavlink.mavutil"),
+    "mcap": (
+        "rotequil_logs.ingest.mcap",
+        "rotequil_logs.ingest.fast.mcap",
+        "mcap.reader",
+        "rosbags.typesys",
+        "lz4.frame",
+    ),
+    "ros1": (
+        "rotequil_logs.ingest.rosbag",
+        "rotequil_logs.ingest.fast.rosbag1",
+        "rosbags.rosbag1",
+        "rosbags.typesys",
+        "rosbags.typesys.stores.empty",
+        "lz4.frame",
+    ),
+    "ros2": (
+        "rotequil_logs.ingest.rosbag",
+        "rotequil_logs.ingest.fast.ros2",
+        "rosbags.rosbag2",
+        "rosbags.typesys",
+    ),
+    "crazyflie": ("rotequil_logs.ingest.crazyflie",),
 }
 
 
 def campaign_modules(config: PipelineConfig) -> tuple[str, ...]:
-    """:data:`FLIGHT_MODULES` and the reading libraries of the formats a pipeline's logs are in.
+    """:data:`FLIGHT_MODULES` and the reader modules (:data:`READER_MODULES`) of the formats a pipeline's logs are in.
 
     Formats are sniffed from each log's first bytes (a log that cannot be
     sniffed is left to its flight, which reports it); libraries that are not
@@ -1078,7 +1120,7 @@ def campaign_modules(config: PipelineConfig) -> tuple[str, ...]:
                 formats.add(guess_format(path))
             except RotequilError:
                 continue
-    libraries = dict.fromkeys(m for f in sorted(formats) for m in READER_LIBRARIES.get(f, ()))
+    libraries = dict.fromkeys(m for f in sorted(formats) for m in READER_MODULES.get(f, ()))
     found = [m for m in libraries if importlib.util.find_spec(m.split(".")[0]) is not None]
     return (*FLIGHT_MODULES, *found)
 

@@ -5,7 +5,10 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
+import os
 import pickle
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -335,3 +338,41 @@ def test_a_calibration_figure_built_from_the_record_file_is_the_reports_own() ->
     built = calibration_figure_data(record)
     assert built == figure_data(calibration_fit_figure(Calibration.load(record)))
     assert any(t.get("name") == "plateaus (used)" for t in built["data"])
+
+
+# in a fresh process: import what `run` preloads before it forks, then run a demo flight as a worker
+# does (with its store encoding and display traces) and a timeline figure: which modules it adds
+_FIRST_FLIGHT = """
+import importlib, json, sys
+from functools import partial
+from rotequil_logs.config import load_pipeline
+from rotequil_logs import pipeline as p
+from rotequil_logs.report.data import MAX_POINTS
+cfg = load_pipeline(sys.argv[2])
+for name in (*p.campaign_modules(cfg), *p.PREPARE_MODULES):
+    importlib.import_module(name)
+before = set(sys.modules)
+prepare = partial(p.prepare_flight, store=True, display_points=MAX_POINTS)
+flights = [p._campaign_task(cfg, n, v, prepare, False) for n, v, _s in p.campaign_tasks(cfg)[:2]]
+from rotequil_logs.report.build import flight_views
+from rotequil_logs.report.campaign import flight_figure_data
+flight_figure_data(flight_views(flights)[0], MAX_POINTS)
+with open(sys.argv[1], "w") as fh:
+    json.dump(sorted(set(sys.modules) - before), fh)
+"""
+
+
+def test_what_run_preloads_is_all_a_worker_imports(tmp_path: Path) -> None:
+    """Each worker inherits a flight's modules from the parent instead of importing them again."""
+    out = tmp_path / "new.json"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    run = subprocess.run(
+        [sys.executable, "-c", _FIRST_FLIGHT, str(out), str(PIPELINE)],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    assert run.returncode == 0, run.stderr
+    # rosbags makes `rosbags.usertypes` as it registers a bag's message types: no module to import
+    new = [m for m in json.loads(out.read_text()) if m != "rosbags.usertypes"]
+    assert new == [], f"a worker's first flight imports {new}: add them to FLIGHT_MODULES / READER_MODULES"

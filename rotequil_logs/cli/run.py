@@ -149,6 +149,7 @@ def run_pipeline(
     from ..atomic import write_text_atomic
     from ..config import load_pipeline
     from ..pipeline import (
+        PREPARE_MODULES,
         StoreWriter,
         Workers,
         campaign_modules,
@@ -167,8 +168,7 @@ def run_pipeline(
     target = Store(store if store is not None else default_store(pipeline))
     prepare = partial(prepare_flight, store=True, display_points=MAX_POINTS)
     pool_jobs = jobs if executor == "process" else 1
-    # the report's figures (plotly) and the Parquet encoder are what the workers need besides a flight's
-    preload = (*campaign_modules(cfg), "pyarrow.parquet", "rotequil_logs.report.campaign")
+    preload = (*campaign_modules(cfg), *PREPARE_MODULES)
     modes = {f.name: (f.mode, f.beta_deg) for f in cfg.flights}
     last_task = {name: i for i, (name, _vehicle, _sources) in enumerate(campaign_tasks(cfg))}
     arrived: dict[str, list[FlightResult]] = {}

@@ -97,13 +97,16 @@ def template(name: str = DEFAULT_TEMPLATE) -> dict[str, Any]:
     return value
 
 
-@cache
-def typed_arrays() -> bool:
-    """Whether the installed plotly writes numpy arrays as typed arrays (plotly >= 6; before: lists)."""
+def _plotly_major() -> int:
     from importlib.metadata import version
 
     major = version("plotly").split(".", 1)[0]
-    return major.isdigit() and int(major) >= 6
+    return int(major) if major.isdigit() else 0
+
+
+#: Whether the installed plotly writes numpy arrays as typed arrays (plotly >= 6; before: lists).
+#: Worked out once, at import: processes forked after it inherit the answer.
+TYPED_ARRAYS: bool = _plotly_major() >= 6
 
 
 def _typed_array(array: np.ndarray) -> Any:
@@ -112,7 +115,7 @@ def _typed_array(array: np.ndarray) -> Any:
     With plotly < 6 (whose plotly.js may not read typed arrays), a list, as that plotly writes it.
     """
     v = np.ascontiguousarray(array)
-    if v.size == 0 or not typed_arrays():
+    if v.size == 0 or not TYPED_ARRAYS:
         return v.tolist()
     if (
         v.dtype == np.int64 or v.dtype == np.uint64

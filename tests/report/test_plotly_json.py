@@ -68,7 +68,7 @@ def test_arrays_are_encoded_as_plotly_encodes_them(values: np.ndarray) -> None:
 
 
 def test_arrays_are_lists_where_plotly_is_older_than_6(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(pj, "typed_arrays", lambda: False)
+    monkeypatch.setattr(pj, "TYPED_ARRAYS", False)
     assert pj.encode_arrays({"x": np.array([1.5, 2.0]), "n": np.arange(3)}) == {
         "x": [1.5, 2.0],
         "n": [0, 1, 2],
@@ -77,7 +77,7 @@ def test_arrays_are_lists_where_plotly_is_older_than_6(monkeypatch: pytest.Monke
 
 def test_the_installed_plotly_writes_typed_arrays() -> None:
     """This test environment has plotly >= 6: what plotly's own encoder does decides the answer."""
-    assert pj.typed_arrays() is isinstance(to_typed_array_spec(np.arange(3.0)), dict)
+    assert pj.TYPED_ARRAYS is isinstance(to_typed_array_spec(np.arange(3.0)), dict)
 
 
 def test_encode_walks_dicts_and_lists_and_leaves_ranges_as_lists() -> None:
