@@ -17,7 +17,9 @@ Text that plotly draws (titles, trace names, axis labels) is plotly's own
 little markup language; strings that come from a log or a config go through
 :func:`plotly_text` first so they are shown as text.
 
-plotly is imported only where a figure is serialised.
+plotly is imported only where a plotly ``Figure`` is serialised
+(:func:`figure_data`; the report's own figures are specs, see
+:mod:`.plotly_json`), and jinja2 when the first page is rendered.
 """
 
 from __future__ import annotations
@@ -30,10 +32,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import jinja2
 from markupsafe import Markup
+
+if TYPE_CHECKING:  # pragma: no cover
+    import jinja2
 
 __all__ = [
     "PageFigure",
@@ -191,6 +195,8 @@ def content_security_policy(scripts: Sequence[str]) -> str:
 
 @cache
 def _environment() -> jinja2.Environment:
+    import jinja2  # here: a worker process that builds figures never renders a page
+
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("rotequil_logs.report", "templates"),
         autoescape=True,  # every template, whatever its suffix
