@@ -17,7 +17,9 @@ Text that plotly draws (titles, trace names, axis labels) is plotly's own
 little markup language; strings that come from a log or a config go through
 :func:`plotly_text` first so they are shown as text.
 
-plotly is imported only where a figure is serialised.
+plotly is imported only where a plotly ``Figure`` is serialised
+(:func:`figure_data`; the report's own figures are specs, see
+:mod:`.plotly_json`), and jinja2 when the first page is rendered.
 """
 
 from __future__ import annotations
@@ -30,10 +32,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import jinja2
 from markupsafe import Markup
+
+if TYPE_CHECKING:  # pragma: no cover
+    import jinja2
 
 __all__ = [
     "PageFigure",
@@ -142,10 +146,13 @@ def _finite(value: Any) -> Any:
 
 @cache
 def plotly_js() -> str:
-    """The plotly.js bundle shipped with the installed plotly (inlined once per page)."""
-    from plotly.offline import get_plotlyjs
+    """The plotly.js bundle shipped with the installed plotly (inlined once per page).
 
-    text: str = get_plotlyjs()
+    What ``plotly.offline.get_plotlyjs()`` gives, read without importing plotly.
+    """
+    from .plotly_json import package_data
+
+    text = package_data("plotly.min.js")
     if "</script" in text.lower():  # pragma: no cover - would break out of the inline block
         raise RuntimeError("the installed plotly.js contains '</script' and cannot be inlined")
     return text
@@ -188,6 +195,8 @@ def content_security_policy(scripts: Sequence[str]) -> str:
 
 @cache
 def _environment() -> jinja2.Environment:
+    import jinja2  # here: a worker process that builds figures never renders a page
+
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("rotequil_logs.report", "templates"),
         autoescape=True,  # every template, whatever its suffix
