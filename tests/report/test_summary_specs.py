@@ -133,6 +133,15 @@ def test_the_demo_campaign(demo: ReportData) -> None:
     ]
 
 
+def test_the_model_figures_of_the_demo_campaign(demo: ReportData) -> None:
+    betas = [r.beta_deg for r in demo.campaign.rows]
+    assert betas
+    beta = assert_same_as_plotly(power_vs_beta_figure_spec(params=demo.params, highlight_beta_deg=betas))
+    assert _names(beta)[2:] == ["static, requested β", "rotating, requested β"]
+    omega = assert_same_as_plotly(power_vs_omega_figure_spec(betas, params=demo.params))
+    assert _names(omega) == [*(f"β = {b:g}°" for b in sorted(set(betas))), "ω* (thrust vertical)"]
+
+
 def test_no_fitted_eta(demo: ReportData) -> None:
     made = _all_same(_campaign(demo, eta=None, eta_ci95=None))
     assert not any("η" in n for n in _names(made["power_vs_beta_measured_figure"]))
