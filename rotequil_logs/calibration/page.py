@@ -3,11 +3,13 @@
 Three panels: both current traces on the log's clock (the supply shifted by
 the clock offset) with the plateaus shaded; the plateau means with the fitted
 line and its 95 % confidence band; the residuals. The last two need only the
-record (:func:`calibration_fit_figure`), so the campaign report reuses them
-for every vehicle. The page is rendered by the page layer
+record (:func:`calibration_fit_figure_spec`), so the campaign report reuses
+them for every vehicle. The page is rendered by the page layer
 (:mod:`rotequil_logs.report.page`: jinja2 with autoescaping, plotly.js inlined
-once, the page opens offline) and written atomically. plotly is imported only
-inside the figure functions.
+once, the page opens offline) and written atomically. The figures are specs,
+plain dicts in plotly's JSON form (:mod:`rotequil_logs.report.plotly_json`)
+that the pages draw as they are; plotly is imported only by the public
+``*_figure`` functions, which return the specs' plotly figures.
 """
 
 from __future__ import annotations
@@ -27,7 +29,9 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "calibration_facts",
     "calibration_figure",
+    "calibration_figure_spec",
     "calibration_fit_figure",
+    "calibration_fit_figure_spec",
     "render_calibration_page",
     "write_calibration_page",
 ]
@@ -36,73 +40,93 @@ __all__ = [
 MAX_POINTS = 4_000
 
 
-def _add_fit_panels(fig: Any, cal: Calibration, *, fit_row: int, residual_row: int) -> None:
-    """Plateau means, the fit and its band (``fit_row``); residuals with the band about zero."""
-    import plotly.graph_objects as go
+def _scatter(row: int, **props: Any) -> dict[str, Any]:
+    """A scatter trace on subplot ``row``, as ``add_trace(go.Scatter(**props), row=row, col=1)`` leaves it."""
+    from ..report.plotly_json import axis_ids
 
+    x_id, y_id = axis_ids(row)
+    return {"type": "scatter", **props, "xaxis": x_id, "yaxis": y_id}
+
+
+def _axis_titles(layout: dict[str, Any], row: int, *, x: str, y: str) -> None:
+    """``update_xaxes(title_text=x, row=row)`` and ``update_yaxes(title_text=y, row=row)`` on a subplots layout."""
+    from ..report.plotly_json import axis_ids
+
+    for axis_id, text in zip(axis_ids(row), (x, y), strict=True):
+        layout[axis_id[0] + "axis" + axis_id[1:]]["title"] = {"text": text}
+
+
+def _add_fit_panels(spec: dict[str, Any], cal: Calibration, *, fit_row: int, residual_row: int) -> None:
+    """Plateau means, the fit and its band (``fit_row``); residuals with the band about zero.
+
+    Appends the traces to ``spec["data"]``, the zero line to
+    ``spec["layout"]["shapes"]`` and the axis titles to the two rows' axes
+    (the layout must already hold them: :func:`~rotequil_logs.report.plotly_json.subplots`).
+    """
     from .._student_t import t_ppf
     from ..report.page import plotly_text
+    from ..report.plotly_json import hline
 
+    data: list[dict[str, Any]] = spec["data"]
+    layout: dict[str, Any] = spec["layout"]
     used = [p for p in cal.plateaus if p.used]
     rejected = [p for p in cal.plateaus if not p.used]
-    fig.add_trace(
-        go.Scatter(
+    data.append(
+        _scatter(
+            fit_row,
             x=[p.reported_a for p in used],
             y=[p.true_a for p in used],
             mode="markers",
             name="plateaus (used)",
             marker={"size": 9, "color": "#2ca02c"},
-        ),
-        row=fit_row,
-        col=1,
+        )
     )
     if rejected:
-        fig.add_trace(
-            go.Scatter(
+        data.append(
+            _scatter(
+                fit_row,
                 x=[p.reported_a for p in rejected],
                 y=[p.true_a for p in rejected],
                 mode="markers",
                 name="outlier (not used)",
                 marker={"size": 11, "color": "#d62728", "symbol": "x"},
-            ),
-            row=fit_row,
-            col=1,
+            )
         )
     xs_all = [p.reported_a for p in cal.plateaus] or [0.0, 1.0]
     lo, hi = min(xs_all), max(xs_all)
     pad = 0.05 * (hi - lo or 1.0)
     grid = np.linspace(lo - pad, hi + pad, 200)
     line = cal.slope * grid + cal.offset_a
-    fig.add_trace(
-        go.Scatter(
+    data.append(
+        _scatter(
+            fit_row,
             x=grid,
             y=line,
             mode="lines",
             name=plotly_text(f"fit: {cal.slope:.5f} × reported {cal.offset_a:+.4f} A"),
             line={"color": "#1f77b4"},
-        ),
-        row=fit_row,
-        col=1,
+        )
     )
     if cal.covariance is not None and cal.dof > 0:
         var_s, var_o, cov = cal.covariance
         half = t_ppf(0.975, cal.dof) * np.sqrt(np.maximum(var_s * grid**2 + 2 * cov * grid + var_o, 0.0))
-        fig.add_trace(
-            go.Scatter(
-                x=np.concatenate([grid, grid[::-1]]),
+        band_x = np.concatenate([grid, grid[::-1]])
+        data.append(
+            _scatter(
+                fit_row,
+                x=band_x,
                 y=np.concatenate([line + half, (line - half)[::-1]]),
                 fill="toself",
                 fillcolor="rgba(31,119,180,0.2)",
                 line={"width": 0},
                 name="95 % confidence band",
                 hoverinfo="skip",
-            ),
-            row=fit_row,
-            col=1,
+            )
         )
-        fig.add_trace(  # the same band about zero, where it is visible
-            go.Scatter(
-                x=np.concatenate([grid, grid[::-1]]),
+        data.append(  # the same band about zero, where it is visible
+            _scatter(
+                residual_row,
+                x=band_x,
                 y=np.concatenate([half, -half[::-1]]),
                 fill="toself",
                 fillcolor="rgba(31,119,180,0.2)",
@@ -110,31 +134,70 @@ def _add_fit_panels(fig: Any, cal: Calibration, *, fit_row: int, residual_row: i
                 name="95 % band of the fit",
                 hoverinfo="skip",
                 showlegend=False,
-            ),
-            row=residual_row,
-            col=1,
+            )
         )
-    fig.add_trace(
-        go.Scatter(
+    data.append(
+        _scatter(
+            residual_row,
             x=[p.reported_a for p in cal.plateaus],
             y=[p.residual_a for p in cal.plateaus],
             mode="markers",
             name="residual",
             marker={"size": 8, "color": ["#2ca02c" if p.used else "#d62728" for p in cal.plateaus]},
             showlegend=False,
-        ),
-        row=residual_row,
-        col=1,
+        )
     )
-    fig.add_hline(y=0.0, line_dash="dot", row=residual_row, col=1)
-    fig.update_xaxes(title_text="reported current (A)", row=fit_row, col=1)
-    fig.update_yaxes(title_text="supply current (A)", row=fit_row, col=1)
-    fig.update_xaxes(title_text="reported current (A)", row=residual_row, col=1)
-    fig.update_yaxes(title_text="residual (A)", row=residual_row, col=1)
+    layout.setdefault("shapes", []).append(hline(0.0, row=residual_row, line={"dash": "dot"}))
+    _axis_titles(layout, fit_row, x="reported current (A)", y="supply current (A)")
+    _axis_titles(layout, residual_row, x="reported current (A)", y="residual (A)")
+
+
+def calibration_fit_figure_spec(cal: Calibration, *, title: str | None = None) -> dict[str, Any]:
+    """The fit and residual panels of a calibration record, as a figure spec (no plotly needed).
+
+    Top panel: the plateau means (supply current over reported current, A),
+    rejected plateaus marked ×, the fitted line and its 95 % confidence band;
+    bottom panel: each plateau's residual (A) with the band about zero.
+
+    Parameters
+    ----------
+    cal : Calibration
+        A record, as loaded from ``calibration/VEHICLE.json``.
+    title : str, optional
+        Figure title (escaped for plotly's markup); default names the vehicle.
+
+    Returns
+    -------
+    dict
+        ``{"data": [...], "layout": {...}}`` in plotly's JSON form (numpy
+        arrays for the fit's grid and band): see
+        :mod:`rotequil_logs.report.plotly_json` (:func:`~rotequil_logs.report.plotly_json.page_figure`
+        for the page, :func:`~rotequil_logs.report.plotly_json.plotly_figure` for plotly's figure).
+    """
+    from ..report.page import plotly_text
+    from ..report.plotly_json import subplots
+
+    layout = subplots(
+        2,
+        row_heights=[0.6, 0.4],
+        vertical_spacing=0.2,
+        subplot_titles=("Plateau means and fit (95 % confidence band)", "Residuals: supply − fit"),
+    )
+    spec: dict[str, Any] = {"data": [], "layout": layout}
+    _add_fit_panels(spec, cal, fit_row=1, residual_row=2)
+    layout["height"] = 620
+    layout["template"] = "plotly_white"
+    layout["title"] = {
+        "text": plotly_text(title if title is not None else f"Current calibration of {cal.vehicle}")
+    }
+    layout["legend"] = {"orientation": "h", "y": -0.12}
+    return spec
 
 
 def calibration_fit_figure(cal: Calibration, *, title: str | None = None) -> Any:
     """The fit and residual panels of a calibration record (no bench traces needed).
+
+    The plotly figure of :func:`calibration_fit_figure_spec` (which see).
 
     Parameters
     ----------
@@ -147,29 +210,19 @@ def calibration_fit_figure(cal: Calibration, *, title: str | None = None) -> Any
     -------
     plotly.graph_objects.Figure
     """
-    from plotly.subplots import make_subplots
+    from ..report.plotly_json import plotly_figure
 
-    from ..report.page import plotly_text
-
-    fig = make_subplots(
-        rows=2,
-        cols=1,
-        row_heights=[0.6, 0.4],
-        vertical_spacing=0.2,
-        subplot_titles=("Plateau means and fit (95 % confidence band)", "Residuals: supply − fit"),
-    )
-    _add_fit_panels(fig, cal, fit_row=1, residual_row=2)
-    fig.update_layout(
-        height=620,
-        template="plotly_white",
-        title=plotly_text(title if title is not None else f"Current calibration of {cal.vehicle}"),
-        legend={"orientation": "h", "y": -0.12},
-    )
-    return fig
+    return plotly_figure(calibration_fit_figure_spec(cal, title=title))
 
 
-def calibration_figure(bench: BenchCalibration) -> Any:
-    """The page's three-panel figure: currents on the log's clock, the fit, the residuals.
+def calibration_figure_spec(bench: BenchCalibration) -> dict[str, Any]:
+    """The calibration page's three-panel figure, as a figure spec (no plotly needed).
+
+    Top panel: the reported and the supply current (A) over the bench log's
+    time (s), the supply shifted by the clock offset and both min-max
+    downsampled to :data:`MAX_POINTS`, each plateau shaded (green used, red
+    rejected, grey idle); then the fit and residual panels of
+    :func:`calibration_fit_figure_spec`.
 
     Parameters
     ----------
@@ -178,18 +231,17 @@ def calibration_figure(bench: BenchCalibration) -> Any:
 
     Returns
     -------
-    plotly.graph_objects.Figure
+    dict
+        ``{"data": [...], "layout": {...}}`` in plotly's JSON form (numpy
+        arrays for the traces): see :mod:`rotequil_logs.report.plotly_json`.
     """
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
-
     from ..report.downsample import minmax_downsample
     from ..report.page import plotly_text
+    from ..report.plotly_json import subplots, vrect
 
     cal = bench.calibration
-    fig = make_subplots(
-        rows=3,
-        cols=1,
+    layout = subplots(
+        3,
         row_heights=[0.45, 0.33, 0.22],
         vertical_spacing=0.09,
         subplot_titles=(
@@ -200,24 +252,44 @@ def calibration_figure(bench: BenchCalibration) -> Any:
     )
     tr, yr = minmax_downsample(bench.reported.t_s, bench.reported.current_a, MAX_POINTS)
     tp, yp = minmax_downsample(bench.psu_t_log_s, bench.psu.current_a, MAX_POINTS)
-    fig.add_trace(
-        go.Scatter(x=tr, y=yr, mode="lines", name=plotly_text(f"reported ({cal.reported_signal})")),
-        row=1,
-        col=1,
-    )
-    fig.add_trace(
-        go.Scatter(x=tp, y=yp, mode="lines+markers", name="supply", marker={"size": 4}), row=1, col=1
-    )
+    data = [
+        _scatter(1, x=tr, y=yr, mode="lines", name=plotly_text(f"reported ({cal.reported_signal})")),
+        _scatter(1, x=tp, y=yp, mode="lines+markers", name="supply", marker={"size": 4}),
+    ]
+    shapes = []
     for plat in cal.plateaus:
         colour = "rgba(44,160,44,0.18)" if plat.used else "rgba(214,39,40,0.22)"
         if plat.idle:
             colour = "rgba(127,127,127,0.25)"
-        fig.add_vrect(x0=plat.start_s, x1=plat.end_s, fillcolor=colour, line_width=0, row=1, col=1)
-    _add_fit_panels(fig, cal, fit_row=2, residual_row=3)
-    fig.update_xaxes(title_text="log time (s)", row=1, col=1)
-    fig.update_yaxes(title_text="current (A)", row=1, col=1)
-    fig.update_layout(height=1100, template="plotly_white", legend={"orientation": "h", "y": 1.06})
-    return fig
+        shapes.append(vrect(plat.start_s, plat.end_s, row=1, fillcolor=colour, line={"width": 0}))
+    if shapes:
+        layout["shapes"] = shapes
+    spec: dict[str, Any] = {"data": data, "layout": layout}
+    _add_fit_panels(spec, cal, fit_row=2, residual_row=3)
+    _axis_titles(layout, 1, x="log time (s)", y="current (A)")
+    layout["height"] = 1100
+    layout["template"] = "plotly_white"
+    layout["legend"] = {"orientation": "h", "y": 1.06}
+    return spec
+
+
+def calibration_figure(bench: BenchCalibration) -> Any:
+    """The page's three-panel figure: currents on the log's clock, the fit, the residuals.
+
+    The plotly figure of :func:`calibration_figure_spec` (which see).
+
+    Parameters
+    ----------
+    bench : BenchCalibration
+        What :func:`~rotequil_logs.calibration.fit.calibrate_bench` returned.
+
+    Returns
+    -------
+    plotly.graph_objects.Figure
+    """
+    from ..report.plotly_json import plotly_figure
+
+    return plotly_figure(calibration_figure_spec(bench))
 
 
 def _ci(ci: tuple[float, float] | None, spec: str, unit: str = "") -> str:
@@ -247,13 +319,14 @@ def calibration_facts(cal: Calibration) -> list[tuple[str, str]]:
 
 def render_calibration_page(bench: BenchCalibration) -> str:
     """The calibration page as an HTML document (see :func:`write_calibration_page`)."""
-    from ..report.page import PageFigure, figure_data, render_page
+    from ..report.page import PageFigure, render_page
+    from ..report.plotly_json import page_figure
 
     cal = bench.calibration
     return render_page(
         "calibration.html.j2",
         title=f"Current calibration: {cal.vehicle}",
-        figures=[PageFigure("calibration-figure", figure_data(calibration_figure(bench)))],
+        figures=[PageFigure("calibration-figure", page_figure(calibration_figure_spec(bench)))],
         cal=cal,
         facts=calibration_facts(cal),
     )

@@ -134,9 +134,10 @@ def flight_figure_data(flight: FlightView, max_points: int) -> dict[str, Any]:
 
 
 def _calibration_figure(calibration: Any) -> dict[str, Any]:
-    from ..calibration.page import calibration_fit_figure
+    from ..calibration.page import calibration_fit_figure_spec
+    from .plotly_json import page_figure
 
-    return figure_data(calibration_fit_figure(calibration))
+    return page_figure(calibration_fit_figure_spec(calibration))
 
 
 def calibration_figure_data(record: str | PathLike[str]) -> dict[str, Any]:
