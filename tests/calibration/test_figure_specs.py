@@ -2,9 +2,12 @@
 
 ``assert_same_as_plotly`` holds every spec to plotly's validated ``Figure``
 of it (a property plotly does not know, or one not in its canonical form,
-fails). The contents are checked against the record's own file, the bench
-log's samples and the Student t quantile from scipy, not against the code
-that draws them.
+fails), and :func:`_with_plotly_api` to the figure assembled from the spec's
+traces with plotly's own API (``make_subplots``, ``add_trace(row=)``,
+``add_vrect`` / ``add_hline(row=)``, ``update_xaxes(title_text=, row=)``), as
+the figures were built before they had specs. The contents are checked
+against the record's own file, the bench log's samples and the Student t
+quantile from scipy, not against the code that draws them.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 import plotly.graph_objects as go
 import pytest
+from plotly.subplots import make_subplots
 from scipy import stats
 
 from rotequil_logs.calibration import (
@@ -53,6 +57,77 @@ SIM_BENCH = REPO / "sample_data" / "campaign" / "calibration" / "bench" / "quad1
 REAL_SUPPLIES = ["keysight_n6705_dlog-viewer_export.csv", "tyto_rcbenchmark_series1580.csv"]
 
 USED, REJECTED, IDLE = "rgba(44,160,44,0.18)", "rgba(214,39,40,0.22)", "rgba(127,127,127,0.25)"
+
+
+FIT_TITLES = ("Plateau means and fit (95 % confidence band)", "Residuals: supply − fit")
+CURRENT = "reported current (A)"
+
+
+def _with_plotly_api(spec: dict[str, Any], *, bench: BenchCalibration | None = None) -> dict[str, Any]:
+    """The spec's traces and plateaus assembled with plotly's own API, as page data.
+
+    The fit figure (``bench`` None) or the bench figure (its clock offset in the
+    top panel's title); the grid, the axis titles and the layout are written
+    here as the figures were specified, not taken from the spec.
+    """
+    fit_row = 1 if bench is None else 2
+    residual_row = fit_row + 1
+    if bench is None:
+        fig = make_subplots(
+            rows=2, cols=1, row_heights=[0.6, 0.4], vertical_spacing=0.2, subplot_titles=FIT_TITLES
+        )
+    else:
+        top = (
+            f"Currents on the bench log's clock (supply shifted by {bench.calibration.clock_offset_s:+.3f} s)"
+        )
+        fig = make_subplots(
+            rows=3,
+            cols=1,
+            row_heights=[0.45, 0.33, 0.22],
+            vertical_spacing=0.09,
+            subplot_titles=(top, *FIT_TITLES),
+        )
+    for trace in spec["data"]:
+        props = {k: v for k, v in trace.items() if k not in ("type", "xaxis", "yaxis")}
+        row = 1 if trace["xaxis"] == "x" else int(trace["xaxis"][1:])
+        fig.add_trace(go.Scatter(**props), row=row, col=1)
+    if bench is not None:
+        for p in bench.calibration.plateaus:
+            colour = IDLE if p.idle else USED if p.used else REJECTED
+            fig.add_vrect(x0=p.start_s, x1=p.end_s, fillcolor=colour, line_width=0, row=1, col=1)
+    fig.add_hline(y=0.0, line_dash="dot", row=residual_row, col=1)
+    fig.update_xaxes(title_text=CURRENT, row=fit_row, col=1)
+    fig.update_yaxes(title_text="supply current (A)", row=fit_row, col=1)
+    fig.update_xaxes(title_text=CURRENT, row=residual_row, col=1)
+    fig.update_yaxes(title_text="residual (A)", row=residual_row, col=1)
+    if bench is None:
+        fig.update_layout(
+            height=620,
+            template="plotly_white",
+            title=spec["layout"]["title"],
+            legend={"orientation": "h", "y": -0.12},
+        )
+    else:
+        fig.update_xaxes(title_text="log time (s)", row=1, col=1)
+        fig.update_yaxes(title_text="current (A)", row=1, col=1)
+        fig.update_layout(height=1100, template="plotly_white", legend={"orientation": "h", "y": 1.06})
+    return figure_data(fig)
+
+
+def _fit_page(cal: Calibration, *, title: str | None = None) -> dict[str, Any]:
+    """The fit figure's page data, held to plotly's figure of its spec and to the plotly-API figure."""
+    spec = calibration_fit_figure_spec(cal, title=title)
+    page = assert_same_as_plotly(spec)
+    assert canonical(page) == canonical(_with_plotly_api(spec))
+    return page
+
+
+def _bench_page(bench: BenchCalibration) -> dict[str, Any]:
+    """The bench figure's page data, held as :func:`_fit_page` holds the fit figure's."""
+    spec = calibration_figure_spec(bench)
+    page = assert_same_as_plotly(spec)
+    assert canonical(page) == canonical(_with_plotly_api(spec, bench=bench))
+    return page
 
 
 def _values(value: Any) -> npt.NDArray[np.float64]:
@@ -180,7 +255,7 @@ def real_bench(request: pytest.FixtureRequest) -> BenchCalibration:
 def test_fit_figure_of_the_demo_records(record: Path) -> None:
     raw = json.loads(record.read_text(encoding="utf-8"))
     cal = Calibration.load(record)
-    page = assert_same_as_plotly(calibration_fit_figure_spec(cal))
+    page = _fit_page(cal)
     _check_fit_panels(page, raw, fit=1, residual=2)
     assert page["layout"]["title"] == {"text": f"Current calibration of {raw['vehicle']}"}
     assert page["layout"]["height"] == 620
@@ -201,7 +276,7 @@ def test_fit_figure_without_covariance_or_dof_has_no_band() -> None:
     cal = Calibration.load(RECORDS[0])
     for edited in (replace(cal, covariance=None), replace(cal, dof=0)):
         raw = {**cal.to_dict(), "covariance": edited.covariance, "dof": edited.dof}
-        page = assert_same_as_plotly(calibration_fit_figure_spec(edited))
+        page = _fit_page(edited)
         _check_fit_panels(page, raw, fit=1, residual=2)
         names = [t["name"] for t in page["data"]]
         assert names[0] == "plateaus (used)" and names[1].startswith("fit: ") and names[2:] == ["residual"]
@@ -212,7 +287,7 @@ def test_fit_figure_marks_rejected_plateaus() -> None:
     assert all(p.used for p in cal.plateaus)  # the demo's records reject none: built here
     plateaus = tuple(replace(p, used=i not in (2, 5)) for i, p in enumerate(cal.plateaus))
     edited = replace(cal, plateaus=plateaus)
-    page = assert_same_as_plotly(calibration_fit_figure_spec(edited))
+    page = _fit_page(edited)
     raw = json.loads(RECORDS[1].read_text(encoding="utf-8"))
     for i in (2, 5):
         raw["plateaus"][i]["used"] = False
@@ -223,7 +298,7 @@ def test_fit_figure_marks_rejected_plateaus() -> None:
 
 def test_fit_figure_of_a_record_without_plateaus() -> None:
     cal = replace(Calibration.load(RECORDS[0]), plateaus=())
-    page = assert_same_as_plotly(calibration_fit_figure_spec(cal))
+    page = _fit_page(cal)
     traces = _traces(page)
     assert (
         list(_values(traces["plateaus (used)"]["x"])) == [] and list(_values(traces["residual"]["x"])) == []
@@ -234,9 +309,9 @@ def test_fit_figure_of_a_record_without_plateaus() -> None:
 
 def test_titles_and_names_with_markup_are_shown_as_text() -> None:
     cal = replace(Calibration.load(RECORDS[0]), vehicle="<b>quad</b> & co")
-    page = assert_same_as_plotly(calibration_fit_figure_spec(cal, title="Bench <i>7</i> & <br>more"))
+    page = _fit_page(cal, title="Bench <i>7</i> & <br>more")
     assert page["layout"]["title"] == {"text": "Bench &lt;i&gt;7&lt;/i&gt; &amp; &lt;br&gt;more"}
-    page = assert_same_as_plotly(calibration_fit_figure_spec(cal))
+    page = _fit_page(cal)
     assert page["layout"]["title"] == {"text": "Current calibration of &lt;b&gt;quad&lt;/b&gt; &amp; co"}
 
 
@@ -246,19 +321,19 @@ def test_titles_and_names_with_markup_are_shown_as_text() -> None:
 def test_bench_figure_of_the_simulated_bench_log(sim_bench: BenchCalibration) -> None:
     cal = sim_bench.calibration
     assert any(p.idle for p in cal.plateaus)  # the idle plateau is drawn grey
-    page = assert_same_as_plotly(calibration_figure_spec(sim_bench))
+    page = _bench_page(sim_bench)
     _check_bench_figure(page, sim_bench)
     assert "reported (battery[0].current_a)" in _traces(page)
     assert page["layout"]["height"] == 1100
-    fit = assert_same_as_plotly(calibration_fit_figure_spec(cal))
+    fit = _fit_page(cal)
     _check_fit_panels(fit, cal.to_dict(), fit=1, residual=2)
     assert canonical(figure_data(calibration_figure(sim_bench))) == canonical(page)
 
 
 def test_bench_figure_of_the_real_bench_files(real_bench: BenchCalibration) -> None:
-    page = assert_same_as_plotly(calibration_figure_spec(real_bench))
+    page = _bench_page(real_bench)
     _check_bench_figure(page, real_bench)
-    fit = assert_same_as_plotly(calibration_fit_figure_spec(real_bench.calibration))
+    fit = _fit_page(real_bench.calibration)
     _check_fit_panels(fit, real_bench.calibration.to_dict(), fit=1, residual=2)
 
 
@@ -266,7 +341,7 @@ def test_bench_figure_shades_used_rejected_and_idle_plateaus(sim_bench: BenchCal
     cal = sim_bench.calibration
     plateaus = tuple(replace(p, used=i % 3 != 1, idle=i in (0, 4)) for i, p in enumerate(cal.plateaus))
     bench = replace(sim_bench, calibration=replace(cal, plateaus=plateaus, reported_signal="esc[<0>] & more"))
-    page = assert_same_as_plotly(calibration_figure_spec(bench))
+    page = _bench_page(bench)
     _check_bench_figure(page, bench)
     colours = [s["fillcolor"] for s in page["layout"]["shapes"] if s["type"] == "rect"]
     assert colours[0] == colours[4] == IDLE and colours[1] == REJECTED and colours[2] == USED
@@ -275,7 +350,7 @@ def test_bench_figure_shades_used_rejected_and_idle_plateaus(sim_bench: BenchCal
 
 def test_bench_figure_without_plateaus_or_band(sim_bench: BenchCalibration) -> None:
     bench = replace(sim_bench, calibration=replace(sim_bench.calibration, plateaus=(), covariance=None))
-    page = assert_same_as_plotly(calibration_figure_spec(bench))
+    page = _bench_page(bench)
     _check_bench_figure(page, bench)
     assert [s["type"] for s in page["layout"]["shapes"]] == ["line"]
 
