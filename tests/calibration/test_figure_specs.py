@@ -15,6 +15,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import re
 import subprocess
 import sys
 from dataclasses import replace
@@ -382,3 +383,53 @@ def test_calibration_figure_data_imports_no_plotly(tmp_path: Path) -> None:
     # and what it built is plotly's own figure of the record
     reference = figure_data(calibration_fit_figure(Calibration.load(RECORDS[0])))
     assert canonical(out["figure"]) == canonical(reference)
+
+
+# run the CLI as `python -m rotequil_logs` would, then list the top-level modules the process holds
+_CLI_PROBE = """
+import json, runpy, sys
+out, args = sys.argv[1], sys.argv[2:]
+sys.argv = ["rotequil_logs", *args]
+try:
+    runpy.run_module("rotequil_logs", run_name="__main__", alter_sys=True)
+except SystemExit as stop:
+    code = stop.code
+else:
+    code = 0
+with open(out, "w") as fh:
+    json.dump({"code": code, "roots": sorted({m.split(".")[0] for m in sys.modules})}, fh)
+"""
+
+
+def test_calibrate_writes_its_page_without_plotly(tmp_path: Path, sim_bench: BenchCalibration) -> None:
+    """The ``calibrate`` command draws its page from the spec: no plotly in the process, plotly's figure on the page."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    probe = tmp_path / "modules.json"
+    args = [str(SIM_BENCH / "quad1_bench.ulg"), str(SIM_BENCH / "quad1_psu.csv"), "--vehicle", "quad1"]
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            _CLI_PROBE,
+            str(probe),
+            "calibrate",
+            *args,
+            "--out",
+            str(tmp_path / "q1.json"),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        check=False,
+    )
+    result = json.loads(probe.read_text())
+    assert result["code"] == 0, run.stderr
+    assert [m for m in result["roots"] if "plotly" in m] == []
+    html = (tmp_path / "q1.html").read_text(encoding="utf-8")
+    (block,) = re.findall(
+        r'<script type="application/json" data-figure="calibration-figure">(.*?)</script>', html, re.S
+    )
+    drawn = json.loads(block)
+    reference = figure_data(calibration_figure(sim_bench))  # the same bench, calibrated in this process
+    assert canonical({"data": drawn["data"], "layout": drawn["layout"]}) == canonical(reference)
