@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..atomic import write_text_atomic
 from .data import FlightView, ReportData
-from .page import PageFigure, figure_data, prepare_page, render_page
+from .page import PageFigure, prepare_page, render_page
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..pipeline import Workers
