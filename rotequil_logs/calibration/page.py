@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..atomic import write_text_atomic
+from ..atomic import write_bytes_atomic
 
 if TYPE_CHECKING:  # pragma: no cover
     from .fit import BenchCalibration
@@ -319,11 +319,16 @@ def calibration_facts(cal: Calibration) -> list[tuple[str, str]]:
 
 def render_calibration_page(bench: BenchCalibration) -> str:
     """The calibration page as an HTML document (see :func:`write_calibration_page`)."""
-    from ..report.page import PageFigure, render_page
+    return _calibration_page(bench).decode("utf-8")
+
+
+def _calibration_page(bench: BenchCalibration) -> bytes:
+    """The calibration page, UTF-8 (:func:`~rotequil_logs.report.page.render_page_bytes`)."""
+    from ..report.page import PageFigure, render_page_bytes
     from ..report.plotly_json import page_figure
 
     cal = bench.calibration
-    return render_page(
+    return render_page_bytes(
         "calibration.html.j2",
         title=f"Current calibration: {cal.vehicle}",
         figures=[PageFigure("calibration-figure", page_figure(calibration_figure_spec(bench)))],
@@ -352,4 +357,4 @@ def write_calibration_page(path: str | PathLike[str], bench: BenchCalibration) -
     StoreError
         If the file cannot be written.
     """
-    return write_text_atomic(path, render_calibration_page(bench))
+    return write_bytes_atomic(path, _calibration_page(bench))

@@ -146,7 +146,7 @@ def run_pipeline(
     """
     from functools import partial
 
-    from ..atomic import write_text_atomic
+    from ..atomic import write_bytes_atomic
     from ..config import load_pipeline
     from ..pipeline import (
         PREPARE_MODULES,
@@ -157,9 +157,13 @@ def run_pipeline(
         prepare_flight,
         run_campaign,
     )
-    from ..report import render_report
     from ..report.build import campaign_document, flight_views, report_data_from_campaign
-    from ..report.campaign import calibration_figure_data, flight_figure_data, prepare_report
+    from ..report.campaign import (
+        calibration_figure_data,
+        flight_figure_data,
+        prepare_report,
+        render_report_bytes,
+    )
     from ..report.data import MAX_POINTS
     from ..store import Store
 
@@ -219,11 +223,13 @@ def run_pipeline(
         writer.flush()  # every flight is in: commit them while the report is made
         figures_of_flights_done(total)
         data = report_data_from_campaign(result, config=cfg, pipeline=pipeline)
-        page = render_report(
+        page = render_report_bytes(
             data, workers=workers, flight_figures=figures, calibration_figures=calibration_figures
         )
         writer.close()  # a store that cannot be written stops the command before the report is
-        report = write_text_atomic(out if out is not None else default_report(pipeline, cfg.report.out), page)
+        report = write_bytes_atomic(
+            out if out is not None else default_report(pipeline, cfg.report.out), page
+        )
     show_warnings(data)
     for source, error in data.errors:
         err_console.print(f"error: {source}: {error}", markup=False)

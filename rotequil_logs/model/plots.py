@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..atomic import write_text_atomic
+from ..atomic import write_bytes_atomic
 from ._domain import check_beta_deg
 from .equilibrium import equilibrium, omega_star_rad_s
 from .params import SystemParams
@@ -321,7 +321,20 @@ def power_analysis_html(
     str
         The HTML document.
     """
-    from ..report.page import PageFigure, render_page
+    return _power_analysis_page(
+        beta_deg, params=params, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m
+    ).decode("utf-8")
+
+
+def _power_analysis_page(
+    beta_deg: Sequence[float],
+    *,
+    params: SystemParams | None,
+    induced: InducedModel,
+    drag_coeff_kg_m: float,
+) -> bytes:
+    """:func:`power_analysis_html`, UTF-8 (:func:`~rotequil_logs.report.page.render_page_bytes`)."""
+    from ..report.page import PageFigure, render_page_bytes
     from ..report.plotly_json import page_figure
 
     p = SystemParams() if params is None else params
@@ -331,7 +344,7 @@ def power_analysis_html(
     fig_omega = power_vs_omega_figure_spec(
         beta_deg, params=p, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m
     )
-    return render_page(
+    return render_page_bytes(
         "model.html.j2",
         title="rotequil-logs model: power analysis",
         figures=[
@@ -358,5 +371,5 @@ def write_power_analysis_html(
     StoreError
         If the file cannot be written.
     """
-    page = power_analysis_html(beta_deg, params=params, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m)
-    return write_text_atomic(path, page, make_parents=False)
+    page = _power_analysis_page(beta_deg, params=params, induced=induced, drag_coeff_kg_m=drag_coeff_kg_m)
+    return write_bytes_atomic(path, page, make_parents=False)

@@ -21,9 +21,9 @@ from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ..atomic import write_text_atomic
+from ..atomic import write_bytes_atomic
 from .data import FlightView, ReportData
-from .page import PageFigure, prepare_page, render_page
+from .page import PageFigure, prepare_page, render_page_bytes
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..pipeline import Workers
@@ -33,6 +33,7 @@ __all__ = [
     "flight_figure_data",
     "prepare_report",
     "render_report",
+    "render_report_bytes",
     "report_page_data",
     "write_report",
 ]
@@ -212,7 +213,21 @@ def render_report(
     flight_figures: Mapping[str, Any] | None = None,
     calibration_figures: Mapping[str, Any] | None = None,
 ) -> str:
-    """The campaign report as one self-contained HTML document.
+    """The campaign report as one self-contained HTML document: the text of :func:`render_report_bytes`."""
+    page = render_report_bytes(
+        data, workers=workers, flight_figures=flight_figures, calibration_figures=calibration_figures
+    )
+    return page.decode("utf-8")
+
+
+def render_report_bytes(
+    data: ReportData,
+    *,
+    workers: Workers | None = None,
+    flight_figures: Mapping[str, Any] | None = None,
+    calibration_figures: Mapping[str, Any] | None = None,
+) -> bytes:
+    """The campaign report as one self-contained HTML document, UTF-8 (what ``run`` and ``report`` write).
 
     Parameters
     ----------
@@ -231,15 +246,15 @@ def render_report(
 
     Returns
     -------
-    str
-        The HTML (plotly.js inlined once; opens offline; a
+    bytes
+        The HTML, UTF-8 (plotly.js inlined once; opens offline; a
         Content-Security-Policy lets only its own two scripts run).
     """
     from ..calibration.page import calibration_facts
 
     figures, groups = _figures(data, workers, flight_figures, calibration_figures)
     page_data = report_page_data(data)
-    return render_page(
+    return render_page_bytes(
         _TEMPLATE,
         title=f"rotequil-logs report: {data.title}",
         figures=figures,
@@ -270,4 +285,4 @@ def write_report(
     StoreError
         If the file cannot be written.
     """
-    return write_text_atomic(path, render_report(data, workers=workers, flight_figures=flight_figures))
+    return write_bytes_atomic(path, render_report_bytes(data, workers=workers, flight_figures=flight_figures))

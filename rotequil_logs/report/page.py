@@ -47,6 +47,7 @@ __all__ = [
     "plotly_text",
     "prepare_page",
     "render_page",
+    "render_page_bytes",
 ]
 
 
@@ -145,17 +146,24 @@ def _finite(value: Any) -> Any:
 
 
 @cache
+def _plotly_js_source() -> tuple[bytes, str]:
+    """plotly.js as the page inlines it (UTF-8 bytes, as shipped) and its CSP source hash; read once."""
+    import re
+
+    from .plotly_json import package_data_bytes
+
+    raw = package_data_bytes("plotly.min.js")
+    if re.search(rb"</script", raw, re.IGNORECASE):  # pragma: no cover - would break out of the inline block
+        raise RuntimeError("the installed plotly.js contains '</script' and cannot be inlined")
+    return raw, _sha256_of(raw)
+
+
 def plotly_js() -> str:
     """The plotly.js bundle shipped with the installed plotly (inlined once per page).
 
     What ``plotly.offline.get_plotlyjs()`` gives, read without importing plotly.
     """
-    from .plotly_json import package_data
-
-    text = package_data("plotly.min.js")
-    if "</script" in text.lower():  # pragma: no cover - would break out of the inline block
-        raise RuntimeError("the installed plotly.js contains '</script' and cannot be inlined")
-    return text
+    return _plotly_js_source()[0].decode("utf-8")
 
 
 @cache
@@ -163,9 +171,21 @@ def _boot_js() -> str:
     return resources.files("rotequil_logs.report").joinpath("templates/boot.js").read_text(encoding="utf-8")
 
 
-def _sha256_source(script: str) -> str:
-    digest = hashlib.sha256(script.encode("utf-8")).digest()
-    return "'sha256-" + base64.b64encode(digest).decode("ascii") + "'"
+def _sha256_of(data: bytes) -> str:
+    return "'sha256-" + base64.b64encode(hashlib.sha256(data).digest()).decode("ascii") + "'"
+
+
+def _policy(script_hashes: Sequence[str]) -> str:
+    return (
+        "default-src 'none'; "
+        f"script-src {' '.join(script_hashes)}; "
+        "style-src 'unsafe-inline'; "
+        "img-src data: blob:; "
+        "font-src data:; "
+        "connect-src 'none'; "
+        "base-uri 'none'; "
+        "form-action 'none'"
+    )
 
 
 def content_security_policy(scripts: Sequence[str]) -> str:
@@ -180,17 +200,7 @@ def content_security_policy(scripts: Sequence[str]) -> str:
     scripts : sequence of str
         The exact text of every inline ``<script>`` that must run.
     """
-    hashes = " ".join(_sha256_source(s) for s in scripts)
-    return (
-        "default-src 'none'; "
-        f"script-src {hashes}; "
-        "style-src 'unsafe-inline'; "
-        "img-src data: blob:; "
-        "font-src data:; "
-        "connect-src 'none'; "
-        "base-uri 'none'; "
-        "form-action 'none'"
-    )
+    return _policy([_sha256_of(s.encode("utf-8")) for s in scripts])
 
 
 @cache
@@ -233,7 +243,7 @@ def prepare_page(template: str) -> None:
     Both are cached for the process, so the page renders the same; a caller
     waiting for figures from worker processes calls this meanwhile.
     """
-    plotly_js()
+    _plotly_js_source()
     _environment().get_template(template)
 
 
@@ -247,16 +257,40 @@ def render_page(
 ) -> str:
     """Render ``template`` (which extends ``base.html.j2``) to one self-contained HTML document.
 
+    The text of :func:`render_page_bytes` (same arguments), which is what
+    the commands write.
+
+    Returns
+    -------
+    str
+        The HTML document.
+    """
+    return render_page_bytes(template, title=title, figures=figures, data=data, **context).decode("utf-8")
+
+
+def render_page_bytes(
+    template: str,
+    *,
+    title: str,
+    figures: Sequence[PageFigure] = (),
+    data: Mapping[str, Any] | None = None,
+    **context: Any,
+) -> bytes:
+    """Render ``template`` (which extends ``base.html.j2``) to one self-contained HTML document, UTF-8.
+
+    The template is rendered with a one-off token where plotly.js goes and
+    the bundle's bytes are put in its place, as read: the 4.8 MB bundle holds
+    a few characters beyond Latin-1, and as Python text it (and the whole
+    page with it) would take 2 bytes a character and be copied several times.
+
     Parameters
     ----------
     template : str
-        Template file name in ``rotequil_logs/report/templates``.
+        A template of the package (``campaign.html.j2``, ...).
     title : str
         The page title (escaped).
     figures : sequence of PageFigure
-        Figures the template places with ``{{ figure(id) }}``-style blocks (see
-        ``base.html.j2``); every one gets a data block and is drawn by the boot
-        script.
+        Drawn by the boot script; ``figures[div_id]`` in the template. Ids must be unique.
     data : mapping, optional
         Extra machine-readable data, put in ``<script type="application/json"
         id="page-data">`` (the numbers behind the page's tables).
@@ -265,16 +299,22 @@ def render_page(
 
     Returns
     -------
-    str
-        The HTML document.
+    bytes
+        The HTML document, UTF-8.
     """
+    import uuid
+
     ids = [f.div_id for f in figures]
     if len(set(ids)) != len(ids):
         raise ValueError(f"figure ids must be unique on a page: {ids}")
-    js = plotly_js() if figures else ""
     boot = _boot_js()
-    scripts = [js, boot] if figures else [boot]
-    return (
+    hashes = [_sha256_of(boot.encode("utf-8"))]
+    js, token = b"", ""
+    if figures:
+        js, js_hash = _plotly_js_source()
+        hashes.insert(0, js_hash)
+        token = f"plotly-js-{uuid.uuid4().hex}"  # in no log, config or figure: it is new
+    text = (
         _environment()
         .get_template(template)
         .render(
@@ -282,9 +322,15 @@ def render_page(
             figures={f.div_id: f for f in figures},
             figure_list=list(figures),
             page_data=data if data is not None else {},
-            plotly_js=Markup(js),  # the bundled library, checked not to contain '</script'
+            plotly_js=Markup(token),  # where the bundled library goes (checked not to contain '</script')
             boot_js=Markup(boot),  # our own file
-            csp=content_security_policy(scripts),
+            csp=_policy(hashes),
             **context,
         )
     )
+    if not token:
+        return text.encode("utf-8")
+    head, found, tail = text.partition(token)
+    if not found or token in tail:  # pragma: no cover - the base template places it exactly once
+        raise RuntimeError(f"template {template!r} must place plotly.js exactly once")
+    return b"".join((head.encode("utf-8"), js, tail.encode("utf-8")))

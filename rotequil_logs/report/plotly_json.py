@@ -38,6 +38,7 @@ __all__ = [
     "hline_annotation",
     "hrect",
     "package_data",
+    "package_data_bytes",
     "page_figure",
     "plotly_figure",
     "subplots",
@@ -64,8 +65,8 @@ _TYPED = {
 _SKIPPED_KEYS = frozenset({"geojson", "layer", "layers", "range"})
 
 
-def package_data(name: str) -> str:
-    """The text of plotly's package data file ``name`` (``plotly.min.js``, ``templates/plotly.json``).
+def package_data_bytes(name: str) -> bytes:
+    """The bytes of plotly's package data file ``name`` (``plotly.min.js``, ``templates/plotly.json``).
 
     Read from the installed plotly's folder without importing plotly, as
     plotly itself reads it (``pkgutil.get_data("plotly", "package_data/" + name)``).
@@ -76,9 +77,12 @@ def package_data(name: str) -> str:
     spec = importlib.util.find_spec("plotly")
     if spec is None or not spec.submodule_search_locations:  # pragma: no cover - plotly is a dependency
         raise ModuleNotFoundError("plotly is not installed")
-    return (Path(next(iter(spec.submodule_search_locations))) / "package_data" / name).read_text(
-        encoding="utf-8"
-    )
+    return (Path(next(iter(spec.submodule_search_locations))) / "package_data" / name).read_bytes()
+
+
+def package_data(name: str) -> str:
+    """The text (UTF-8) of plotly's package data file ``name``, as :func:`package_data_bytes` reads it."""
+    return package_data_bytes(name).decode("utf-8")
 
 
 @cache

@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rotequil_logs.report.downsample import minmax_downsample, minmax_indices
-from rotequil_logs.report.page import PageFigure, json_for_script, plotly_text, render_page
+from rotequil_logs.report.page import PageFigure, json_for_script, plotly_text, render_page, render_page_bytes
 
 
 def test_json_for_script_cannot_close_its_block_and_reads_back_unchanged() -> None:
@@ -53,6 +53,27 @@ def test_policy_allows_exactly_the_page_scripts_and_no_network() -> None:
     assert "unsafe-inline" not in csp.split("script-src")[1].split(";")[0]
     assert "<title>&lt;t&gt;</title>" in page
     assert re.search(r"<script[^>]*\bsrc=", page) is None
+
+
+def test_the_page_inlines_plotlys_own_bundle_once_as_utf8_bytes() -> None:
+    """The bytes the commands write: plotly's bundle put in as shipped, the rest of the page around it."""
+    from plotly.offline import get_plotlyjs
+
+    fig = {"data": [{"type": "scatter", "x": [1, 2], "y": [3, 4]}], "layout": {"title": {"text": "β ω η"}}}
+    args: dict[str, Any] = {
+        "title": "β = 45°",
+        "figures": [PageFigure("power-vs-beta", fig), PageFigure("power-vs-omega", fig)],
+        "system": "s",
+        "model": "m",
+    }
+    raw = render_page_bytes("model.html.j2", **args)
+    bundle = get_plotlyjs().encode("utf-8")
+    assert raw.count(bundle) == 1 and raw.index(bundle) > 0
+    page = raw.decode("utf-8")
+    assert page == render_page("model.html.j2", **args)
+    assert _scripts(page)[0] == get_plotlyjs()
+    assert "plotly-js-" not in page  # the placeholder is gone
+    assert "<title>β = 45°</title>" in page
 
 
 def test_figure_ids_are_checked() -> None:
