@@ -20,9 +20,9 @@ Here, in plain :mod:`math`:
 
 Both accept ν ≥ 1, which is where the callers clamp it. Every Student-t number of the tool
 comes from here: the windows' intervals (``ingest``), the campaign comparison and fits, the
-report and the calibration pages' fit bands, so that ``run`` and ``report`` import no scipy
-(``scipy.special`` alone took 0.12–0.25 s of every ``run``). ``calibrate`` still imports
-:mod:`scipy.stats` for its own fits.
+report, the calibration fit's outlier and curvature tests and its pages' fit bands, so that
+``ingest``, ``run``, ``report`` and ``calibrate`` import no scipy (``scipy.special`` alone took
+0.12–0.25 s of every ``run``, ``scipy.stats`` about 0.25 s of every ``calibrate``).
 
 Examples
 --------

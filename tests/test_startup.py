@@ -83,4 +83,21 @@ def test_run_with_its_fits_and_report_imports_no_scipy(tmp_path: Path, jobs: str
     assert campaign["eta"] is not None and campaign["eta_ci95"] is not None
     assert campaign["rows"] and all(r["p_value"] is not None for r in campaign["rows"])
     assert (tmp_path / "r.html").is_file()
-    assert "scipy" not in roots
+    assert [m for m in ("scipy", "plotly", "pandas") if m in roots] == []
+
+
+def test_calibrate_with_its_outlier_tests_and_page_imports_no_scipy_or_plotly(tmp_path: Path) -> None:
+    """The fit's outlier and curvature tests and its intervals use our own Student t; the page is specs."""
+    bench = REPO / "sample_data" / "campaign" / "calibration" / "bench" / "quad1"
+    out = tmp_path / "quad1.json"
+    args = ["calibrate", str(bench / "quad1_bench.ulg"), str(bench / "quad1_psu.csv"), "--vehicle", "quad1"]
+    doc, roots = _probe(tmp_path, [*args, "--out", str(out), "--json"])
+    record = json.loads(out.read_text())
+    # the tests and intervals ran in this process: the fit's 95 % intervals and the curvature test
+    assert (
+        doc["slope"] == record["slope"]
+        and record["slope_ci95"][0] < record["slope"] < record["slope_ci95"][1]
+    )
+    assert record["curvature_p"] is not None and record["idle_power_ci95_w"] is not None
+    assert out.with_suffix(".html").is_file()
+    assert [m for m in ("scipy", "plotly", "pandas") if m in roots] == []

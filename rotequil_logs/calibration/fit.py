@@ -161,7 +161,7 @@ def _ols(x: FloatArray, y: FloatArray, deg: int) -> _Ols:
 
 def _worst_point(x: FloatArray, y: FloatArray, deg: int, floor: float) -> tuple[int, float]:
     """Index of the largest externally studentized residual and its Bonferroni p-value."""
-    from scipy import stats
+    from .._student_t import t_sf
 
     n, p = x.size, deg + 1
     if n - p - 1 < 1:
@@ -173,7 +173,7 @@ def _worst_point(x: FloatArray, y: FloatArray, deg: int, floor: float) -> tuple[
     s_del = np.sqrt(np.maximum(s2_del, floor**2))
     t = np.abs(e) / (s_del * np.sqrt(1.0 - h))
     i = int(np.argmax(t))
-    pval = float(2.0 * stats.t.sf(t[i], n - p - 1)) * n
+    pval = 2.0 * t_sf(float(t[i]), n - p - 1) * n
     return i, min(1.0, pval)
 
 
@@ -238,7 +238,7 @@ def fit_linear(
     CalibrationError
         Fewer than three points, or all at one current.
     """
-    from scipy import stats
+    from .._student_t import t_ppf, t_sf
 
     xa = np.asarray(x, dtype=np.float64)
     ya = np.asarray(y, dtype=np.float64)
@@ -266,7 +266,7 @@ def fit_linear(
         if used.sum() >= 5:  # is it curvature rather than an outlier?
             q = _ols(xa[idx], ya[idx], 2)
             se2 = math.sqrt(q.cov[0, 0]) if q.dof > 0 and q.cov[0, 0] > 0 else math.inf
-            p_quad = float(2.0 * stats.t.sf(abs(q.coef[0]) / se2, q.dof)) if math.isfinite(se2) else 1.0
+            p_quad = 2.0 * t_sf(abs(float(q.coef[0])) / se2, q.dof) if math.isfinite(se2) else 1.0
             _, p_q_out = _worst_point(xa[idx], ya[idx], 2, floor)
             if p_quad < CURVATURE_ALPHA and p_q_out >= alpha:
                 break
@@ -276,7 +276,7 @@ def fit_linear(
     xu, yu = xa[used], ya[used]
     lin = _ols(xu, yu, 1)
     slope, offset = float(lin.coef[0]), float(lin.coef[1])
-    tcrit = float(stats.t.ppf(0.975, lin.dof)) if lin.dof > 0 else math.inf
+    tcrit = t_ppf(0.975, lin.dof) if lin.dof > 0 else math.inf
     se_s = math.sqrt(lin.cov[0, 0]) if lin.dof > 0 else math.inf
     se_o = math.sqrt(lin.cov[1, 1]) if lin.dof > 0 else math.inf
     sst = float(np.sum((yu - yu.mean()) ** 2))
@@ -292,7 +292,7 @@ def fit_linear(
         q = _ols(xs, yu, 2)
         se2 = math.sqrt(q.cov[0, 0]) if q.dof > 0 and q.cov[0, 0] > 0 else 0.0
         if se2 > 0:
-            curvature_p = float(2.0 * stats.t.sf(abs(q.coef[0]) / se2, q.dof))
+            curvature_p = 2.0 * t_sf(abs(float(q.coef[0])) / se2, q.dof)
         elif q.dof > 0:
             curvature_p = 0.0 if abs(q.coef[0]) > floor else 1.0
         quad_at = _design(xs, 2) @ q.coef
@@ -671,11 +671,11 @@ def calibrate_bench(
     idle_std: float | None = None
     idle_ci: tuple[float, float] | None = None
     if sel.sum() >= 2:
-        from scipy import stats
+        from .._student_t import t_ppf
 
         samples = power[sel]
         idle_std = float(np.std(samples, ddof=1))
-        half = float(stats.t.ppf(0.975, samples.size - 1)) * idle_std / math.sqrt(samples.size)
+        half = t_ppf(0.975, samples.size - 1) * idle_std / math.sqrt(samples.size)
         idle_ci = (idle_power - half, idle_power + half)
 
     # warnings; the fit's own checks also go to failed_checks
