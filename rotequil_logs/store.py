@@ -1563,6 +1563,57 @@ def _float64_array(pa: Any, values: Any) -> Any:
     return pa.Array.from_buffers(pa.float64(), arr.size, [None, pa.py_buffer(arr)])
 
 
+#: numpy's dtype of each Arrow type :func:`float64_column` reads from its data buffer.
+_BUFFER_DTYPES = {
+    "double": "<f8",
+    "float": "<f4",
+    "int64": "<i8",
+    "int32": "<i4",
+    "int16": "<i2",
+    "int8": "i1",
+    "uint64": "<u8",
+    "uint32": "<u4",
+    "uint16": "<u2",
+    "uint8": "u1",
+}
+
+
+def float64_column(column: Any) -> np.ndarray:
+    """An Arrow column as a new float64 array: what ``column.to_numpy().astype(np.float64)`` gives.
+
+    pyarrow's own conversion imports pandas the first time it runs (~0.2 s
+    of every ``report``), so a numeric column without nulls is read from
+    its data buffer instead; anything else (nulls, booleans, other types)
+    goes through pyarrow's conversion. The tests hold the two to the same
+    arrays.
+
+    Parameters
+    ----------
+    column : pyarrow.ChunkedArray or pyarrow.Array
+
+    Returns
+    -------
+    numpy.ndarray
+        float64, writable, not sharing memory with ``column``.
+    """
+    chunks = getattr(column, "chunks", [column])
+    parts: list[np.ndarray] = []
+    for chunk in chunks:
+        dtype = _BUFFER_DTYPES.get(str(chunk.type))
+        if dtype is None or chunk.null_count:
+            parts.append(np.asarray(chunk.to_numpy(zero_copy_only=False), dtype=np.float64))
+            continue
+        dt = np.dtype(dtype)
+        data = chunk.buffers()[1]
+        if data is None or len(chunk) == 0:
+            continue
+        parts.append(np.frombuffer(data, dtype=dt, count=len(chunk), offset=chunk.offset * dt.itemsize))
+    if not parts:
+        return np.empty(0, dtype=np.float64)
+    joined = parts[0] if len(parts) == 1 else np.concatenate(parts)
+    return joined.astype(np.float64)  # a copy, always: the buffers are pyarrow's, read-only
+
+
 def _read_parquet(path: Path, name: str) -> Stream:
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -1587,10 +1638,10 @@ def _read_parquet(path: Path, name: str) -> Stream:
         meta = table.schema.metadata or {}
         prov = json.loads(meta.get(b"rotequil.provenance", b"{}"))
         labels = json.loads(meta.get(b"rotequil.labels", b"{}"))
-        cols = {c: table.column(c).to_numpy().astype(np.float64) for c in table.column_names if c != "t_s"}
+        cols = {c: float64_column(table.column(c)) for c in table.column_names if c != "t_s"}
         return Stream(
             name=name,
-            t_s=table.column("t_s").to_numpy().astype(np.float64),
+            t_s=float64_column(table.column("t_s")),
             columns=cols,
             provenance=Provenance(**prov) if prov else Provenance("", "", ""),
             labels={k: {int(i): v for i, v in d.items()} for k, d in labels.items()},

@@ -86,6 +86,23 @@ def test_run_with_its_fits_and_report_imports_no_scipy(tmp_path: Path, jobs: str
     assert [m for m in ("scipy", "plotly", "pandas") if m in roots] == []
 
 
+def test_report_from_a_store_imports_no_pandas_scipy_or_plotly(tmp_path: Path) -> None:
+    """The stored streams are read into numpy without pyarrow's conversion (which imports pandas)."""
+    pipeline = REPO / "pipelines" / "demo.toml"
+    store = tmp_path / "store"
+    doc, _ = _probe(
+        tmp_path, ["run", str(pipeline), "--store", str(store), "--out", str(tmp_path / "a.html"), "--json"]
+    )
+    again = tmp_path / "again"
+    again.mkdir()
+    report = again / "b.html"
+    doc2, roots = _probe(
+        again, ["report", str(pipeline), "--store", str(store), "--out", str(report), "--json"]
+    )
+    assert report.is_file() and doc2["campaign"] == doc["campaign"]  # the same numbers, from the store
+    assert [m for m in ("scipy", "plotly", "pandas") if m in roots] == []
+
+
 def test_calibrate_with_its_outlier_tests_and_page_imports_no_scipy_or_plotly(tmp_path: Path) -> None:
     """The fit's outlier and curvature tests and its intervals use our own Student t; the page is specs."""
     bench = REPO / "sample_data" / "campaign" / "calibration" / "bench" / "quad1"
