@@ -1192,7 +1192,9 @@ class Workers:
             from concurrent.futures import ProcessPoolExecutor
 
             for name in self._preload:
-                importlib.import_module(name)
+                # an optimisation only: what cannot be imported here fails (and says why) where it is used
+                with contextlib.suppress(ImportError):
+                    importlib.import_module(name)
             methods = multiprocessing.get_all_start_methods()
             context = multiprocessing.get_context("fork" if "fork" in methods else None)
             pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=context)

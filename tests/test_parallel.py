@@ -247,6 +247,17 @@ def test_workers_run_tasks_here_or_in_processes_and_pass_errors() -> None:
         Workers(0)
 
 
+def test_a_preload_module_that_is_missing_is_left_to_the_tasks() -> None:
+    """Preloading is an optimisation: a module this Python lacks does not stop the workers."""
+    import sys
+
+    from rotequil_logs.pipeline import Workers
+
+    with Workers(2, preload=("json", "rotequil_logs.no_such_module", "importlib.no_such_reader")) as two:
+        assert two.map(pow, [(2, 3), (3, 2)]) == [8, 9]
+    assert "json" in sys.modules and "rotequil_logs.no_such_module" not in sys.modules
+
+
 def _pid_after(seconds: float) -> int:
     import os
     import time
