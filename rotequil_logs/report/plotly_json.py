@@ -102,9 +102,13 @@ def template(name: str = DEFAULT_TEMPLATE) -> dict[str, Any]:
 
 
 def _plotly_major() -> int:
-    from importlib.metadata import version
+    """plotly's major version; 0 where its metadata cannot be read (lists, which every plotly.js reads)."""
+    from importlib.metadata import PackageNotFoundError, version
 
-    major = version("plotly").split(".", 1)[0]
+    try:
+        major = version("plotly").split(".", 1)[0]
+    except PackageNotFoundError:  # pragma: no cover - plotly without its metadata (vendored)
+        return 0
     return int(major) if major.isdigit() else 0
 
 
