@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import base64
 import json
 from collections.abc import Mapping
 from typing import Any
+
+import numpy as np
 
 from rotequil_logs.report.page import figure_data
 from rotequil_logs.report.plotly_json import page_figure, plotly_figure
@@ -26,3 +29,10 @@ def assert_same_as_plotly(spec: Mapping[str, Any]) -> dict[str, Any]:
     reference = figure_data(plotly_figure(spec))
     assert canonical(fast) == canonical(reference)
     return fast
+
+
+def array_values(value: Any) -> np.ndarray:
+    """A trace's data array as numbers, whether plotly wrote it as a typed array (plotly >= 6) or a list."""
+    if isinstance(value, Mapping):
+        return np.frombuffer(base64.b64decode(value["bdata"]), dtype=np.dtype(value["dtype"]))
+    return np.asarray(value, dtype=np.float64)

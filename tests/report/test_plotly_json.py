@@ -9,7 +9,6 @@ import numpy as np
 import plotly.graph_objects as go
 import plotly.io as pio
 import pytest
-from _plotly_utils.utils import to_typed_array_spec
 from plotly.subplots import make_subplots
 
 from rotequil_logs.report import plotly_json as pj
@@ -45,6 +44,11 @@ def test_template_is_a_fresh_copy() -> None:
     assert pj.template()["layout"]["font"] != {"size": 99}
 
 
+def _plotly_encoded(values: np.ndarray) -> Any:
+    """What plotly's own serialiser writes for ``values`` as a trace's data array (``customdata``)."""
+    return figure_data(go.Figure(go.Scatter(customdata=values)))["data"][0].get("customdata")
+
+
 @pytest.mark.parametrize(
     "values",
     [
@@ -63,8 +67,8 @@ def test_template_is_a_fresh_copy() -> None:
     ],
 )
 def test_arrays_are_encoded_as_plotly_encodes_them(values: np.ndarray) -> None:
-    reference = json.loads(json.dumps(to_typed_array_spec(values), default=lambda v: v.tolist()))
-    assert canonical({"v": pj.encode_arrays(values)}) == canonical({"v": reference})
+    encoded = json.loads(json.dumps(pj.encode_arrays(values)), parse_constant=lambda _: None)
+    assert canonical({"v": encoded}) == canonical({"v": _plotly_encoded(values)})
 
 
 def test_arrays_are_lists_where_plotly_is_older_than_6(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -75,9 +79,9 @@ def test_arrays_are_lists_where_plotly_is_older_than_6(monkeypatch: pytest.Monke
     }
 
 
-def test_the_installed_plotly_writes_typed_arrays() -> None:
-    """This test environment has plotly >= 6: what plotly's own encoder does decides the answer."""
-    assert pj.TYPED_ARRAYS is isinstance(to_typed_array_spec(np.arange(3.0)), dict)
+def test_typed_arrays_where_the_installed_plotly_writes_them() -> None:
+    """What plotly's own serialiser does with a numpy array decides the answer (dicts from plotly 6 on)."""
+    assert pj.TYPED_ARRAYS is isinstance(_plotly_encoded(np.arange(3.0)), dict)
 
 
 def test_encode_walks_dicts_and_lists_and_leaves_ranges_as_lists() -> None:
@@ -88,10 +92,7 @@ def test_encode_walks_dicts_and_lists_and_leaves_ranges_as_lists() -> None:
     out = pj.encode_arrays(value)
     assert out["a"][0] == 1.5 and type(out["a"][0]) is float
     assert out["a"][1][0] == 2 and type(out["a"][1][0]) is int
-    assert out["a"][1][1] == {
-        "dtype": "i4",
-        "bdata": to_typed_array_spec(np.arange(3, dtype=np.int32))["bdata"],
-    }
+    assert out["a"][1][1] == _plotly_encoded(np.arange(3, dtype=np.int32))
     assert out["range"] == [0.0, 1.0]
 
 
@@ -135,7 +136,8 @@ def test_subplots_refuses_what_plotly_refuses() -> None:
 @pytest.mark.parametrize("row", [None, 1, 2, 3])
 def test_lines_and_bands_are_add_hline_hrect_vrect(row: int | None) -> None:
     fig = make_subplots(rows=3, cols=1) if row is not None else go.Figure()
-    where: dict[str, Any] = {} if row is None else {"row": row, "col": 1}
+    # plotly adds a line to a panel without traces only when asked: these helpers always add it
+    where: dict[str, Any] = {} if row is None else {"row": row, "col": 1, "exclude_empty_subplots": False}
     fig.add_hline(y=0.25, line_dash="dot", **where)
     fig.add_hline(y=0.5, line_color="black", annotation_text="1/η, η = 0.8", **where)
     fig.add_hline(y=1.0, annotation_text="model", annotation_position="bottom right", **where)

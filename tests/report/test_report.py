@@ -6,10 +6,10 @@ import json
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from rotequil_logs.report import render_report, report_page_data, write_report
+from tests.report.plotly_reference import array_values
 from tests.report.synth import HOSTILE, report_data
 
 
@@ -74,10 +74,8 @@ def test_ten_long_flights_stay_under_8_mb(tmp_path: Path) -> None:
     block = re.search(r'data-figure="flight-0">(.*?)</script>', html, flags=re.DOTALL)
     assert block is not None
     fig = json.loads(block.group(1))
-    import base64
-
     power = fig["data"][0]["y"]
-    values = np.frombuffer(base64.b64decode(power["bdata"]), dtype=power["dtype"])
+    values = array_values(power)
     full = data.flights[0].vehicles[0].traces["power_w"].values
     assert values.size < 2000 < full.size
     assert float(values.max()) == pytest.approx(float(full.max()), rel=1e-6)

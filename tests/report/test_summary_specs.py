@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import base64
 import dataclasses
 import json
 import os
@@ -35,7 +34,7 @@ from rotequil_logs.report.data import MAX_POINTS, BetaRow, CampaignSummary, Flig
 from rotequil_logs.report.page import figure_data
 from rotequil_logs.report.plotly_json import page_figure
 
-from .plotly_reference import assert_same_as_plotly
+from .plotly_reference import array_values, assert_same_as_plotly
 from .synth import HOSTILE, flight, report_data
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -66,10 +65,11 @@ def _all_same(data: ReportData) -> dict[str, dict[str, Any]]:
     return {name: assert_same_as_plotly(build(data)) for name, build in BUILDERS.items()}
 
 
-def _floats(array: dict[str, str]) -> np.ndarray:
-    """A float64 typed array of the page data, decoded."""
-    assert array["dtype"] == "f8"
-    return np.frombuffer(base64.b64decode(array["bdata"]), np.float64)
+def _floats(array: Any) -> np.ndarray:
+    """A float64 array of the page data (typed or a list), decoded."""
+    values = array_values(array)
+    assert values.dtype == np.float64
+    return values
 
 
 def _names(fig: dict[str, Any]) -> list[str]:
@@ -286,7 +286,7 @@ def test_the_model_power_vs_beta(kwargs: dict[str, Any]) -> None:
     marks = len(kwargs.get("highlight_beta_deg", ()))
     assert len(fig["data"]) == (4 if marks else 2)
     if marks:
-        assert fig["data"][2]["x"]["dtype"] == "f8"
+        assert _floats(fig["data"][2]["x"]).tolist() == pytest.approx(list(kwargs["highlight_beta_deg"]))
 
 
 @pytest.mark.parametrize(

@@ -6,13 +6,11 @@ The reference is the figure built with plotly's own API (``make_subplots``, ``ad
 
 from __future__ import annotations
 
-import base64
 import dataclasses
 from functools import partial
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 
 from rotequil_logs.config import load_params, load_pipeline
@@ -23,7 +21,7 @@ from rotequil_logs.report.data import MAX_POINTS, FlightView
 from rotequil_logs.report.figures import flight_timeline_figure, flight_timeline_figure_data
 from rotequil_logs.report.page import figure_data
 
-from .plotly_reference import canonical
+from .plotly_reference import array_values, canonical
 
 ROOT = Path(__file__).resolve().parents[2]
 PIPELINE = ROOT / "pipelines" / "demo.toml"
@@ -77,9 +75,7 @@ def test_whole_traces_downsampled_here_and_other_point_counts() -> None:
     (view,) = views
     for points in (MAX_POINTS, 500, 37):
         fig = _same(view, points)
-        assert all(
-            len(np.frombuffer(base64.b64decode(t["x"]["bdata"]), np.float32)) <= points for t in fig["data"]
-        )
+        assert all(len(array_values(t["x"])) <= points for t in fig["data"])
 
 
 def test_edge_cases_one_vehicle_no_phases_missing_panels(campaign_views: tuple[FlightView, ...]) -> None:
