@@ -1,6 +1,6 @@
 """The sample campaign with ``--jobs 1`` and ``--jobs 2``: the whole command, its stages, and ``info``.
 
-Run: ``python benchmarks/bench_campaign.py [--repeat 3] [--baseline REV] [--only run,after,paper,stages,store,info]``.
+Run: ``python benchmarks/bench_campaign.py [--repeat 3] [--baseline REV] [--only run,after,paper,stages,store,info,commands]``.
 
 1. ``run``: the whole command ``rotequil-logs run pipelines/demo.toml --store DIR
    --out FILE --jobs J`` in a fresh process (bytecode cached, as an installed
@@ -24,8 +24,12 @@ Run: ``python benchmarks/bench_campaign.py [--repeat 3] [--baseline REV] [--only
 6. ``paper``: the whole ``run`` command on a paper-sized campaign written by ``simulate-campaign``
    with its defaults (5 β × static and rotating, 40 s hovers, 20 vehicle flights) and calibrated
    on its own bench data, ``--jobs`` 1 and 2 alternated.
+7. ``commands``: the other page-writing commands, whole: ``rotequil-logs report
+   pipelines/demo.toml --store DIR`` (the report again from a store the tree's own ``run``
+   wrote, no log read) and ``rotequil-logs calibrate`` of the sample bench (quad1), with its
+   record and page.
 
-``--baseline REV`` also runs (1) and (4) on a checkout of REV (``git worktree``
+``--baseline REV`` also runs (1), (4) and (7) on a checkout of REV (``git worktree``
 in a temporary folder), alternated with the current tree in the same loop, so
 both share the machine's noise. The pipeline is the one the sample generator
 writes (``python -m rotequil_logs.sim.sample``); it must exist. Not a test:
@@ -362,14 +366,58 @@ def bench_info(trees: dict[str, Path], repeat: int) -> None:
         print(f"  {name:>8} {log}: {walls} s (peak RSS {max(r['max_rss_mb'] for r in runs):.0f} MB)")
 
 
+def bench_commands(trees: dict[str, Path], repeat: int, work: Path) -> None:
+    """``report`` from a stored campaign and ``calibrate`` of the sample bench, the trees alternated."""
+    stores: dict[str, Path] = {}
+    for name, tree in trees.items():  # each tree's store, written by its own run
+        _timed(_run_command(tree / "pipelines" / "demo.toml", work / f"commands-{name}", 1), _env(tree), tree)
+        stores[name] = work / f"commands-{name}" / "store"
+    rows: dict[tuple[str, str], list[dict[str, float]]] = {}
+    for i in range(repeat):
+        for name, tree in trees.items():
+            bench = tree / "sample_data" / "campaign" / "calibration" / "bench" / "quad1"
+            cli = [sys.executable, "-m", "rotequil_logs"]
+            page = str(work / f"commands-{name}-{i}.html")
+            record = str(work / f"commands-{name}-{i}-cal" / "quad1.json")
+            commands = {
+                "report": [
+                    *cli,
+                    "report",
+                    str(tree / "pipelines" / "demo.toml"),
+                    "--store",
+                    str(stores[name]),
+                    "--out",
+                    page,
+                ],
+                "calibrate": [
+                    *cli,
+                    "calibrate",
+                    str(bench / "quad1_bench.ulg"),
+                    str(bench / "quad1_psu.csv"),
+                    "--vehicle",
+                    "quad1",
+                    "--out",
+                    record,
+                ],
+            }
+            for what, cmd in commands.items():
+                rows.setdefault((name, what), []).append(_timed(cmd, _env(tree), tree))
+    print(f"`report` from a stored campaign and `calibrate` of the sample bench, {repeat} runs each:")
+    for (name, what), runs in rows.items():
+        walls = ", ".join(f"{r['wall_s']:.2f}" for r in runs)
+        best = min(r["wall_s"] for r in runs)
+        peak = max(r["max_rss_mb"] for r in runs)
+        print(f"  {name:>8} {what}: {walls} s (best {best:.2f} s; peak RSS {peak:.0f} MB)")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--baseline", metavar="REV", help="also time a checkout of this revision, alternated")
     ap.add_argument(
         "--only",
-        default="run,after,paper,stages,store,info",
-        help="comma-separated: run, after, paper, stages, store, info",
+        default="run,after,paper,stages,store,info,commands",
+        help="comma-separated: run, after, paper, stages, store, info, commands",
     )
     a = ap.parse_args()
     if not PIPELINE.is_file():
@@ -402,6 +450,8 @@ def main() -> int:
                 bench_store(REPO, a.repeat, work)
             if "info" in parts:
                 bench_info(trees, a.repeat)
+            if "commands" in parts:
+                bench_commands(trees, a.repeat, work)
             print(f"load average after: {os.getloadavg()[0]:.2f}")
         finally:
             if a.baseline:
