@@ -40,22 +40,6 @@ __all__ = [
 MAX_POINTS = 4_000
 
 
-def _scatter(row: int, **props: Any) -> dict[str, Any]:
-    """A scatter trace on subplot ``row``, as ``add_trace(go.Scatter(**props), row=row, col=1)`` leaves it."""
-    from ..report.plotly_json import axis_ids
-
-    x_id, y_id = axis_ids(row)
-    return {"type": "scatter", **props, "xaxis": x_id, "yaxis": y_id}
-
-
-def _axis_titles(layout: dict[str, Any], row: int, *, x: str, y: str) -> None:
-    """``update_xaxes(title_text=x, row=row)`` and ``update_yaxes(title_text=y, row=row)`` on a subplots layout."""
-    from ..report.plotly_json import axis_ids
-
-    for axis_id, text in zip(axis_ids(row), (x, y), strict=True):
-        layout[axis_id[0] + "axis" + axis_id[1:]]["title"] = {"text": text}
-
-
 def _add_fit_panels(spec: dict[str, Any], cal: Calibration, *, fit_row: int, residual_row: int) -> None:
     """Plateau means, the fit and its band (``fit_row``); residuals with the band about zero.
 
@@ -65,14 +49,14 @@ def _add_fit_panels(spec: dict[str, Any], cal: Calibration, *, fit_row: int, res
     """
     from .._student_t import t_ppf
     from ..report.page import plotly_text
-    from ..report.plotly_json import hline
+    from ..report.plotly_json import hline, scatter, title_axes
 
     data: list[dict[str, Any]] = spec["data"]
     layout: dict[str, Any] = spec["layout"]
     used = [p for p in cal.plateaus if p.used]
     rejected = [p for p in cal.plateaus if not p.used]
     data.append(
-        _scatter(
+        scatter(
             fit_row,
             x=[p.reported_a for p in used],
             y=[p.true_a for p in used],
@@ -83,7 +67,7 @@ def _add_fit_panels(spec: dict[str, Any], cal: Calibration, *, fit_row: int, res
     )
     if rejected:
         data.append(
-            _scatter(
+            scatter(
                 fit_row,
                 x=[p.reported_a for p in rejected],
                 y=[p.true_a for p in rejected],
@@ -98,7 +82,7 @@ def _add_fit_panels(spec: dict[str, Any], cal: Calibration, *, fit_row: int, res
     grid = np.linspace(lo - pad, hi + pad, 200)
     line = cal.slope * grid + cal.offset_a
     data.append(
-        _scatter(
+        scatter(
             fit_row,
             x=grid,
             y=line,
@@ -112,7 +96,7 @@ def _add_fit_panels(spec: dict[str, Any], cal: Calibration, *, fit_row: int, res
         half = t_ppf(0.975, cal.dof) * np.sqrt(np.maximum(var_s * grid**2 + 2 * cov * grid + var_o, 0.0))
         band_x = np.concatenate([grid, grid[::-1]])
         data.append(
-            _scatter(
+            scatter(
                 fit_row,
                 x=band_x,
                 y=np.concatenate([line + half, (line - half)[::-1]]),
@@ -124,7 +108,7 @@ def _add_fit_panels(spec: dict[str, Any], cal: Calibration, *, fit_row: int, res
             )
         )
         data.append(  # the same band about zero, where it is visible
-            _scatter(
+            scatter(
                 residual_row,
                 x=band_x,
                 y=np.concatenate([half, -half[::-1]]),
@@ -137,7 +121,7 @@ def _add_fit_panels(spec: dict[str, Any], cal: Calibration, *, fit_row: int, res
             )
         )
     data.append(
-        _scatter(
+        scatter(
             residual_row,
             x=[p.reported_a for p in cal.plateaus],
             y=[p.residual_a for p in cal.plateaus],
@@ -148,8 +132,8 @@ def _add_fit_panels(spec: dict[str, Any], cal: Calibration, *, fit_row: int, res
         )
     )
     layout.setdefault("shapes", []).append(hline(0.0, row=residual_row, line={"dash": "dot"}))
-    _axis_titles(layout, fit_row, x="reported current (A)", y="supply current (A)")
-    _axis_titles(layout, residual_row, x="reported current (A)", y="residual (A)")
+    title_axes(layout, fit_row, x="reported current (A)", y="supply current (A)")
+    title_axes(layout, residual_row, x="reported current (A)", y="residual (A)")
 
 
 def calibration_fit_figure_spec(cal: Calibration, *, title: str | None = None) -> dict[str, Any]:
@@ -237,7 +221,7 @@ def calibration_figure_spec(bench: BenchCalibration) -> dict[str, Any]:
     """
     from ..report.downsample import minmax_downsample
     from ..report.page import plotly_text
-    from ..report.plotly_json import subplots, vrect
+    from ..report.plotly_json import scatter, subplots, title_axes, vrect
 
     cal = bench.calibration
     layout = subplots(
@@ -253,8 +237,8 @@ def calibration_figure_spec(bench: BenchCalibration) -> dict[str, Any]:
     tr, yr = minmax_downsample(bench.reported.t_s, bench.reported.current_a, MAX_POINTS)
     tp, yp = minmax_downsample(bench.psu_t_log_s, bench.psu.current_a, MAX_POINTS)
     data = [
-        _scatter(1, x=tr, y=yr, mode="lines", name=plotly_text(f"reported ({cal.reported_signal})")),
-        _scatter(1, x=tp, y=yp, mode="lines+markers", name="supply", marker={"size": 4}),
+        scatter(1, x=tr, y=yr, mode="lines", name=plotly_text(f"reported ({cal.reported_signal})")),
+        scatter(1, x=tp, y=yp, mode="lines+markers", name="supply", marker={"size": 4}),
     ]
     shapes = []
     for plat in cal.plateaus:
@@ -266,7 +250,7 @@ def calibration_figure_spec(bench: BenchCalibration) -> dict[str, Any]:
         layout["shapes"] = shapes
     spec: dict[str, Any] = {"data": data, "layout": layout}
     _add_fit_panels(spec, cal, fit_row=2, residual_row=3)
-    _axis_titles(layout, 1, x="log time (s)", y="current (A)")
+    title_axes(layout, 1, x="log time (s)", y="current (A)")
     layout["height"] = 1100
     layout["template"] = "plotly_white"
     layout["legend"] = {"orientation": "h", "y": 1.06}

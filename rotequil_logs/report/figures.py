@@ -21,7 +21,16 @@ from ..results import Window
 from .data import TRACE_KINDS, TRACE_LABELS, FlightView, ReportData, TraceKind
 from .downsample import minmax_downsample
 from .page import plotly_text
-from .plotly_json import axis_ids, hline, hline_annotation, hrect, page_figure, plotly_figure, subplots
+from .plotly_json import (
+    hline,
+    hline_annotation,
+    hrect,
+    page_figure,
+    plotly_figure,
+    scatter,
+    subplots,
+    title_axes,
+)
 
 __all__ = [
     "PHASE_COLOURS",
@@ -555,23 +564,15 @@ def flight_timeline_figure_spec(flight: FlightView, *, max_points: int = 1200) -
     """
     parts = _timeline(flight, max_points)
     layout = subplots(parts.rows, shared_xaxes=True, vertical_spacing=_TIMELINE_SPACING)
-    data = []
-    for row, props in parts.traces:
-        x_axis, y_axis = axis_ids(row)
-        data.append({"type": "scatter", **props, "xaxis": x_axis, "yaxis": y_axis})
+    data = [scatter(row, **props) for row, props in parts.traces]
     for key, items in (("shapes", parts.shapes), ("annotations", parts.annotations)):
         if items:  # plotly leaves an empty list out
             layout[key] = items
     for row, title in parts.y_titles:
-        layout[_axis_key(axis_ids(row)[1])]["title"] = {"text": title, "font": dict(_TIMELINE_Y_TITLE_FONT)}
-    layout[_axis_key(axis_ids(parts.rows)[0])]["title"] = {"text": parts.x_title}
+        title_axes(layout, row, y=title, font=_TIMELINE_Y_TITLE_FONT)
+    title_axes(layout, parts.rows, x=parts.x_title)
     layout.update({**parts.layout, "title": {"text": parts.layout["title"]}, "template": "plotly_white"})
     return {"data": data, "layout": layout}
-
-
-def _axis_key(axis_id: str) -> str:
-    """The layout key of an axis id (``x2`` → ``xaxis2``)."""
-    return f"{axis_id[0]}axis{axis_id[1:]}"
 
 
 def flight_timeline_figure(flight: FlightView, *, max_points: int = 1200) -> Any:

@@ -33,6 +33,7 @@ import numpy as np
 
 __all__ = [
     "axis_ids",
+    "axis_key",
     "encode_arrays",
     "hline",
     "hline_annotation",
@@ -41,8 +42,10 @@ __all__ = [
     "package_data_bytes",
     "page_figure",
     "plotly_figure",
+    "scatter",
     "subplots",
     "template",
+    "title_axes",
     "vrect",
 ]
 
@@ -216,8 +219,39 @@ def axis_ids(row: int | None) -> tuple[str, str]:
     return f"x{row}", f"y{row}"
 
 
-def _axis_key(axis_id: str) -> str:
+def axis_key(axis_id: str) -> str:
+    """The layout key of an axis id (``x`` → ``xaxis``, ``y2`` → ``yaxis2``)."""
     return axis_id[0] + "axis" + axis_id[1:]
+
+
+def scatter(row: int | None, **props: Any) -> dict[str, Any]:
+    """A scatter trace on subplot ``row``, as ``add_trace(go.Scatter(**props), row=row, col=1)`` leaves it.
+
+    plotly names the row's axes on the trace, the first row's too (``"x"``, ``"y"``).
+    """
+    x_id, y_id = axis_ids(row)
+    return {"type": "scatter", **props, "xaxis": x_id, "yaxis": y_id}
+
+
+def title_axes(
+    layout: dict[str, Any],
+    row: int | None,
+    *,
+    x: str | None = None,
+    y: str | None = None,
+    font: Mapping[str, Any] | None = None,
+) -> None:
+    """``update_xaxes(title_text=x, ...)`` / ``update_yaxes(title_text=y, ...)`` of subplot ``row``, in place.
+
+    ``font`` is the titles' ``title_font``; a title left None is not touched.
+    The layout must hold the row's axes (:func:`subplots`).
+    """
+    for axis_id, text in zip(axis_ids(row), (x, y), strict=True):
+        if text is not None:
+            title: dict[str, Any] = {"text": text}
+            if font is not None:
+                title["font"] = dict(font)
+            layout[axis_key(axis_id)]["title"] = title
 
 
 def subplots(
@@ -274,13 +308,13 @@ def subplots(
         end = starts[r] + heights[-1 - r]
         y1 = min(max(end, 0.0), 1.0) if -0.01 < end < 1.01 else end
         x_id, y_id = axis_ids(r + 1)
-        layout[_axis_key(x_id)] = {"anchor": y_id, "domain": [0.0, 1.0]}
-        layout[_axis_key(y_id)] = {"anchor": x_id, "domain": [y0, y1]}
+        layout[axis_key(x_id)] = {"anchor": y_id, "domain": [0.0, 1.0]}
+        layout[axis_key(y_id)] = {"anchor": x_id, "domain": [y0, y1]}
         y_domains.append((y0, y1))
     if shared_xaxes and rows > 1:
         bottom = axis_ids(rows)[0]
         for r in range(1, rows):
-            layout[_axis_key(axis_ids(r)[0])].update({"matches": bottom, "showticklabels": False})
+            layout[axis_key(axis_ids(r)[0])].update({"matches": bottom, "showticklabels": False})
     titles = [
         {
             "y": y_domains[i][1],

@@ -159,6 +159,23 @@ def test_lines_and_bands_are_add_hline_hrect_vrect(row: int | None) -> None:
     assert annotations == reference["annotations"][-2:]
 
 
+@pytest.mark.parametrize("row", [1, 2, 3])
+def test_traces_and_axis_titles_on_a_row_are_add_trace_and_update_axes(row: int) -> None:
+    fig = make_subplots(rows=3, cols=1)
+    fig.add_trace(go.Scatter(x=[1.0, 2.0], y=[3.0, 4.0], mode="lines", name="n"), row=row, col=1)
+    fig.update_xaxes(title_text="t (s)", row=row, col=1)
+    fig.update_yaxes(title_text="P (W)", row=row, col=1, title_font={"size": 11})
+    reference = json.loads(pio.to_json(fig, validate=False, engine="json"))
+    layout = pj.subplots(3)
+    pj.title_axes(layout, row, x="t (s)")
+    pj.title_axes(layout, row, y="P (W)", font={"size": 11})
+    trace = pj.scatter(row, x=[1.0, 2.0], y=[3.0, 4.0], mode="lines", name="n")
+    assert trace == reference["data"][0]
+    reference["layout"].pop("template")
+    assert layout == reference["layout"]
+    assert pj.axis_key("x") == "xaxis" and pj.axis_key("y12") == "yaxis12"
+
+
 def test_a_whole_spec_is_plotlys_figure_of_it() -> None:
     layout: dict[str, Any] = pj.subplots(
         2, row_heights=[0.6, 0.4], vertical_spacing=0.2, subplot_titles=("a", "b")
