@@ -152,7 +152,6 @@ def power_vs_beta_measured_figure_spec(data: ReportData) -> dict[str, Any]:
         then rotating; the measured means ± std per β (W), static then rotating.
     """
     from ..model.plots import power_vs_beta_figure_spec
-    from ..model.power import power_analysis
 
     rows = data.campaign.rows
     beta_max = max([60.0, *(r.beta_deg + 15.0 for r in rows)])
@@ -162,18 +161,16 @@ def power_vs_beta_measured_figure_spec(data: ReportData) -> dict[str, Any]:
     static.update(name="model, static", line={"color": STATIC_COLOUR})
     rotating.update(name="model, rotating at ω*", line={"color": ROTATING_COLOUR})
     eta = data.campaign.eta
-    if eta is not None and eta > 0:
-        beta = np.asarray(static["x"], dtype=np.float64)
-        pa = power_analysis(beta, params=data.params)
-        for mode, power, colour in (
-            ("static", pa.power_static_w, STATIC_COLOUR),
-            ("rotating", pa.power_rotating_w, ROTATING_COLOUR),
+    if eta is not None and eta > 0:  # the model's own curves, divided by η
+        for mode, curve, colour in (
+            ("static", static, STATIC_COLOUR),
+            ("rotating", rotating, ROTATING_COLOUR),
         ):
             traces.append(
                 {
                     "type": "scatter",
-                    "x": beta,
-                    "y": power / eta,
+                    "x": curve["x"],
+                    "y": curve["y"] / eta,
                     "mode": "lines",
                     "name": f"model / η (η = {eta:.3f}), {mode}",
                     "line": {"color": colour, "dash": "dash"},
