@@ -19,6 +19,7 @@ from rotequil_logs.config import load_pipeline
 from rotequil_logs.errors import ConfigError
 from rotequil_logs.pipeline import CampaignResult, FlightResult, IngestResult, ingest_logs, run_campaign
 from tests.campaign_runs import MADE_AT, page_without_time, run_json, stored_bytes
+from tests.fresh_process import run_python
 
 ROOT = Path(__file__).resolve().parents[1]
 PIPELINE = ROOT / "pipelines" / "demo.toml"
@@ -121,8 +122,6 @@ def test_ingest_command_jobs_2(tmp_path: Path) -> None:
 
 def test_run_command_jobs_and_dask(tmp_path: Path) -> None:
     """``run --jobs 2`` and ``run --executor dask --scheduler ADDRESS`` give ``run``'s document with ``--jobs 1``."""
-    import os
-    import subprocess
     import sys
 
     distributed: Any = importlib.import_module(
@@ -229,7 +228,6 @@ def test_a_trace_reduced_for_display_draws_the_full_trace() -> None:
 
 
 def test_workers_run_tasks_here_or_in_processes_and_pass_errors() -> None:
-    import os
 
     from rotequil_logs.pipeline import Workers
 
@@ -249,7 +247,6 @@ def test_workers_run_tasks_here_or_in_processes_and_pass_errors() -> None:
 
 def test_a_preload_module_that_is_missing_is_left_to_the_tasks() -> None:
     """Preloading is an optimisation: a module this Python lacks does not stop the workers."""
-    import sys
 
     from rotequil_logs.pipeline import Workers
 
@@ -259,7 +256,6 @@ def test_a_preload_module_that_is_missing_is_left_to_the_tasks() -> None:
 
 
 def _pid_after(seconds: float) -> int:
-    import os
     import time
 
     time.sleep(seconds)
@@ -376,13 +372,7 @@ with open(sys.argv[1], "w") as fh:
 def test_what_run_preloads_is_all_a_worker_imports(tmp_path: Path) -> None:
     """Each worker inherits a flight's modules from the parent instead of importing them again."""
     out = tmp_path / "new.json"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    run = subprocess.run(
-        [sys.executable, "-c", _FIRST_FLIGHT, str(out), str(PIPELINE)],
-        capture_output=True,
-        text=True,
-        env=env,
-    )
+    run = run_python(_FIRST_FLIGHT, out, PIPELINE)
     assert run.returncode == 0, run.stderr
     # rosbags makes `rosbags.usertypes` as it registers a bag's message types: no module to import
     new = [m for m in json.loads(out.read_text()) if m != "rosbags.usertypes"]

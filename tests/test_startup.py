@@ -1,52 +1,25 @@
-"""A whole ``ingest`` process imports only what it uses: checked in a fresh subprocess."""
+"""A whole command's process (``ingest``, ``run``, ``report``, ``calibrate``) imports only what it uses: checked in a fresh subprocess."""
 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from tests.fresh_process import run_cli
+
 REPO = Path(__file__).resolve().parents[1]
 FLIGHT = REPO / "sample_data" / "campaign" / "logs" / "rot_b60"
 LOG = FLIGHT / "rot_b60_quad1.ulg"
 
-# run the CLI as `python -m rotequil_logs` would, then list the heavy modules the process holds
-_PROBE = """
-import json, runpy, sys
-out, args = sys.argv[1], sys.argv[2:]
-sys.argv = ["rotequil_logs", *args]
-try:
-    runpy.run_module("rotequil_logs", run_name="__main__", alter_sys=True)
-except SystemExit as stop:
-    code = stop.code
-else:
-    code = 0
-roots = sorted({m.split(".")[0] for m in sys.modules})
-with open(out, "w") as fh:
-    json.dump({"code": code, "roots": roots}, fh)
-"""
-
 
 def _probe(tmp_path: Path, args: list[str]) -> tuple[dict[str, Any], list[str]]:
-    """The CLI with ``args`` in a fresh process: its JSON document and the top-level modules it held."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    report = tmp_path / "modules.json"
-    run = subprocess.run(
-        [sys.executable, "-c", _PROBE, str(report), *args],
-        capture_output=True,
-        text=True,
-        env=env,
-        check=False,
-    )
-    probe = json.loads(report.read_text())
-    assert probe["code"] == 0, run.stderr
+    """The CLI with ``args`` (and ``--json``) in a fresh process: its JSON document and the top-level modules it held."""
+    run, roots = run_cli(tmp_path, args)
     doc: dict[str, Any] = json.loads(run.stdout)
-    return doc, list(probe["roots"])
+    return doc, roots
 
 
 @pytest.mark.parametrize(

@@ -16,8 +16,6 @@ import base64
 import json
 import os
 import re
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -48,6 +46,7 @@ from rotequil_logs.ingest import open_log
 from rotequil_logs.report.campaign import calibration_figure_data
 from rotequil_logs.report.page import figure_data
 from rotequil_logs.report.plotly_json import page_figure
+from tests.fresh_process import run_cli, run_python
 
 from ..report.plotly_reference import assert_same_as_plotly, canonical
 
@@ -368,15 +367,7 @@ print(json.dumps({"figure": figure, "roots": roots}))
 
 
 def test_calibration_figure_data_imports_no_plotly(tmp_path: Path) -> None:
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    run = subprocess.run(
-        [sys.executable, "-c", _NO_PLOTLY, str(RECORDS[0])],
-        capture_output=True,
-        text=True,
-        env=env,
-        cwd=tmp_path,
-        check=False,
-    )
+    run = run_python(_NO_PLOTLY, RECORDS[0], cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
     assert [m for m in out["roots"] if "plotly" in m] == []
@@ -385,47 +376,11 @@ def test_calibration_figure_data_imports_no_plotly(tmp_path: Path) -> None:
     assert canonical(out["figure"]) == canonical(reference)
 
 
-# run the CLI as `python -m rotequil_logs` would, then list the top-level modules the process holds
-_CLI_PROBE = """
-import json, runpy, sys
-out, args = sys.argv[1], sys.argv[2:]
-sys.argv = ["rotequil_logs", *args]
-try:
-    runpy.run_module("rotequil_logs", run_name="__main__", alter_sys=True)
-except SystemExit as stop:
-    code = stop.code
-else:
-    code = 0
-with open(out, "w") as fh:
-    json.dump({"code": code, "roots": sorted({m.split(".")[0] for m in sys.modules})}, fh)
-"""
-
-
 def test_calibrate_writes_its_page_without_plotly(tmp_path: Path, sim_bench: BenchCalibration) -> None:
     """The ``calibrate`` command draws its page from the spec: no plotly in the process, plotly's figure on the page."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    probe = tmp_path / "modules.json"
     args = [str(SIM_BENCH / "quad1_bench.ulg"), str(SIM_BENCH / "quad1_psu.csv"), "--vehicle", "quad1"]
-    run = subprocess.run(
-        [
-            sys.executable,
-            "-c",
-            _CLI_PROBE,
-            str(probe),
-            "calibrate",
-            *args,
-            "--out",
-            str(tmp_path / "q1.json"),
-        ],
-        capture_output=True,
-        text=True,
-        env=env,
-        cwd=tmp_path,
-        check=False,
-    )
-    result = json.loads(probe.read_text())
-    assert result["code"] == 0, run.stderr
-    assert [m for m in result["roots"] if "plotly" in m] == []
+    _, roots = run_cli(tmp_path, ["calibrate", *args, "--out", str(tmp_path / "q1.json")])
+    assert [m for m in roots if "plotly" in m] == []
     html = (tmp_path / "q1.html").read_text(encoding="utf-8")
     (block,) = re.findall(
         r'<script type="application/json" data-figure="calibration-figure">(.*?)</script>', html, re.S

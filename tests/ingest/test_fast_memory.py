@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from rotequil_logs.sim.ulog_writer import write_ulog
+from tests.fresh_process import run_python
 
 _BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_formats.py"
 
@@ -53,10 +51,8 @@ def _big_ulog(path: Path, n: int) -> Path:
 
 
 def _peak(path: Path, engine: str) -> dict[str, Any]:
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    out = subprocess.run(
-        [sys.executable, "-c", _PEAK, str(path), engine], check=True, capture_output=True, text=True, env=env
-    )
+    out = run_python(_PEAK, path, engine)
+    assert out.returncode == 0, out.stderr
     result: dict[str, Any] = json.loads(out.stdout)
     return result
 
@@ -103,6 +99,6 @@ def test_help_and_info_import_no_heavy_library() -> None:
         "heavy = [m for m in ('numpy', 'pandas', 'pyulog', 'pymavlink', 'mcap', 'rosbags') if m in sys.modules]\n"
         "print(','.join(heavy))\n"
     )
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    out = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True, text=True, env=env)
+    out = run_python(probe)
+    assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == ""

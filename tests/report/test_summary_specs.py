@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import re
-import subprocess
-import sys
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -33,6 +30,7 @@ from rotequil_logs.report.campaign import _SUMMARY, _summary_figure
 from rotequil_logs.report.data import MAX_POINTS, BetaRow, CampaignSummary, FlightView, ReportData
 from rotequil_logs.report.page import figure_data
 from rotequil_logs.report.plotly_json import page_figure
+from tests.fresh_process import run_python
 
 from .plotly_reference import array_values, assert_same_as_plotly
 from .synth import HOSTILE, flight, report_data
@@ -342,15 +340,7 @@ with open(sys.argv[1], "w") as fh:
 
 def test_the_summary_figures_are_built_without_plotly(tmp_path: Path) -> None:
     out = tmp_path / "probe.json"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), *sys.path])}
-    run = subprocess.run(
-        [sys.executable, "-c", _PROBE, str(out)],
-        capture_output=True,
-        text=True,
-        env=env,
-        cwd=ROOT,
-        check=False,
-    )
+    run = run_python(_PROBE, out, cwd=ROOT)
     assert run.returncode == 0, run.stderr
     probe = json.loads(out.read_text())
     assert [m for m in ("plotly", "_plotly_utils") if m in probe["roots"]] == []
