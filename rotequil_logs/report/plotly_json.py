@@ -128,13 +128,12 @@ def _typed_array(array: np.ndarray) -> Any:
     v = np.ascontiguousarray(array)
     if v.size == 0 or not TYPED_ARRAYS:
         return v.tolist()
-    if (
-        v.dtype == np.int64 or v.dtype == np.uint64
-    ):  # plotly.js has no 64-bit integers: the smallest that holds them
+    # plotly.js has no 64-bit integers: the smallest integer type that holds the values
+    if v.dtype in (np.int64, np.uint64):
         lo, hi = int(v.min()), int(v.max())
-        signed = v.dtype == np.int64
+        prefix = "" if v.dtype == np.int64 else "u"
         for bits in (8, 16, 32):
-            kind = np.dtype(f"int{bits}") if signed else np.dtype(f"uint{bits}")
+            kind = np.dtype(f"{prefix}int{bits}")
             info = np.iinfo(kind)
             if info.min <= lo and hi <= info.max:
                 v = v.astype(kind)
@@ -190,14 +189,18 @@ def page_figure(spec: Mapping[str, Any]) -> dict[str, Any]:
         template in full, ready for :class:`~rotequil_logs.report.page.PageFigure`.
     """
     layout = dict(spec.get("layout", {}))
-    name = layout.get("template", DEFAULT_TEMPLATE)
-    layout["template"] = template(name) if isinstance(name, str) else name
-    figure = {"data": encode_arrays(list(spec.get("data", []))), "layout": encode_arrays(layout)}
-    # as plotly's serialiser gives it back: tuples as lists, NaN and infinities as null
-    value: dict[str, Any] = json.loads(
-        json.dumps(figure, default=_json_default), parse_constant=lambda _: None
+    name = layout.pop("template", DEFAULT_TEMPLATE)
+    value: dict[str, Any] = _as_json(
+        {"data": encode_arrays(list(spec.get("data", []))), "layout": encode_arrays(layout)}
     )
+    # a template's name: its JSON, read from plotly's own file (parsed once, not round-tripped)
+    value["layout"]["template"] = template(name) if isinstance(name, str) else _as_json(name)
     return value
+
+
+def _as_json(value: Any) -> Any:
+    """``value`` as plotly's serialiser gives it back: tuples as lists, NaN and infinities as null."""
+    return json.loads(json.dumps(value, default=_json_default), parse_constant=lambda _: None)
 
 
 def plotly_figure(spec: Mapping[str, Any]) -> Any:
