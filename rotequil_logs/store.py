@@ -1563,21 +1563,6 @@ def _float64_array(pa: Any, values: Any) -> Any:
     return pa.Array.from_buffers(pa.float64(), arr.size, [None, pa.py_buffer(arr)])
 
 
-#: numpy's dtype of each Arrow type :func:`float64_column` reads from its data buffer.
-_BUFFER_DTYPES = {
-    "double": "<f8",
-    "float": "<f4",
-    "int64": "<i8",
-    "int32": "<i4",
-    "int16": "<i2",
-    "int8": "i1",
-    "uint64": "<u8",
-    "uint32": "<u4",
-    "uint16": "<u2",
-    "uint8": "u1",
-}
-
-
 def float64_column(column: Any) -> np.ndarray:
     """An Arrow column as a new float64 array: what ``column.to_numpy().astype(np.float64)`` gives.
 
@@ -1596,14 +1581,16 @@ def float64_column(column: Any) -> np.ndarray:
     numpy.ndarray
         float64, writable, not sharing memory with ``column``.
     """
+    import pyarrow as pa
+
     chunks = getattr(column, "chunks", [column])
     parts: list[np.ndarray] = []
     for chunk in chunks:
-        dtype = _BUFFER_DTYPES.get(str(chunk.type))
-        if dtype is None or chunk.null_count:
+        numeric = pa.types.is_integer(chunk.type) or pa.types.is_floating(chunk.type)
+        if not numeric or chunk.null_count:
             parts.append(np.asarray(chunk.to_numpy(zero_copy_only=False), dtype=np.float64))
             continue
-        dt = np.dtype(dtype)
+        dt = np.dtype(chunk.type.to_pandas_dtype())  # pyarrow's own numpy type (imports no pandas)
         data = chunk.buffers()[1]
         if data is None or len(chunk) == 0:
             continue

@@ -38,7 +38,9 @@ def test_float_columns_in_chunks_and_slices(chunks: list[list[float]], cut: int)
         _same(chunk.slice(min(cut, len(chunk))))
 
 
-@pytest.mark.parametrize("kind", ["float32", "int64", "int32", "int16", "int8", "uint64", "uint32", "uint8"])
+@pytest.mark.parametrize(
+    "kind", ["float16", "float32", "int64", "int32", "int16", "int8", "uint64", "uint32", "uint16", "uint8"]
+)
 def test_other_numeric_types(kind: str) -> None:
     values = np.array([0, 1, 2, 100, 7, 3], dtype=kind)
     _same(pa.chunked_array([pa.array(values), pa.array(values[::-1].copy())]))
